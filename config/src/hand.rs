@@ -1,0 +1,220 @@
+//! The hand dimensions file: link lengths, skin cross-sections and joint ranges of one hand.
+//!
+//! Frame of the hand (right hand): origin at the wrist centre, x distal (towards the fingertips),
+//! y radial (towards the thumb), z dorsal (out of the back of the hand). Lengths in mm, angles in
+//! degrees relative to the open flat hand.
+
+use crate::{parse_toml, read_text, ConfigError};
+use serde::Deserialize;
+use std::path::Path;
+
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct HandSpec {
+    pub name: String,
+    /// Where the wrist centre sits in the world when a pose gives no wrist translation (mm).
+    pub home_wrist: [f64; 3],
+    pub palm: Palm,
+    pub thumb: Thumb,
+    /// Index, middle, ring, little, in that order.
+    pub finger: Vec<Finger>,
+}
+
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Palm {
+    /// Wrist to the MP line along x.
+    pub length: f64,
+    /// Across the four MP joints (y).
+    pub width: f64,
+    pub thickness: f64,
+}
+
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Section {
+    /// Skin width (across the finger) and thickness (palm to back) at the base and at the tip.
+    pub base: [f64; 2],
+    pub tip: [f64; 2],
+}
+
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Finger {
+    pub name: String,
+    /// MP joint set back from the palm's distal edge (mm, along x): the little finger's is larger.
+    pub mp_setback: f64,
+    pub metacarpal: f64,
+    pub proximal: f64,
+    pub middle: f64,
+    pub distal: f64,
+    /// +1: positive abduction turns the finger towards the thumb; −1: away from it.
+    pub abduction_sign: f64,
+    pub section: Section,
+    pub range: FingerRange,
+}
+
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct FingerRange {
+    pub cm: [f64; 2],
+    pub mp_abd: [f64; 2],
+    pub mp_flex: [f64; 2],
+    pub pip: [f64; 2],
+    pub dip: [f64; 2],
+}
+
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Thumb {
+    /// CM joint position in the hand frame.
+    pub cm: [f64; 3],
+    /// Direction of the metacarpal at rest: turned from x towards y in the palm plane.
+    pub yaw: f64,
+    /// Pronation of the thumb about its own axis at rest (turns its flexion axis out of the palm plane).
+    pub roll: f64,
+    pub metacarpal: f64,
+    pub proximal: f64,
+    pub distal: f64,
+    pub section: Section,
+    pub range: ThumbRange,
+}
+
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ThumbRange {
+    pub cm_abd: [f64; 2],
+    pub cm_flex: [f64; 2],
+    pub mp_abd: [f64; 2],
+    pub mp_flex: [f64; 2],
+    pub ip: [f64; 2],
+}
+
+impl HandSpec {
+    pub fn default_adult() -> Self {
+        Self::parse(crate::embedded::HAND, "embedded:hands/adult.toml")
+            .expect("the embedded hand file is valid")
+    }
+
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        Self::parse(&read_text(path)?, &path.display().to_string())
+    }
+
+    pub fn parse(text: &str, origin: &str) -> Result<Self, ConfigError> {
+        let spec: HandSpec = parse_toml(text, origin)?;
+        spec.validate(origin)?;
+        Ok(spec)
+    }
+
+    fn validate(&self, origin: &str) -> Result<(), ConfigError> {
+        const NAMES: [&str; 4] = ["index", "middle", "ring", "little"];
+        if self.finger.len() != 4 {
+            return Err(ConfigError::invalid(
+                origin,
+                "finger",
+                format!(
+                    "expected 4 [[finger]] tables (index, middle, ring, little), found {}",
+                    self.finger.len()
+                ),
+            ));
+        }
+        for (f, want) in self.finger.iter().zip(NAMES) {
+            if f.name != want {
+                return Err(ConfigError::invalid(
+                    origin,
+                    "finger.name",
+                    format!("expected fingers in the order index, middle, ring, little; found '{}' where '{want}' belongs", f.name),
+                ));
+            }
+        }
+        let positive = |key: String, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(ConfigError::invalid(
+                    origin,
+                    key,
+                    format!("expected a positive length in mm, found {v}"),
+                ))
+            }
+        };
+        let range = |key: String, r: [f64; 2]| {
+            if r[0].is_finite() && r[1].is_finite() && r[0] <= 0.0 && 0.0 <= r[1] {
+                Ok(())
+            } else {
+                Err(ConfigError::invalid(
+                    origin,
+                    key,
+                    format!("expected [min, max] degrees with min <= 0 <= max (0 is the flat hand), found {r:?}"),
+                ))
+            }
+        };
+        positive("palm.length".into(), self.palm.length)?;
+        positive("palm.width".into(), self.palm.width)?;
+        positive("palm.thickness".into(), self.palm.thickness)?;
+        for f in &self.finger {
+            let n = &f.name;
+            for (k, v) in [
+                ("metacarpal", f.metacarpal),
+                ("proximal", f.proximal),
+                ("middle", f.middle),
+                ("distal", f.distal),
+            ] {
+                positive(format!("finger.{n}.{k}"), v)?;
+            }
+            for (k, v) in [("base", f.section.base), ("tip", f.section.tip)] {
+                positive(format!("finger.{n}.section.{k}"), v[0].min(v[1]))?;
+            }
+            if f.abduction_sign.abs() != 1.0 {
+                return Err(ConfigError::invalid(
+                    origin,
+                    format!("finger.{n}.abduction_sign"),
+                    "expected 1 or -1",
+                ));
+            }
+            if !(f.mp_setback.is_finite() && f.mp_setback >= 0.0 && f.mp_setback < f.metacarpal) {
+                return Err(ConfigError::invalid(
+                    origin,
+                    format!("finger.{n}.mp_setback"),
+                    "expected 0 <= mp_setback < metacarpal",
+                ));
+            }
+            let r = &f.range;
+            for (k, v) in [
+                ("cm", r.cm),
+                ("mp_abd", r.mp_abd),
+                ("mp_flex", r.mp_flex),
+                ("pip", r.pip),
+                ("dip", r.dip),
+            ] {
+                range(format!("finger.{n}.range.{k}"), v)?;
+            }
+        }
+        let t = &self.thumb;
+        for (k, v) in [
+            ("metacarpal", t.metacarpal),
+            ("proximal", t.proximal),
+            ("distal", t.distal),
+        ] {
+            positive(format!("thumb.{k}"), v)?;
+        }
+        let r = &t.range;
+        for (k, v) in [
+            ("cm_abd", r.cm_abd),
+            ("cm_flex", r.cm_flex),
+            ("mp_abd", r.mp_abd),
+            ("mp_flex", r.mp_flex),
+            ("ip", r.ip),
+        ] {
+            range(format!("thumb.range.{k}"), v)?;
+        }
+        if !self.home_wrist.iter().all(|v| v.is_finite()) {
+            return Err(ConfigError::invalid(
+                origin,
+                "home_wrist",
+                "expected 3 finite numbers (mm)",
+            ));
+        }
+        Ok(())
+    }
+}

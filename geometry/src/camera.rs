@@ -1,0 +1,302 @@
+//! Pinhole cameras as 3×4 projection matrices, look-at construction, K[R|t] decomposition and
+//! the thesis's DLT calibration (p34 = 1, least squares).
+//!
+//! Pixel convention: u to the right, v down; pixel (i, j) covers [i, i+1) × [j, j+1), so its
+//! centre is at (i + 0.5, j + 0.5). Camera frame: x right, y down, z forward (depth > 0).
+
+use crate::mesh::Point;
+use handclay_config::rig::{CameraEntry, Intrinsics, LookAt, RigFile};
+use nalgebra::{DMatrix, DVector, Matrix3, Matrix3x4, Vector3};
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Camera {
+    pub name: String,
+    pub width: u32,
+    pub height: u32,
+    pub p: Matrix3x4<f64>,
+}
+
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum CameraError {
+    #[error("look-at: eye and target coincide")]
+    EyeAtTarget,
+    #[error("look-at: the up vector is parallel to the viewing direction")]
+    UpParallel,
+    #[error("the projection matrix is singular (its left 3×3 block has rank < 3)")]
+    Singular,
+    #[error("calibration needs at least 6 correspondences, got {0}")]
+    TooFewPoints(usize),
+    #[error("correspondence {0} is not finite (NaN or infinite)")]
+    NotFinite(usize),
+    #[error("the 3-D points are coplanar or collinear (spread ratio {0:.2e}); DLT needs non-coplanar points")]
+    Coplanar(f64),
+    #[error("the DLT system is rank-deficient (condition {0:.2e}); the correspondences do not determine P")]
+    IllConditioned(f64),
+    #[error("the world origin lies on the camera's principal plane, so p34 = 1 cannot hold; move the origin of the calibration points")]
+    OriginOnPrincipalPlane,
+}
+
+/// K, R, t with P ∝ K [R | t], K upper triangular with positive diagonal, det R = +1.
+#[derive(Clone, Debug)]
+pub struct Decomposition {
+    pub k: Matrix3<f64>,
+    pub r: Matrix3<f64>,
+    pub t: Vector3<f64>,
+    /// Camera centre in world coordinates.
+    pub centre: Vector3<f64>,
+}
+
+impl Camera {
+    pub fn from_intrinsics_look_at(
+        name: &str,
+        width: u32,
+        height: u32,
+        k: &Intrinsics,
+        l: &LookAt,
+    ) -> Result<Self, CameraError> {
+        let eye = Vector3::from(l.eye);
+        let fwd = Vector3::from(l.target) - eye;
+        if fwd.norm() < 1e-9 {
+            return Err(CameraError::EyeAtTarget);
+        }
+        let z = fwd.normalize();
+        let up = Vector3::from(l.up);
+        // Image y points down (along −up), so x = y × z = (−up) × z.
+        let x = (-up).cross(&z);
+        if x.norm() < 1e-9 * up.norm().max(1e-300) || up.norm() < 1e-12 {
+            return Err(CameraError::UpParallel);
+        }
+        let x = x.normalize();
+        let y = z.cross(&x);
+        let r = Matrix3::from_rows(&[x.transpose(), y.transpose(), z.transpose()]);
+        let t = -r * eye;
+        let kk = Matrix3::new(k.fx, 0.0, k.cx, 0.0, k.fy, k.cy, 0.0, 0.0, 1.0);
+        let mut rt = Matrix3x4::zeros();
+        rt.fixed_view_mut::<3, 3>(0, 0).copy_from(&r);
+        rt.set_column(3, &t);
+        Ok(Camera {
+            name: name.to_string(),
+            width,
+            height,
+            p: kk * rt,
+        })
+    }
+
+    pub fn from_entry(c: &CameraEntry) -> Result<Self, CameraError> {
+        match (&c.projection, &c.intrinsics, &c.look_at) {
+            (Some(p), _, _) => {
+                let m = Matrix3x4::from_fn(|i, j| p[i][j]);
+                let cam = Camera {
+                    name: c.name.clone(),
+                    width: c.width,
+                    height: c.height,
+                    p: m,
+                };
+                if m.fixed_view::<3, 3>(0, 0).determinant().abs() < 1e-12 * m.norm().powi(3) {
+                    return Err(CameraError::Singular);
+                }
+                Ok(cam)
+            }
+            (None, Some(k), Some(l)) => {
+                Self::from_intrinsics_look_at(&c.name, c.width, c.height, k, l)
+            }
+            _ => Err(CameraError::Singular),
+        }
+    }
+
+    pub fn to_entry(&self) -> CameraEntry {
+        let p = self.p;
+        CameraEntry {
+            name: self.name.clone(),
+            width: self.width,
+            height: self.height,
+            intrinsics: None,
+            look_at: None,
+            projection: Some([0, 1, 2].map(|i| [0, 1, 2, 3].map(|j| p[(i, j)]))),
+        }
+    }
+
+    /// Projects a world point: Some((u, v, depth)) in front of the camera, None behind it.
+    #[inline]
+    pub fn project(&self, x: &Point) -> Option<(f64, f64, f64)> {
+        let h = self.p * x.push(1.0);
+        let w = h.z * self.depth_sign();
+        if w <= 1e-9 {
+            return None;
+        }
+        Some((h.x / h.z, h.y / h.z, w))
+    }
+
+    /// P is defined up to scale, possibly negative; this sign makes the third row give depth.
+    #[inline]
+    pub fn depth_sign(&self) -> f64 {
+        if self.p.fixed_view::<3, 3>(0, 0).determinant() >= 0.0 {
+            1.0
+        } else {
+            -1.0
+        }
+    }
+
+    pub fn decompose(&self) -> Result<Decomposition, CameraError> {
+        decompose(&self.p)
+    }
+
+    pub fn centre(&self) -> Result<Vector3<f64>, CameraError> {
+        Ok(self.decompose()?.centre)
+    }
+}
+
+/// RQ decomposition of the left 3×3 block of P.
+pub fn decompose(p: &Matrix3x4<f64>) -> Result<Decomposition, CameraError> {
+    let mut m: Matrix3<f64> = p.fixed_view::<3, 3>(0, 0).into_owned();
+    let mut p4: Vector3<f64> = p.column(3).into_owned();
+    let det = m.determinant();
+    if !det.is_finite() || det.abs() < 1e-12 * m.norm().powi(3).max(1e-300) {
+        return Err(CameraError::Singular);
+    }
+    if det < 0.0 {
+        m = -m;
+        p4 = -p4;
+    }
+    // RQ via QR of the row-reversed transpose.
+    let rev = Matrix3::new(0.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0);
+    let qr = (rev * m).transpose().qr();
+    let mut k = rev * qr.r().transpose() * rev;
+    let mut r = rev * qr.q().transpose();
+    // Make K's diagonal positive.
+    for i in 0..3 {
+        if k[(i, i)] < 0.0 {
+            for row in 0..3 {
+                k[(row, i)] = -k[(row, i)];
+            }
+            for col in 0..3 {
+                r[(i, col)] = -r[(i, col)];
+            }
+        }
+    }
+    let scale = k[(2, 2)];
+    let t = k.try_inverse().ok_or(CameraError::Singular)? * p4;
+    let k = k / scale;
+    let centre = -r.transpose() * t;
+    Ok(Decomposition { k, r, t, centre })
+}
+
+/// One 3-D ↔ 2-D correspondence for calibration.
+#[derive(Clone, Copy, Debug)]
+pub struct Correspondence {
+    pub world: Vector3<f64>,
+    pub pixel: (f64, f64),
+}
+
+/// DLT calibration as in the thesis (§3.5.2): p34 = 1, the 11 other entries by least squares
+/// (solved with an SVD, not the normal equations the thesis writes, for stability).
+pub fn calibrate_dlt(points: &[Correspondence]) -> Result<(Matrix3x4<f64>, f64), CameraError> {
+    let n = points.len();
+    if n < 6 {
+        return Err(CameraError::TooFewPoints(n));
+    }
+    for (i, c) in points.iter().enumerate() {
+        if !(c.world.iter().all(|v| v.is_finite())
+            && c.pixel.0.is_finite()
+            && c.pixel.1.is_finite())
+        {
+            return Err(CameraError::NotFinite(i));
+        }
+    }
+    // Coplanarity: the spread of the points along their thinnest direction.
+    let mean = points.iter().map(|c| c.world).sum::<Vector3<f64>>() / n as f64;
+    let cov = points
+        .iter()
+        .map(|c| (c.world - mean) * (c.world - mean).transpose())
+        .sum::<Matrix3<f64>>();
+    let ev = cov.symmetric_eigenvalues();
+    let (lo, hi) = (ev.min(), ev.max());
+    let spread = if hi > 0.0 {
+        (lo.max(0.0) / hi).sqrt()
+    } else {
+        0.0
+    };
+    if spread < 1e-4 {
+        return Err(CameraError::Coplanar(spread));
+    }
+    // Scale rows and columns so the SVD sees numbers of order one.
+    let sw = points
+        .iter()
+        .map(|c| c.world.norm())
+        .fold(0.0, f64::max)
+        .max(1e-12);
+    let si = points
+        .iter()
+        .map(|c| c.pixel.0.abs().max(c.pixel.1.abs()))
+        .fold(0.0, f64::max)
+        .max(1e-12);
+    let mut a = DMatrix::<f64>::zeros(2 * n, 11);
+    let mut b = DVector::<f64>::zeros(2 * n);
+    for (i, c) in points.iter().enumerate() {
+        let x = c.world / sw;
+        let (u, v) = (c.pixel.0 / si, c.pixel.1 / si);
+        let r0 = 2 * i;
+        let r1 = r0 + 1;
+        for k in 0..3 {
+            a[(r0, k)] = x[k];
+            a[(r0, 8 + k)] = -x[k] * u;
+            a[(r1, 4 + k)] = x[k];
+            a[(r1, 8 + k)] = -x[k] * v;
+        }
+        a[(r0, 3)] = 1.0;
+        a[(r1, 7)] = 1.0;
+        b[r0] = u;
+        b[r1] = v;
+    }
+    let svd = a.clone().svd(true, true);
+    let sv = &svd.singular_values;
+    let cond = sv.max() / sv.min().max(1e-300);
+    if !cond.is_finite() || cond > 1e10 {
+        return Err(CameraError::IllConditioned(cond));
+    }
+    let c = svd
+        .solve(&b, 1e-14)
+        .map_err(|_| CameraError::IllConditioned(cond))?;
+    // Undo the scaling: u = (row0·X/sw + c3)/(row2·X/sw + 1) · si.
+    let mut p = Matrix3x4::zeros();
+    for k in 0..3 {
+        p[(0, k)] = c[k] * si / sw;
+        p[(1, k)] = c[4 + k] * si / sw;
+        p[(2, k)] = c[8 + k] / sw;
+    }
+    p[(0, 3)] = c[3] * si;
+    p[(1, 3)] = c[7] * si;
+    p[(2, 3)] = 1.0;
+    if !p.iter().all(|v| v.is_finite()) {
+        return Err(CameraError::IllConditioned(cond));
+    }
+    if p.fixed_view::<3, 3>(0, 0).determinant().abs() < 1e-12 * p.norm().powi(3) {
+        return Err(CameraError::Singular);
+    }
+    let cam = Camera {
+        name: String::new(),
+        width: 1,
+        height: 1,
+        p,
+    };
+    let mut sq = 0.0;
+    for c in points {
+        let h = p * c.world.push(1.0);
+        if h.z.abs() < 1e-12 {
+            return Err(CameraError::OriginOnPrincipalPlane);
+        }
+        let (u, v) = (h.x / h.z, h.y / h.z);
+        sq += (u - c.pixel.0).powi(2) + (v - c.pixel.1).powi(2);
+    }
+    let _ = cam;
+    Ok((p, (sq / n as f64).sqrt()))
+}
+
+/// All cameras of a rig file.
+pub fn rig_cameras(rig: &RigFile) -> Result<Vec<Camera>, (usize, CameraError)> {
+    rig.camera
+        .iter()
+        .enumerate()
+        .map(|(i, c)| Camera::from_entry(c).map_err(|e| (i, e)))
+        .collect()
+}

@@ -1,0 +1,232 @@
+//! Binary masks and RGB images, with PNG reading and writing.
+
+use std::io::BufWriter;
+use std::path::Path;
+
+#[derive(Debug, thiserror::Error)]
+pub enum ImageError {
+    #[error("{path}: {err}")]
+    Io { path: String, err: std::io::Error },
+    #[error("{path}: not a readable PNG: {msg}")]
+    Decode { path: String, msg: String },
+    #[error("{path}: {msg}")]
+    Format { path: String, msg: String },
+}
+
+/// A binary image: 0 outside, 255 inside, row-major, row 0 at the top.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Mask {
+    pub width: u32,
+    pub height: u32,
+    pub data: Vec<u8>,
+}
+
+impl Mask {
+    pub fn new(width: u32, height: u32) -> Self {
+        Mask {
+            width,
+            height,
+            data: vec![0; (width * height) as usize],
+        }
+    }
+
+    #[inline]
+    pub fn get(&self, x: u32, y: u32) -> bool {
+        self.data[(y * self.width + x) as usize] != 0
+    }
+
+    pub fn count(&self) -> usize {
+        self.data.iter().filter(|&&v| v != 0).count()
+    }
+
+    pub fn write_png(&self, path: &Path) -> Result<(), ImageError> {
+        write_png(
+            path,
+            self.width,
+            self.height,
+            png::ColorType::Grayscale,
+            &self.data,
+        )
+    }
+
+    /// Reads a PNG of any colour type; a pixel is inside when its luminance is ≥ 128.
+    pub fn read_png(path: &Path) -> Result<Self, ImageError> {
+        let p = path.display().to_string();
+        let file = std::fs::File::open(path).map_err(|err| ImageError::Io {
+            path: p.clone(),
+            err,
+        })?;
+        let mut dec = png::Decoder::new(std::io::BufReader::new(file));
+        dec.set_transformations(png::Transformations::EXPAND | png::Transformations::STRIP_16);
+        let mut reader = dec.read_info().map_err(|e| ImageError::Decode {
+            path: p.clone(),
+            msg: e.to_string(),
+        })?;
+        let mut buf = vec![0; reader.output_buffer_size()];
+        let info = reader
+            .next_frame(&mut buf)
+            .map_err(|e| ImageError::Decode {
+                path: p.clone(),
+                msg: e.to_string(),
+            })?;
+        let (w, h) = (info.width, info.height);
+        let ch = match info.color_type {
+            png::ColorType::Grayscale => 1,
+            png::ColorType::GrayscaleAlpha => 2,
+            png::ColorType::Rgb => 3,
+            png::ColorType::Rgba => 4,
+            png::ColorType::Indexed => {
+                return Err(ImageError::Format {
+                    path: p,
+                    msg: "indexed PNG not expanded".into(),
+                })
+            }
+        };
+        if w == 0 || h == 0 {
+            return Err(ImageError::Format {
+                path: p,
+                msg: "empty image".into(),
+            });
+        }
+        let mut m = Mask::new(w, h);
+        for i in 0..(w * h) as usize {
+            let px = &buf[i * ch..i * ch + ch];
+            let lum = if ch >= 3 {
+                (px[0] as u32 * 3 + px[1] as u32 * 6 + px[2] as u32) / 10
+            } else {
+                px[0] as u32
+            };
+            m.data[i] = if lum >= 128 { 255 } else { 0 };
+        }
+        Ok(m)
+    }
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Rgb {
+    pub width: u32,
+    pub height: u32,
+    pub data: Vec<u8>,
+}
+
+impl Rgb {
+    pub fn new(width: u32, height: u32, fill: [u8; 3]) -> Self {
+        let mut data = Vec::with_capacity((width * height * 3) as usize);
+        for _ in 0..width * height {
+            data.extend_from_slice(&fill);
+        }
+        Rgb {
+            width,
+            height,
+            data,
+        }
+    }
+
+    #[inline]
+    pub fn put(&mut self, x: i64, y: i64, c: [u8; 3]) {
+        if x >= 0 && y >= 0 && (x as u32) < self.width && (y as u32) < self.height {
+            let i = ((y as u32 * self.width + x as u32) * 3) as usize;
+            self.data[i..i + 3].copy_from_slice(&c);
+        }
+    }
+
+    pub fn from_mask(m: &Mask, on: [u8; 3], off: [u8; 3]) -> Self {
+        let mut img = Rgb::new(m.width, m.height, off);
+        for (i, &v) in m.data.iter().enumerate() {
+            if v != 0 {
+                img.data[i * 3..i * 3 + 3].copy_from_slice(&on);
+            }
+        }
+        img
+    }
+
+    /// Copies `src` with its top-left corner at (x, y).
+    pub fn blit(&mut self, src: &Rgb, x: u32, y: u32) {
+        for row in 0..src.height.min(self.height.saturating_sub(y)) {
+            let n = src.width.min(self.width.saturating_sub(x)) as usize * 3;
+            let d = (((y + row) * self.width + x) * 3) as usize;
+            let s = (row * src.width * 3) as usize;
+            self.data[d..d + n].copy_from_slice(&src.data[s..s + n]);
+        }
+    }
+
+    /// Images side by side in rows of `per_row`, with a gap.
+    pub fn tile(images: &[Rgb], per_row: usize, gap: u32, bg: [u8; 3]) -> Rgb {
+        let per_row = per_row.max(1);
+        let cw = images.iter().map(|i| i.width).max().unwrap_or(1);
+        let ch = images.iter().map(|i| i.height).max().unwrap_or(1);
+        let cols = per_row.min(images.len().max(1)) as u32;
+        let rows = images.len().div_ceil(per_row).max(1) as u32;
+        let mut out = Rgb::new(
+            cols * cw + (cols + 1) * gap,
+            rows * ch + (rows + 1) * gap,
+            bg,
+        );
+        for (k, img) in images.iter().enumerate() {
+            let (c, r) = ((k % per_row) as u32, (k / per_row) as u32);
+            out.blit(img, gap + c * (cw + gap), gap + r * (ch + gap));
+        }
+        out
+    }
+
+    /// A line, for skeleton overlays.
+    pub fn line(&mut self, a: (f64, f64), b: (f64, f64), c: [u8; 3], thick: i64) {
+        let n = ((b.0 - a.0).abs().max((b.1 - a.1).abs()).ceil() as i64).clamp(1, 20_000);
+        for i in 0..=n {
+            let t = i as f64 / n as f64;
+            let (x, y) = (a.0 + (b.0 - a.0) * t, a.1 + (b.1 - a.1) * t);
+            for dy in -thick / 2..=thick / 2 {
+                for dx in -thick / 2..=thick / 2 {
+                    self.put(x.floor() as i64 + dx, y.floor() as i64 + dy, c);
+                }
+            }
+        }
+    }
+
+    pub fn dot(&mut self, p: (f64, f64), r: i64, c: [u8; 3]) {
+        for dy in -r..=r {
+            for dx in -r..=r {
+                if dx * dx + dy * dy <= r * r {
+                    self.put(p.0.floor() as i64 + dx, p.1.floor() as i64 + dy, c);
+                }
+            }
+        }
+    }
+
+    pub fn write_png(&self, path: &Path) -> Result<(), ImageError> {
+        write_png(
+            path,
+            self.width,
+            self.height,
+            png::ColorType::Rgb,
+            &self.data,
+        )
+    }
+}
+
+fn write_png(
+    path: &Path,
+    w: u32,
+    h: u32,
+    ct: png::ColorType,
+    data: &[u8],
+) -> Result<(), ImageError> {
+    let p = path.display().to_string();
+    let file = std::fs::File::create(path).map_err(|err| ImageError::Io {
+        path: p.clone(),
+        err,
+    })?;
+    let mut enc = png::Encoder::new(BufWriter::new(file), w, h);
+    enc.set_color(ct);
+    enc.set_depth(png::BitDepth::Eight);
+    enc.set_compression(png::Compression::Fast);
+    let mut wr = enc.write_header().map_err(|e| ImageError::Format {
+        path: p.clone(),
+        msg: e.to_string(),
+    })?;
+    wr.write_image_data(data).map_err(|e| ImageError::Format {
+        path: p,
+        msg: e.to_string(),
+    })?;
+    Ok(())
+}

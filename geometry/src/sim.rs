@@ -1,0 +1,54 @@
+//! The simulated camera rig: renders every camera's exact silhouette of the posed hand surface.
+//! It is how handclay is tested and measured on machines without cameras, and the synthetic
+//! source of the pipeline.
+
+use crate::camera::Camera;
+use crate::hand::{HandModel, HandPose, PosedHand};
+use crate::image::Mask;
+use crate::raster::{quads_to_triangles, SilhouetteRenderer};
+
+pub struct SimRig {
+    pub cameras: Vec<Camera>,
+    pub level: usize,
+    triangles: Vec<[u32; 3]>,
+    renderer: SilhouetteRenderer,
+    posed: Option<PosedHand>,
+}
+
+impl SimRig {
+    /// `level`: subdivision level of the rendered surface (2 = 1920 quads, the default).
+    pub fn new(model: &HandModel, cameras: Vec<Camera>, level: usize) -> Self {
+        SimRig {
+            cameras,
+            level,
+            triangles: quads_to_triangles(model.faces(level)),
+            renderer: SilhouetteRenderer::default(),
+            posed: None,
+        }
+    }
+
+    /// Renders all views into `masks` (resized to the camera count); returns the posed hand.
+    pub fn render(
+        &mut self,
+        model: &HandModel,
+        pose: &HandPose,
+        masks: &mut Vec<Mask>,
+    ) -> &PosedHand {
+        if let Some(p) = &mut self.posed {
+            model.pose_into(pose, self.level, p);
+        } else {
+            self.posed = Some(model.pose(pose, self.level));
+        }
+        let posed = self.posed.as_ref().expect("posed above");
+        masks.resize_with(self.cameras.len(), || Mask::new(0, 0));
+        for (cam, mask) in self.cameras.iter().zip(masks.iter_mut()) {
+            self.renderer
+                .render(cam, &posed.surface, &self.triangles, mask);
+        }
+        posed
+    }
+
+    pub fn triangles(&self) -> &[[u32; 3]] {
+        &self.triangles
+    }
+}

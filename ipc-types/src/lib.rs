@@ -1,0 +1,1 @@
+//! Message layouts for the rig's processes (issue 5).

@@ -1,0 +1,77 @@
+//! `handclay`: the one command-line tool of the project.
+
+mod bench_geometry;
+mod calibrate;
+mod inputs;
+mod meshes;
+mod preview;
+mod sim;
+
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(name = "handclay", version, about = "Multi-camera hand pose estimation and virtual clay", long_about = None)]
+struct Cli {
+    /// Log filter (tracing env-filter syntax), e.g. `debug` or `handclay=trace`; or set RUST_LOG.
+    #[arg(long, global = true, default_value = "info")]
+    log: String,
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Catmull–Clark subdivision of a closed quad mesh (OBJ in, OBJ out).
+    Subdivide(meshes::SubdivideArgs),
+    /// The hand model: export a posed surface, list its joints.
+    #[command(subcommand)]
+    Hand(meshes::HandCmd),
+    /// DLT calibration of one camera from 3-D ↔ 2-D correspondences (CSV: X,Y,Z,u,v).
+    Calibrate(calibrate::CalibrateArgs),
+    /// Render a pose through a simulated rig: silhouettes as PNG and a ground-truth file.
+    Sim(sim::SimArgs),
+    /// Shipped rig files: list them, or write them out.
+    #[command(subcommand)]
+    Rigs(sim::RigsCmd),
+    /// Benchmarks.
+    #[command(subcommand)]
+    Bench(BenchCmd),
+}
+
+#[derive(Subcommand)]
+enum BenchCmd {
+    /// Posing (sparse mat-vec vs rebuilding the subdivision) and silhouette rendering speed.
+    Geometry(bench_geometry::Args),
+}
+
+fn main() {
+    // Die quietly on a closed pipe (`handclay … | head`) instead of panicking in println!.
+    // SAFETY: restoring the default disposition of a signal before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+    let cli = Cli::parse();
+    let filter = std::env::var("RUST_LOG").unwrap_or(cli.log.clone());
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_new(&filter).unwrap_or_else(|_| "info".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    if let Err(e) = run(cli.cmd) {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn run(cmd: Cmd) -> Result<()> {
+    match cmd {
+        Cmd::Subdivide(a) => meshes::subdivide(a),
+        Cmd::Hand(c) => meshes::hand(c),
+        Cmd::Calibrate(a) => calibrate::run(a),
+        Cmd::Sim(a) => sim::run(a),
+        Cmd::Rigs(c) => sim::rigs(c),
+        Cmd::Bench(BenchCmd::Geometry(a)) => bench_geometry::run(a),
+    }
+}
