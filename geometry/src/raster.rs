@@ -58,22 +58,22 @@ fn clip_near(tri: [[f64; 3]; 3], mut emit: impl FnMut([[f64; 3]; 3])) {
     }
 }
 
+/// Signed area of a screen triangle: negative when it faces the camera (counter-clockwise seen
+/// from outside appears clockwise with v pointing down).
+#[inline]
+fn signed_area(t: &[[f64; 3]; 3]) -> f64 {
+    (t[1][0] - t[0][0]) * (t[2][1] - t[0][1]) - (t[1][1] - t[0][1]) * (t[2][0] - t[0][0])
+}
+
 /// Calls `span(j, i0, i1)` for each row j of pixels whose centres lie in the closed triangle,
 /// i0..=i1 clipped to the image.
 #[inline]
 fn scan_triangle(t: [[f64; 3]; 3], w: u32, h: u32, mut span: impl FnMut(u32, u32, u32)) {
     let (a, b, c) = (t[0], t[1], t[2]);
-    let area = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
+    let area = signed_area(&t);
     if area == 0.0 || !area.is_finite() {
         return;
     }
-    let s = area.signum();
-    // Edge functions E(x, y) = A x + B y + C, ≥ 0 inside.
-    let edge = |p: [f64; 3], q: [f64; 3]| {
-        let (ea, eb) = (-(q[1] - p[1]) * s, (q[0] - p[0]) * s);
-        (ea, eb, -(ea * p[0] + eb * p[1]))
-    };
-    let edges = [edge(a, b), edge(b, c), edge(c, a)];
     let vmin = a[1].min(b[1]).min(c[1]);
     let vmax = a[1].max(b[1]).max(c[1]);
     let j0 = (vmin - 0.5).ceil().max(0.0);
@@ -81,6 +81,13 @@ fn scan_triangle(t: [[f64; 3]; 3], w: u32, h: u32, mut span: impl FnMut(u32, u32
     if j0 > j1 {
         return;
     }
+    let s = area.signum();
+    // Edge functions E(x, y) = A x + B y + C, ≥ 0 inside; per row each gives a bound on x.
+    let edge = |p: [f64; 3], q: [f64; 3]| {
+        let (ea, eb) = (-(q[1] - p[1]) * s, (q[0] - p[0]) * s);
+        (ea, eb, -(ea * p[0] + eb * p[1]))
+    };
+    let edges = [edge(a, b), edge(b, c), edge(c, a)];
     let umin = a[0].min(b[0]).min(c[0]);
     let umax = a[0].max(b[0]).max(c[0]);
     for j in j0 as u32..=j1 as u32 {
@@ -112,37 +119,45 @@ fn scan_triangle(t: [[f64; 3]; 3], w: u32, h: u32, mut span: impl FnMut(u32, u32
 #[derive(Default)]
 pub struct SilhouetteRenderer {
     proj: Vec<[f64; 3]>,
+    screen: Vec<[f64; 3]>,
 }
 
 impl SilhouetteRenderer {
-    /// Renders the silhouette of the closed surface (`points`, `triangles`) into `mask`, which is
-    /// resized to the camera's image and cleared.
-    pub fn render(
-        &mut self,
-        cam: &Camera,
-        points: &[Point],
-        triangles: &[[u32; 3]],
-        mask: &mut Mask,
-    ) {
+    /// Renders the silhouette of the closed, outward-oriented surface (`points`, `triangles`)
+    /// into `mask`, which is resized to the camera's image and cleared.
+    ///
+    /// Only triangles facing the camera are drawn: along any ray that meets a closed surface
+    /// from outside, crossings into and out of it balance, so some crossing faces the camera and
+    /// the union of front-facing triangles is the whole silhouette (even where the skin folds
+    /// into itself). The test suite checks this against a renderer that draws everything.
+    pub fn render(&mut self, cam: &Camera, points: &[Point], triangles: &[[u32; 3]], mask: &mut Mask) {
         mask.width = cam.width;
         mask.height = cam.height;
         mask.data.clear();
         mask.data.resize((cam.width * cam.height) as usize, 0);
         project_all(cam, points, &mut self.proj);
+        self.screen.clear();
+        self.screen.extend(self.proj.iter().map(|h| [h[0] / h[2], h[1] / h[2], h[2]]));
         let (w, h) = (cam.width, cam.height);
         let data = &mut mask.data;
+        let mut fill = |j: u32, i0: u32, i1: u32| {
+            let row = (j * w) as usize;
+            data[row + i0 as usize..=row + i1 as usize].fill(255);
+        };
         for t in triangles {
-            let tri = [
-                self.proj[t[0] as usize],
-                self.proj[t[1] as usize],
-                self.proj[t[2] as usize],
-            ];
-            clip_near(tri, |s| {
-                scan_triangle(s, w, h, |j, i0, i1| {
-                    let row = (j * w) as usize;
-                    data[row + i0 as usize..=row + i1 as usize].fill(255);
-                })
-            });
+            let (a, b, c) = (t[0] as usize, t[1] as usize, t[2] as usize);
+            if self.proj[a][2] >= NEAR && self.proj[b][2] >= NEAR && self.proj[c][2] >= NEAR {
+                let tri = [self.screen[a], self.screen[b], self.screen[c]];
+                if signed_area(&tri) < 0.0 {
+                    scan_triangle(tri, w, h, &mut fill);
+                }
+            } else {
+                clip_near([self.proj[a], self.proj[b], self.proj[c]], |s| {
+                    if signed_area(&s) < 0.0 {
+                        scan_triangle(s, w, h, &mut fill);
+                    }
+                });
+            }
         }
     }
 }
@@ -200,7 +215,7 @@ impl ShadedView {
             let img = &mut self.image.data;
             clip_near(tri, |s| {
                 let (a, b, cc) = (s[0], s[1], s[2]);
-                let area = (b[0] - a[0]) * (cc[1] - a[1]) - (b[1] - a[1]) * (cc[0] - a[0]);
+                let area = signed_area(&s);
                 if area == 0.0 {
                     return;
                 }

@@ -6,6 +6,7 @@ mod inputs;
 mod meshes;
 mod preview;
 mod sim;
+mod timing;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
