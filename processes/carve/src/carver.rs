@@ -1,0 +1,357 @@
+//! The carver: octree traversal with per-view "inside" inheritance, the four Table 3.4 variants,
+//! and the unknown-outside option (§6.4.1).
+
+use crate::halfmap::{HalfMap, GRAY, IN, IN_PART, OUT, UNSEEN};
+use crate::octree::{Color, Leaf, Octree};
+use crate::projection::{Projector, Rect};
+use crate::table::ProjectionTable;
+use crate::{CarveError, MAX_LEVEL};
+use handclay_geometry::camera::Camera;
+use handclay_geometry::image::Mask;
+
+/// Views per rig (per-view state is kept in u64 bit masks).
+pub const MAX_VIEWS: usize = 64;
+
+/// The four variants of the thesis's Table 3.4. All give identical octrees.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Variant {
+    /// Rectangles projected on the fly, tested by scanning their pixels.
+    Plain,
+    /// Projected on the fly, tested in O(1) with the half distance maps.
+    Maps,
+    /// Read from the projection table, tested by scanning.
+    Tables,
+    /// Table and maps.
+    MapsTables,
+}
+
+impl Variant {
+    pub const ALL: [Variant; 4] = [
+        Variant::Plain,
+        Variant::Maps,
+        Variant::Tables,
+        Variant::MapsTables,
+    ];
+    pub fn uses_maps(self) -> bool {
+        matches!(self, Variant::Maps | Variant::MapsTables)
+    }
+    pub fn uses_tables(self) -> bool {
+        matches!(self, Variant::Tables | Variant::MapsTables)
+    }
+    pub fn name(self) -> &'static str {
+        match self {
+            Variant::Plain => "no speed-up",
+            Variant::Maps => "maps only",
+            Variant::Tables => "tables only",
+            Variant::MapsTables => "maps + tables",
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct CarveConfig {
+    /// Centre of the root cube (mm).
+    pub centre: [f64; 3],
+    /// Side of the root cube (mm); 512 makes level 9 cells 1 mm.
+    pub side: f64,
+    /// Finest level, 0..=10.
+    pub level: u8,
+    pub variant: Variant,
+    /// §6.4.1: space projecting outside an image (or behind its camera) is unknown in that view
+    /// instead of empty. A cell is then BLACK when no view carves it, every view that sees part
+    /// of it sees it inside, and at least one view sees it whole; WHITE when some view sees it
+    /// outside or no view sees any of it.
+    pub unknown_outside: bool,
+    /// Memory budget of the projection table (bytes); beyond it pages are projected on the fly.
+    pub table_budget_bytes: usize,
+}
+
+impl Default for CarveConfig {
+    fn default() -> Self {
+        CarveConfig {
+            centre: [0.0; 3],
+            side: 512.0,
+            level: 8,
+            variant: Variant::Maps,
+            unknown_outside: false,
+            table_budget_bytes: 256 << 20,
+        }
+    }
+}
+
+impl CarveConfig {
+    /// Minimum corner of the root cube.
+    pub fn origin(&self) -> [f64; 3] {
+        self.centre.map(|c| c - self.side / 2.0)
+    }
+}
+
+/// Counters of one carve.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct CarveStats {
+    /// Octants classified (8 per GRAY octant split).
+    pub tested: u64,
+    pub black: u64,
+    pub gray: u64,
+}
+
+pub struct Carver {
+    cfg: CarveConfig,
+    cameras: Vec<Camera>,
+    proj: Projector,
+    /// The root cube as child 0 of a cube twice its size, to classify the root itself.
+    root_proj: Projector,
+    views: Vec<HalfMap>,
+    has_silhouettes: bool,
+    table: ProjectionTable,
+    scratch: Vec<Vec<Rect>>,
+    stats: CarveStats,
+}
+
+impl Carver {
+    pub fn new(cameras: &[Camera], cfg: CarveConfig) -> Result<Self, CarveError> {
+        if cameras.is_empty() {
+            return Err(CarveError::EmptyRig);
+        }
+        if cameras.len() > MAX_VIEWS {
+            return Err(CarveError::TooManyCameras(cameras.len()));
+        }
+        for (index, c) in cameras.iter().enumerate() {
+            if !c.p.iter().all(|v| v.is_finite()) {
+                return Err(CarveError::NotFiniteCamera {
+                    index,
+                    name: c.name.clone(),
+                });
+            }
+            if c.width == 0 || c.height == 0 || c.width > 16000 || c.height > 16000 {
+                return Err(CarveError::BadImageSize {
+                    index,
+                    name: c.name.clone(),
+                    width: c.width,
+                    height: c.height,
+                });
+            }
+        }
+        if cfg.level > MAX_LEVEL {
+            return Err(CarveError::Level(cfg.level));
+        }
+        if !(cfg.side.is_finite() && cfg.side > 0.0 && cfg.centre.iter().all(|c| c.is_finite())) {
+            return Err(CarveError::BadRoot {
+                side: cfg.side,
+                centre: cfg.centre,
+            });
+        }
+        let n = cameras.len();
+        Ok(Carver {
+            proj: Projector::new(cameras, cfg.origin(), cfg.side),
+            root_proj: Projector::new(cameras, cfg.origin(), cfg.side * 2.0),
+            views: vec![HalfMap::default(); n],
+            has_silhouettes: false,
+            table: ProjectionTable::new(n, cfg.table_budget_bytes),
+            scratch: vec![vec![Rect::default(); 8 * n]; MAX_LEVEL as usize + 1],
+            stats: CarveStats::default(),
+            cameras: cameras.to_vec(),
+            cfg,
+        })
+    }
+
+    pub fn config(&self) -> &CarveConfig {
+        &self.cfg
+    }
+
+    pub fn cameras(&self) -> &[Camera] {
+        &self.cameras
+    }
+
+    /// Changes the finest level (the table and maps stay valid).
+    pub fn set_level(&mut self, level: u8) -> Result<(), CarveError> {
+        if level > MAX_LEVEL {
+            return Err(CarveError::Level(level));
+        }
+        self.cfg.level = level;
+        Ok(())
+    }
+
+    pub fn table(&self) -> &ProjectionTable {
+        &self.table
+    }
+
+    /// Fills the projection table down to the configured level (within its budget), as the
+    /// thesis precomputed it; returns false if the budget ran out.
+    pub fn prebuild_table(&mut self) -> bool {
+        self.table.prebuild(&self.proj, self.cfg.level as u32)
+    }
+
+    /// The prepared silhouettes (bounding boxes, half distance maps).
+    pub fn half_maps(&self) -> &[HalfMap] {
+        &self.views
+    }
+
+    /// Checks the masks against the rig and prepares them: bounding boxes, and the half
+    /// distance maps (map variants) or the box pixels (scan variants). This is the "map
+    /// building" part of a carve.
+    pub fn set_silhouettes(&mut self, masks: &[Mask]) -> Result<(), CarveError> {
+        if masks.len() != self.cameras.len() {
+            return Err(CarveError::MaskCount {
+                expected: self.cameras.len(),
+                got: masks.len(),
+            });
+        }
+        for (index, (m, c)) in masks.iter().zip(&self.cameras).enumerate() {
+            if m.width != c.width || m.height != c.height {
+                return Err(CarveError::MaskSize {
+                    index,
+                    name: c.name.clone(),
+                    got_w: m.width,
+                    got_h: m.height,
+                    want_w: c.width,
+                    want_h: c.height,
+                });
+            }
+            let want = m.width as usize * m.height as usize;
+            if m.data.len() != want {
+                return Err(CarveError::MaskData {
+                    index,
+                    width: m.width,
+                    height: m.height,
+                    got: m.data.len(),
+                    want,
+                });
+            }
+        }
+        let maps = self.cfg.variant.uses_maps();
+        for (h, m) in self.views.iter_mut().zip(masks) {
+            h.rebuild(m, maps, !maps);
+        }
+        self.has_silhouettes = true;
+        Ok(())
+    }
+
+    /// Carves the prepared silhouettes into `out` (its buffers are reused).
+    pub fn carve_into(&mut self, out: &mut Octree) -> Result<CarveStats, CarveError> {
+        if !self.has_silhouettes {
+            return Err(CarveError::NoSilhouettes);
+        }
+        self.stats = CarveStats::default();
+        out.origin = self.cfg.origin();
+        out.side = self.cfg.side;
+        out.level = self.cfg.level;
+        out.unknown_outside = self.cfg.unknown_outside;
+        out.leaves.clear();
+        let n = self.proj.n_views;
+        let mut rects = std::mem::take(&mut self.scratch[0]);
+        self.root_proj.children(0, 0, 0, 0, &mut rects);
+        let (color, inm, unm) = self.classify(&rects[..n], 0, 0);
+        self.scratch[0] = rects;
+        self.stats.tested = 1;
+        match color {
+            Color::White => {}
+            Color::Black => self.leaf(out, 0, 0, 0, 0, Color::Black),
+            Color::Gray if self.cfg.level == 0 => self.leaf(out, 0, 0, 0, 0, Color::Gray),
+            Color::Gray => self.visit(0, 0, 0, 0, inm, unm, out),
+        }
+        Ok(self.stats)
+    }
+
+    /// Prepares `masks` and carves them.
+    pub fn carve(&mut self, masks: &[Mask]) -> Result<Octree, CarveError> {
+        self.set_silhouettes(masks)?;
+        let mut o = Octree::default();
+        self.carve_into(&mut o)?;
+        Ok(o)
+    }
+
+    pub fn last_stats(&self) -> CarveStats {
+        self.stats
+    }
+
+    #[inline]
+    fn leaf(&mut self, out: &mut Octree, level: u32, x: u32, y: u32, z: u32, c: Color) {
+        if c == Color::Black {
+            self.stats.black += 1;
+        } else {
+            self.stats.gray += 1;
+        }
+        out.leaves.push(Leaf {
+            x: x as u16,
+            y: y as u16,
+            z: z as u16,
+            level: level as u8,
+            color: c as u8,
+        });
+    }
+
+    /// Combines the views' classes of one octant. `inm`: views known inside (inherited),
+    /// `unm`: views known unseen; returns the color and the updated masks.
+    #[inline]
+    fn classify(&self, rects: &[Rect], mut inm: u64, mut unm: u64) -> (Color, u64, u64) {
+        let n = rects.len();
+        let all = if n == 64 { u64::MAX } else { (1u64 << n) - 1 };
+        let mut todo = all & !(inm | unm);
+        let (mut gray, mut part) = (false, false);
+        let unknown = self.cfg.unknown_outside;
+        let maps = self.cfg.variant.uses_maps();
+        while todo != 0 {
+            let v = todo.trailing_zeros() as usize;
+            todo &= todo - 1;
+            match self.views[v].classify(rects[v], unknown, maps) {
+                OUT => return (Color::White, inm, unm),
+                GRAY => gray = true,
+                IN => inm |= 1 << v,
+                IN_PART => part = true,
+                UNSEEN => unm |= 1 << v,
+                _ => unreachable!("classify returns one of five classes"),
+            }
+        }
+        let color = if !gray && !part && inm != 0 {
+            Color::Black
+        } else if unm == all {
+            Color::White
+        } else {
+            Color::Gray
+        };
+        (color, inm, unm)
+    }
+
+    /// Classifies the 8 children of GRAY octant (`level`; ix, iy, iz) and recurses.
+    #[allow(clippy::too_many_arguments)]
+    fn visit(
+        &mut self,
+        level: u32,
+        ix: u32,
+        iy: u32,
+        iz: u32,
+        inm: u64,
+        unm: u64,
+        out: &mut Octree,
+    ) {
+        let n = self.proj.n_views;
+        let l = level as usize;
+        let mut rects = std::mem::take(&mut self.scratch[l]);
+        let from_table = self.cfg.variant.uses_tables()
+            && match self.table.children(&self.proj, level, ix, iy, iz) {
+                Some(s) => {
+                    rects.copy_from_slice(s);
+                    true
+                }
+                None => false,
+            };
+        if !from_table {
+            self.proj.children(level, ix, iy, iz, &mut rects);
+        }
+        let child_level = level + 1;
+        let last = child_level == self.cfg.level as u32;
+        self.stats.tested += 8;
+        for k in 0..8u32 {
+            let (cx, cy, cz) = (2 * ix + (k & 1), 2 * iy + ((k >> 1) & 1), 2 * iz + (k >> 2));
+            let r = &rects[k as usize * n..(k as usize + 1) * n];
+            match self.classify(r, inm, unm) {
+                (Color::White, ..) => {}
+                (Color::Black, ..) => self.leaf(out, child_level, cx, cy, cz, Color::Black),
+                (Color::Gray, ..) if last => self.leaf(out, child_level, cx, cy, cz, Color::Gray),
+                (Color::Gray, ci, cu) => self.visit(child_level, cx, cy, cz, ci, cu, out),
+            }
+        }
+        self.scratch[l] = rects;
+    }
+}

@@ -1,0 +1,157 @@
+//! The carved octree as a flat list of leaf records, and its byte layout.
+//!
+//! Byte layout (all little-endian), as written by `handclay carve --out`:
+//! ```text
+//! offset size  field
+//!  0      8    magic  b"HCOCTRE1"
+//!  8      4    u32    level L (finest level; root = 0)
+//! 12      4    u32    flags: bit 0 = unknown-outside mode
+//! 16     24    f64×3  origin: minimum corner of the root cube (mm, world frame)
+//! 40      8    f64    side of the root cube (mm)
+//! 48      8    u64    n, number of leaves
+//! 56    8·n    leaves: u16 x, u16 y, u16 z, u8 level, u8 color
+//! ```
+//! A leaf at level l with integer coordinates (x, y, z) covers
+//! origin + [x, x+1) × [y, y+1) × [z, z+1) · side / 2^l. Color 2 = BLACK (inside in every view),
+//! 1 = GRAY (undecided at the final level, so l = L). WHITE space has no leaves. Leaves are in
+//! depth-first order, children ordered dx + 2·dy + 4·dz.
+
+use crate::CarveError;
+
+pub const OCTREE_MAGIC: &[u8; 8] = b"HCOCTRE1";
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[repr(u8)]
+pub enum Color {
+    White = 0,
+    Gray = 1,
+    Black = 2,
+}
+
+/// One leaf: 8 bytes, no padding, pointer-free.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
+#[repr(C)]
+pub struct Leaf {
+    pub x: u16,
+    pub y: u16,
+    pub z: u16,
+    pub level: u8,
+    /// [`Color`] as u8: 2 BLACK, 1 GRAY.
+    pub color: u8,
+}
+
+impl Leaf {
+    pub fn is_black(&self) -> bool {
+        self.color == Color::Black as u8
+    }
+}
+
+/// The carved octree.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct Octree {
+    /// Minimum corner of the root cube (mm).
+    pub origin: [f64; 3],
+    /// Side of the root cube (mm).
+    pub side: f64,
+    /// Finest level.
+    pub level: u8,
+    pub unknown_outside: bool,
+    pub leaves: Vec<Leaf>,
+}
+
+impl Octree {
+    /// Side of a finest cell (mm).
+    pub fn cell(&self) -> f64 {
+        self.side / (1u64 << self.level) as f64
+    }
+
+    pub fn black_leaves(&self) -> usize {
+        self.leaves.iter().filter(|l| l.is_black()).count()
+    }
+
+    pub fn gray_leaves(&self) -> usize {
+        self.leaves.len() - self.black_leaves()
+    }
+
+    /// Volume (mm³) of the inner (BLACK) and outer (BLACK + GRAY) model.
+    pub fn volumes(&self) -> (f64, f64) {
+        let (mut inner, mut outer) = (0.0, 0.0);
+        for l in &self.leaves {
+            let s = self.side / (1u64 << l.level) as f64;
+            let v = s * s * s;
+            outer += v;
+            if l.is_black() {
+                inner += v;
+            }
+        }
+        (inner, outer)
+    }
+
+    /// The layout documented in the module comment.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let mut b = Vec::with_capacity(56 + 8 * self.leaves.len());
+        b.extend_from_slice(OCTREE_MAGIC);
+        b.extend_from_slice(&(self.level as u32).to_le_bytes());
+        b.extend_from_slice(&(self.unknown_outside as u32).to_le_bytes());
+        for o in self.origin {
+            b.extend_from_slice(&o.to_le_bytes());
+        }
+        b.extend_from_slice(&self.side.to_le_bytes());
+        b.extend_from_slice(&(self.leaves.len() as u64).to_le_bytes());
+        for l in &self.leaves {
+            b.extend_from_slice(&l.x.to_le_bytes());
+            b.extend_from_slice(&l.y.to_le_bytes());
+            b.extend_from_slice(&l.z.to_le_bytes());
+            b.push(l.level);
+            b.push(l.color);
+        }
+        b
+    }
+
+    pub fn from_bytes(b: &[u8]) -> Result<Octree, CarveError> {
+        let bad = |m: &str| CarveError::Format(m.to_string());
+        if b.len() < 56 || &b[0..8] != OCTREE_MAGIC {
+            return Err(bad("not a handclay octree (magic HCOCTRE1)"));
+        }
+        let u32_at = |o: usize| u32::from_le_bytes(b[o..o + 4].try_into().unwrap());
+        let f64_at = |o: usize| f64::from_le_bytes(b[o..o + 8].try_into().unwrap());
+        let level = u32_at(8);
+        if level > crate::MAX_LEVEL as u32 {
+            return Err(bad("level out of range"));
+        }
+        let flags = u32_at(12);
+        let origin = [f64_at(16), f64_at(24), f64_at(32)];
+        let side = f64_at(40);
+        let n = u64::from_le_bytes(b[48..56].try_into().unwrap());
+        if (b.len() as u64 - 56) / 8 != n || (b.len() - 56) % 8 != 0 {
+            return Err(bad("length does not match the leaf count"));
+        }
+        let mut leaves = Vec::with_capacity(n as usize);
+        for c in b[56..].chunks_exact(8) {
+            let l = Leaf {
+                x: u16::from_le_bytes([c[0], c[1]]),
+                y: u16::from_le_bytes([c[2], c[3]]),
+                z: u16::from_le_bytes([c[4], c[5]]),
+                level: c[6],
+                color: c[7],
+            };
+            let lim = 1u32 << l.level.min(16);
+            if l.level as u32 > level
+                || !(1..=2).contains(&l.color)
+                || l.x as u32 >= lim
+                || l.y as u32 >= lim
+                || l.z as u32 >= lim
+            {
+                return Err(bad("leaf out of range"));
+            }
+            leaves.push(l);
+        }
+        Ok(Octree {
+            origin,
+            side,
+            level: level as u8,
+            unknown_outside: flags & 1 != 0,
+            leaves,
+        })
+    }
+}
