@@ -172,6 +172,11 @@ impl Carver {
         Ok(())
     }
 
+    /// The rig's projection for this root cube.
+    pub fn projector(&self) -> &Projector {
+        &self.proj
+    }
+
     pub fn table(&self) -> &ProjectionTable {
         &self.table
     }

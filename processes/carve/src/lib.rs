@@ -33,7 +33,7 @@ pub use field::{DistanceField, Nearest};
 pub use grid::{VoxelModel, DEFAULT_MAX_GRID_CELLS};
 pub use halfmap::HalfMap;
 pub use octree::{Color, Leaf, Octree, OCTREE_MAGIC};
-pub use projection::Rect;
+pub use projection::{Projector, Rect};
 pub use table::ProjectionTable;
 
 /// Levels the carver accepts (root = level 0; level 10 = 0.5 mm cells in a 512 mm cube).
@@ -88,4 +88,3 @@ pub enum CarveError {
     #[error("octree bytes: {0}")]
     Format(String),
 }
-

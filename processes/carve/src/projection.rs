@@ -124,10 +124,159 @@ impl Projector {
         children_impl(self, level, ix, iy, iz, out)
     }
 
+    /// The portable body, whatever the CPU (for tests comparing it with the AVX2 path).
+    pub fn children_portable(&self, level: u32, ix: u32, iy: u32, iz: u32, out: &mut [Rect]) {
+        children_impl(self, level, ix, iy, iz, out)
+    }
+
+    /// AVX2 version of [`children_impl`]: the same operations in the same order (no FMA), so
+    /// bitwise the same results.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn children_avx(&self, level: u32, ix: u32, iy: u32, iz: u32, out: &mut [Rect]) {
-        children_impl(self, level, ix, iy, iz, out)
+        use std::arch::x86_64::*;
+        use std::mem::MaybeUninit;
+        let n = self.n_views;
+        assert!(out.len() >= 8 * n);
+        let step = self.step(level);
+        let hs = _mm256_set1_pd(step * 0.5);
+        let base = [
+            _mm256_set1_pd(self.origin[0] + ix as f64 * step),
+            _mm256_set1_pd(self.origin[1] + iy as f64 * step),
+            _mm256_set1_pd(self.origin[2] + iz as f64 * step),
+        ];
+        let min_depth = _mm256_set1_pd(MIN_DEPTH);
+        let one = _mm256_set1_pd(1.0);
+        let (lo_c, hi_c) = (_mm256_set1_pd(-PX_CLAMP), _mm256_set1_pd(PX_CLAMP));
+        let (eps, off) = (_mm256_set1_pd(EPS_PX), _mm256_set1_pd(32768.0));
+        let off_i = _mm_set1_epi32(32768);
+        let ld = |a: &[f64; LANES]| _mm256_loadu_pd(a.as_ptr());
+        for (g, col) in self.groups.iter().enumerate() {
+            let mut h0 = [_mm256_setzero_pd(); 3];
+            let mut d = [[_mm256_setzero_pd(); 3]; 3];
+            for row in 0..3 {
+                h0[row] = _mm256_add_pd(
+                    _mm256_add_pd(
+                        _mm256_add_pd(
+                            _mm256_mul_pd(ld(&col[0][row]), base[0]),
+                            _mm256_mul_pd(ld(&col[1][row]), base[1]),
+                        ),
+                        _mm256_mul_pd(ld(&col[2][row]), base[2]),
+                    ),
+                    ld(&col[3][row]),
+                );
+                for c in 0..3 {
+                    d[c][row] = _mm256_mul_pd(ld(&col[c][row]), hs);
+                }
+            }
+            let mut bad = 0u128; // 4 bits (lanes) per lattice point
+                                 // x-pairs of each lattice row: [min u, max u, min v, max v], index (c*3+b)*2+a.
+            let mut ux: [MaybeUninit<[__m256d; 4]>; 18] = [MaybeUninit::uninit(); 18];
+            for c in 0..3 {
+                for b in 0..3 {
+                    let mut pu = [_mm256_setzero_pd(); 3];
+                    let mut pv = [_mm256_setzero_pd(); 3];
+                    for a in 0..3 {
+                        let p = a + 3 * b + 9 * c;
+                        let (fa, fb, fc) = (
+                            _mm256_set1_pd(a as f64),
+                            _mm256_set1_pd(b as f64),
+                            _mm256_set1_pd(c as f64),
+                        );
+                        let comp = |row: usize| {
+                            _mm256_add_pd(
+                                _mm256_add_pd(
+                                    _mm256_add_pd(h0[row], _mm256_mul_pd(fa, d[0][row])),
+                                    _mm256_mul_pd(fb, d[1][row]),
+                                ),
+                                _mm256_mul_pd(fc, d[2][row]),
+                            )
+                        };
+                        let (hx, hy, hz) = (comp(0), comp(1), comp(2));
+                        let behind = _mm256_cmp_pd(hz, min_depth, _CMP_LE_OQ);
+                        let hz = _mm256_blendv_pd(hz, min_depth, behind);
+                        let inv = _mm256_div_pd(one, hz);
+                        pu[a] = _mm256_mul_pd(hx, inv);
+                        pv[a] = _mm256_mul_pd(hy, inv);
+                        bad |= (_mm256_movemask_pd(behind) as u128) << (4 * p);
+                    }
+                    for a in 0..2 {
+                        // Same comparisons as vmin/vmax: b < a ? b : a.
+                        ux[(c * 3 + b) * 2 + a].write([
+                            _mm256_min_pd(pu[a + 1], pu[a]),
+                            _mm256_max_pd(pu[a + 1], pu[a]),
+                            _mm256_min_pd(pv[a + 1], pv[a]),
+                            _mm256_max_pd(pv[a + 1], pv[a]),
+                        ]);
+                    }
+                }
+            }
+            let ux: [[__m256d; 4]; 18] = std::mem::transmute(ux);
+            let mut uy = [[_mm256_setzero_pd(); 4]; 12];
+            for c in 0..3 {
+                for b in 0..2 {
+                    for a in 0..2 {
+                        let (p, q) = ((c * 3 + b) * 2 + a, (c * 3 + b + 1) * 2 + a);
+                        uy[(c * 2 + b) * 2 + a] = [
+                            _mm256_min_pd(ux[q][0], ux[p][0]),
+                            _mm256_max_pd(ux[q][1], ux[p][1]),
+                            _mm256_min_pd(ux[q][2], ux[p][2]),
+                            _mm256_max_pd(ux[q][3], ux[p][3]),
+                        ];
+                    }
+                }
+            }
+            let to_px = |x: __m256d| {
+                let c = _mm256_max_pd(_mm256_min_pd(x, hi_c), lo_c);
+                _mm_sub_epi32(_mm256_cvttpd_epi32(_mm256_add_pd(c, off)), off_i)
+            };
+            for k in 0..8 {
+                let (dx, dy, dz) = (k & 1, (k >> 1) & 1, (k >> 2) & 1);
+                let p = (dz * 2 + dy) * 2 + dx;
+                let q = ((dz + 1) * 2 + dy) * 2 + dx;
+                let i0 = to_px(_mm256_sub_pd(_mm256_min_pd(uy[q][0], uy[p][0]), eps));
+                let i1 = to_px(_mm256_add_pd(_mm256_max_pd(uy[q][1], uy[p][1]), eps));
+                let j0 = to_px(_mm256_sub_pd(_mm256_min_pd(uy[q][2], uy[p][2]), eps));
+                let j1 = to_px(_mm256_add_pd(_mm256_max_pd(uy[q][3], uy[p][3]), eps));
+                let a = _mm_packs_epi32(i0, i1);
+                let b = _mm_packs_epi32(j0, j1);
+                let lo = _mm_unpacklo_epi16(a, b); // (i0, j0) per lane
+                let hi = _mm_unpackhi_epi16(a, b); // (i1, j1) per lane
+                let mut rects = [Rect::default(); LANES];
+                let r = rects.as_mut_ptr() as *mut __m128i;
+                _mm_storeu_si128(r, _mm_unpacklo_epi32(lo, hi));
+                _mm_storeu_si128(r.add(1), _mm_unpackhi_epi32(lo, hi));
+                let corners = CHILD_CORNERS[k];
+                for (l, rect) in rects.iter_mut().enumerate() {
+                    let view = g * LANES + l;
+                    if view >= n {
+                        break;
+                    }
+                    let mut bl = 0u32;
+                    if bad != 0 {
+                        let mut m = corners;
+                        while m != 0 {
+                            let p = m.trailing_zeros();
+                            m &= m - 1;
+                            bl |= (((bad >> (4 * p + l as u32)) & 1) as u32) << p;
+                        }
+                    }
+                    out[k * n + view] = if bl == 0 {
+                        *rect
+                    } else if bl == corners {
+                        Rect {
+                            i0: Rect::BEHIND_ALL,
+                            ..Rect::default()
+                        }
+                    } else {
+                        Rect {
+                            i0: Rect::BEHIND_PART,
+                            ..Rect::default()
+                        }
+                    };
+                }
+            }
+        }
     }
 }
 

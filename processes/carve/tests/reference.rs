@@ -99,7 +99,10 @@ fn check_against_dense(rig: &str, pose: &str, level: u8, offset: [f64; 3]) -> (u
 #[test]
 fn thesis4_against_dense_reference() {
     let (a, b) = check_against_dense("thesis4", "Pose-H", 7, [0.0; 3]);
-    assert!(b as f64 > 0.2 * a as f64, "inner model suspiciously small: {b} of {a}");
+    assert!(
+        b as f64 > 0.2 * a as f64,
+        "inner model suspiciously small: {b} of {a}"
+    );
     check_against_dense("thesis4", "Pose-G", 6, [3.3, -1.7, 2.9]);
 }
 

@@ -1,7 +1,9 @@
 //! `handclay`: the one command-line tool of the project.
 
+mod bench_carve;
 mod bench_geometry;
 mod calibrate;
+mod carve;
 mod inputs;
 mod meshes;
 mod preview;
@@ -35,6 +37,8 @@ enum Cmd {
     /// Shipped rig files: list them, or write them out.
     #[command(subcommand)]
     Rigs(sim::RigsCmd),
+    /// Octree shape-from-silhouette from PNG silhouettes (thesis §3.3).
+    Carve(carve::CarveArgs),
     /// Benchmarks.
     #[command(subcommand)]
     Bench(BenchCmd),
@@ -42,6 +46,8 @@ enum Cmd {
 
 #[derive(Subcommand)]
 enum BenchCmd {
+    /// Carving: the thesis's Table 3.4 (four variants, levels 6-9), map, table and field costs.
+    Carve(bench_carve::Args),
     /// Posing (sparse mat-vec vs rebuilding the subdivision) and silhouette rendering speed.
     Geometry(bench_geometry::Args),
 }
@@ -73,6 +79,8 @@ fn run(cmd: Cmd) -> Result<()> {
         Cmd::Calibrate(a) => calibrate::run(a),
         Cmd::Sim(a) => sim::run(a),
         Cmd::Rigs(c) => sim::rigs(c),
+        Cmd::Carve(a) => carve::run(a),
+        Cmd::Bench(BenchCmd::Carve(a)) => bench_carve::run(a),
         Cmd::Bench(BenchCmd::Geometry(a)) => bench_geometry::run(a),
     }
 }
