@@ -6,8 +6,15 @@
 //!   cell, so the direction points at the model; the distance is exact to that cell).
 //! - inner: over the inner model's bounding box plus one cell; sites are the non-inner cells.
 //!
-//! Distances are measured from the query point to the nearest site cell's box, so they vary
-//! continuously inside a cell and are 0 in the model.
+//! To keep the build near a millisecond the transforms run on a coarser grid (`stride` finest
+//! cells per field cell, chosen so the outer grid has at most [`FIELD_CELL_BUDGET`] cells; a
+//! field cell is a site when any finest cell in it is). Queries are exact near the model: the
+//! 26 finest neighbours of the query's cell are looked at first; only beyond them the coarse
+//! field answers, with an error below one field cell. Distances are measured from the query
+//! point to the site cell's box, so they vary continuously and are 0 in the model.
+
+// Lane- and pixel-indexed loops are written out on purpose: they vectorise.
+#![allow(clippy::needless_range_loop)]
 
 use crate::grid::VoxelModel;
 use handclay_geometry::Point;
@@ -27,10 +34,15 @@ impl Nearest {
     };
 }
 
+/// Largest outer transform grid (cells); the stride grows until the grid fits.
+pub const FIELD_CELL_BUDGET: usize = 40_000;
+
 /// Nearest-site grid.
 #[derive(Clone, Debug, Default)]
 struct SiteGrid {
-    /// Absolute finest-level cell of index 0.
+    /// Finest cells per grid cell along each axis.
+    stride: i64,
+    /// Absolute cell (in grid cells, i.e. finest cell / stride) of index 0.
     lo: [i64; 3],
     dims: [usize; 3],
     /// Linear index (x fastest) of the nearest site per cell; u32::MAX when there is none.
@@ -40,8 +52,10 @@ struct SiteGrid {
 const NONE: u32 = u32::MAX;
 
 impl SiteGrid {
+    /// Index of the grid cell holding finest cell `c`, clamped into the grid.
     #[inline]
     fn clamp_index(&self, c: [i64; 3]) -> usize {
+        let c = c.map(|v| v.div_euclid(self.stride));
         let x = (c[0] - self.lo[0]).clamp(0, self.dims[0] as i64 - 1) as usize;
         let y = (c[1] - self.lo[1]).clamp(0, self.dims[1] as i64 - 1) as usize;
         let z = (c[2] - self.lo[2]).clamp(0, self.dims[2] as i64 - 1) as usize;
@@ -136,12 +150,7 @@ fn fh_line(f: &[f32], d: &mut [f32], arg: &mut [u16], v: &mut [usize], z: &mut [
 }
 
 /// Exact nearest-site transform over `dims` with sites where `is_site(x, y, z)`.
-fn transform(
-    dims: [usize; 3],
-    mut is_site: impl FnMut(usize, usize, usize) -> bool,
-    s: &mut Scratch,
-    site: &mut Vec<u32>,
-) {
+fn transform(dims: [usize; 3], sites: &[bool], s: &mut Scratch, site: &mut Vec<u32>) {
     let [nx, ny, nz] = dims;
     let n = nx * ny * nz;
     let at = |x: usize, y: usize, z: usize| (z * ny + y) * nx + x;
@@ -163,7 +172,7 @@ fn transform(
             let r = at(0, y, z);
             let mut last: Option<usize> = None;
             for x in 0..nx {
-                if is_site(x, y, z) {
+                if sites[r + x] {
                     last = Some(x);
                 }
                 if let Some(p) = last {
@@ -269,41 +278,98 @@ impl DistanceField {
             return;
         }
         let b = band as i64;
-        let lo = model.lo.map(|v| v as i64 - b);
-        let dims = model
-            .dims
-            .map(|d| (d as usize + 2 * band as usize).min(65535));
-        self.outer.lo = lo;
-        self.outer.dims = dims;
-        transform(
+        let flo = model.lo.map(|v| v as i64 - b);
+        let fhi = [0, 1, 2].map(|a| (model.lo[a] + model.dims[a]) as i64 + b);
+        let mut stride = 1i64;
+        let grid = |st: i64| {
+            let lo = flo.map(|v| v.div_euclid(st));
+            let hi = fhi.map(|v| (v + st - 1).div_euclid(st));
+            (lo, [0, 1, 2].map(|a| (hi[a] - lo[a]) as usize))
+        };
+        while grid(stride).1.iter().product::<usize>() > FIELD_CELL_BUDGET && stride < 64 {
+            stride *= 2;
+        }
+        let (lo, dims) = grid(stride);
+        let lv = model.octree.level as u32;
+        // Field cells touched by outer leaves, and inner (BLACK) finest cells per field cell.
+        let n: usize = dims.iter().product();
+        let mut occ = vec![false; n];
+        for l in &model.octree.leaves {
+            let sh = lv - l.level as u32;
+            let c0 = [l.x as i64, l.y as i64, l.z as i64].map(|v| v << sh);
+            let a = c0.map(|v| v.div_euclid(stride));
+            let e = c0.map(|v| (v + (1 << sh) - 1).div_euclid(stride));
+            for z in a[2]..=e[2] {
+                for y in a[1]..=e[1] {
+                    for x in a[0]..=e[0] {
+                        let i = (((z - lo[2]) as usize * dims[1]) + (y - lo[1]) as usize) * dims[0]
+                            + (x - lo[0]) as usize;
+                        occ[i] = true;
+                    }
+                }
+            }
+        }
+        self.outer = SiteGrid {
+            stride,
+            lo,
             dims,
-            |x, y, z| model.cell_outer([lo[0] + x as i64, lo[1] + y as i64, lo[2] + z as i64]),
-            &mut self.scratch,
-            &mut self.outer.site,
-        );
-        // Inner: sites are non-inner cells, over the inner cells' box plus one cell.
+            site: std::mem::take(&mut self.outer.site),
+        };
+        transform(dims, &occ, &mut self.scratch, &mut self.outer.site);
+        // Inner: sites are field cells not wholly inner, over the inner box plus one cell.
         let (mut ilo, mut ihi) = ([i64::MAX; 3], [i64::MIN; 3]);
         for l in model.octree.leaves.iter().filter(|l| l.is_black()) {
-            let s = model.octree.level as u32 - l.level as u32;
-            let c = [l.x as i64, l.y as i64, l.z as i64];
+            let sh = lv - l.level as u32;
             for a in 0..3 {
-                ilo[a] = ilo[a].min(c[a] << s);
-                ihi[a] = ihi[a].max((c[a] + 1) << s);
+                let c = [l.x, l.y, l.z][a] as i64;
+                ilo[a] = ilo[a].min((c << sh).div_euclid(stride));
+                ihi[a] = ihi[a].max((((c + 1) << sh) - 1).div_euclid(stride));
             }
         }
         if ilo[0] == i64::MAX {
             return;
         }
         let ilo = ilo.map(|v| v - 1);
-        let idims = [0, 1, 2].map(|a| (ihi[a] + 1 - ilo[a]) as usize);
-        self.inner.lo = ilo;
-        self.inner.dims = idims;
-        transform(
-            idims,
-            |x, y, z| !model.cell_inner([ilo[0] + x as i64, ilo[1] + y as i64, ilo[2] + z as i64]),
-            &mut self.scratch,
-            &mut self.inner.site,
-        );
+        let idims = [0, 1, 2].map(|a| (ihi[a] + 2 - ilo[a]) as usize);
+        let ni: usize = idims.iter().product();
+        let mut count = vec![0u32; ni];
+        for l in model.octree.leaves.iter().filter(|l| l.is_black()) {
+            let sh = lv - l.level as u32;
+            let c0 = [l.x as i64, l.y as i64, l.z as i64].map(|v| v << sh);
+            let size = 1i64 << sh;
+            let a = c0.map(|v| v.div_euclid(stride));
+            let e = c0.map(|v| (v + size - 1).div_euclid(stride));
+            for z in a[2]..=e[2] {
+                for y in a[1]..=e[1] {
+                    for x in a[0]..=e[0] {
+                        // Finest cells of the leaf inside field cell (x, y, z).
+                        let ov = |v: i64, ax: usize| {
+                            let (f0, f1) = (v * stride, v * stride + stride);
+                            (f1.min(c0[ax] + size) - f0.max(c0[ax])).max(0)
+                        };
+                        let k = (ov(x, 0) * ov(y, 1) * ov(z, 2)) as u32;
+                        let i = (((z - ilo[2]) as usize * idims[1]) + (y - ilo[1]) as usize)
+                            * idims[0]
+                            + (x - ilo[0]) as usize;
+                        count[i] += k;
+                    }
+                }
+            }
+        }
+        let full = (stride * stride * stride) as u32;
+        let sites: Vec<bool> = count.iter().map(|&c| c < full).collect();
+        self.inner = SiteGrid {
+            stride,
+            lo: ilo,
+            dims: idims,
+            site: std::mem::take(&mut self.inner.site),
+        };
+        transform(idims, &sites, &mut self.scratch, &mut self.inner.site);
+    }
+
+    /// Finest cells per transform cell.
+    pub fn stride(&self) -> i64 {
+        self.outer.stride.max(1)
     }
 
     #[inline]
@@ -316,10 +382,10 @@ impl DistanceField {
         ]
     }
 
-    /// From `p` to the closest point of absolute cell `c`'s box.
+    /// From `p` to the closest point of the box of grid cell `c` (`stride` finest cells).
     #[inline]
-    fn to_box(&self, p: &Point, c: [i64; 3]) -> Nearest {
-        let s = self.cell;
+    fn to_box(&self, p: &Point, c: [i64; 3], stride: i64) -> Nearest {
+        let s = self.cell * stride as f64;
         let mut q = *p;
         for a in 0..3 {
             let lo = self.origin[a] + c[a] as f64 * s;
@@ -337,6 +403,26 @@ impl DistanceField {
         }
     }
 
+    /// The nearest (box distance) of the 26 finest neighbours of `c` for which `pick` holds.
+    #[inline]
+    fn near(&self, p: &Point, c: [i64; 3], pick: impl Fn([i64; 3]) -> bool) -> Option<Nearest> {
+        let mut best: Option<Nearest> = None;
+        for dz in -1..=1 {
+            for dy in -1..=1 {
+                for dx in -1..=1 {
+                    let q = [c[0] + dx, c[1] + dy, c[2] + dz];
+                    if (dx, dy, dz) != (0, 0, 0) && pick(q) {
+                        let n = self.to_box(p, q, 1);
+                        if best.is_none_or(|b| n.distance < b.distance) {
+                            best = Some(n);
+                        }
+                    }
+                }
+            }
+        }
+        best
+    }
+
     /// Distance from `p` to the outer model (0 inside it) and the unit direction towards it;
     /// None when the outer model is empty.
     #[inline]
@@ -348,11 +434,14 @@ impl DistanceField {
         if model.cell_outer(c) {
             return Some(Nearest::ZERO);
         }
+        if let Some(n) = self.near(p, c, |q| model.cell_outer(q)) {
+            return Some(n);
+        }
         let s = self.outer.site[self.outer.clamp_index(c)];
         if s == NONE {
             return None;
         }
-        Some(self.to_box(p, self.outer.abs_cell(s)))
+        Some(self.to_box(p, self.outer.abs_cell(s), self.outer.stride))
     }
 
     /// How deep `p` lies inside the inner model (0 outside it) and the unit outward direction
@@ -363,11 +452,14 @@ impl DistanceField {
         if self.inner.dims[0] == 0 || !model.cell_inner(c) {
             return Nearest::ZERO;
         }
+        if let Some(n) = self.near(p, c, |q| !model.cell_inner(q)) {
+            return n;
+        }
         let s = self.inner.site[self.inner.clamp_index(c)];
         if s == NONE {
             return Nearest::ZERO;
         }
-        self.to_box(p, self.inner.abs_cell(s))
+        self.to_box(p, self.inner.abs_cell(s), self.inner.stride)
     }
 
     /// Cells of the outer and inner transform grids.

@@ -7,6 +7,9 @@
 //! background square. Everything outside the bounding box is background, so only rectangles
 //! clipped to the box are ever tested and the map is exact for them.
 
+// Lane- and pixel-indexed loops are written out on purpose: they vectorise.
+#![allow(clippy::needless_range_loop)]
+
 use crate::projection::Rect;
 use handclay_geometry::image::Mask;
 

@@ -123,7 +123,7 @@ impl Octree {
         let origin = [f64_at(16), f64_at(24), f64_at(32)];
         let side = f64_at(40);
         let n = u64::from_le_bytes(b[48..56].try_into().unwrap());
-        if (b.len() as u64 - 56) / 8 != n || (b.len() - 56) % 8 != 0 {
+        if (b.len() as u64 - 56) / 8 != n || !(b.len() - 56).is_multiple_of(8) {
             return Err(bad("length does not match the leaf count"));
         }
         let mut leaves = Vec::with_capacity(n as usize);

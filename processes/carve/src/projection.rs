@@ -4,6 +4,9 @@
 //! views at a time in SIMD-friendly lanes, by adding multiples of the projection matrix's
 //! columns (homogeneous image coordinates are affine in world coordinates).
 
+// Lane- and pixel-indexed loops are written out on purpose: they vectorise.
+#![allow(clippy::needless_range_loop)]
+
 use handclay_geometry::camera::Camera;
 
 /// Views per SIMD group: f64 × 4 fills an AVX2 register.
