@@ -54,6 +54,7 @@ pub mod embedded {
     pub const HAND: &str = include_str!("../hands/adult.toml");
     pub const THESIS_POSES: &str = include_str!("../poses/thesis.toml");
     pub const RIG_THESIS4: &str = include_str!("../rigs/thesis4.toml");
+    pub const MANIPULATION: &str = include_str!("../sequences/manipulation.toml");
 
     /// Shipped rigs by name, for `--rig NAME` without a path.
     pub fn rig(name: &str) -> Option<&'static str> {

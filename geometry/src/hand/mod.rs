@@ -5,6 +5,7 @@
 //! rebuild of the subdivision (the thesis lost its speed to exactly that, §5.5).
 
 pub mod lattice;
+pub mod motion;
 pub mod pose;
 pub mod skeleton;
 

@@ -31,7 +31,13 @@ pub struct Args {
 }
 
 /// The textbook rasteriser: every pixel centre of a triangle's bounding box tested by edge functions.
-fn render_naive(cam: &Camera, pts: &[handclay_geometry::Point], tris: &[[u32; 3]], proj: &mut Vec<[f64; 3]>, mask: &mut Mask) {
+fn render_naive(
+    cam: &Camera,
+    pts: &[handclay_geometry::Point],
+    tris: &[[u32; 3]],
+    proj: &mut Vec<[f64; 3]>,
+    mask: &mut Mask,
+) {
     project_all(cam, pts, proj);
     mask.data.iter_mut().for_each(|v| *v = 0);
     let (w, h) = (cam.width as i64, cam.height as i64);
@@ -51,7 +57,9 @@ fn render_naive(cam: &Camera, pts: &[handclay_geometry::Point], tris: &[[u32; 3]
         for y in y0..=y1 {
             for x in x0..=x1 {
                 let c = (x as f64 + 0.5, y as f64 + 0.5);
-                let e = |a: (f64, f64), b: (f64, f64)| ((b.0 - a.0) * (c.1 - a.1) - (b.1 - a.1) * (c.0 - a.0)) * area.signum();
+                let e = |a: (f64, f64), b: (f64, f64)| {
+                    ((b.0 - a.0) * (c.1 - a.1) - (b.1 - a.1) * (c.0 - a.0)) * area.signum()
+                };
                 if e(p[0], p[1]) >= 0.0 && e(p[1], p[2]) >= 0.0 && e(p[2], p[0]) >= 0.0 {
                     mask.data[(y * w + x) as usize] = 255;
                 }
@@ -116,7 +124,11 @@ pub fn run(a: Args) -> Result<()> {
         .zip(&naive_masks)
         .map(|(m, n)| m.data.iter().zip(&n.data).filter(|(x, y)| x != y).count())
         .sum();
-    let pixels = cams.iter().map(|c| format!("{}x{}", c.width, c.height)).collect::<Vec<_>>().join(", ");
+    let pixels = cams
+        .iter()
+        .map(|c| format!("{}x{}", c.width, c.height))
+        .collect::<Vec<_>>()
+        .join(", ");
     let render = json!({
         "rig": rig.name,
         "cameras": cams.len(),
@@ -133,17 +145,31 @@ pub fn run(a: Args) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&doc)?);
         return Ok(());
     }
-    println!("posing the hand (FK + lattice + d = A·p), median of {} runs, one thread", a.repeat);
-    println!("{:>6} {:>6} {:>7} {:>12} {:>16} {:>8}", "level", "quads", "points", "sparse ms", "rebuild ms (§5.5)", "ratio");
+    println!(
+        "posing the hand (FK + lattice + d = A·p), median of {} runs, one thread",
+        a.repeat
+    );
+    println!(
+        "{:>6} {:>6} {:>7} {:>12} {:>16} {:>8}",
+        "level", "quads", "points", "sparse ms", "rebuild ms (§5.5)", "ratio"
+    );
     for p in &posing {
         println!(
             "{:>6} {:>6} {:>7} {:>12.4} {:>16.4} {:>7.0}x",
-            p["level"], p["quads"], p["points"], p["sparse_ms"].as_f64().unwrap(), p["rebuild_ms"].as_f64().unwrap(), p["speedup"].as_f64().unwrap()
+            p["level"],
+            p["quads"],
+            p["points"],
+            p["sparse_ms"].as_f64().unwrap(),
+            p["rebuild_ms"].as_f64().unwrap(),
+            p["speedup"].as_f64().unwrap()
         );
     }
     println!(
         "\nsilhouettes: rig {} ({} cameras, {}), surface {} quads, one thread",
-        rig.name, cams.len(), render["images"].as_str().unwrap(), render["surface_quads"]
+        rig.name,
+        cams.len(),
+        render["images"].as_str().unwrap(),
+        render["surface_quads"]
     );
     println!(
         "  span rasteriser  {:.3} ms/frame = {:.0} frames/s\n  per-pixel boxes  {:.3} ms/frame ({:.1}x slower); masks differ in {} pixels",

@@ -4,6 +4,7 @@ mod bench_carve;
 mod bench_geometry;
 mod calibrate;
 mod carve;
+mod eval;
 mod inputs;
 mod meshes;
 mod preview;
@@ -39,6 +40,9 @@ enum Cmd {
     Rigs(sim::RigsCmd),
     /// Octree shape-from-silhouette from PNG silhouettes (thesis §3.3).
     Carve(carve::CarveArgs),
+    /// Evaluations against the simulated rig's ground truth (the thesis's experiments).
+    #[command(subcommand)]
+    Eval(eval::EvalCmd),
     /// Benchmarks.
     #[command(subcommand)]
     Bench(BenchCmd),
@@ -79,6 +83,7 @@ fn run(cmd: Cmd) -> Result<()> {
         Cmd::Calibrate(a) => calibrate::run(a),
         Cmd::Sim(a) => sim::run(a),
         Cmd::Rigs(c) => sim::rigs(c),
+        Cmd::Eval(c) => eval::run(c),
         Cmd::Carve(a) => carve::run(a),
         Cmd::Bench(BenchCmd::Carve(a)) => bench_carve::run(a),
         Cmd::Bench(BenchCmd::Geometry(a)) => bench_geometry::run(a),

@@ -1,0 +1,152 @@
+//! Fitting the skeletal hand to a voxel model (SEED-NOTES §4, §5): every joint angle and the
+//! wrist's pose from the inner and outer voxel models.
+//!
+//! Methods, side by side:
+//! - `Thesis`: the thesis's own — forces on surface points outside the outer model,
+//!   perpendicular to their link, summed into torques; each joint turns by Δα = 4° → 2° → 1°,
+//!   stopping at its range limit or when its torque direction oscillates; coarse-to-fine with
+//!   lattice edge midpoints inside the inner model pushed outwards first.
+//! - `Lm` (default): the same two conditions as least-squares residuals (distance of surface points
+//!   outside the outer model, depth of lattice edge midpoints inside the inner model) minimised by
+//!   Levenberg–Marquardt with exact kinematic derivatives and the distance field's directions.
+//!
+//! The voxel model comes in through [`VoxelField`], so this crate needs no carving code and tests
+//! can drive it with an exact field.
+
+pub mod context;
+pub mod coverage;
+pub mod init;
+pub mod kinematics;
+pub mod lm;
+pub mod silhouette;
+pub mod thesis;
+pub mod tracking;
+pub mod voxels;
+
+use handclay_geometry::hand::HandPose;
+use handclay_geometry::Point;
+use nalgebra::Vector3;
+
+/// What fitting needs of a voxel model, in world mm.
+pub trait VoxelField: Sync {
+    /// Distance from `p` to the outer model (0 inside it) and the unit direction towards it.
+    fn outer(&self, p: &Point) -> (f64, Vector3<f64>);
+    /// Depth of `p` inside the inner model (0 outside it) and the unit outward direction.
+    fn inner(&self, p: &Point) -> (f64, Vector3<f64>);
+    /// Side of the finest cell (mm).
+    fn cell(&self) -> f64;
+    /// Centroid and number of cells of the inner model (None when it is empty).
+    fn inner_centroid(&self) -> Option<(Point, usize)>;
+    /// Second moments of the inner model about its centroid (for the initial pose).
+    fn inner_covariance(&self) -> Option<nalgebra::Matrix3<f64>>;
+    /// Points spread through the inner model (a few mm apart) for the coverage term.
+    fn inner_samples(&self) -> &[Point];
+}
+
+/// What one frame gives the fit: the voxel model and, optionally, the silhouettes it came from.
+#[derive(Clone, Copy)]
+pub struct Observation<'a> {
+    pub field: &'a dyn VoxelField,
+    pub silhouettes: Option<&'a silhouette::Silhouettes>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Method {
+    /// The thesis's force/torque method, coarse then fine.
+    Thesis,
+    /// The thesis's method, fine stage only (§3.4, before §4.4).
+    ThesisFine,
+    /// Levenberg–Marquardt, coarse and fine residuals together.
+    Lm,
+    /// Levenberg–Marquardt, fine residuals only.
+    LmFine,
+}
+
+impl Method {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Method::Thesis => "thesis",
+            Method::ThesisFine => "thesis-fine",
+            Method::Lm => "lm",
+            Method::LmFine => "lm-fine",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Self> {
+        [Method::Thesis, Method::ThesisFine, Method::Lm, Method::LmFine]
+            .into_iter()
+            .find(|m| m.name() == s || (s == "coarse-fine" && *m == Method::Lm))
+    }
+
+    pub fn coarse(&self) -> bool {
+        matches!(self, Method::Thesis | Method::Lm)
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct FitOptions {
+    pub method: Method,
+    /// Fit the wrist's 6 DOF too.
+    pub fit_wrist: bool,
+    /// Iteration cap (LM steps, or thesis sweeps over all joints).
+    pub max_iterations: usize,
+    /// Subdivision level of the fine stage's surface points.
+    pub fine_level: usize,
+    /// LM only: also pull the model towards inner-model samples it leaves unexplained.
+    pub coverage: bool,
+    /// LM only: also pull the model towards silhouette pixels it leaves unexplained (needs the
+    /// silhouettes in the observation).
+    pub silhouette: bool,
+    /// LM only: restart each finger bent further after the first fit and keep the best (for
+    /// initialisation far from the answer; tracking leaves it off).
+    pub multistart: bool,
+}
+
+impl Default for FitOptions {
+    fn default() -> Self {
+        FitOptions {
+            method: Method::Lm,
+            fit_wrist: true,
+            max_iterations: 60,
+            fine_level: 1,
+            coverage: true,
+            silhouette: false,
+            multistart: false,
+        }
+    }
+}
+
+/// Why a fit is not trusted.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Lost {
+    /// The voxel model is empty (no hand, or the silhouettes did not agree).
+    EmptyModel,
+    /// Too much of the fitted surface lies outside the outer model.
+    PoorFit { outside_fraction: f64, mean_outside_mm: f64 },
+    /// The solver produced a non-finite pose.
+    NotFinite,
+}
+
+#[derive(Clone, Debug)]
+pub struct FitResult {
+    pub pose: HandPose,
+    /// The LM objective at the result (½ Σ r², mm²); for the thesis's method, the same objective
+    /// evaluated at its result, so methods can be compared.
+    pub cost: f64,
+    pub iterations: usize,
+    /// Per DOF (DOF_NAMES order): percentage of the surface points of the links it moves that lie
+    /// inside the outer model (the thesis's convergence ratio); wrist DOF cover the whole hand.
+    pub convergence: [f64; 31],
+    /// Fraction of the fine-level surface points outside the outer model, and their mean distance.
+    pub outside_fraction: f64,
+    pub mean_outside_mm: f64,
+    pub lost: Option<Lost>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum FitError {
+    #[error("the starting pose is not finite: {0}")]
+    BadStart(String),
+    #[error("fine level {0} is not precomputed (0..={max})", max = handclay_geometry::hand::MAX_LEVEL)]
+    BadLevel(usize),
+}

@@ -1,0 +1,206 @@
+//! The fitter and tracking: fit each frame from the last, judge the result, and re-initialise
+//! from the voxels when it is lost — never hand out an untrusted pose as if it were good.
+
+use crate::context::FitContext;
+use crate::init::initial_pose;
+use crate::{lm, thesis, FitError, FitOptions, FitResult, Lost, Method, Observation, VoxelField};
+use handclay_geometry::hand::{HandModel, HandPose};
+
+/// A fit is lost when more than this fraction of its surface lies outside the outer model…
+pub const LOST_OUTSIDE_FRACTION: f64 = 0.12;
+/// …or the outside part is on average this many cells away.
+pub const LOST_MEAN_CELLS: f64 = 3.0;
+
+pub struct Fitter<'m> {
+    pub ctx: FitContext<'m>,
+    pub options: FitOptions,
+}
+
+impl<'m> Fitter<'m> {
+    pub fn new(model: &'m HandModel, options: FitOptions) -> Result<Self, FitError> {
+        if options.fine_level > handclay_geometry::hand::MAX_LEVEL {
+            return Err(FitError::BadLevel(options.fine_level));
+        }
+        Ok(Fitter { ctx: FitContext::new(model), options })
+    }
+
+    /// Fits from `start` and judges the result.
+    pub fn fit(&self, obs: &Observation, start: &HandPose) -> Result<FitResult, FitError> {
+        let field = obs.field;
+        if let Some(d) = start.dof.iter().position(|v| !v.is_finite()) {
+            return Err(FitError::BadStart(format!("{} = {}", handclay_config::pose::DOF_NAMES[d], start.dof[d])));
+        }
+        if field.inner_centroid().is_none() && field.outer(&handclay_geometry::Point::zeros()).0.is_infinite() {
+            return Ok(self.lost_result(*start, Lost::EmptyModel));
+        }
+        let (pose, iterations) = match self.options.method {
+            Method::Thesis | Method::ThesisFine => thesis::fit(&self.ctx, obs, &self.options, start),
+            Method::Lm | Method::LmFine if self.options.multistart => self.multistart(obs, start),
+            Method::Lm | Method::LmFine => lm::fit(&self.ctx, obs, &self.options, start),
+        };
+        let mut r = self.judge(field, pose, iterations);
+        r.cost = self.cost(obs, start, &r.pose);
+        Ok(r)
+    }
+
+    fn cost(&self, obs: &Observation, start: &HandPose, pose: &HandPose) -> f64 {
+        let mut s = self.ctx.scratch(pose, self.options.fine_level);
+        let lm_opts = FitOptions { method: Method::Lm, ..self.options.clone() };
+        lm::evaluate(&self.ctx, obs, &lm_opts, start, pose, &mut s, false).cost
+    }
+
+    /// A fit far from its start (initialisation) can settle with a finger in the wrong place
+    /// (in a neighbour's voxels, or straight where it should bend). So after the first fit each
+    /// chain's main angles are searched on a coarse grid, the others held, by the objective
+    /// alone; the best grid point restarts LM, and a result is kept only if its objective falls.
+    fn multistart(&self, obs: &Observation, start: &HandPose) -> (HandPose, usize) {
+        use handclay_geometry::hand::finger_dof;
+        let (mut best, mut it) = lm::fit(&self.ctx, obs, &self.options, start);
+        let mut best_cost = self.cost(obs, start, &best);
+        let ranges = &self.ctx.model.ranges;
+        for chain in 0..5 {
+            // (DOF, grid values) of the angles searched for this chain.
+            let axes: Vec<(usize, Vec<f64>)> = if chain == 0 {
+                vec![(0, vec![0.0, 25.0, 50.0]), (1, vec![-10.0, 15.0, 40.0]), (3, vec![0.0, 30.0, 60.0])]
+            } else {
+                let f = chain - 1;
+                vec![
+                    (finger_dof(f, 1), vec![-12.0, 0.0, 12.0]),
+                    (finger_dof(f, 2), vec![0.0, 25.0, 50.0, 75.0]),
+                    (finger_dof(f, 3), vec![0.0, 30.0, 60.0, 90.0]),
+                ]
+            };
+            let mut grid_best: Option<(f64, HandPose)> = None;
+            let mut idx = vec![0usize; axes.len()];
+            loop {
+                let mut cand = best;
+                for (k, (d, vals)) in axes.iter().enumerate() {
+                    cand.dof[*d] = vals[idx[k]];
+                }
+                cand.clamp(ranges);
+                if self.ctx.model.coupled {
+                    cand.couple_dip();
+                }
+                let c = self.cost(obs, start, &cand);
+                if grid_best.as_ref().is_none_or(|(b, _)| c < *b) {
+                    grid_best = Some((c, cand));
+                }
+                // Next grid point (odometer order).
+                let mut k = 0;
+                while k < idx.len() {
+                    idx[k] += 1;
+                    if idx[k] < axes[k].1.len() {
+                        break;
+                    }
+                    idx[k] = 0;
+                    k += 1;
+                }
+                if k == idx.len() {
+                    break;
+                }
+            }
+            let Some((_, cand)) = grid_best else { continue };
+            let (p, n) = lm::fit(&self.ctx, obs, &self.options, &cand);
+            it += n;
+            let c = self.cost(obs, start, &p);
+            if c < best_cost {
+                best = p;
+                best_cost = c;
+            }
+        }
+        (best, it)
+    }
+
+    fn judge(&self, field: &dyn VoxelField, pose: HandPose, iterations: usize) -> FitResult {
+        if pose.dof.iter().any(|v| !v.is_finite()) {
+            return self.lost_result(pose, Lost::NotFinite);
+        }
+        let level = self.options.fine_level;
+        let mut s = self.ctx.scratch(&pose, level);
+        self.ctx.pose(&pose, level, &mut s, false);
+        let (convergence, outside_fraction, mean_outside_mm) = self.ctx.assess(field, level, &s);
+        let lost = (outside_fraction > LOST_OUTSIDE_FRACTION || mean_outside_mm > LOST_MEAN_CELLS * field.cell())
+            .then_some(Lost::PoorFit { outside_fraction, mean_outside_mm });
+        FitResult { pose, cost: f64::NAN, iterations, convergence, outside_fraction, mean_outside_mm, lost }
+    }
+
+    fn lost_result(&self, pose: HandPose, why: Lost) -> FitResult {
+        FitResult {
+            pose,
+            cost: f64::INFINITY,
+            iterations: 0,
+            convergence: [0.0; 31],
+            outside_fraction: 1.0,
+            mean_outside_mm: f64::INFINITY,
+            lost: Some(why),
+        }
+    }
+}
+
+/// Tracking state of one hand.
+#[derive(Clone, Debug, PartialEq)]
+pub enum TrackState {
+    /// No trusted pose yet (start, or after a loss that re-initialisation could not fix).
+    Searching,
+    Tracking,
+}
+
+pub struct Tracker<'m> {
+    pub fitter: Fitter<'m>,
+    pub last: Option<HandPose>,
+    pub state: TrackState,
+    pub losses: usize,
+    pub recoveries: usize,
+}
+
+impl<'m> Tracker<'m> {
+    pub fn new(fitter: Fitter<'m>) -> Self {
+        Tracker { fitter, last: None, state: TrackState::Searching, losses: 0, recoveries: 0 }
+    }
+
+    /// Starts from a known pose (e.g. the user's calibration pose).
+    pub fn seed(&mut self, pose: HandPose) {
+        self.last = Some(pose);
+        self.state = TrackState::Tracking;
+    }
+
+    /// One frame: fit from the last pose; if that is lost, re-initialise from the voxels (flat hand
+    /// placed on them) and keep whichever fit is better. Returns the result; `lost` set means the
+    /// pose must not be used.
+    pub fn step(&mut self, obs: &Observation) -> Result<FitResult, FitError> {
+        let field = obs.field;
+        let mut best: Option<FitResult> = None;
+        if let Some(last) = self.last {
+            best = Some(self.fitter.fit(obs, &last)?);
+        }
+        if best.as_ref().is_none_or(|r| r.lost.is_some()) {
+            if let Some(init) = initial_pose(self.fitter.ctx.model, field) {
+                let r = self.fitter.fit(obs, &init)?;
+                let better = match &best {
+                    None => true,
+                    Some(b) => r.lost.is_none() || r.outside_fraction < b.outside_fraction,
+                };
+                if better {
+                    if r.lost.is_none() && self.state == TrackState::Tracking {
+                        self.recoveries += 1;
+                    }
+                    best = Some(r);
+                }
+            }
+        }
+        let Some(r) = best else {
+            self.state = TrackState::Searching;
+            return Ok(self.fitter.lost_result(self.fitter.ctx.model.flat_pose(), Lost::EmptyModel));
+        };
+        if r.lost.is_some() {
+            if self.state == TrackState::Tracking {
+                self.losses += 1;
+            }
+            self.state = TrackState::Searching;
+        } else {
+            self.state = TrackState::Tracking;
+            self.last = Some(r.pose);
+        }
+        Ok(r)
+    }
+}

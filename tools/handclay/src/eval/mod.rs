@@ -1,0 +1,66 @@
+//! `handclay eval …`: the thesis's experiments, run straight through the stage libraries.
+
+pub mod pictures;
+pub mod pipeline;
+pub mod poses;
+
+use anyhow::{bail, Result};
+use clap::{Args, Subcommand};
+use handclay_fit::{FitOptions, Method};
+
+#[derive(Subcommand)]
+pub enum EvalCmd {
+    /// Each pose of a pose file rendered, carved and fitted from the open hand (thesis §3.4.3, §5).
+    Poses(poses::PosesArgs),
+}
+
+pub fn run(cmd: EvalCmd) -> Result<()> {
+    match cmd {
+        EvalCmd::Poses(a) => poses::run(a),
+    }
+}
+
+#[derive(Args, Clone, Debug)]
+pub struct FitArgs {
+    /// Fitting method: lm (ours: Levenberg–Marquardt, coarse + fine), lm-fine, thesis (forces and
+    /// torques, Δα 4°→2°→1°, coarse-to-fine), thesis-fine. `coarse-fine` means lm.
+    #[arg(long, default_value = "lm")]
+    pub method: String,
+    /// Octree level of the voxel model (6 = 8 mm … 9 = 1 mm cells in a 512 mm cube).
+    #[arg(long, default_value_t = 8)]
+    pub level: u8,
+    /// Keep the wrist fixed at the start pose instead of fitting its 6 DOF.
+    #[arg(long)]
+    pub fixed_wrist: bool,
+    /// Space outside a camera's image is unknown rather than empty (§6.4.1).
+    #[arg(long)]
+    pub unknown_outside: bool,
+    /// lm: no restarts per finger (by default a fit from the open hand restarts each finger
+    /// bent further and keeps the best).
+    #[arg(long)]
+    pub single_start: bool,
+    /// lm: add the silhouette-coverage term (experimental; off by default, see README).
+    #[arg(long)]
+    pub silhouette: bool,
+}
+
+impl FitArgs {
+    pub fn options(&self) -> Result<FitOptions> {
+        let Some(method) = Method::parse(&self.method) else {
+            bail!(
+                "--method {}: expected lm, lm-fine, thesis, thesis-fine or coarse-fine",
+                self.method
+            );
+        };
+        if !(4..=10).contains(&self.level) {
+            bail!("--level {}: expected 4..=10", self.level);
+        }
+        Ok(FitOptions {
+            method,
+            fit_wrist: !self.fixed_wrist,
+            multistart: !self.single_start,
+            silhouette: self.silhouette,
+            ..FitOptions::default()
+        })
+    }
+}
