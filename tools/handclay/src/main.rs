@@ -4,7 +4,7 @@ mod bench_carve;
 mod bench_geometry;
 mod calibrate;
 mod carve;
-mod eval;
+mod clay;
 mod inputs;
 mod meshes;
 mod preview;
@@ -40,9 +40,9 @@ enum Cmd {
     Rigs(sim::RigsCmd),
     /// Octree shape-from-silhouette from PNG silhouettes (thesis §3.3).
     Carve(carve::CarveArgs),
-    /// Evaluations against the simulated rig's ground truth (the thesis's experiments).
+    /// Virtual clay: scripted sculpting demo, session export.
     #[command(subcommand)]
-    Eval(eval::EvalCmd),
+    Clay(clay::ClayCmd),
     /// Benchmarks.
     #[command(subcommand)]
     Bench(BenchCmd),
@@ -50,6 +50,8 @@ enum Cmd {
 
 #[derive(Subcommand)]
 enum BenchCmd {
+    /// One clay deformation step per lattice size, against the thesis's dense baseline.
+    Clay(clay::BenchArgs),
     /// Carving: the thesis's Table 3.4 (four variants, levels 6-9), map, table and field costs.
     Carve(bench_carve::Args),
     /// Posing (sparse mat-vec vs rebuilding the subdivision) and silhouette rendering speed.
@@ -83,9 +85,10 @@ fn run(cmd: Cmd) -> Result<()> {
         Cmd::Calibrate(a) => calibrate::run(a),
         Cmd::Sim(a) => sim::run(a),
         Cmd::Rigs(c) => sim::rigs(c),
-        Cmd::Eval(c) => eval::run(c),
         Cmd::Carve(a) => carve::run(a),
         Cmd::Bench(BenchCmd::Carve(a)) => bench_carve::run(a),
+        Cmd::Clay(c) => clay::run(c),
+        Cmd::Bench(BenchCmd::Clay(a)) => clay::bench(a),
         Cmd::Bench(BenchCmd::Geometry(a)) => bench_geometry::run(a),
     }
 }

@@ -1,0 +1,182 @@
+//! Scripted hand motions for the clay demo (`config/sequences/clay-*.toml`).
+//!
+//! ```toml
+//! name = "fingers"
+//! tools = "fingers"            # or "palm"
+//! wheel_deg_per_step = 0.0     # potter's wheel, degrees per step (thesis: 2)
+//! [base]                       # joint values every key starts from (DOF names, as pose files)
+//! index_mp_flex = 60.0
+//! [[key]]
+//! name = "above"
+//! steps = 0                    # steps taken to reach this key from the previous one
+//! wrist_tz = 10.0
+//! ```
+//! Keys are poses like pose-file entries (missing joints: the flat hand's, wrist: the hand's
+//! home; a DIP left out follows 2/3 PIP); between keys the joint values are blended linearly.
+
+use crate::tools::{check_pose, ToolKind};
+use crate::ClayError;
+use handclay_config::hand::HandSpec;
+use handclay_config::pose::{dof_index, PoseEntry};
+use handclay_config::{parse_toml, read_text, ConfigError};
+use handclay_geometry::hand::HandPose;
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+pub const FINGERS: &str = include_str!("../../../config/sequences/clay-fingers.toml");
+pub const PALM: &str = include_str!("../../../config/sequences/clay-palm.toml");
+pub const WHEEL: &str = include_str!("../../../config/sequences/clay-wheel.toml");
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Sequence {
+    pub name: String,
+    #[serde(default)]
+    pub note: Option<String>,
+    pub tools: ToolKind,
+    #[serde(default)]
+    pub wheel_deg_per_step: f64,
+    #[serde(default)]
+    pub base: BTreeMap<String, f64>,
+    pub key: Vec<Key>,
+}
+
+#[derive(Clone, Debug, Deserialize)]
+pub struct Key {
+    pub name: String,
+    #[serde(default)]
+    pub steps: usize,
+    #[serde(flatten)]
+    pub values: BTreeMap<String, f64>,
+}
+
+impl Sequence {
+    /// The shipped sequence for a demo mode: fingers, palm or wheel.
+    pub fn shipped(mode: &str) -> Option<Self> {
+        let (text, name) = match mode {
+            "fingers" => (FINGERS, "clay-fingers"),
+            "palm" => (PALM, "clay-palm"),
+            "wheel" => (WHEEL, "clay-wheel"),
+            _ => return None,
+        };
+        Some(
+            Self::parse(text, &format!("embedded:sequences/{name}.toml"))
+                .expect("shipped sequences are valid"),
+        )
+    }
+
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        Self::parse(&read_text(path)?, &path.display().to_string())
+    }
+
+    pub fn parse(text: &str, origin: &str) -> Result<Self, ConfigError> {
+        let s: Sequence = parse_toml(text, origin)?;
+        if s.key.is_empty() {
+            return Err(ConfigError::invalid(
+                origin,
+                "key",
+                "expected at least one [[key]]",
+            ));
+        }
+        if !s.wheel_deg_per_step.is_finite() {
+            return Err(ConfigError::invalid(
+                origin,
+                "wheel_deg_per_step",
+                "expected a number",
+            ));
+        }
+        let check = |what: String, values: &BTreeMap<String, f64>| {
+            for (k, v) in values {
+                if dof_index(k).is_none() {
+                    return Err(ConfigError::invalid(
+                        origin,
+                        format!("{what}.{k}"),
+                        "unknown joint (see `handclay hand joints`) or key",
+                    ));
+                }
+                if !v.is_finite() {
+                    return Err(ConfigError::invalid(
+                        origin,
+                        format!("{what}.{k}"),
+                        "expected a finite number",
+                    ));
+                }
+            }
+            Ok(())
+        };
+        check("base".into(), &s.base)?;
+        for k in &s.key {
+            check(format!("key '{}'", k.name), &k.values)?;
+        }
+        if s.key.iter().skip(1).all(|k| k.steps == 0) && s.key.len() > 1 {
+            return Err(ConfigError::invalid(
+                origin,
+                "key.steps",
+                "no key takes any steps",
+            ));
+        }
+        Ok(s)
+    }
+
+    /// Steps the sequence takes as written.
+    pub fn natural_steps(&self) -> usize {
+        self.key.iter().skip(1).map(|k| k.steps).sum()
+    }
+
+    /// The key poses.
+    pub fn key_poses(&self, spec: &HandSpec) -> Result<Vec<HandPose>, ClayError> {
+        self.key
+            .iter()
+            .map(|k| {
+                let mut values = self.base.clone();
+                values.extend(k.values.iter().map(|(a, b)| (a.clone(), *b)));
+                let entry = PoseEntry {
+                    name: k.name.clone(),
+                    note: None,
+                    values,
+                };
+                let p = HandPose::from_entry(spec, &entry, true);
+                check_pose(&p, &format!(" (key '{}')", k.name))?;
+                Ok(p)
+            })
+            .collect()
+    }
+
+    /// Poses for `steps` steps (plus the starting pose), resampling the key timeline evenly;
+    /// `None` takes the sequence's own step count.
+    pub fn poses(&self, spec: &HandSpec, steps: Option<usize>) -> Result<Vec<HandPose>, ClayError> {
+        let keys = self.key_poses(spec)?;
+        let total = self.natural_steps();
+        let n = steps.unwrap_or(total).max(1);
+        let mut times = vec![0.0];
+        for k in self.key.iter().skip(1) {
+            times.push(times.last().unwrap() + k.steps as f64);
+        }
+        let mut out = Vec::with_capacity(n + 1);
+        for i in 0..=n {
+            let t = if total == 0 {
+                0.0
+            } else {
+                i as f64 * total as f64 / n as f64
+            };
+            // Last key whose time is ≤ t.
+            let j = times.iter().rposition(|&x| x <= t).unwrap_or(0);
+            if j + 1 >= keys.len() || times[j + 1] == times[j] {
+                out.push(keys[j.min(keys.len() - 1)]);
+                continue;
+            }
+            let s = (t - times[j]) / (times[j + 1] - times[j]);
+            let mut p = keys[j];
+            for (d, (a, b)) in p
+                .dof
+                .iter_mut()
+                .zip(keys[j].dof.iter().zip(&keys[j + 1].dof))
+            {
+                *d = a + (b - a) * s;
+            }
+            out.push(p);
+        }
+        Ok(out)
+    }
+}

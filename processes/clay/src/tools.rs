@@ -1,0 +1,335 @@
+//! Tools from the hand (thesis §6.3.3, §6.4.3, §6.4.4): fingertip spheres, cylinders along the
+//! finger links (capsules, so consecutive links join without gaps) and the palm as a thin
+//! elliptical spatula (a rounded elliptical disc) driven by the wrist frame.
+
+use crate::config::ToolsConfig;
+use crate::ClayError;
+use handclay_config::pose::DOF_NAMES;
+use handclay_geometry::hand::{HandModel, HandPose};
+use handclay_geometry::mesh::{Point, QuadMesh};
+use nalgebra::{Rotation3, Vector3};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ToolKind {
+    /// Fingertip spheres and finger-link cylinders.
+    Fingers,
+    /// The palm spatula.
+    Palm,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Primitive {
+    Sphere {
+        c: Point,
+        r: f64,
+    },
+    /// All points within r of the segment a–b.
+    Capsule {
+        a: Point,
+        b: Point,
+        r: f64,
+    },
+    /// All points within h of the filled ellipse centred at c with semi-axes ea along u and eb
+    /// along n × u, in the plane with unit normal n.
+    Spatula {
+        c: Point,
+        u: Point,
+        n: Point,
+        ea: f64,
+        eb: f64,
+        h: f64,
+    },
+}
+
+impl Primitive {
+    /// Nearest point of the primitive's core (centre, segment or filled ellipse) to x. For the
+    /// ellipse's rim this is the radial projection, not the exact foot point: the spatula's
+    /// distance is then an upper bound, exact over the disc's faces where it pushes.
+    #[inline]
+    fn core_point(&self, x: &Point) -> Point {
+        match *self {
+            Primitive::Sphere { c, .. } => c,
+            Primitive::Capsule { a, b, .. } => {
+                let ab = b - a;
+                let l2 = ab.norm_squared();
+                let t = if l2 > 0.0 {
+                    ((x - a).dot(&ab) / l2).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                a + ab * t
+            }
+            Primitive::Spatula {
+                c, u, n, ea, eb, ..
+            } => {
+                let v = n.cross(&u);
+                let d = x - c;
+                let (s, t) = (d.dot(&u), d.dot(&v));
+                let q = (s / ea).powi(2) + (t / eb).powi(2);
+                let k = if q > 1.0 { 1.0 / q.sqrt() } else { 1.0 };
+                c + u * (s * k) + v * (t * k)
+            }
+        }
+    }
+
+    pub fn thickness(&self) -> f64 {
+        match *self {
+            Primitive::Sphere { r, .. } | Primitive::Capsule { r, .. } => r,
+            Primitive::Spatula { h, .. } => h,
+        }
+    }
+
+    /// Signed distance (negative inside).
+    #[inline]
+    pub fn distance(&self, x: &Point) -> f64 {
+        (x - self.core_point(x)).norm() - self.thickness()
+    }
+
+    /// The point on the tool's surface nearest to x (for x inside the tool).
+    #[inline]
+    pub fn surface_point(&self, x: &Point) -> Point {
+        let q = self.core_point(x);
+        let d = x - q;
+        let l = d.norm();
+        let dir = if l > 1e-12 {
+            d / l
+        } else {
+            match *self {
+                // On the core: leave towards the spatula's working face, else upwards.
+                Primitive::Spatula { n, .. } => n,
+                _ => Vector3::z(),
+            }
+        };
+        q + dir * self.thickness()
+    }
+
+    /// Points whose motion bounds the primitive's motion.
+    pub fn key_points(&self) -> Vec<Point> {
+        match *self {
+            Primitive::Sphere { c, .. } => vec![c],
+            Primitive::Capsule { a, b, .. } => vec![a, b],
+            Primitive::Spatula {
+                c, u, n, ea, eb, ..
+            } => {
+                let v = n.cross(&u);
+                vec![c, c + u * ea, c - u * ea, c + v * eb, c - v * eb]
+            }
+        }
+    }
+
+    pub fn bounds(&self) -> (Point, Point) {
+        let r = Point::repeat(self.thickness());
+        match *self {
+            Primitive::Spatula { ea, eb, .. } => {
+                let e = Point::repeat(ea.max(eb));
+                let c = self.key_points()[0];
+                (c - e - r, c + e + r)
+            }
+            _ => {
+                let k = self.key_points();
+                let lo = k.iter().fold(k[0], |m, p| m.inf(p));
+                let hi = k.iter().fold(k[0], |m, p| m.sup(p));
+                (lo - r, hi + r)
+            }
+        }
+    }
+
+    /// Linear blend between two poses of the same primitive (t in [0, 1]).
+    pub fn lerp(&self, other: &Primitive, t: f64) -> Primitive {
+        let l = |a: Point, b: Point| a + (b - a) * t;
+        let s = |a: f64, b: f64| a + (b - a) * t;
+        match (*self, *other) {
+            (Primitive::Sphere { c, r }, Primitive::Sphere { c: c2, r: r2 }) => Primitive::Sphere {
+                c: l(c, c2),
+                r: s(r, r2),
+            },
+            (
+                Primitive::Capsule { a, b, r },
+                Primitive::Capsule {
+                    a: a2,
+                    b: b2,
+                    r: r2,
+                },
+            ) => Primitive::Capsule {
+                a: l(a, a2),
+                b: l(b, b2),
+                r: s(r, r2),
+            },
+            (
+                Primitive::Spatula { c, u, n, ea, eb, h },
+                Primitive::Spatula {
+                    c: c2,
+                    u: u2,
+                    n: n2,
+                    ea: ea2,
+                    eb: eb2,
+                    h: h2,
+                },
+            ) => {
+                let u3 = l(u, u2).normalize();
+                let n3 = l(n, n2);
+                let n3 = (n3 - u3 * n3.dot(&u3)).normalize();
+                Primitive::Spatula {
+                    c: l(c, c2),
+                    u: u3,
+                    n: n3,
+                    ea: s(ea, ea2),
+                    eb: s(eb, eb2),
+                    h: s(h, h2),
+                }
+            }
+            _ => *other,
+        }
+    }
+
+    /// The primitive turned by `angle` (radians) about the vertical line through (x, y).
+    pub fn rotated_about_vertical(&self, axis: [f64; 2], angle: f64) -> Primitive {
+        let rot = Rotation3::from_axis_angle(&Vector3::z_axis(), angle);
+        let o = Point::new(axis[0], axis[1], 0.0);
+        let p = |x: Point| rot * (x - o) + o;
+        match *self {
+            Primitive::Sphere { c, r } => Primitive::Sphere { c: p(c), r },
+            Primitive::Capsule { a, b, r } => Primitive::Capsule {
+                a: p(a),
+                b: p(b),
+                r,
+            },
+            Primitive::Spatula { c, u, n, ea, eb, h } => Primitive::Spatula {
+                c: p(c),
+                u: rot * u,
+                n: rot * n,
+                ea,
+                eb,
+                h,
+            },
+        }
+    }
+
+    pub fn is_finite(&self) -> bool {
+        self.key_points()
+            .iter()
+            .all(|p| p.iter().all(|v| v.is_finite()))
+            && self.thickness().is_finite()
+            && self.thickness() > 0.0
+    }
+
+    /// A closed quad mesh of the tool for drawing (a cube-sphere of `res` × `res` per face,
+    /// stretched into a capsule or flattened into an elliptical disc).
+    pub fn mesh(&self, res: usize) -> QuadMesh {
+        let mut m = QuadMesh::cube(1.0, res.max(1));
+        for s in &mut m.positions {
+            let d = s.normalize();
+            *s = match *self {
+                Primitive::Sphere { c, r } => c + d * r,
+                Primitive::Capsule { a, b, r } => {
+                    let w = b - a;
+                    let len = w.norm();
+                    let w = if len > 0.0 { w / len } else { Vector3::z() };
+                    let e1 = w.cross(&Vector3::x());
+                    let e1 = if e1.norm() < 1e-6 {
+                        w.cross(&Vector3::y())
+                    } else {
+                        e1
+                    }
+                    .normalize();
+                    let e2 = w.cross(&e1);
+                    let shift = if d.z >= 0.0 { len } else { 0.0 };
+                    a + (e1 * d.x + e2 * d.y + w * d.z) * r + w * shift
+                }
+                Primitive::Spatula { c, u, n, ea, eb, h } => {
+                    let v = n.cross(&u);
+                    c + u * (d.x * (ea + h)) + v * (d.y * (eb + h)) + n * (d.z * h)
+                }
+            };
+        }
+        m
+    }
+}
+
+/// Fails on any non-finite joint value, naming it.
+pub fn check_pose(pose: &HandPose, at: &str) -> Result<(), ClayError> {
+    for (i, &v) in pose.dof.iter().enumerate() {
+        if !v.is_finite() {
+            return Err(ClayError::BadPose {
+                at: at.to_string(),
+                joint: DOF_NAMES[i],
+                value: v,
+            });
+        }
+    }
+    Ok(())
+}
+
+/// The tools of one kind for a hand pose.
+pub fn hand_tools(
+    model: &HandModel,
+    pose: &HandPose,
+    kind: ToolKind,
+    cfg: &ToolsConfig,
+) -> Result<Vec<Primitive>, ClayError> {
+    check_pose(pose, "")?;
+    let sk = model.skeleton.pose(&pose.dof);
+    let kp = &sk.keypoints;
+    let spec = &model.spec;
+    let mut out = Vec::new();
+    match kind {
+        ToolKind::Fingers => {
+            let radius = |base: [f64; 2], tip: [f64; 2], t: f64| {
+                let rb = 0.25 * (base[0] + base[1]);
+                let rt = 0.25 * (tip[0] + tip[1]);
+                (rb + (rt - rb) * t) * cfg.radius_scale
+            };
+            // Thumb: keypoints 1..=4 (cm, mp, ip, tip); links mp–ip and ip–tip.
+            let ts = &spec.thumb.section;
+            let thumb = [kp[2], kp[3], kp[4]];
+            push_chain(&mut out, &thumb, |t| radius(ts.base, ts.tip, t));
+            // Fingers: keypoints 5 + 5f + (cm, mp, pip, dip, tip); links mp–pip, pip–dip, dip–tip.
+            for f in 0..4 {
+                let s = &spec.finger[f].section;
+                let b = 5 + 5 * f;
+                let chain = [kp[b + 1], kp[b + 2], kp[b + 3], kp[b + 4]];
+                push_chain(&mut out, &chain, |t| radius(s.base, s.tip, t));
+            }
+        }
+        ToolKind::Palm => {
+            let w = &sk.wrist;
+            let h = cfg.spatula_half_thickness;
+            // The disc's lower face lies on the palmar surface (hand frame z = −thickness/2).
+            let local = Point::new(0.5 * spec.palm.length, 0.0, -0.5 * spec.palm.thickness + h);
+            out.push(Primitive::Spatula {
+                c: w.apply(&local),
+                u: w.r * Vector3::x(),
+                n: -(w.r * Vector3::z()),
+                ea: 0.5 * spec.palm.length,
+                eb: 0.5 * spec.palm.width,
+                h,
+            });
+        }
+    }
+    for (i, p) in out.iter().enumerate() {
+        if !p.is_finite() {
+            return Err(ClayError::BadTool {
+                index: i,
+                msg: "not finite (check the hand file)".into(),
+            });
+        }
+    }
+    Ok(out)
+}
+
+/// Capsules along consecutive joints and a sphere at the tip; radius(t) along the chain.
+fn push_chain(out: &mut Vec<Primitive>, joints: &[Point], radius: impl Fn(f64) -> f64) {
+    let n = joints.len() - 1;
+    for i in 0..n {
+        out.push(Primitive::Capsule {
+            a: joints[i],
+            b: joints[i + 1],
+            r: radius((i as f64 + 0.5) / n as f64),
+        });
+    }
+    out.push(Primitive::Sphere {
+        c: joints[n],
+        r: radius(1.0),
+    });
+}

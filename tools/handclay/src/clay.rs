@@ -1,0 +1,417 @@
+//! `handclay clay …` and `handclay bench clay`: the virtual clay driven by scripted hand motion.
+
+use crate::preview::{draw_skeleton, view_camera};
+use anyhow::{bail, Context, Result};
+use handclay_clay::benchmark::{locality, median, DensePseudoInverse, Locality, Scenario};
+use handclay_clay::export::{self, Format};
+use handclay_clay::sequence::Sequence;
+use handclay_clay::tools::hand_tools;
+use handclay_clay::{session, Clay, ClayConfig, Primitive};
+use handclay_geometry::camera::Camera;
+use handclay_geometry::hand::HandModel;
+use handclay_geometry::image::Rgb;
+use handclay_geometry::raster::{quads_to_triangles, ShadedView};
+use handclay_geometry::Point;
+use serde::Serialize;
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(clap::Subcommand)]
+pub enum ClayCmd {
+    /// Scripted hand motion sculpting the clay: final mesh (OBJ/PLY/STL), session, PNG frames.
+    Demo(DemoArgs),
+    /// Export a saved clay session's surface.
+    Export(ExportArgs),
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum Mode {
+    /// Fingertip spheres and finger cylinders pressing and dragging on the top face.
+    Fingers,
+    /// The palm as a spatula chamfering two edges.
+    Palm,
+    /// Potter's wheel: the clay turns 2° a step while the fingers cut a round band.
+    Wheel,
+}
+
+#[derive(clap::Args)]
+pub struct DemoArgs {
+    #[arg(long, value_enum, default_value = "fingers")]
+    mode: Mode,
+    /// Steps to resample the sequence to (default: the sequence's own count).
+    #[arg(long)]
+    steps: Option<usize>,
+    #[arg(long)]
+    out: PathBuf,
+    /// One JSON document on stdout instead of the text report.
+    #[arg(long)]
+    json: bool,
+    /// A pose sequence file instead of the mode's shipped one (config/sequences/clay-*.toml).
+    #[arg(long)]
+    sequence: Option<PathBuf>,
+    /// A clay config file instead of the embedded config/clay/default.toml.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Keep the clay's volume constant.
+    #[arg(long)]
+    constant_volume: bool,
+    /// PNG frames to write (evenly spread, the last one is the final state).
+    #[arg(long, default_value_t = 8)]
+    frames: usize,
+}
+
+#[derive(clap::Args)]
+pub struct ExportArgs {
+    /// A session file written by `handclay clay demo` (session.json).
+    session: PathBuf,
+    #[arg(long, value_parser = ["obj", "ply", "stl"])]
+    format: String,
+    out: PathBuf,
+}
+
+#[derive(clap::Args)]
+pub struct BenchArgs {
+    #[arg(long)]
+    json: bool,
+    /// Timed runs per size (medians are reported).
+    #[arg(long, default_value_t = 41)]
+    repeat: usize,
+}
+
+pub fn run(cmd: ClayCmd) -> Result<()> {
+    match cmd {
+        ClayCmd::Demo(a) => demo(a),
+        ClayCmd::Export(a) => {
+            let clay = session::load(&a.session)?;
+            let format = Format::parse(&a.format).expect("clap checked the format");
+            export::write(&clay.mesh(), format, &a.out)?;
+            eprintln!(
+                "{}: {} quads, volume {:.1} mm³",
+                a.out.display(),
+                clay.surface.faces().len(),
+                clay.volume()
+            );
+            Ok(())
+        }
+    }
+}
+
+#[derive(Serialize)]
+struct DemoReport {
+    mode: String,
+    sequence: String,
+    steps: usize,
+    quads: usize,
+    control_points: usize,
+    wheel_deg_per_step: f64,
+    constant_volume: bool,
+    step_ms: Vec<f64>,
+    moved: Vec<usize>,
+    median_ms: f64,
+    max_ms: f64,
+    strokes: usize,
+    volume_initial: f64,
+    volume_final: f64,
+    volume_drift: f64,
+    files: Vec<String>,
+}
+
+fn demo(a: DemoArgs) -> Result<()> {
+    let model = HandModel::default_adult();
+    let mut cfg = match &a.config {
+        Some(p) => ClayConfig::load(p)?,
+        None => ClayConfig::default(),
+    };
+    if a.constant_volume {
+        cfg.volume.constant = true;
+    }
+    let mode_name = format!("{:?}", a.mode).to_lowercase();
+    let (seq, seq_name) = match &a.sequence {
+        Some(p) => (Sequence::load(p)?, p.display().to_string()),
+        None => (
+            Sequence::shipped(&mode_name).expect("every mode ships a sequence"),
+            format!("embedded:sequences/clay-{mode_name}.toml"),
+        ),
+    };
+    let poses = seq.poses(&model.spec, a.steps)?;
+    let tools: Vec<Vec<Primitive>> = poses
+        .iter()
+        .map(|p| hand_tools(&model, p, seq.tools, &cfg.tools))
+        .collect::<Result<_, _>>()?;
+    let mut clay = Clay::new(cfg.clone())?;
+    clay.wheel_deg_per_step = seq.wheel_deg_per_step;
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+
+    let n = tools.len() - 1;
+    let frame_at: Vec<usize> = (1..=a.frames.max(1))
+        .map(|k| (k * n).div_ceil(a.frames.max(1)))
+        .collect();
+    let v0 = clay.volume();
+    let mut files = Vec::new();
+    let mut step_ms = Vec::with_capacity(n);
+    let mut moved = Vec::with_capacity(n);
+    let mut strokes = 0;
+    let mut touched = false;
+    for i in 1..=n {
+        // A stroke runs until the first step without contact after some contact.
+        if !clay.history.is_open() {
+            clay.begin_stroke();
+            touched = false;
+        }
+        let t = Instant::now();
+        let rep = clay.step(&tools[i - 1], &tools[i])?;
+        let ms = t.elapsed().as_secs_f64() * 1e3;
+        touched |= rep.moved > 0;
+        if rep.moved == 0 && touched && clay.end_stroke() {
+            strokes += 1;
+        }
+        if !a.json {
+            println!(
+                "step {i:4}: {ms:7.3} ms  moved {:5}  control {:4}  rows {:5}  passes {}",
+                rep.moved, rep.columns, rep.rows_updated, rep.passes
+            );
+        }
+        step_ms.push(ms);
+        moved.push(rep.moved);
+        if frame_at.contains(&i) {
+            let path = a.out.join(format!("frame-{i:04}.png"));
+            render(&clay, &model, &poses[i], &tools[i]).write_png(&path)?;
+            files.push(path.display().to_string());
+        }
+    }
+    if clay.history.is_open() && touched && clay.end_stroke() {
+        strokes += 1;
+    }
+    for f in [Format::Obj, Format::Ply, Format::Stl] {
+        let path = a.out.join(format!("clay.{}", f.extension()));
+        export::write(&clay.mesh(), f, &path)?;
+        files.push(path.display().to_string());
+    }
+    let sp = a.out.join("session.json");
+    session::save(&clay, &sp)?;
+    files.push(sp.display().to_string());
+
+    let mut sorted = step_ms.clone();
+    let med = median(&mut sorted);
+    let report = DemoReport {
+        mode: mode_name,
+        sequence: seq_name,
+        steps: n,
+        quads: clay.surface.faces().len(),
+        control_points: clay.surface.control.len(),
+        wheel_deg_per_step: clay.wheel_deg_per_step,
+        constant_volume: cfg.volume.constant,
+        max_ms: sorted.last().copied().unwrap_or(0.0),
+        median_ms: med,
+        step_ms,
+        moved,
+        strokes,
+        volume_initial: v0,
+        volume_final: clay.volume(),
+        volume_drift: (clay.volume() - v0) / v0,
+        files,
+    };
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        println!(
+            "{} steps at {} quads: median {:.3} ms, max {:.3} ms; {} strokes; volume {:.0} → {:.0} mm³ ({:+.3e})",
+            report.steps,
+            report.quads,
+            report.median_ms,
+            report.max_ms,
+            report.strokes,
+            report.volume_initial,
+            report.volume_final,
+            report.volume_drift
+        );
+        for f in &report.files {
+            println!("wrote {f}");
+        }
+    }
+    Ok(())
+}
+
+const CLAY: [u8; 3] = [205, 140, 95];
+const TOOL: [u8; 3] = [120, 150, 200];
+
+/// Two views (front-left, and from above) of the clay with the hand's tools and skeleton.
+fn render(
+    clay: &Clay,
+    model: &HandModel,
+    pose: &handclay_geometry::hand::HandPose,
+    tools: &[Primitive],
+) -> Rgb {
+    let c = Point::from(clay.config.lattice.centre) + Point::new(0.0, 0.0, 25.0);
+    let views = [(-55.0, 28.0), (-90.0, 70.0)];
+    let sk = model.skeleton.pose(&pose.dof);
+    let tiles: Vec<Rgb> = views
+        .iter()
+        .map(|&(az, el)| {
+            let cam = view_camera(c, az, el, 380.0);
+            draw_scene(&cam, clay, tools, &sk.keypoints)
+        })
+        .collect();
+    Rgb::tile(&tiles, 2, 6, [90, 90, 90])
+}
+
+fn draw_scene(cam: &Camera, clay: &Clay, tools: &[Primitive], keypoints: &[Point]) -> Rgb {
+    let mut view = ShadedView::new(cam, [240, 240, 236]);
+    let tris = quads_to_triangles(clay.surface.faces());
+    view.draw(cam, &clay.surface.data, &tris, |_| CLAY);
+    for t in tools {
+        let m = t.mesh(4);
+        let tt = quads_to_triangles(&m.faces);
+        view.draw(cam, &m.positions, &tt, |_| TOOL);
+    }
+    draw_skeleton(&mut view.image, cam, keypoints, [50, 50, 60]);
+    view.image
+}
+
+#[derive(Serialize)]
+struct BenchRow {
+    per_face: usize,
+    levels: usize,
+    quads: usize,
+    control_points: usize,
+    moved: usize,
+    local_ms: f64,
+    full_update_ms: f64,
+    dense_pinv_ms: Option<f64>,
+    dense_build_ms: Option<f64>,
+    full_update_ratio: f64,
+    dense_ratio: Option<f64>,
+}
+
+#[derive(Serialize)]
+struct BenchReport {
+    repeat: usize,
+    rows: Vec<BenchRow>,
+    locality: Vec<Locality>,
+}
+
+/// Median time (ms) of `f` on a fresh copy of the scenario each run (the copy is not timed).
+fn time_on_copies(sc: &Scenario, repeat: usize, mut f: impl FnMut(&mut Scenario)) -> f64 {
+    let mut t = Vec::with_capacity(repeat);
+    for k in 0..=repeat {
+        let mut s = sc.clone();
+        let start = Instant::now();
+        f(&mut s);
+        if k > 0 {
+            t.push(start.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+    median(&mut t)
+}
+
+pub fn bench(a: BenchArgs) -> Result<()> {
+    let model = HandModel::default_adult();
+    let mut rows = Vec::new();
+    for per_face in [4, 8, 16] {
+        for levels in [1, 2] {
+            let sc = Scenario::press(&model, per_face, levels)?;
+            let mut probe = sc.clone();
+            let moved = probe.clay.step(&sc.prev, &sc.cur)?.moved;
+            if moved == 0 {
+                bail!("{per_face}×{per_face}/{levels}: the benchmark press touches nothing");
+            }
+            let local = time_on_copies(&sc, a.repeat, |s| s.run().expect("step"));
+            let full = time_on_copies(&sc, a.repeat, |s| s.run_full_update().expect("step"));
+            let t = Instant::now();
+            let dense = DensePseudoInverse::new(&sc.clay.surface.subdivision.matrix);
+            let build = t.elapsed().as_secs_f64() * 1e3;
+            let (dense_ms, dense_build) = match &dense {
+                Some(d) => (
+                    Some(time_on_copies(&sc, a.repeat.min(15), |s| d.step(s))),
+                    Some(build),
+                ),
+                None => (None, None),
+            };
+            rows.push(BenchRow {
+                per_face,
+                levels,
+                quads: sc.clay.surface.faces().len(),
+                control_points: sc.clay.surface.control.len(),
+                moved,
+                local_ms: local,
+                full_update_ms: full,
+                dense_pinv_ms: dense_ms,
+                dense_build_ms: dense_build,
+                full_update_ratio: full / local,
+                dense_ratio: dense_ms.map(|d| d / local),
+            });
+        }
+    }
+    let locality = [(1, 4), (2, 3), (4, 2), (8, 2)]
+        .iter()
+        .map(|&(n, l)| locality(n, l, 10.0, 5.0))
+        .collect::<Result<Vec<_>, _>>()?;
+    let report = BenchReport {
+        repeat: a.repeat,
+        rows,
+        locality,
+    };
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+        return Ok(());
+    }
+    println!(
+        "One deformation step (fingertip press: contact + direct FFD + surface update), one core,\n\
+         median of {} runs. Baselines in the same run: the same solve with the whole surface\n\
+         recomputed, and the thesis's dense global pseudo-inverse p = A⁺d + full d = Ap.",
+        a.repeat
+    );
+    println!(
+        "{:>8} {:>6} {:>6} {:>7} {:>6} {:>10} {:>12} {:>7} {:>12} {:>8}",
+        "lattice",
+        "levels",
+        "quads",
+        "control",
+        "moved",
+        "local ms",
+        "full-upd ms",
+        "ratio",
+        "dense A⁺ ms",
+        "ratio"
+    );
+    for r in &report.rows {
+        let (d, dr) = match (r.dense_pinv_ms, r.dense_ratio) {
+            (Some(d), Some(x)) => (format!("{d:.3}"), format!("{x:.1}×")),
+            _ => ("—".into(), "—".into()),
+        };
+        println!(
+            "{:>8} {:>6} {:>6} {:>7} {:>6} {:>10.3} {:>12.3} {:>6.1}× {:>12} {:>8}",
+            format!("{0}×{0}", r.per_face),
+            r.levels,
+            r.quads,
+            r.control_points,
+            r.moved,
+            r.local_ms,
+            r.full_update_ms,
+            r.full_update_ratio,
+            d,
+            dr
+        );
+    }
+    println!("(dense A⁺ is not built beyond 3 M entries: 16×16 would take 75–300 MB and seconds)");
+    println!(
+        "\nLocality (§6.3.3): sphere r = 10 mm pushed 5 mm into the top face's centre; area of the\n\
+         surface that moved by more than 0.1 mm."
+    );
+    println!(
+        "{:>8} {:>6} {:>6} {:>12} {:>12} {:>8}",
+        "lattice", "levels", "quads", "moved mm²", "total mm²", "share"
+    );
+    for l in &report.locality {
+        println!(
+            "{:>8} {:>6} {:>6} {:>12.0} {:>12.0} {:>7.1}%",
+            format!("{0}×{0}", l.per_face),
+            l.levels,
+            l.quads,
+            l.moved_area,
+            l.total_area,
+            100.0 * l.moved_area / l.total_area
+        );
+    }
+    Ok(())
+}
