@@ -5,6 +5,7 @@ mod bench_geometry;
 mod calibrate;
 mod carve;
 mod clay;
+mod eval;
 mod inputs;
 mod meshes;
 mod preview;
@@ -40,6 +41,9 @@ enum Cmd {
     Rigs(sim::RigsCmd),
     /// Octree shape-from-silhouette from PNG silhouettes (thesis §3.3).
     Carve(carve::CarveArgs),
+    /// Evaluations against the simulated rig's ground truth (the thesis's experiments).
+    #[command(subcommand)]
+    Eval(eval::EvalCmd),
     /// Virtual clay: scripted sculpting demo, session export.
     #[command(subcommand)]
     Clay(clay::ClayCmd),
@@ -85,6 +89,7 @@ fn run(cmd: Cmd) -> Result<()> {
         Cmd::Calibrate(a) => calibrate::run(a),
         Cmd::Sim(a) => sim::run(a),
         Cmd::Rigs(c) => sim::rigs(c),
+        Cmd::Eval(c) => eval::run(c),
         Cmd::Carve(a) => carve::run(a),
         Cmd::Bench(BenchCmd::Carve(a)) => bench_carve::run(a),
         Cmd::Clay(c) => clay::run(c),
