@@ -52,19 +52,26 @@ impl Scenario {
         self.clay.step(&self.prev, &self.cur).map(|_| ())
     }
 
-    /// Baseline 1: the same local solve, but the whole surface recomputed (d = A p).
+    /// Baseline 1: the same solve, but the whole surface recomputed (d = A p) after it.
     pub fn run_full_update(&mut self) -> Result<(), ClayError> {
-        let s = &self.clay.surface;
-        let moved = swept_contact(&s.data, s.bounds(), &self.prev, &self.cur, self.clay.push());
-        self.clay.apply_moved(&moved)?;
-        self.clay.surface.update_all();
-        Ok(())
+        self.clay.local_update = false;
+        let r = self.clay.step(&self.prev, &self.cur).map(|_| ());
+        self.clay.local_update = true;
+        r
+    }
+
+    /// The same scenario with `passes` contact + FFD passes per step.
+    pub fn with_passes(&self, passes: usize) -> Self {
+        let mut s = self.clone();
+        s.clay.passes = passes;
+        s
     }
 }
 
 /// Baseline 2, the thesis's formulation: p_new = A⁺ d_new with the full dense pseudo-inverse
 /// (A is tall, so A⁺ = (AᵀA)⁻¹Aᵀ), then d = A p_new for the whole surface. It is a global fit,
-/// not Hsu's minimum-norm edit, so its shape differs; it is here for what it costs.
+/// not Hsu's minimum-norm edit, so its shape differs; it is here for what it costs. One pass,
+/// as in the thesis: compare it with a one-pass step.
 pub struct DensePseudoInverse {
     pinv: DMatrix<f64>,
 }

@@ -28,6 +28,9 @@ pub struct Clay {
     pub target_volume: f64,
     /// Contact + FFD passes per step (≥ 1).
     pub passes: usize,
+    /// Recompute only the data rows the changed control points reach (the point of direct
+    /// FFD); false recomputes the whole surface after each solve, as a baseline.
+    pub local_update: bool,
     pub ffd: DirectFfd,
 }
 
@@ -68,6 +71,7 @@ impl Clay {
             wheel_deg_per_step: 0.0,
             wheel_axis: [c[0], c[1]],
             passes: config.solver.passes,
+            local_update: true,
             ffd: DirectFfd::with_truncate(config.solver.truncate),
         }
     }
@@ -114,7 +118,7 @@ impl Clay {
         }
         let push = self.push();
         let moved = swept_contact(&self.surface.data, self.surface.bounds(), prev, cur, push);
-        let mut report = self.apply_moved(&moved)?;
+        let (mut report, mut edited) = self.solve_moved(&moved)?;
         // The lattice often cannot take the tool's exact shape (a fingertip is smaller than a
         // lattice cell), so the fit leaves some points inside: push those again, tool at rest.
         for _ in 1..self.passes {
@@ -122,18 +126,26 @@ impl Clay {
             if again.rows.is_empty() {
                 break;
             }
-            let r = self.apply_moved(&again)?;
+            let (r, cols) = self.solve_moved(&again)?;
+            edited.extend(cols);
             report.passes += 1;
             report.columns = report.columns.max(r.columns);
             report.rows_updated += r.rows_updated;
             report.residual = r.residual;
-            report.volume_iterations += r.volume_iterations;
-            report.volume_error = r.volume_error;
         }
         if report.moved > 0 {
             report.passes += 1;
+            self.hold_volume(&mut report, &edited);
         }
         Ok(report)
+    }
+
+    fn hold_volume(&mut self, report: &mut StepReport, edited: &[u32]) {
+        if self.config.volume.constant {
+            let (it, err) = self.correct_volume(edited);
+            report.volume_iterations = it;
+            report.volume_error = err;
+        }
     }
 
     /// The contact rule: towards the axis on the turning wheel, else to the nearest surface.
@@ -148,14 +160,23 @@ impl Clay {
     }
 
     /// Direct FFD of given data-point displacements, then the local update (and the volume
-    /// correction if on). Public so tests and tools can drive the solver directly.
+    /// correction if on), one pass. Public so tests and tools can drive the solver directly.
     pub fn apply_moved(&mut self, moved: &Moved) -> Result<StepReport, ClayError> {
+        let (mut report, edited) = self.solve_moved(moved)?;
+        if report.moved > 0 {
+            self.hold_volume(&mut report, &edited);
+        }
+        Ok(report)
+    }
+
+    /// Direct FFD and surface update; returns the control points it changed.
+    fn solve_moved(&mut self, moved: &Moved) -> Result<(StepReport, Vec<u32>), ClayError> {
         let mut report = StepReport {
             moved: moved.rows.len(),
             ..Default::default()
         };
         if moved.rows.is_empty() {
-            return Ok(report);
+            return Ok((report, Vec::new()));
         }
         let targets: Vec<Point> = moved
             .rows
@@ -169,7 +190,12 @@ impl Clay {
         for (&c, d) in dp.columns.iter().zip(&dp.delta) {
             self.surface.control[c as usize] += d;
         }
-        report.rows_updated = self.surface.update_local(&dp.columns);
+        report.rows_updated = if self.local_update {
+            self.surface.update_local(&dp.columns)
+        } else {
+            self.surface.update_all();
+            self.surface.data.len()
+        };
         report.columns = dp.columns.len();
         report.system = Some(system);
         report.residual = moved
@@ -178,12 +204,7 @@ impl Clay {
             .zip(&targets)
             .map(|(&r, t)| (self.surface.data[r as usize] - t).norm())
             .fold(0.0, f64::max);
-        if self.config.volume.constant {
-            let (it, err) = self.correct_volume(&dp.columns);
-            report.volume_iterations = it;
-            report.volume_error = err;
-        }
-        Ok(report)
+        Ok((report, dp.columns))
     }
 
     fn turn_wheel(&mut self, angle: f64) {

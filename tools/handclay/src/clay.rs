@@ -275,6 +275,10 @@ struct BenchRow {
     quads: usize,
     control_points: usize,
     moved: usize,
+    /// The default step (config solver.passes passes).
+    step_ms: f64,
+    passes: usize,
+    /// One pass, local update: what the baselines are compared with.
     local_ms: f64,
     full_update_ms: f64,
     dense_pinv_ms: Option<f64>,
@@ -315,14 +319,16 @@ pub fn bench(a: BenchArgs) -> Result<()> {
             if moved == 0 {
                 bail!("{per_face}×{per_face}/{levels}: the benchmark press touches nothing");
             }
-            let local = time_on_copies(&sc, a.repeat, |s| s.run().expect("step"));
-            let full = time_on_copies(&sc, a.repeat, |s| s.run_full_update().expect("step"));
+            let step = time_on_copies(&sc, a.repeat, |s| s.run().expect("step"));
+            let one = sc.with_passes(1);
+            let local = time_on_copies(&one, a.repeat, |s| s.run().expect("step"));
+            let full = time_on_copies(&one, a.repeat, |s| s.run_full_update().expect("step"));
             let t = Instant::now();
             let dense = DensePseudoInverse::new(&sc.clay.surface.subdivision.matrix);
             let build = t.elapsed().as_secs_f64() * 1e3;
             let (dense_ms, dense_build) = match &dense {
                 Some(d) => (
-                    Some(time_on_copies(&sc, a.repeat.min(15), |s| d.step(s))),
+                    Some(time_on_copies(&one, a.repeat.min(15), |s| d.step(s))),
                     Some(build),
                 ),
                 None => (None, None),
@@ -333,6 +339,8 @@ pub fn bench(a: BenchArgs) -> Result<()> {
                 quads: sc.clay.surface.faces().len(),
                 control_points: sc.clay.surface.control.len(),
                 moved,
+                step_ms: step,
+                passes: sc.clay.passes,
                 local_ms: local,
                 full_update_ms: full,
                 dense_pinv_ms: dense_ms,
@@ -357,18 +365,21 @@ pub fn bench(a: BenchArgs) -> Result<()> {
     }
     println!(
         "One deformation step (fingertip press: contact + direct FFD + surface update), one core,\n\
-         median of {} runs. Baselines in the same run: the same solve with the whole surface\n\
-         recomputed, and the thesis's dense global pseudo-inverse p = A⁺d + full d = Ap.",
-        a.repeat
+         median of {} runs. `step` is the default step ({} contact + FFD passes); the baselines,\n\
+         in the same run, are compared with one local pass: the same solve with the whole\n\
+         surface recomputed, and the thesis's dense global pseudo-inverse p = A⁺d, d = Ap.",
+        a.repeat,
+        report.rows.first().map(|r| r.passes).unwrap_or(1)
     );
     println!(
-        "{:>8} {:>6} {:>6} {:>7} {:>6} {:>10} {:>12} {:>7} {:>12} {:>8}",
+        "{:>8} {:>6} {:>6} {:>7} {:>6} {:>8} {:>9} {:>11} {:>6} {:>11} {:>7}",
         "lattice",
         "levels",
         "quads",
         "control",
         "moved",
-        "local ms",
+        "step ms",
+        "1-pass ms",
         "full-upd ms",
         "ratio",
         "dense A⁺ ms",
@@ -380,12 +391,13 @@ pub fn bench(a: BenchArgs) -> Result<()> {
             _ => ("—".into(), "—".into()),
         };
         println!(
-            "{:>8} {:>6} {:>6} {:>7} {:>6} {:>10.3} {:>12.3} {:>6.1}× {:>12} {:>8}",
+            "{:>8} {:>6} {:>6} {:>7} {:>6} {:>8.3} {:>9.3} {:>11.3} {:>5.1}× {:>11} {:>7}",
             format!("{0}×{0}", r.per_face),
             r.levels,
             r.quads,
             r.control_points,
             r.moved,
+            r.step_ms,
             r.local_ms,
             r.full_update_ms,
             r.full_update_ratio,
