@@ -86,31 +86,45 @@ impl DirectFfd {
             }
         }
         let (k, m) = (rows.len(), columns.len());
-        let mut b = DMatrix::<f64>::zeros(k, m);
-        for (i, &r) in rows.iter().enumerate() {
-            for (c, w) in a.row(r as usize) {
-                b[(i, self.slot[c as usize] as usize)] = w;
+        // Pseudo-inverse through the eigen-decomposition of the smaller Gram matrix, with the
+        // spectrum truncated below (truncate · σ_max)².
+        let cut = self.truncate.powi(2);
+        let (dp, system) = if k <= m {
+            let mut b = DMatrix::<f64>::zeros(k, m);
+            for (i, &r) in rows.iter().enumerate() {
+                for (c, w) in a.row(r as usize) {
+                    b[(i, self.slot[c as usize] as usize)] = w;
+                }
             }
-        }
+            let mut d = DMatrix::<f64>::zeros(k, 3);
+            for (i, v) in delta.iter().enumerate() {
+                for j in 0..3 {
+                    d[(i, j)] = v[j];
+                }
+            }
+            let y = pinv_gram_apply(&b * b.transpose(), &d, cut)?;
+            (b.transpose() * y, System::Rows)
+        } else {
+            // Many moved rows (a palm): accumulate A_sᵀA_s and A_sᵀΔd row by row from the
+            // sparse rows (~20 entries each) instead of forming the dense k × m block.
+            let mut g = DMatrix::<f64>::zeros(m, m);
+            let mut rhs = DMatrix::<f64>::zeros(m, 3);
+            for (&r, v) in rows.iter().zip(delta) {
+                for (ca, wa) in a.row(r as usize) {
+                    let sa = self.slot[ca as usize] as usize;
+                    for (cb, wb) in a.row(r as usize) {
+                        g[(sa, self.slot[cb as usize] as usize)] += wa * wb;
+                    }
+                    for j in 0..3 {
+                        rhs[(sa, j)] += wa * v[j];
+                    }
+                }
+            }
+            (pinv_gram_apply(g, &rhs, cut)?, System::Columns)
+        };
         for &c in &columns {
             self.slot[c as usize] = u32::MAX;
         }
-        let mut d = DMatrix::<f64>::zeros(k, 3);
-        for (i, v) in delta.iter().enumerate() {
-            for j in 0..3 {
-                d[(i, j)] = v[j];
-            }
-        }
-        // Pseudo-inverse through the eigen-decomposition of the smaller Gram matrix, with the
-        // spectrum truncated below (truncate · σ_max)².
-        let (dp, system) = if k <= m {
-            let y = pinv_gram_apply(&b * b.transpose(), &d, self.truncate.powi(2))?;
-            (b.transpose() * y, System::Rows)
-        } else {
-            let rhs = b.transpose() * d;
-            let x = pinv_gram_apply(b.transpose() * &b, &rhs, self.truncate.powi(2))?;
-            (x, System::Columns)
-        };
         let delta = (0..m)
             .map(|i| Point::new(dp[(i, 0)], dp[(i, 1)], dp[(i, 2)]))
             .collect();

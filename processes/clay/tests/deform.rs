@@ -313,3 +313,97 @@ fn finer_lattices_deform_more_locally() {
     assert!(areas[0] > areas[1] && areas[1] > areas[2], "{areas:?}");
     assert!(areas[2] > 0.0);
 }
+
+#[test]
+fn many_moved_points_get_the_least_squares_pseudo_inverse() {
+    // A palm-sized patch: far more moved data points than control points they touch.
+    let c = clay(8, 2);
+    let t = top(&c);
+    let a = &c.surface.subdivision.matrix;
+    let rows: Vec<u32> = (0..c.surface.data.len() as u32)
+        .filter(|&i| {
+            let p = c.surface.data[i as usize];
+            (p.z - t).abs() < 1e-9 && p.x.abs() < 12.0 && p.y.abs() < 12.0
+        })
+        .collect();
+    let delta: Vec<Point> = rows
+        .iter()
+        .map(|&r| {
+            let p = c.surface.data[r as usize];
+            Point::new(0.0, 0.0, -2.0 - 0.01 * p.x * p.x)
+        })
+        .collect();
+    let mut ffd = handclay_clay::ffd::DirectFfd::with_truncate(1e-7);
+    let (dp, system) = ffd.solve(a, &rows, &delta).unwrap();
+    assert_eq!(
+        system,
+        System::Columns,
+        "{} rows, {} columns",
+        rows.len(),
+        dp.columns.len()
+    );
+    // Reference: nalgebra's SVD pseudo-inverse of the dense k × m block.
+    let (k, m) = (rows.len(), dp.columns.len());
+    let mut b = nalgebra::DMatrix::<f64>::zeros(k, m);
+    let mut d = nalgebra::DMatrix::<f64>::zeros(k, 3);
+    for (i, &r) in rows.iter().enumerate() {
+        for (col, w) in a.row(r as usize) {
+            let j = dp.columns.iter().position(|&x| x == col).unwrap();
+            b[(i, j)] = w;
+        }
+        for j in 0..3 {
+            d[(i, j)] = delta[i][j];
+        }
+    }
+    let x = b.svd(true, true).solve(&d, 1e-12).unwrap();
+    for i in 0..m {
+        for j in 0..3 {
+            assert!((x[(i, j)] - dp.delta[i][j]).abs() < 1e-6, "column {i}");
+        }
+    }
+}
+
+#[test]
+fn wheel_turns_a_band_under_a_static_finger() {
+    let mut c = clay(8, 2);
+    c.wheel_deg_per_step = 4.0;
+    let (cx, cy, cz) = (
+        c.config.lattice.centre[0],
+        c.config.lattice.centre[1],
+        c.config.lattice.centre[2],
+    );
+    // A vertical finger whose inner edge is 44 mm from the axis, over z = cz ± 10.
+    let finger = [Primitive::Capsule {
+        a: Point::new(cx + 51.0, cy, cz - 10.0),
+        b: Point::new(cx + 51.0, cy, cz + 10.0),
+        r: 7.0,
+    }];
+    let radius = |c: &Clay, lo: f64, hi: f64| {
+        c.surface
+            .data
+            .iter()
+            .filter(|p| p.z > lo && p.z < hi)
+            .map(|p| (p.x - cx).hypot(p.y - cy))
+            .fold(0.0, f64::max)
+    };
+    let (band0, low0) = (
+        radius(&c, cz - 5.0, cz + 5.0),
+        radius(&c, cz - 40.0, cz - 30.0),
+    );
+    for _ in 0..180 {
+        c.step(&finger, &finger).unwrap();
+    }
+    let (band, low) = (
+        radius(&c, cz - 5.0, cz + 5.0),
+        radius(&c, cz - 40.0, cz - 30.0),
+    );
+    println!("band radius {band0:.1} -> {band:.1} mm, below the finger {low0:.1} -> {low:.1} mm");
+    assert!(
+        band0 > 53.0 && band < 46.0,
+        "the corners are turned off the band"
+    );
+    assert!(
+        (low - low0).abs() < 2.0,
+        "the clay well below the finger keeps its corners"
+    );
+}
