@@ -9,8 +9,8 @@
 //! To keep the build near a millisecond the transforms run on a coarser grid (`stride` finest
 //! cells per field cell, chosen so the outer grid has at most [`FIELD_CELL_BUDGET`] cells; a
 //! field cell is a site when any finest cell in it is). Queries are exact near the model: the
-//! 26 finest neighbours of the query's cell are looked at first; only beyond them the coarse
-//! field answers, with an error below one field cell. Distances are measured from the query
+//! finest cells out to `EXACT_RADIUS` around the query's cell are searched first; only beyond
+//! them the coarse field answers, with an error below one field cell. Distances are measured from the query
 //! point to the site cell's box, so they vary continuously and are 0 in the model.
 
 // Lane- and pixel-indexed loops are written out on purpose: they vectorise.
@@ -33,6 +33,10 @@ impl Nearest {
         direction: Vector3::new(0.0, 0.0, 0.0),
     };
 }
+
+/// Queries search the finest cells exactly out to this many cells (Chebyshev) before falling
+/// back to the coarse transform: fitting needs true directions a few cells out.
+pub const EXACT_RADIUS: i64 = 3;
 
 /// Largest outer transform grid (cells); the stride grows until the grid fits.
 pub const FIELD_CELL_BUDGET: usize = 40_000;
@@ -403,19 +407,32 @@ impl DistanceField {
         }
     }
 
-    /// The nearest (box distance) of the 26 finest neighbours of `c` for which `pick` holds.
+    /// The nearest (box distance) finest cell around `c` for which `pick` holds, searched shell
+    /// by shell out to [`EXACT_RADIUS`] cells; None when there is none that close. Exact: a cell
+    /// in shell r is at least (r − 1) cells away, so the search stops once the best beats that.
     #[inline]
     fn near(&self, p: &Point, c: [i64; 3], pick: impl Fn([i64; 3]) -> bool) -> Option<Nearest> {
         let mut best: Option<Nearest> = None;
-        for dz in -1..=1 {
-            for dy in -1..=1 {
-                for dx in -1..=1 {
-                    let q = [c[0] + dx, c[1] + dy, c[2] + dz];
-                    if (dx, dy, dz) != (0, 0, 0) && pick(q) {
-                        let n = self.to_box(p, q, 1);
-                        if best.is_none_or(|b| n.distance < b.distance) {
-                            best = Some(n);
+        for r in 1..=EXACT_RADIUS {
+            if let Some(b) = best {
+                if b.distance <= (r - 1) as f64 * self.cell {
+                    break;
+                }
+            }
+            for dz in -r..=r {
+                for dy in -r..=r {
+                    let edge = dz.abs() == r || dy.abs() == r;
+                    let mut dx = -r;
+                    while dx <= r {
+                        let q = [c[0] + dx, c[1] + dy, c[2] + dz];
+                        if pick(q) {
+                            let n = self.to_box(p, q, 1);
+                            if best.is_none_or(|b| n.distance < b.distance) {
+                                best = Some(n);
+                            }
                         }
+                        // Inside the shell's faces only the two x ends belong to it.
+                        dx += if edge || dx == r { 1 } else { 2 * r };
                     }
                 }
             }

@@ -29,6 +29,8 @@ pub struct Scratch {
     pub q_fine: Vec<Point>,
     pub q_mid: Vec<Point>,
     pub mid: Vec<Point>,
+    /// Per coverage sample, the primitive that explained it last time (checked first).
+    pub explained_by: Vec<u8>,
 }
 
 impl<'m> FitContext<'m> {
@@ -81,6 +83,7 @@ impl<'m> FitContext<'m> {
             q_fine: Vec::new(),
             q_mid: Vec::new(),
             mid: Vec::new(),
+            explained_by: Vec::new(),
         }
     }
 

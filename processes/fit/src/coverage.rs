@@ -98,6 +98,22 @@ impl Volume {
         Volume { capsules, palm }
     }
 
+    /// Signed distance from `p` to primitive `k` (0 = palm, 1.. = capsules) and its moving point.
+    #[inline]
+    fn distance_to(&self, sk: &SkeletonPose, p: &Point, k: usize) -> (f64, usize, Point) {
+        if k == 0 {
+            let w = &sk.wrist;
+            let local = w.r.transpose() * (p - w.t);
+            let (lo, hi) = self.palm;
+            let q = Point::new(local.x.clamp(lo.x, hi.x), local.y.clamp(lo.y, hi.y), local.z.clamp(lo.z, hi.z));
+            return ((local - q).norm(), 0, w.apply(&q));
+        }
+        let c = &self.capsules[k - 1];
+        let kp = &sk.keypoints;
+        let a = closest_on_segment(p, &kp[c.from], &kp[c.to]);
+        ((p - a).norm() - c.radius, c.link, a)
+    }
+
     /// Signed distance from `p` to the nearest primitive (≤ 0 inside), the primitive's link and the
     /// point on it (axis point for capsules, box point for the palm) that moves towards `p`.
     #[inline]
@@ -127,6 +143,7 @@ pub fn accumulate(
     vol: &Volume,
     sk: &SkeletonPose,
     samples: &[Point],
+    explained_by: &mut Vec<u8>,
     w: f64,
     slack: f64,
     jacobian: bool,
@@ -134,10 +151,17 @@ pub fn accumulate(
     mut add: impl FnMut(f64, &[f64]),
 ) -> usize {
     let mut n = 0;
-    for v in samples {
+    explained_by.resize(samples.len(), 0);
+    for (v, last) in samples.iter().zip(explained_by.iter_mut()) {
+        // Poses change little between evaluations: the primitive that explained a sample last
+        // time usually still does, and then the other 15 need no look.
+        if vol.distance_to(sk, v, *last as usize).0 <= slack {
+            continue;
+        }
         let (d, link, c) = vol.nearest(sk, v);
         let d = d - slack;
         if d <= 0.0 {
+            *last = if link == 0 { 0 } else { 1 + vol.capsules.iter().position(|c| c.link == link).unwrap_or(0) as u8 };
             continue;
         }
         n += 1;

@@ -133,6 +133,8 @@ pub struct FitResult {
     /// The LM objective at the result (½ Σ r², mm²); for the thesis's method, the same objective
     /// evaluated at its result, so methods can be compared.
     pub cost: f64,
+    /// The objective's parts (`lm::TERMS`).
+    pub terms: [f64; 5],
     pub iterations: usize,
     /// Per DOF (DOF_NAMES order): percentage of the surface points of the links it moves that lie
     /// inside the outer model (the thesis's convergence ratio); wrist DOF cover the whole hand.

@@ -25,13 +25,19 @@ pub const SILHOUETTE_SLACK_PX: f64 = 8.0;
 pub const COVERAGE_SLACK_CELLS: f64 = 3.0;
 /// mm of residual per radian of departure from the start pose (joints), and per mm (wrist).
 pub const PRIOR_JOINT: f64 = 3.0;
-pub const PRIOR_TRANSLATION: f64 = 0.02;
+pub const PRIOR_TRANSLATION: f64 = 0.3;
+/// mm of residual per radian of wrist rotation away from the start.
+pub const PRIOR_WRIST_ROTATION: f64 = 30.0;
 /// Distances are capped here (mm) so a few wild points cannot dominate.
 pub const CAP: f64 = 40.0;
+
+/// The objective's parts: outer distance, coarse depth, voxel coverage, silhouette, prior.
+pub const TERMS: [&str; 5] = ["outer", "coarse", "coverage", "silhouette", "prior"];
 
 pub struct Normal {
     pub jtj: DMatrix<f64>,
     pub jtr: DVector<f64>,
+    pub terms: [f64; 5],
     pub cost: f64,
 }
 
@@ -52,10 +58,10 @@ pub fn evaluate(
     ctx.pose(pose, level, s, coarse);
     let mut jtj = DMatrix::zeros(if jacobian { n } else { 0 }, if jacobian { n } else { 0 });
     let mut jtr = DVector::zeros(if jacobian { n } else { 0 });
-    let mut cost = 0.0;
+    let mut terms = [0.0; 5];
     let mut row = vec![0.0; n];
-    let mut add = |r: f64, row: &[f64], jtj: &mut DMatrix<f64>, jtr: &mut DVector<f64>| {
-        cost += 0.5 * r * r;
+    let mut add = |term: usize, r: f64, row: &[f64], jtj: &mut DMatrix<f64>, jtr: &mut DVector<f64>| {
+        terms[term] += 0.5 * r * r;
         if jacobian {
             for a in 0..n {
                 if row[a] == 0.0 {
@@ -79,7 +85,7 @@ pub fn evaluate(
             // r falls as the point moves along dir: ∂r/∂θ = −dir · ∂d/∂θ.
             ctx.fine_row(level, s, i, &(-dir), &mut row);
         }
-        add(r, &row, &mut jtj, &mut jtr);
+        add(0, r, &row, &mut jtj, &mut jtr);
     }
     if coarse {
         for e in 0..s.mid.len() {
@@ -91,21 +97,23 @@ pub fn evaluate(
                 row.iter_mut().for_each(|v| *v = 0.0);
                 ctx.mid_row(s, e, &(-out * COARSE_WEIGHT), &mut row);
             }
-            add(COARSE_WEIGHT * d.min(CAP), &row, &mut jtj, &mut jtr);
+            add(1, COARSE_WEIGHT * d.min(CAP), &row, &mut jtj, &mut jtr);
         }
     }
     if opts.coverage {
         let mut crow = vec![0.0; n];
-        crate::coverage::accumulate(ctx, &ctx.volume, &s.posed.skeleton, field.inner_samples(), COVERAGE_WEIGHT, (COVERAGE_SLACK_CELLS * field.cell()).max(4.0), jacobian, &mut crow, |r, row| {
-            add(r, row, &mut jtj, &mut jtr)
+        let explained_by = &mut s.explained_by;
+        crate::coverage::accumulate(ctx, &ctx.volume, &s.posed.skeleton, field.inner_samples(), explained_by, COVERAGE_WEIGHT, (COVERAGE_SLACK_CELLS * field.cell()).max(4.0), jacobian, &mut crow, |r, row| {
+            add(2, r, row, &mut jtj, &mut jtr)
         });
     }
     if let (true, Some(sil)) = (opts.silhouette, obs.silhouettes) {
         let mut crow = vec![0.0; n];
         crate::silhouette::accumulate(ctx, &s.posed.skeleton, sil, SILHOUETTE_WEIGHT, SILHOUETTE_SLACK_PX, jacobian, &mut crow, |r, row| {
-            add(r, row, &mut jtj, &mut jtr)
+            add(3, r, row, &mut jtj, &mut jtr)
         });
     }
+    let mut cost = 0.0;
     // Prior towards the start.
     for d in 0..WRIST_DOF {
         if let Some((c, 1.0)) = ctx.params.joint[d] {
@@ -114,6 +122,23 @@ pub fn evaluate(
             if jacobian {
                 jtr[c] += PRIOR_JOINT * r;
                 jtj[(c, c)] += PRIOR_JOINT * PRIOR_JOINT;
+            }
+        }
+    }
+    // The wrist's rotation prior is on the angle between the two rotations, as 3 small-angle
+    // components about world axes (the columns' parameterisation).
+    {
+        let ws = handclay_geometry::hand::skeleton::wrist_frame(start.dof[25], start.dof[26], start.dof[27], [0.0; 3]);
+        let wp = handclay_geometry::hand::skeleton::wrist_frame(pose.dof[25], pose.dof[26], pose.dof[27], [0.0; 3]);
+        let rel = nalgebra::Rotation3::from_matrix_unchecked(wp.r * ws.r.transpose());
+        let v = rel.scaled_axis();
+        for k in 0..3 {
+            let r = PRIOR_WRIST_ROTATION * v[k];
+            cost += 0.5 * r * r;
+            if jacobian {
+                let c = ctx.params.n_joint + k;
+                jtr[c] += PRIOR_WRIST_ROTATION * r;
+                jtj[(c, c)] += PRIOR_WRIST_ROTATION * PRIOR_WRIST_ROTATION;
             }
         }
     }
@@ -133,14 +158,29 @@ pub fn evaluate(
             }
         }
     }
-    Normal { jtj, jtr, cost }
+    terms[4] = cost;
+    let cost = terms.iter().sum();
+    Normal { jtj, jtr, terms, cost }
 }
 
-/// Runs LM from `start`; returns the pose and the number of accepted steps.
+/// Runs LM from `start`; returns the pose and the number of accepted steps. With the wrist free,
+/// the joints are fitted first with the wrist held: otherwise a finger's pull is often answered
+/// by turning the whole hand (the wrist has the longest lever), which then traps every finger.
 pub fn fit(ctx: &FitContext, obs: &Observation, opts: &FitOptions, start: &HandPose) -> (HandPose, usize) {
+    if !opts.fit_wrist {
+        return fit_stage(ctx, obs, opts, start, start);
+    }
+    let held = FitOptions { fit_wrist: false, ..opts.clone() };
+    let (p, a) = fit_stage(ctx, obs, &held, start, start);
+    let (q, b) = fit_stage(ctx, obs, opts, start, &p);
+    (q, a + b)
+}
+
+/// One LM run from `from`, with the prior towards `start`.
+fn fit_stage(ctx: &FitContext, obs: &Observation, opts: &FitOptions, start: &HandPose, from: &HandPose) -> (HandPose, usize) {
     let n = ctx.params.n_cols();
     let ranges = &ctx.model.ranges;
-    let mut pose = *start;
+    let mut pose = *from;
     pose.clamp(ranges);
     let mut s = ctx.scratch(&pose, opts.fine_level);
     let mut cur = evaluate(ctx, obs, opts, start, &pose, &mut s, true);

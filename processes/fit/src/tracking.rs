@@ -39,7 +39,11 @@ impl<'m> Fitter<'m> {
             Method::Lm | Method::LmFine => lm::fit(&self.ctx, obs, &self.options, start),
         };
         let mut r = self.judge(field, pose, iterations);
-        r.cost = self.cost(obs, start, &r.pose);
+        let mut s = self.ctx.scratch(&r.pose, self.options.fine_level);
+        let lm_opts = FitOptions { method: Method::Lm, ..self.options.clone() };
+        let e = lm::evaluate(&self.ctx, obs, &lm_opts, start, &r.pose, &mut s, false);
+        r.cost = e.cost;
+        r.terms = e.terms;
         Ok(r)
     }
 
@@ -121,13 +125,14 @@ impl<'m> Fitter<'m> {
         let (convergence, outside_fraction, mean_outside_mm) = self.ctx.assess(field, level, &s);
         let lost = (outside_fraction > LOST_OUTSIDE_FRACTION || mean_outside_mm > LOST_MEAN_CELLS * field.cell())
             .then_some(Lost::PoorFit { outside_fraction, mean_outside_mm });
-        FitResult { pose, cost: f64::NAN, iterations, convergence, outside_fraction, mean_outside_mm, lost }
+        FitResult { pose, cost: f64::NAN, terms: [f64::NAN; 5], iterations, convergence, outside_fraction, mean_outside_mm, lost }
     }
 
     fn lost_result(&self, pose: HandPose, why: Lost) -> FitResult {
         FitResult {
             pose,
             cost: f64::INFINITY,
+            terms: [f64::INFINITY; 5],
             iterations: 0,
             convergence: [0.0; 31],
             outside_fraction: 1.0,

@@ -8,6 +8,7 @@ mod clay;
 mod eval;
 mod inputs;
 mod meshes;
+mod plot;
 mod preview;
 mod sim;
 mod timing;

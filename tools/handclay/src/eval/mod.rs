@@ -3,6 +3,7 @@
 pub mod pictures;
 pub mod pipeline;
 pub mod poses;
+pub mod track;
 
 use anyhow::{bail, Result};
 use clap::{Args, Subcommand};
@@ -12,11 +13,14 @@ use handclay_fit::{FitOptions, Method};
 pub enum EvalCmd {
     /// Each pose of a pose file rendered, carved and fitted from the open hand (thesis §3.4.3, §5).
     Poses(poses::PosesArgs),
+    /// A scripted manipulative motion (grasp, pinch, press) tracked frame to frame (§3.5.4).
+    Track(track::TrackArgs),
 }
 
 pub fn run(cmd: EvalCmd) -> Result<()> {
     match cmd {
         EvalCmd::Poses(a) => poses::run(a),
+        EvalCmd::Track(a) => track::run(a),
     }
 }
 

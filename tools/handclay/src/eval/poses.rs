@@ -77,6 +77,11 @@ pub fn run(a: PosesArgs) -> Result<()> {
             "max_angle_error_deg": r.errors.max_angle_deg,
             "iterations": r.fit.iterations,
             "cost": r.fit.cost,
+            "cost_terms": handclay_fit::lm::TERMS
+                .iter()
+                .zip(r.fit.terms)
+                .map(|(n, v)| (n.to_string(), json!(v)))
+                .collect::<serde_json::Map<_, _>>(),
             "carve_ms": r.carve_ms,
             "field_ms": r.field_ms,
             "fit_ms": r.fit_ms,
