@@ -1,1 +1,411 @@
-//! Message layouts for the rig's processes (issue 5).
+//! Message layouts for the rig's processes (issue 5): what capture, carve, fit, clay and the
+//! supervisor pass to each other through iceoryx2 shared memory.
+//!
+//! Every type is `#[repr(C)]`, pointer- and heap-free, derives iceoryx2's `ZeroCopySend` and
+//! carries an explicit `type_name` ending in a layout version (`…v1`). iceoryx2 refuses to
+//! connect ports whose type names or sizes differ, so a changed layout must get a new version:
+//! a stale process then fails to attach instead of misreading bytes. Fixed-size types have their
+//! size checked at compile time.
+//!
+//! Bulk data travels as slice payloads behind a fixed user header:
+//! - frames: [`FrameSetHeader`] + `[u8]` (camera-major, row-major, one byte per pixel),
+//! - voxels: [`OctreeHeader`] + `[LeafRecord]` (the carver's leaf list: inner = BLACK leaves,
+//!   outer = BLACK + GRAY leaves),
+//! - clay: [`ClaySurfaceHeader`] + `[Vertex]` (positions only); its fixed topology is
+//!   [`ClayTopologyHeader`] + `[Quad]`, published once with history so late subscribers get it.
+//!
+//! Fixed messages: [`HandPoseMsg`] (31 DOF, 25 keypoints, wrist pose, convergence, tracking
+//! state, stage stamps), [`NodeStats`] (per-process counters) and the control event ids.
+
+use iceoryx2::prelude::ZeroCopySend;
+
+/// DOF of the hand model (25 finger/thumb joint angles + 6 wrist DOF), degrees and mm.
+pub const N_DOF: usize = 31;
+/// Keypoints of the skeleton (wrist, thumb 4, fingers 4 × 5).
+pub const N_KEYPOINTS: usize = 25;
+/// Cameras a frame set can hold (the largest shipped rig, poly20).
+pub const MAX_CAMERAS: usize = 20;
+
+/// Pixel formats of a frame set's images.
+#[repr(u32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PixelFormat {
+    /// One byte per pixel, 0 = background, 255 = silhouette (what carving takes).
+    Mask8 = 1,
+    /// One byte per pixel, grey levels (a future camera source, thresholded before carving).
+    Gray8 = 2,
+}
+
+impl PixelFormat {
+    pub fn from_u32(v: u32) -> Option<Self> {
+        match v {
+            1 => Some(PixelFormat::Mask8),
+            2 => Some(PixelFormat::Gray8),
+            _ => None,
+        }
+    }
+}
+
+/// User header of a frame set; the payload is `cameras × height × width` bytes, camera-major.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[type_name("handclay.FrameSetHeader.v1")]
+pub struct FrameSetHeader {
+    /// Frame number from capture start (gaps seen by a subscriber are dropped frames).
+    pub sequence: u64,
+    /// When the images were taken, CLOCK_MONOTONIC ns (system-wide, comparable across processes).
+    pub capture_ns: u64,
+    /// When capture sent the sample (after filling it), CLOCK_MONOTONIC ns.
+    pub published_ns: u64,
+    pub cameras: u32,
+    pub width: u32,
+    pub height: u32,
+    /// [`PixelFormat`] as u32.
+    pub pixel_format: u32,
+    /// 1 when `truth_dof` holds the simulator's true pose of this frame, else 0.
+    pub truth_valid: u32,
+    pub _reserved: u32,
+    /// Ground truth (simulated source only), DOF_NAMES order: degrees, wrist translation mm.
+    pub truth_dof: [f64; N_DOF],
+}
+const _: () = assert!(core::mem::size_of::<FrameSetHeader>() == 296);
+
+/// One carved leaf, byte-identical to `handclay_carve::Leaf` (8 bytes, no padding).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+#[type_name("handclay.LeafRecord.v1")]
+pub struct LeafRecord {
+    pub x: u16,
+    pub y: u16,
+    pub z: u16,
+    /// Level of the leaf (≤ the octree's level).
+    pub level: u8,
+    /// 2 = BLACK (inner and outer model), 1 = GRAY (outer model only).
+    pub color: u8,
+}
+const _: () = assert!(core::mem::size_of::<LeafRecord>() == 8);
+
+/// User header of a carved octree; the payload is its `leaves` leaf records.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[type_name("handclay.OctreeHeader.v1")]
+pub struct OctreeHeader {
+    /// Sequence of the frame set it was carved from.
+    pub sequence: u64,
+    pub capture_ns: u64,
+    pub frame_published_ns: u64,
+    /// Carve took the frame set / sent this sample (CLOCK_MONOTONIC ns).
+    pub carve_start_ns: u64,
+    pub carve_done_ns: u64,
+    /// Minimum corner and side of the root cube (mm).
+    pub origin: [f64; 3],
+    pub side: f64,
+    pub level: u32,
+    /// Bit 0: space outside an image is unknown rather than empty.
+    pub flags: u32,
+    pub leaves: u64,
+    pub black_leaves: u64,
+    /// Hand-over cost of the frame set: carve took it this long after it was both sent and
+    /// carve was free (wake-up + receive; queueing behind carve's previous frame excluded).
+    pub frames_handover_ns: u64,
+    pub truth_valid: u32,
+    pub _reserved: u32,
+    pub truth_dof: [f64; N_DOF],
+}
+const _: () = assert!(core::mem::size_of::<OctreeHeader>() == 360);
+
+/// Tracking state in a [`HandPoseMsg`].
+#[repr(u32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TrackingState {
+    /// No trusted pose: the pose fields must not be used.
+    Searching = 0,
+    Tracking = 1,
+}
+
+/// Why a pose is not trusted (`lost_reason`).
+pub mod lost_reason {
+    pub const NONE: u32 = 0;
+    pub const EMPTY_MODEL: u32 = 1;
+    pub const POOR_FIT: u32 = 2;
+    pub const NOT_FINITE: u32 = 3;
+}
+
+/// The fitted hand of one frame, with the stamps of every stage for latency per stage.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[type_name("handclay.HandPoseMsg.v1")]
+pub struct HandPoseMsg {
+    pub sequence: u64,
+    /// Stage stamps, CLOCK_MONOTONIC ns: capture took the images / sent them; carve took them /
+    /// sent the octree; fit took the octree / sent this pose.
+    pub capture_ns: u64,
+    pub frame_published_ns: u64,
+    pub carve_start_ns: u64,
+    pub carve_done_ns: u64,
+    pub fit_start_ns: u64,
+    pub fit_done_ns: u64,
+    /// Hand-over costs (wake-up + receive, queueing excluded) of the frame set and the octree.
+    pub frames_handover_ns: u64,
+    pub octree_handover_ns: u64,
+    /// DOF_NAMES order: 25 joint angles (degrees), wrist rotation (degrees), translation (mm).
+    pub dof: [f64; N_DOF],
+    /// Joint positions (mm, world frame), KEYPOINT_NAMES order.
+    pub keypoints: [[f64; 3]; N_KEYPOINTS],
+    /// Wrist frame: rotation (row-major 3×3) and translation (mm).
+    pub wrist_rotation: [f64; 9],
+    pub wrist_translation: [f64; 3],
+    /// Per DOF: % of the surface points of the links it moves inside the outer model.
+    pub convergence: [f64; N_DOF],
+    pub outside_fraction: f64,
+    /// Ground truth error when the source is simulated: mean and max keypoint error (mm).
+    pub truth_mean_error_mm: f64,
+    pub truth_max_error_mm: f64,
+    /// [`TrackingState`] as u32.
+    pub tracking_state: u32,
+    /// [`lost_reason`] constant.
+    pub lost_reason: u32,
+    pub iterations: u32,
+    pub truth_valid: u32,
+}
+const _: () = assert!(core::mem::size_of::<HandPoseMsg>() == 1304);
+
+impl HandPoseMsg {
+    pub fn zeroed() -> Self {
+        HandPoseMsg {
+            sequence: 0,
+            capture_ns: 0,
+            frame_published_ns: 0,
+            carve_start_ns: 0,
+            carve_done_ns: 0,
+            fit_start_ns: 0,
+            fit_done_ns: 0,
+            frames_handover_ns: 0,
+            octree_handover_ns: 0,
+            dof: [0.0; N_DOF],
+            keypoints: [[0.0; 3]; N_KEYPOINTS],
+            wrist_rotation: [0.0; 9],
+            wrist_translation: [0.0; 3],
+            convergence: [0.0; N_DOF],
+            outside_fraction: 0.0,
+            truth_mean_error_mm: 0.0,
+            truth_max_error_mm: 0.0,
+            tracking_state: TrackingState::Searching as u32,
+            lost_reason: lost_reason::NONE,
+            iterations: 0,
+            truth_valid: 0,
+        }
+    }
+
+    pub fn is_tracking(&self) -> bool {
+        self.tracking_state == TrackingState::Tracking as u32
+    }
+}
+
+/// One clay surface position (mm), f32 to halve the bandwidth: the clay is displayed, not
+/// re-solved, from these.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("handclay.Vertex.v1")]
+pub struct Vertex {
+    pub x: f32,
+    pub y: f32,
+    pub z: f32,
+}
+const _: () = assert!(core::mem::size_of::<Vertex>() == 12);
+
+/// One quad of the clay's fixed topology (indices into the surface positions).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+#[type_name("handclay.Quad.v1")]
+pub struct Quad {
+    pub v: [u32; 4],
+}
+const _: () = assert!(core::mem::size_of::<Quad>() == 16);
+
+/// User header of the clay surface; payload: `vertices` [`Vertex`] records.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[type_name("handclay.ClaySurfaceHeader.v1")]
+pub struct ClaySurfaceHeader {
+    /// Pose sequence that drove this step.
+    pub sequence: u64,
+    pub capture_ns: u64,
+    pub pose_received_ns: u64,
+    pub step_done_ns: u64,
+    /// Wall time of `Clay::step` (ns).
+    pub step_ns: u64,
+    /// Bumped whenever the topology changes (never, for now); matches [`ClayTopologyHeader`].
+    pub topology_version: u32,
+    pub vertices: u32,
+    /// Data points the tools moved in this step.
+    pub moved: u32,
+    pub _reserved: u32,
+    pub volume_mm3: f64,
+}
+const _: () = assert!(core::mem::size_of::<ClaySurfaceHeader>() == 64);
+
+/// User header of the clay's topology; payload: `quads` [`Quad`] records.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[type_name("handclay.ClayTopologyHeader.v1")]
+pub struct ClayTopologyHeader {
+    pub topology_version: u32,
+    pub vertices: u32,
+    pub quads: u64,
+}
+const _: () = assert!(core::mem::size_of::<ClayTopologyHeader>() == 16);
+
+/// Which process a [`NodeStats`] comes from.
+#[repr(u32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stage {
+    Capture = 0,
+    Carve = 1,
+    Fit = 2,
+    Clay = 3,
+}
+
+pub const STAGES: [Stage; 4] = [Stage::Capture, Stage::Carve, Stage::Fit, Stage::Clay];
+
+impl Stage {
+    pub fn name(self) -> &'static str {
+        match self {
+            Stage::Capture => "capture",
+            Stage::Carve => "carve",
+            Stage::Fit => "fit",
+            Stage::Clay => "clay",
+        }
+    }
+
+    pub fn from_u32(v: u32) -> Option<Self> {
+        STAGES.get(v as usize).copied()
+    }
+}
+
+/// Counters a process publishes a few times a second (cumulative since it started).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[type_name("handclay.NodeStats.v1")]
+pub struct NodeStats {
+    /// [`Stage`] as u32.
+    pub stage: u32,
+    pub pid: u32,
+    pub stamp_ns: u64,
+    /// Samples taken from the input / sent on the output.
+    pub received: u64,
+    pub sent: u64,
+    /// Inputs never processed: sequence gaps (overwritten in the buffer) plus samples skipped
+    /// to take the newest.
+    pub dropped: u64,
+    /// Time spent working (not waiting), and in the last step (ns).
+    pub busy_ns: u64,
+    pub last_step_ns: u64,
+}
+const _: () = assert!(core::mem::size_of::<NodeStats>() == 56);
+
+/// Event ids on a rig's control event service.
+pub mod control {
+    /// Every process finishes its current step, cleans up and exits 0.
+    pub const STOP: usize = 1;
+}
+
+/// Event ids on a data service's "ready" event: a new sample was sent.
+pub const EVENT_SAMPLE_SENT: usize = 1;
+/// Carve took a frame set from the buffer (paces an unthrottled capture).
+pub const EVENT_FRAME_TAKEN: usize = 2;
+
+/// Service names of one rig run; `prefix` keeps concurrent rigs (tests, bench) apart.
+pub mod service {
+    pub fn frames(prefix: &str) -> String {
+        format!("handclay/{prefix}/frames")
+    }
+    pub fn frames_ready(prefix: &str) -> String {
+        format!("handclay/{prefix}/frames/ready")
+    }
+    pub fn frames_taken(prefix: &str) -> String {
+        format!("handclay/{prefix}/frames/taken")
+    }
+    pub fn octree(prefix: &str) -> String {
+        format!("handclay/{prefix}/octree")
+    }
+    pub fn octree_ready(prefix: &str) -> String {
+        format!("handclay/{prefix}/octree/ready")
+    }
+    pub fn pose(prefix: &str) -> String {
+        format!("handclay/{prefix}/pose")
+    }
+    pub fn pose_ready(prefix: &str) -> String {
+        format!("handclay/{prefix}/pose/ready")
+    }
+    pub fn clay_surface(prefix: &str) -> String {
+        format!("handclay/{prefix}/clay/surface")
+    }
+    pub fn clay_topology(prefix: &str) -> String {
+        format!("handclay/{prefix}/clay/topology")
+    }
+    pub fn stats(prefix: &str) -> String {
+        format!("handclay/{prefix}/stats")
+    }
+    pub fn control(prefix: &str) -> String {
+        format!("handclay/{prefix}/control")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use core::mem::{align_of, offset_of, size_of};
+    use iceoryx2::prelude::ZeroCopySend;
+
+    #[test]
+    fn layouts_are_fixed() {
+        assert_eq!(offset_of!(FrameSetHeader, sequence), 0);
+        assert_eq!(offset_of!(FrameSetHeader, capture_ns), 8);
+        assert_eq!(offset_of!(FrameSetHeader, cameras), 24);
+        assert_eq!(offset_of!(FrameSetHeader, truth_dof), 48);
+        assert_eq!(offset_of!(OctreeHeader, origin), 40);
+        assert_eq!(offset_of!(OctreeHeader, truth_dof), 112);
+        assert_eq!(offset_of!(HandPoseMsg, dof), 72);
+        assert_eq!(offset_of!(HandPoseMsg, keypoints), 72 + 8 * N_DOF);
+        assert_eq!(offset_of!(LeafRecord, level), 6);
+        assert_eq!(offset_of!(LeafRecord, color), 7);
+        assert_eq!(align_of::<LeafRecord>(), 2);
+        assert_eq!(size_of::<[LeafRecord; 3]>(), 24);
+    }
+
+    #[test]
+    fn type_names_are_versioned() {
+        // SAFETY: type_name only returns the derive's string.
+        let names = unsafe {
+            [
+                FrameSetHeader::type_name(),
+                OctreeHeader::type_name(),
+                LeafRecord::type_name(),
+                HandPoseMsg::type_name(),
+                Vertex::type_name(),
+                Quad::type_name(),
+                ClaySurfaceHeader::type_name(),
+                ClayTopologyHeader::type_name(),
+                NodeStats::type_name(),
+            ]
+        };
+        for n in names {
+            assert!(n.starts_with("handclay.") && n.ends_with(".v1"), "{n}");
+        }
+        let mut sorted = names.to_vec();
+        sorted.sort();
+        sorted.dedup();
+        assert_eq!(sorted.len(), names.len());
+    }
+
+    #[test]
+    fn enums_round_trip() {
+        assert_eq!(PixelFormat::from_u32(1), Some(PixelFormat::Mask8));
+        assert_eq!(PixelFormat::from_u32(7), None);
+        for s in STAGES {
+            assert_eq!(Stage::from_u32(s as u32), Some(s));
+        }
+        assert!(!HandPoseMsg::zeroed().is_tracking());
+    }
+}

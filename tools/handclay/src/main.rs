@@ -1,6 +1,7 @@
 //! `handclay`: the one command-line tool of the project.
 
 mod bench_carve;
+mod bench_rig;
 mod bench_geometry;
 mod calibrate;
 mod carve;
@@ -10,6 +11,7 @@ mod inputs;
 mod meshes;
 mod plot;
 mod preview;
+mod rig;
 mod sim;
 mod timing;
 
@@ -48,6 +50,9 @@ enum Cmd {
     /// Virtual clay: scripted sculpting demo, session export.
     #[command(subcommand)]
     Clay(clay::ClayCmd),
+    /// The rig: capture, carve, fit and clay as separate processes over iceoryx2, supervised
+    /// as one group; with no CONFIG the embedded default (simulated thesis4, level 8, clay on).
+    Rig(rig::RigArgs),
     /// Benchmarks.
     #[command(subcommand)]
     Bench(BenchCmd),
@@ -61,6 +66,9 @@ enum BenchCmd {
     Carve(bench_carve::Args),
     /// Posing (sparse mat-vec vs rebuilding the subdivision) and silhouette rendering speed.
     Geometry(bench_geometry::Args),
+    /// The rig's processes: throughput, latency per stage at set rates, drops, CPU, memory,
+    /// against the same stages in one process; growth with cameras and levels.
+    Rig(bench_rig::Args),
 }
 
 fn main() {
@@ -96,5 +104,7 @@ fn run(cmd: Cmd) -> Result<()> {
         Cmd::Clay(c) => clay::run(c),
         Cmd::Bench(BenchCmd::Clay(a)) => clay::bench(a),
         Cmd::Bench(BenchCmd::Geometry(a)) => bench_geometry::run(a),
+        Cmd::Rig(a) => rig::run(a),
+        Cmd::Bench(BenchCmd::Rig(a)) => bench_rig::run(a),
     }
 }

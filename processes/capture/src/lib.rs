@@ -1,0 +1,250 @@
+//! Frame-set sources for the rig's capture process. Pure: no IPC, no clock, no threads — the
+//! capture node (processes/rig-node) stamps, paces and publishes what a source renders or reads.
+//!
+//! - [`SimSource`]: the simulated rig rendering the scripted manipulative motion
+//!   (config/sequences/manipulation.toml), looping, with the true pose of every frame.
+//! - [`PngFolderSource`]: a folder with one sub-folder per camera (sorted by name, matched to
+//!   the rig's cameras in order), each holding the same number of PNG silhouettes, played in
+//!   file-name order and looping. No ground truth.
+
+use handclay_geometry::camera::Camera;
+use handclay_geometry::hand::motion::Motion;
+use handclay_geometry::hand::{HandModel, HandPose};
+use handclay_geometry::image::Mask;
+use handclay_geometry::sim::SimRig;
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, thiserror::Error)]
+pub enum CaptureError {
+    #[error("{path}: {msg}")]
+    Folder { path: String, msg: String },
+    #[error("{path}: {msg}")]
+    Image { path: String, msg: String },
+    #[error("the scripted motion has no frames")]
+    EmptyMotion,
+}
+
+/// What a source produced for one frame set (the images are in the caller's masks).
+#[derive(Clone, Copy, Debug)]
+pub struct FrameInfo {
+    /// Index within the source's sequence (it loops; the node numbers frames itself).
+    pub index: usize,
+    /// The true pose when the source knows it (simulation).
+    pub truth: Option<HandPose>,
+}
+
+pub trait FrameSource {
+    /// Fills `masks` (one per camera, resized as needed) with the next frame set.
+    fn next_frame(&mut self, masks: &mut Vec<Mask>) -> Result<FrameInfo, CaptureError>;
+    /// Frames before the sequence repeats.
+    fn len(&self) -> usize;
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// The simulated rig playing the scripted motion.
+pub struct SimSource {
+    model: HandModel,
+    sim: SimRig,
+    frames: Vec<HandPose>,
+    next: usize,
+}
+
+impl SimSource {
+    /// `max_step_deg` / `max_step_mm`: the largest change of a joint angle / wrist position
+    /// between consecutive frames (the motion's speed).
+    pub fn new(
+        model: HandModel,
+        cameras: Vec<Camera>,
+        max_step_deg: f64,
+        max_step_mm: f64,
+    ) -> Result<Self, CaptureError> {
+        let frames: Vec<HandPose> = Motion::manipulation(&model)
+            .frames(max_step_deg, max_step_mm)
+            .into_iter()
+            .map(|(p, _)| p)
+            .collect();
+        if frames.is_empty() {
+            return Err(CaptureError::EmptyMotion);
+        }
+        // Subdivision level 2: the renderer's default, exact to well under a pixel.
+        let sim = SimRig::new(&model, cameras, 2);
+        Ok(SimSource {
+            model,
+            sim,
+            frames,
+            next: 0,
+        })
+    }
+
+    pub fn model(&self) -> &HandModel {
+        &self.model
+    }
+}
+
+impl FrameSource for SimSource {
+    fn next_frame(&mut self, masks: &mut Vec<Mask>) -> Result<FrameInfo, CaptureError> {
+        let index = self.next;
+        let pose = self.frames[index];
+        self.next = (self.next + 1) % self.frames.len();
+        self.sim.render(&self.model, &pose, masks);
+        Ok(FrameInfo {
+            index,
+            truth: Some(pose),
+        })
+    }
+
+    fn len(&self) -> usize {
+        self.frames.len()
+    }
+}
+
+/// A folder of PNG silhouettes, one sub-folder per camera.
+pub struct PngFolderSource {
+    /// Per camera, its files in order.
+    files: Vec<Vec<PathBuf>>,
+    next: usize,
+}
+
+impl PngFolderSource {
+    /// Lists the folder; checks the camera count and that every camera has the same number of
+    /// frames. Images are read (and their sizes checked by the carver) frame by frame.
+    pub fn open(dir: &Path, cameras: usize) -> Result<Self, CaptureError> {
+        let views = camera_folders(dir)?;
+        let folder_err = |msg: String| CaptureError::Folder {
+            path: dir.display().to_string(),
+            msg,
+        };
+        if views.len() != cameras {
+            return Err(folder_err(format!(
+                "{} camera folders, but the rig has {cameras} cameras (expected one sub-folder per camera)",
+                views.len()
+            )));
+        }
+        let mut files = Vec::new();
+        for v in &views {
+            let mut list: Vec<PathBuf> = read_dir(v)?
+                .into_iter()
+                .filter(|p| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")))
+                .collect();
+            list.sort();
+            files.push(list);
+        }
+        let n = files[0].len();
+        if n == 0 {
+            return Err(folder_err(format!(
+                "{} has no PNG files",
+                views[0].display()
+            )));
+        }
+        if let Some((i, f)) = files.iter().enumerate().find(|(_, f)| f.len() != n) {
+            return Err(folder_err(format!(
+                "{} has {} PNG files, {} has {n}: every camera needs the same number of frames",
+                views[i].display(),
+                f.len(),
+                views[0].display()
+            )));
+        }
+        Ok(PngFolderSource { files, next: 0 })
+    }
+}
+
+/// The sub-folders of `dir`, sorted by name.
+pub fn camera_folders(dir: &Path) -> Result<Vec<PathBuf>, CaptureError> {
+    let mut v: Vec<PathBuf> = read_dir(dir)?.into_iter().filter(|p| p.is_dir()).collect();
+    v.sort();
+    Ok(v)
+}
+
+fn read_dir(dir: &Path) -> Result<Vec<PathBuf>, CaptureError> {
+    let err = |e: std::io::Error| CaptureError::Folder {
+        path: dir.display().to_string(),
+        msg: format!("cannot list: {e}"),
+    };
+    std::fs::read_dir(dir)
+        .map_err(err)?
+        .map(|e| e.map(|e| e.path()).map_err(err))
+        .collect()
+}
+
+impl FrameSource for PngFolderSource {
+    fn next_frame(&mut self, masks: &mut Vec<Mask>) -> Result<FrameInfo, CaptureError> {
+        let index = self.next;
+        self.next = (self.next + 1) % self.len();
+        masks.resize_with(self.files.len(), || Mask::new(0, 0));
+        for (files, mask) in self.files.iter().zip(masks.iter_mut()) {
+            let path = &files[index];
+            *mask = Mask::read_png(path).map_err(|e| CaptureError::Image {
+                path: path.display().to_string(),
+                msg: e.to_string(),
+            })?;
+        }
+        Ok(FrameInfo { index, truth: None })
+    }
+
+    fn len(&self) -> usize {
+        self.files[0].len()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use handclay_config::rig::RigFile;
+    use handclay_geometry::camera::rig_cameras;
+
+    fn cameras() -> Vec<Camera> {
+        rig_cameras(&RigFile::load_or_named("thesis4").unwrap()).unwrap()
+    }
+
+    #[test]
+    fn sim_source_loops_with_truth() {
+        let mut s = SimSource::new(HandModel::default_adult(), cameras(), 8.0, 10.0).unwrap();
+        let n = s.len();
+        assert!(n > 10, "{n} frames");
+        let mut masks = Vec::new();
+        let first = s.next_frame(&mut masks).unwrap();
+        assert_eq!(masks.len(), 4);
+        assert!(
+            masks.iter().all(|m| m.count() > 500),
+            "the hand is in every view"
+        );
+        for _ in 1..n {
+            s.next_frame(&mut masks).unwrap();
+        }
+        let again = s.next_frame(&mut masks).unwrap();
+        assert_eq!(again.index, 0);
+        assert_eq!(again.truth.unwrap().dof, first.truth.unwrap().dof);
+    }
+
+    #[test]
+    fn png_folder_reads_and_checks_counts() {
+        let dir = std::env::temp_dir().join(format!("hc-capture-test-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let mut m = Mask::new(8, 6);
+        m.data[10] = 255;
+        for cam in ["a", "b"] {
+            std::fs::create_dir_all(dir.join(cam)).unwrap();
+            for f in 0..3 {
+                m.write_png(&dir.join(cam).join(format!("{f:04}.png")))
+                    .unwrap();
+            }
+        }
+        let mut s = PngFolderSource::open(&dir, 2).unwrap();
+        assert_eq!(s.len(), 3);
+        let mut masks = Vec::new();
+        let info = s.next_frame(&mut masks).unwrap();
+        assert!(info.truth.is_none());
+        assert_eq!(masks[1].count(), 1);
+        let e = PngFolderSource::open(&dir, 4).err().unwrap().to_string();
+        assert!(
+            e.contains("2 camera folders") && e.contains("4 cameras"),
+            "{e}"
+        );
+        std::fs::remove_file(dir.join("b").join("0002.png")).unwrap();
+        let e = PngFolderSource::open(&dir, 2).err().unwrap().to_string();
+        assert!(e.contains("same number of frames"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

@@ -1,0 +1,5 @@
+//! The rig's clay process (started by `handclay rig`).
+
+fn main() {
+    handclay_rig_node::stage_main(handclay_ipc_types::Stage::Clay);
+}

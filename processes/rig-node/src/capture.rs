@@ -1,0 +1,158 @@
+//! The capture process: renders (or reads) a frame set, stamps it, writes the images straight
+//! into a loaned shared-memory sample (bulk copies, no `write_from_fn`) and notifies carve.
+//!
+//! Pacing: `rate_hz > 0` ticks the WaitSet at that rate; `rate_hz = 0` (unthrottled) sends the
+//! next frame as soon as carve has taken the last one (its "taken" event), so capture never
+//! renders frames only to drop them — on 2 cores that CPU belongs to carve and fit.
+
+use crate::config::{RigConfig, SourceKind};
+use crate::ports;
+use crate::runtime::{event_loop, NodeContext, StatsPublisher};
+use anyhow::{Context, Result};
+use handclay_capture::{FrameSource, PngFolderSource, SimSource};
+use handclay_geometry::hand::HandModel;
+use handclay_geometry::image::Mask;
+use handclay_ipc_types::{
+    service, FrameSetHeader, PixelFormat, Stage, EVENT_FRAME_TAKEN, EVENT_SAMPLE_SENT, N_DOF,
+};
+use iceoryx2::prelude::*;
+use std::time::Duration;
+
+/// Unthrottled capture re-sends after this long without a "taken" (carve restarted, say).
+const CREDIT_TIMEOUT_NS: u64 = 200_000_000;
+
+pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
+    let cams = cfg.cameras()?;
+    let mut source: Box<dyn FrameSource> = match cfg.capture.source {
+        SourceKind::Sim => Box::new(SimSource::new(
+            HandModel::default_adult(),
+            cams.clone(),
+            cfg.capture.motion_step_deg,
+            cfg.capture.motion_step_mm,
+        )?),
+        SourceKind::Png => Box::new(PngFolderSource::open(
+            cfg.capture.folder.as_deref().context("capture.folder")?,
+            cams.len(),
+        )?),
+    };
+    let (w, h) = (cams[0].width as usize, cams[0].height as usize);
+    let bytes = cams.len() * w * h;
+
+    let node = ctx.node(Stage::Capture)?;
+    let publisher = ports::frames(&node, &ctx.run_id)?
+        .publisher_builder()
+        .initial_max_slice_len(bytes)
+        .max_loaned_samples(1)
+        .create()
+        .map_err(|e| anyhow::anyhow!("frames publisher: {e:?}"))?;
+    let ready = ports::event(&node, &service::frames_ready(&ctx.run_id))?
+        .notifier_builder()
+        .create()
+        .map_err(|e| anyhow::anyhow!("frames notifier: {e:?}"))?;
+    let taken = ports::event(&node, &service::frames_taken(&ctx.run_id))?
+        .listener_builder()
+        .create()
+        .map_err(|e| anyhow::anyhow!("frames-taken listener: {e:?}"))?;
+    let mut stats = StatsPublisher::new(&node, ctx, Stage::Capture)?;
+
+    let unthrottled = cfg.capture.rate_hz == 0.0;
+    let tick = if unthrottled {
+        Duration::from_millis(50)
+    } else {
+        Duration::from_secs_f64(1.0 / cfg.capture.rate_hz)
+    };
+    let clock = ctx.clock.clone();
+    let mut masks: Vec<Mask> = Vec::new();
+    let mut sequence = 0u64;
+    let mut credit = true;
+    let mut last_sent_ns = 0u64;
+    let mut last_stats_ns = 0u64;
+    tracing::info!(
+        "capture: {} frames of {} cameras {w}x{h}, {}",
+        source.len(),
+        cams.len(),
+        if unthrottled {
+            "unthrottled".to_string()
+        } else {
+            format!("{} Hz", cfg.capture.rate_hz)
+        }
+    );
+    event_loop(ctx, &node, &[&taken], tick, |wake| {
+        let now = clock.now_ns();
+        if wake.input(0, EVENT_FRAME_TAKEN) {
+            credit = true;
+        }
+        let due = if unthrottled {
+            credit || now.saturating_sub(last_sent_ns) > CREDIT_TIMEOUT_NS
+        } else {
+            wake.tick
+        };
+        if due {
+            let t0 = clock.now_ns();
+            let info = source.next_frame(&mut masks)?;
+            // The images "exist" now: a camera would stamp its exposure here.
+            let capture_ns = clock.now_ns();
+            if masks.len() != cams.len()
+                || masks
+                    .iter()
+                    .any(|m| m.width as usize != w || m.height as usize != h)
+            {
+                anyhow::bail!(
+                    "frame {}: the source gave images that do not match the rig's {} × {w}x{h}",
+                    info.index,
+                    cams.len()
+                );
+            }
+            let mut sample = publisher
+                .loan_slice_uninit(bytes)
+                .map_err(|e| anyhow::anyhow!("loan frame set: {e:?}"))?;
+            {
+                let payload = sample.payload_mut();
+                for (i, m) in masks.iter().enumerate() {
+                    let dst = &mut payload[i * w * h..(i + 1) * w * h];
+                    // SAFETY: MaybeUninit<u8> and u8 have one layout; lengths match (w·h).
+                    unsafe {
+                        std::ptr::copy_nonoverlapping(
+                            m.data.as_ptr(),
+                            dst.as_mut_ptr() as *mut u8,
+                            w * h,
+                        )
+                    };
+                }
+            }
+            // SAFETY: every byte of the payload was written above.
+            let mut sample = unsafe { sample.assume_init() };
+            let header = sample.user_header_mut();
+            *header = FrameSetHeader {
+                sequence,
+                capture_ns,
+                published_ns: 0,
+                cameras: cams.len() as u32,
+                width: w as u32,
+                height: h as u32,
+                pixel_format: PixelFormat::Mask8 as u32,
+                truth_valid: info.truth.is_some() as u32,
+                _reserved: 0,
+                truth_dof: info.truth.map(|p| p.dof).unwrap_or([0.0; N_DOF]),
+            };
+            header.published_ns = clock.now_ns();
+            sample
+                .send()
+                .map_err(|e| anyhow::anyhow!("send frame set: {e:?}"))?;
+            let _ = ready.notify_with_custom_event_id(EventId::new(EVENT_SAMPLE_SENT));
+            sequence += 1;
+            credit = false;
+            last_sent_ns = clock.now_ns();
+            stats.stats.sent += 1;
+            stats.stats.last_step_ns = last_sent_ns - t0;
+            stats.stats.busy_ns += last_sent_ns - t0;
+        }
+        if now.saturating_sub(last_stats_ns) > 200_000_000 {
+            stats.publish(now);
+            last_stats_ns = now;
+        }
+        Ok(true)
+    })?;
+    stats.publish(clock.now_ns());
+    Ok(())
+}

@@ -1,0 +1,164 @@
+//! The carve process: takes the newest frame set, carves it (handclay-carve) and publishes the
+//! octree's leaf records. Older frame sets still in the buffer are skipped and counted.
+
+use crate::config::RigConfig;
+use crate::ports;
+use crate::runtime::{event_loop, NodeContext, StatsPublisher};
+use anyhow::Result;
+use handclay_carve::{CarveConfig, Carver, Leaf, Octree};
+use handclay_geometry::image::Mask;
+use handclay_ipc_types::{
+    service, LeafRecord, OctreeHeader, PixelFormat, Stage, EVENT_FRAME_TAKEN, EVENT_SAMPLE_SENT,
+};
+use iceoryx2::prelude::*;
+use std::time::Duration;
+
+// The leaf list goes to shared memory by one bulk copy: the two layouts must be one.
+const _: () = assert!(std::mem::size_of::<Leaf>() == std::mem::size_of::<LeafRecord>());
+const _: () = assert!(std::mem::align_of::<Leaf>() == std::mem::align_of::<LeafRecord>());
+
+/// Leaves a first octree sample holds; the publisher grows (power of two) when one has more.
+const INITIAL_LEAVES: usize = 1 << 16;
+
+pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
+    let cams = cfg.cameras()?;
+    let mut carver = Carver::new(
+        &cams,
+        CarveConfig {
+            level: cfg.rig.level,
+            unknown_outside: cfg.rig.unknown_outside,
+            ..CarveConfig::default()
+        },
+    )?;
+    let node = ctx.node(Stage::Carve)?;
+    let subscriber = ports::frames(&node, &ctx.run_id)?
+        .subscriber_builder()
+        .create()
+        .map_err(|e| anyhow::anyhow!("frames subscriber: {e:?}"))?;
+    let frames_ready = ports::event(&node, &service::frames_ready(&ctx.run_id))?
+        .listener_builder()
+        .create()
+        .map_err(|e| anyhow::anyhow!("frames listener: {e:?}"))?;
+    let taken = ports::event(&node, &service::frames_taken(&ctx.run_id))?
+        .notifier_builder()
+        .create()
+        .map_err(|e| anyhow::anyhow!("frames-taken notifier: {e:?}"))?;
+    let publisher = ports::octree(&node, &ctx.run_id)?
+        .publisher_builder()
+        .initial_max_slice_len(INITIAL_LEAVES)
+        .allocation_strategy(AllocationStrategy::PowerOfTwo)
+        .max_loaned_samples(1)
+        .create()
+        .map_err(|e| anyhow::anyhow!("octree publisher: {e:?}"))?;
+    let ready = ports::event(&node, &service::octree_ready(&ctx.run_id))?
+        .notifier_builder()
+        .create()
+        .map_err(|e| anyhow::anyhow!("octree notifier: {e:?}"))?;
+    let mut stats = StatsPublisher::new(&node, ctx, Stage::Carve)?;
+    let clock = ctx.clock.clone();
+    let mut masks: Vec<Mask> = cams.iter().map(|c| Mask::new(c.width, c.height)).collect();
+    let mut octree = Octree::default();
+    let mut last_stats_ns = 0u64;
+    let mut last_done_ns = 0u64;
+
+    event_loop(
+        ctx,
+        &node,
+        &[&frames_ready],
+        Duration::from_millis(100),
+        |_wake| {
+            // Take the newest frame set; anything older in the buffer is skipped.
+            let mut newest = None;
+            while let Some(s) = subscriber
+                .receive()
+                .map_err(|e| anyhow::anyhow!("receive frame set: {e:?}"))?
+            {
+                stats.stats.received += 1;
+                // Skipped for a newer one: dropped here.
+                if newest.replace(s).is_some() {
+                    stats.stats.dropped += 1;
+                }
+            }
+            let now = clock.now_ns();
+            if let Some(frame) = newest {
+                let t0 = now;
+                let _ = taken.notify_with_custom_event_id(EventId::new(EVENT_FRAME_TAKEN));
+                let hdr = *frame.user_header();
+                let handover = t0.saturating_sub(hdr.published_ns.max(last_done_ns));
+                let (w, h) = (hdr.width as usize, hdr.height as usize);
+                if hdr.cameras as usize != masks.len()
+                    || PixelFormat::from_u32(hdr.pixel_format) != Some(PixelFormat::Mask8)
+                    || masks
+                        .iter()
+                        .any(|m| (m.width as usize, m.height as usize) != (w, h))
+                    || frame.payload().len() != masks.len() * w * h
+                {
+                    tracing::warn!(
+                        "frame {}: {} cameras {w}x{h} format {} does not match the rig; skipped",
+                        hdr.sequence,
+                        hdr.cameras,
+                        hdr.pixel_format
+                    );
+                    stats.stats.dropped += 1;
+                    return Ok(true);
+                }
+                for (i, m) in masks.iter_mut().enumerate() {
+                    m.data
+                        .copy_from_slice(&frame.payload()[i * w * h..(i + 1) * w * h]);
+                }
+                // Release the shared-memory sample before the long part.
+                drop(frame);
+                carver.set_silhouettes(&masks)?;
+                carver.carve_into(&mut octree)?;
+                let carve_done_ns = clock.now_ns();
+                let n = octree.leaves.len();
+                let mut sample = publisher
+                    .loan_slice_uninit(n)
+                    .map_err(|e| anyhow::anyhow!("loan octree ({n} leaves): {e:?}"))?;
+                // SAFETY: Leaf and LeafRecord have one layout (asserted above); n records.
+                unsafe {
+                    std::ptr::copy_nonoverlapping(
+                        octree.leaves.as_ptr() as *const LeafRecord,
+                        sample.payload_mut().as_mut_ptr() as *mut LeafRecord,
+                        n,
+                    )
+                };
+                // SAFETY: all n records were written above.
+                let mut sample = unsafe { sample.assume_init() };
+                *sample.user_header_mut() = OctreeHeader {
+                    sequence: hdr.sequence,
+                    capture_ns: hdr.capture_ns,
+                    frame_published_ns: hdr.published_ns,
+                    carve_start_ns: t0,
+                    carve_done_ns,
+                    origin: octree.origin,
+                    side: octree.side,
+                    level: octree.level as u32,
+                    flags: octree.unknown_outside as u32,
+                    leaves: n as u64,
+                    black_leaves: octree.black_leaves() as u64,
+                    frames_handover_ns: handover,
+                    truth_valid: hdr.truth_valid,
+                    _reserved: 0,
+                    truth_dof: hdr.truth_dof,
+                };
+                sample
+                    .send()
+                    .map_err(|e| anyhow::anyhow!("send octree: {e:?}"))?;
+                let _ = ready.notify_with_custom_event_id(EventId::new(EVENT_SAMPLE_SENT));
+                let done = clock.now_ns();
+                last_done_ns = done;
+                stats.stats.sent += 1;
+                stats.stats.last_step_ns = done - t0;
+                stats.stats.busy_ns += done - t0;
+            }
+            if now.saturating_sub(last_stats_ns) > 200_000_000 {
+                stats.publish(now);
+                last_stats_ns = now;
+            }
+            Ok(true)
+        },
+    )?;
+    stats.publish(clock.now_ns());
+    Ok(())
+}

@@ -1,0 +1,446 @@
+//! The rig's config file (TOML, every key optional, unknown keys rejected). The embedded default
+//! is config/rig/default.toml. [`RigConfig::load`] checks everything a process would trip over
+//! later — rig file, camera count, folders, CPUs, clay config, export format — so the supervisor
+//! reports config errors with file, key and expectation before it starts anything.
+//!
+//! The supervisor hands its children the *resolved* config (paths made absolute) as a file, so
+//! every process reads the same settings.
+
+use handclay_config::rig::RigFile;
+use handclay_config::{parse_toml, read_text, ConfigError};
+use handclay_geometry::camera::{rig_cameras, Camera};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+pub const DEFAULT_TOML: &str = include_str!("../../../config/rig/default.toml");
+pub const DEFAULT_ORIGIN: &str = "embedded:rig/default.toml";
+
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RigConfig {
+    #[serde(default)]
+    pub rig: RigSection,
+    #[serde(default)]
+    pub capture: CaptureSection,
+    #[serde(default)]
+    pub carve: CarveSection,
+    #[serde(default)]
+    pub fit: FitSection,
+    #[serde(default)]
+    pub clay: ClaySection,
+    #[serde(default)]
+    pub supervisor: SupervisorSection,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct RigSection {
+    /// A shipped rig name or a rig file.
+    pub cameras: String,
+    pub level: u8,
+    pub unknown_outside: bool,
+}
+
+impl Default for RigSection {
+    fn default() -> Self {
+        RigSection {
+            cameras: "thesis4".into(),
+            level: 8,
+            unknown_outside: false,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum SourceKind {
+    Sim,
+    Png,
+}
+
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum RestartWhen {
+    /// Restart after a non-zero exit or a signal (not after a clean exit).
+    OnFailure,
+    /// Restart after any exit that the supervisor did not ask for.
+    Always,
+    Never,
+}
+
+/// Per-process restart policy (dora-style): when, how often, and how long to wait first.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct RestartPolicy {
+    pub when: RestartWhen,
+    /// Restarts allowed over the run; one more failure stops the rig.
+    pub max_restarts: u32,
+    /// Wait before the first restart, doubled for each further one (capped at 8×).
+    pub backoff_ms: u64,
+}
+
+impl Default for RestartPolicy {
+    fn default() -> Self {
+        RestartPolicy {
+            when: RestartWhen::OnFailure,
+            max_restarts: 5,
+            backoff_ms: 100,
+        }
+    }
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct CaptureSection {
+    pub source: SourceKind,
+    /// `source = "png"`: one sub-folder per camera.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub folder: Option<PathBuf>,
+    /// Frame sets per second; 0 = unthrottled (paced by carve taking the last one).
+    pub rate_hz: f64,
+    pub motion_step_deg: f64,
+    pub motion_step_mm: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cpu: Option<usize>,
+    pub restart: RestartPolicy,
+}
+
+impl Default for CaptureSection {
+    fn default() -> Self {
+        CaptureSection {
+            source: SourceKind::Sim,
+            folder: None,
+            rate_hz: 30.0,
+            motion_step_deg: 3.0,
+            motion_step_mm: 4.0,
+            cpu: None,
+            restart: RestartPolicy::default(),
+        }
+    }
+}
+
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct CarveSection {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cpu: Option<usize>,
+    pub restart: RestartPolicy,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct FitSection {
+    pub method: String,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cpu: Option<usize>,
+    pub restart: RestartPolicy,
+}
+
+impl Default for FitSection {
+    fn default() -> Self {
+        FitSection {
+            method: "lm".into(),
+            cpu: None,
+            restart: RestartPolicy::default(),
+        }
+    }
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ClaySection {
+    pub enabled: bool,
+    /// A clay config file; default: the embedded config/clay/default.toml.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub config: Option<PathBuf>,
+    /// Where the clay is written when the rig stops (.obj, .ply or .stl); none = not written.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub export: Option<PathBuf>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cpu: Option<usize>,
+    pub restart: RestartPolicy,
+}
+
+impl Default for ClaySection {
+    fn default() -> Self {
+        ClaySection {
+            enabled: true,
+            config: None,
+            export: None,
+            cpu: None,
+            restart: RestartPolicy::default(),
+        }
+    }
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct SupervisorSection {
+    /// After the stop request, how long processes get to finish before SIGTERM…
+    pub grace_ms: u64,
+    /// …and after SIGTERM before SIGKILL.
+    pub term_ms: u64,
+    /// Live status line period.
+    pub status_ms: u64,
+}
+
+impl Default for SupervisorSection {
+    fn default() -> Self {
+        SupervisorSection {
+            grace_ms: 3000,
+            term_ms: 1000,
+            status_ms: 1000,
+        }
+    }
+}
+
+/// Levels the rig accepts (the carver goes to 10, but level 10's grids do not fit the budget).
+pub const LEVELS: std::ops::RangeInclusive<u8> = 4..=9;
+
+impl RigConfig {
+    pub fn embedded_default() -> Self {
+        Self::parse(DEFAULT_TOML, DEFAULT_ORIGIN, None).expect("the embedded rig config is valid")
+    }
+
+    /// Reads, resolves relative paths against the file's folder, and validates.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        Self::parse(
+            &read_text(path)?,
+            &path.display().to_string(),
+            path.parent(),
+        )
+    }
+
+    /// `base`: folder relative paths are taken from (None: the working directory).
+    pub fn parse(text: &str, origin: &str, base: Option<&Path>) -> Result<Self, ConfigError> {
+        let mut c: RigConfig = parse_toml(text, origin)?;
+        c.resolve_paths(base);
+        c.validate(origin)?;
+        Ok(c)
+    }
+
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("the rig config serialises")
+    }
+
+    fn resolve_paths(&mut self, base: Option<&Path>) {
+        let cwd = std::env::current_dir().unwrap_or_else(|_| PathBuf::from("."));
+        let base = match base {
+            Some(b) if b.as_os_str().is_empty() => cwd.clone(),
+            Some(b) if b.is_relative() => cwd.join(b),
+            Some(b) => b.to_path_buf(),
+            None => cwd,
+        };
+        let abs = |p: &mut Option<PathBuf>| {
+            if let Some(q) = p {
+                if q.is_relative() {
+                    *q = base.join(&*q);
+                }
+            }
+        };
+        abs(&mut self.capture.folder);
+        abs(&mut self.clay.config);
+        abs(&mut self.clay.export);
+        // A rig given as a relative file path (not a shipped name).
+        if handclay_config::embedded::rig(&self.rig.cameras).is_none() {
+            let p = Path::new(&self.rig.cameras);
+            if p.is_relative() {
+                self.rig.cameras = base.join(p).display().to_string();
+            }
+        }
+    }
+
+    /// The rig's cameras (the rig was checked by `load`).
+    pub fn cameras(&self) -> Result<Vec<Camera>, ConfigError> {
+        let rig = RigFile::load_or_named(&self.rig.cameras)?;
+        rig_cameras(&rig).map_err(|(i, e)| {
+            ConfigError::invalid(&self.rig.cameras, format!("camera[{i}]"), e.to_string())
+        })
+    }
+
+    fn validate(&self, origin: &str) -> Result<(), ConfigError> {
+        let bad = |key: &str, msg: String| Err(ConfigError::invalid(origin, key, msg));
+        if !LEVELS.contains(&self.rig.level) {
+            return bad("rig.level", format!("{}: expected 4..=9", self.rig.level));
+        }
+        let cams = self
+            .cameras()
+            .map_err(|e| ConfigError::invalid(origin, "rig.cameras", format!("{e}")))?;
+        if cams.len() > handclay_ipc_types::MAX_CAMERAS {
+            return bad(
+                "rig.cameras",
+                format!(
+                    "{} cameras: expected at most {}",
+                    cams.len(),
+                    handclay_ipc_types::MAX_CAMERAS
+                ),
+            );
+        }
+        let (w, h) = (cams[0].width, cams[0].height);
+        if let Some(c) = cams.iter().find(|c| (c.width, c.height) != (w, h)) {
+            return bad(
+                "rig.cameras",
+                format!(
+                    "camera '{}' is {}x{}, camera '{}' {w}x{h}: a frame set needs one image size",
+                    c.name, c.width, c.height, cams[0].name
+                ),
+            );
+        }
+        let cap = &self.capture;
+        if !(cap.rate_hz.is_finite() && (0.0..=10_000.0).contains(&cap.rate_hz)) {
+            return bad(
+                "capture.rate_hz",
+                format!("{}: expected 0 (unthrottled) to 10000", cap.rate_hz),
+            );
+        }
+        for (key, v) in [
+            ("capture.motion_step_deg", cap.motion_step_deg),
+            ("capture.motion_step_mm", cap.motion_step_mm),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(key, format!("{v}: expected a positive number"));
+            }
+        }
+        match (cap.source, &cap.folder) {
+            (SourceKind::Png, None) => {
+                return bad(
+                    "capture.folder",
+                    "missing: source = \"png\" needs a folder with one sub-folder per camera"
+                        .into(),
+                )
+            }
+            (SourceKind::Png, Some(dir)) => {
+                if !dir.is_dir() {
+                    return bad(
+                        "capture.folder",
+                        format!("{}: no such folder", dir.display()),
+                    );
+                }
+                handclay_capture::PngFolderSource::open(dir, cams.len())
+                    .map_err(|e| ConfigError::invalid(origin, "capture.folder", e.to_string()))?;
+            }
+            _ => {}
+        }
+        if handclay_fit::Method::parse(&self.fit.method).is_none() {
+            return bad(
+                "fit.method",
+                format!(
+                    "'{}': expected lm, lm-fine, thesis or thesis-fine",
+                    self.fit.method
+                ),
+            );
+        }
+        if let Some(p) = &self.clay.config {
+            handclay_clay::ClayConfig::load(p)
+                .map_err(|e| ConfigError::invalid(origin, "clay.config", e.to_string()))?;
+        }
+        if let Some(p) = &self.clay.export {
+            let ext = p.extension().and_then(|e| e.to_str()).unwrap_or("");
+            if handclay_clay::export::Format::parse(ext).is_none() {
+                return bad(
+                    "clay.export",
+                    format!("{}: expected a .obj, .ply or .stl file", p.display()),
+                );
+            }
+            if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
+                if !dir.is_dir() {
+                    return bad("clay.export", format!("{}: no such folder", dir.display()));
+                }
+            }
+        }
+        let ncpu = online_cpus();
+        for (key, cpu) in [
+            ("capture.cpu", self.capture.cpu),
+            ("carve.cpu", self.carve.cpu),
+            ("fit.cpu", self.fit.cpu),
+            ("clay.cpu", self.clay.cpu),
+        ] {
+            if let Some(c) = cpu {
+                if c >= ncpu {
+                    return bad(
+                        key,
+                        format!("{c}: this machine has CPUs 0..{} only", ncpu - 1),
+                    );
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// CPUs the process may run on.
+pub fn online_cpus() -> usize {
+    std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn embedded_default_is_valid_and_round_trips() {
+        let c = RigConfig::embedded_default();
+        assert_eq!(c.rig.cameras, "thesis4");
+        assert_eq!(c.rig.level, 8);
+        assert!(c.clay.enabled);
+        let again = RigConfig::parse(&c.to_toml(), "round-trip", None).unwrap();
+        assert_eq!(again, c);
+    }
+
+    #[test]
+    fn errors_name_file_key_and_expectation() {
+        let e = RigConfig::parse("[rig]\nlevle = 8\n", "x.toml", None)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("x.toml") && e.contains("levle"), "{e}");
+        let e = RigConfig::parse("[rig]\nlevel = 12\n", "x.toml", None)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("rig.level") && e.contains("expected 4..=9"),
+            "{e}"
+        );
+        let e = RigConfig::parse("[rig]\ncameras = \"nope.toml\"\n", "x.toml", None)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("rig.cameras") && e.contains("no such file"),
+            "{e}"
+        );
+        let e = RigConfig::parse("[capture]\nsource = \"png\"\n", "x.toml", None)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("capture.folder") && e.contains("missing"), "{e}");
+        let e = RigConfig::parse("[fit]\ncpu = 999\n", "x.toml", None)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("fit.cpu"), "{e}");
+    }
+
+    #[test]
+    fn png_folder_camera_count_must_match_the_rig() {
+        let dir = std::env::temp_dir().join(format!("hc-rigcfg-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let m = handclay_geometry::image::Mask::new(640, 480);
+        for cam in ["c0", "c1", "c2"] {
+            std::fs::create_dir_all(dir.join(cam)).unwrap();
+            m.write_png(&dir.join(cam).join("0000.png")).unwrap();
+        }
+        let text = format!(
+            "[capture]\nsource = \"png\"\nfolder = \"{}\"\n",
+            dir.display()
+        );
+        let e = RigConfig::parse(&text, "x.toml", None)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("capture.folder")
+                && e.contains("3 camera folders")
+                && e.contains("4 cameras"),
+            "{e}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

@@ -1,0 +1,199 @@
+//! iceoryx2 services of one rig run, opened (or created) the same generous way by whichever
+//! process comes first, so any later consumer can attach: the creator fixes the limits.
+//!
+//! - Every data service has safe overflow on: a full subscriber buffer drops its oldest sample,
+//!   so a slow consumer never blocks a producer; consumers take the newest sample and count
+//!   the ones they skip, the supervisor counts frames that never became a pose (sequence gaps).
+//! - Each run has its own iceoryx2 file prefix (`run_id`), so concurrent rigs (tests, bench)
+//!   never meet, and after a stop the supervisor can check that no file of the run is left.
+
+use anyhow::{Context, Result};
+use handclay_ipc_types::{
+    service, ClaySurfaceHeader, ClayTopologyHeader, FrameSetHeader, HandPoseMsg, LeafRecord,
+    NodeStats, OctreeHeader, Quad, Vertex,
+};
+use iceoryx2::config::Config;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::{event, publish_subscribe};
+
+pub type Srv = ipc::Service;
+pub type FramesService = publish_subscribe::PortFactory<Srv, [u8], FrameSetHeader>;
+pub type OctreeService = publish_subscribe::PortFactory<Srv, [LeafRecord], OctreeHeader>;
+pub type PoseService = publish_subscribe::PortFactory<Srv, HandPoseMsg, ()>;
+pub type SurfaceService = publish_subscribe::PortFactory<Srv, [Vertex], ClaySurfaceHeader>;
+pub type TopologyService = publish_subscribe::PortFactory<Srv, [Quad], ClayTopologyHeader>;
+pub type StatsService = publish_subscribe::PortFactory<Srv, NodeStats, ()>;
+pub type EventService = event::PortFactory<Srv>;
+
+/// Nodes a service admits: 4 stages + supervisor + restarts in flight + bench/test observers.
+const MAX_NODES: usize = 16;
+/// Subscribers of a data service (the next stage, the supervisor, viewers, recorders).
+const MAX_SUBSCRIBERS: usize = 6;
+/// Subscribers buffer this many frames / octrees: enough for "take the newest" with one in
+/// flight; more would only add latency (and shared memory: 1.2 MB per frame set).
+const BULK_BUFFER: usize = 2;
+/// Poses and stats are small: buffer enough that the supervisor sees every one.
+const SMALL_BUFFER: usize = 64;
+
+/// The iceoryx2 config of one run: its own file prefix.
+pub fn iox_config(run_id: &str) -> Result<Config> {
+    let mut cfg = Config::default();
+    let prefix = format!("{run_id}_");
+    cfg.global.prefix = FileName::new(prefix.as_bytes())
+        .map_err(|e| anyhow::anyhow!("run id '{run_id}' is not a valid file prefix: {e:?}"))?;
+    Ok(cfg)
+}
+
+/// A node of this run. `signals`: let iceoryx2 turn SIGINT/SIGTERM into a termination request
+/// seen by WaitSets (the stage processes); the supervisor handles signals itself.
+pub fn node(cfg: &Config, name: &str, signals: bool) -> Result<Node<Srv>> {
+    let mode = if signals {
+        SignalHandlingMode::HandleTerminationRequests
+    } else {
+        SignalHandlingMode::Disabled
+    };
+    NodeBuilder::new()
+        .config(cfg)
+        .name(&NodeName::new(name).map_err(|e| anyhow::anyhow!("node name {name}: {e:?}"))?)
+        .signal_handling_mode(mode)
+        .create::<Srv>()
+        .map_err(|e| anyhow::anyhow!("creating iceoryx2 node {name}: {e:?}"))
+}
+
+fn name(s: &str) -> Result<ServiceName> {
+    ServiceName::new(s).map_err(|e| anyhow::anyhow!("service name {s}: {e:?}"))
+}
+
+pub fn frames(node: &Node<Srv>, prefix: &str) -> Result<FramesService> {
+    node.service_builder(&name(&service::frames(prefix))?)
+        .publish_subscribe::<[u8]>()
+        .user_header::<FrameSetHeader>()
+        .enable_safe_overflow(true)
+        .max_publishers(2)
+        .max_subscribers(MAX_SUBSCRIBERS)
+        .max_nodes(MAX_NODES)
+        .subscriber_max_buffer_size(BULK_BUFFER)
+        .subscriber_max_borrowed_samples(2)
+        .history_size(0)
+        .open_or_create()
+        .map_err(|e| anyhow::anyhow!("frames service: {e:?}"))
+}
+
+pub fn octree(node: &Node<Srv>, prefix: &str) -> Result<OctreeService> {
+    node.service_builder(&name(&service::octree(prefix))?)
+        .publish_subscribe::<[LeafRecord]>()
+        .user_header::<OctreeHeader>()
+        .enable_safe_overflow(true)
+        .max_publishers(2)
+        .max_subscribers(MAX_SUBSCRIBERS)
+        .max_nodes(MAX_NODES)
+        .subscriber_max_buffer_size(BULK_BUFFER)
+        .subscriber_max_borrowed_samples(2)
+        .history_size(0)
+        .open_or_create()
+        .map_err(|e| anyhow::anyhow!("octree service: {e:?}"))
+}
+
+pub fn pose(node: &Node<Srv>, prefix: &str) -> Result<PoseService> {
+    node.service_builder(&name(&service::pose(prefix))?)
+        .publish_subscribe::<HandPoseMsg>()
+        .enable_safe_overflow(true)
+        .max_publishers(2)
+        .max_subscribers(MAX_SUBSCRIBERS)
+        .max_nodes(MAX_NODES)
+        .subscriber_max_buffer_size(SMALL_BUFFER)
+        .subscriber_max_borrowed_samples(2)
+        // A late viewer gets the current pose at once.
+        .history_size(1)
+        .open_or_create()
+        .map_err(|e| anyhow::anyhow!("pose service: {e:?}"))
+}
+
+pub fn clay_surface(node: &Node<Srv>, prefix: &str) -> Result<SurfaceService> {
+    node.service_builder(&name(&service::clay_surface(prefix))?)
+        .publish_subscribe::<[Vertex]>()
+        .user_header::<ClaySurfaceHeader>()
+        .enable_safe_overflow(true)
+        .max_publishers(2)
+        .max_subscribers(MAX_SUBSCRIBERS)
+        .max_nodes(MAX_NODES)
+        .subscriber_max_buffer_size(BULK_BUFFER)
+        .subscriber_max_borrowed_samples(2)
+        .history_size(1)
+        .open_or_create()
+        .map_err(|e| anyhow::anyhow!("clay surface service: {e:?}"))
+}
+
+pub fn clay_topology(node: &Node<Srv>, prefix: &str) -> Result<TopologyService> {
+    node.service_builder(&name(&service::clay_topology(prefix))?)
+        .publish_subscribe::<[Quad]>()
+        .user_header::<ClayTopologyHeader>()
+        .enable_safe_overflow(true)
+        .max_publishers(2)
+        .max_subscribers(MAX_SUBSCRIBERS)
+        .max_nodes(MAX_NODES)
+        .subscriber_max_buffer_size(1)
+        .subscriber_max_borrowed_samples(1)
+        // Published once: history is how a subscriber that comes later gets it.
+        .history_size(1)
+        .open_or_create()
+        .map_err(|e| anyhow::anyhow!("clay topology service: {e:?}"))
+}
+
+pub fn stats(node: &Node<Srv>, prefix: &str) -> Result<StatsService> {
+    node.service_builder(&name(&service::stats(prefix))?)
+        .publish_subscribe::<NodeStats>()
+        .enable_safe_overflow(true)
+        .max_publishers(8)
+        .max_subscribers(MAX_SUBSCRIBERS)
+        .max_nodes(MAX_NODES)
+        .subscriber_max_buffer_size(SMALL_BUFFER)
+        .subscriber_max_borrowed_samples(2)
+        .history_size(0)
+        .open_or_create()
+        .map_err(|e| anyhow::anyhow!("stats service: {e:?}"))
+}
+
+pub fn event(node: &Node<Srv>, service_name: &str) -> Result<EventService> {
+    node.service_builder(&name(service_name)?)
+        .event()
+        .max_listeners(8)
+        .max_notifiers(8)
+        .max_nodes(MAX_NODES)
+        .event_id_max_value(8)
+        .open_or_create()
+        .map_err(|e| anyhow::anyhow!("event service {service_name}: {e:?}"))
+}
+
+/// Every service of a run, created up front by the supervisor so that the limits are its own.
+pub struct AllServices {
+    pub frames: FramesService,
+    pub octree: OctreeService,
+    pub pose: PoseService,
+    pub clay_surface: SurfaceService,
+    pub clay_topology: TopologyService,
+    pub stats: StatsService,
+    pub events: Vec<EventService>,
+}
+
+pub fn create_all(node: &Node<Srv>, prefix: &str) -> Result<AllServices> {
+    let events = [
+        service::frames_ready(prefix),
+        service::frames_taken(prefix),
+        service::octree_ready(prefix),
+        service::pose_ready(prefix),
+        service::control(prefix),
+    ]
+    .iter()
+    .map(|n| event(node, n))
+    .collect::<Result<Vec<_>>>()?;
+    Ok(AllServices {
+        frames: frames(node, prefix).context("creating the rig's services")?,
+        octree: octree(node, prefix)?,
+        pose: pose(node, prefix)?,
+        clay_surface: clay_surface(node, prefix)?,
+        clay_topology: clay_topology(node, prefix)?,
+        stats: stats(node, prefix)?,
+        events,
+    })
+}

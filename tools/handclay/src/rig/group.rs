@@ -1,0 +1,421 @@
+//! Running the rig as one supervised group: create the services, start the stage processes,
+//! watch poses and stats, restart what crashes, stop in order, and check that nothing of the
+//! run is left in shared memory.
+
+use super::metrics::{self, PoseRecord, StageCounters, StageLatency, StageTotals};
+use super::processes::{self, Supervised};
+use anyhow::{bail, Context, Result};
+use handclay_ipc_types::{control, service};
+use handclay_rig_node::config::RigConfig;
+use handclay_rig_node::ports::{self, Srv};
+use handclay_rig_node::runtime::monotonic_ns;
+use iceoryx2::prelude::*;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+#[derive(Clone, Debug)]
+pub struct GroupOptions {
+    pub run_id: String,
+    pub duration: Option<Duration>,
+    /// Stop after this many poses.
+    pub frames: Option<u64>,
+    /// Poses in the first `warmup` after the first pose are left out of the statistics.
+    pub warmup: Duration,
+    /// Print the live status line (stderr).
+    pub live: bool,
+}
+
+static RUN_COUNTER: AtomicU64 = AtomicU64::new(0);
+
+/// A fresh run id: short (iceoryx2 file names), unique per process and call.
+pub fn new_run_id() -> String {
+    let n = RUN_COUNTER.fetch_add(1, Ordering::Relaxed);
+    format!("hcrig{}x{n}", std::process::id())
+}
+
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct ProcessReport {
+    pub pid: Option<u32>,
+    pub restarts: u32,
+    pub exits: Vec<String>,
+    /// CPU use of the live process over its lifetime (100 = one core).
+    pub cpu_percent: f64,
+    pub rss_mb: f64,
+    pub pss_mb: f64,
+}
+
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct GroupReport {
+    pub run_id: String,
+    pub elapsed_s: f64,
+    /// Poses received (all) and counted in the statistics (after warm-up).
+    pub poses: u64,
+    pub poses_measured: u64,
+    pub throughput_hz: f64,
+    pub latency_ms: StageLatency,
+    pub ipc_fraction: f64,
+    pub tracking_fraction: f64,
+    pub truth_error_mm: metrics::Quantiles,
+    pub max_pose_gap_ms: f64,
+    pub drops: u64,
+    pub stages: BTreeMap<&'static str, StageTotals>,
+    pub clay_step_ms: metrics::Quantiles,
+    pub processes: BTreeMap<&'static str, ProcessReport>,
+    pub rss_mb: f64,
+    pub pss_mb: f64,
+    pub stopped_by: String,
+    /// Files of this run left in /dev/shm or /tmp/iceoryx2 after the stop (should be none).
+    pub stale_files: Vec<String>,
+    pub failure: Option<String>,
+    #[serde(skip)]
+    pub log_dir: PathBuf,
+}
+
+/// Runs the group until `duration`, `frames`, `stop` (Ctrl-C) or a failure beyond the restart
+/// policy. The config must have been validated (RigConfig::load/parse).
+pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Result<GroupReport> {
+    let stages = processes::stages(cfg);
+    let binaries = processes::locate_binaries(&stages)?;
+    let run_dir = std::env::temp_dir().join(format!("handclay-{}", opts.run_id));
+    std::fs::create_dir_all(&run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
+    let config_path = run_dir.join("rig.toml");
+    std::fs::write(&config_path, cfg.to_toml())
+        .with_context(|| format!("writing {}", config_path.display()))?;
+
+    let iox = ports::iox_config(&opts.run_id)?;
+    let node = ports::node(&iox, &format!("{}-supervisor", opts.run_id), false)?;
+    // The supervisor creates every service first, so the limits are the generous ones.
+    let services = ports::create_all(&node, &opts.run_id)?;
+    let poses_sub = services
+        .pose
+        .subscriber_builder()
+        .create()
+        .map_err(|e| anyhow::anyhow!("pose subscriber: {e:?}"))?;
+    let stats_sub = services
+        .stats
+        .subscriber_builder()
+        .create()
+        .map_err(|e| anyhow::anyhow!("stats subscriber: {e:?}"))?;
+    let surface_sub = services
+        .clay_surface
+        .subscriber_builder()
+        .create()
+        .map_err(|e| anyhow::anyhow!("clay subscriber: {e:?}"))?;
+    let pose_ready = ports::event(&node, &service::pose_ready(&opts.run_id))?
+        .listener_builder()
+        .create()
+        .map_err(|e| anyhow::anyhow!("pose listener: {e:?}"))?;
+    let control_notifier = ports::event(&node, &service::control(&opts.run_id))?
+        .notifier_builder()
+        .create()
+        .map_err(|e| anyhow::anyhow!("control notifier: {e:?}"))?;
+    let waitset = WaitSetBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<Srv>()
+        .map_err(|e| anyhow::anyhow!("waitset: {e:?}"))?;
+    let _pose_guard = waitset
+        .attach_notification(&pose_ready)
+        .map_err(|e| anyhow::anyhow!("waitset: {e:?}"))?;
+    let _tick = waitset
+        .attach_interval(Duration::from_millis(50))
+        .map_err(|e| anyhow::anyhow!("waitset: {e:?}"))?;
+
+    let mut procs: Vec<Supervised> = stages
+        .iter()
+        .zip(binaries)
+        .map(|(s, b)| Supervised {
+            stage: *s,
+            binary: b,
+            policy: processes::policy(cfg, *s),
+            child: None,
+            started: Instant::now(),
+            restarts: 0,
+            restart_at: None,
+            exits: Vec::new(),
+            log: run_dir.join(format!("{}.log", s.name())),
+        })
+        .collect();
+    // Consumers first, so that the first frames find their subscribers.
+    for p in procs.iter_mut().rev() {
+        p.spawn(&opts.run_id, &config_path)?;
+    }
+
+    let t0 = Instant::now();
+    let mut first_pose: Option<Instant> = None;
+    let mut poses: Vec<PoseRecord> = Vec::new();
+    let mut measured_from = 0usize;
+    let mut counters = StageCounters::default();
+    let mut clay_steps: Vec<f64> = Vec::new();
+    let mut pose_gaps = 0u64;
+    let mut last_seq: Option<u64> = None;
+    let mut last_status = Instant::now();
+    let mut status_from = 0usize;
+    let mut failure: Option<String> = None;
+    let stopped_by;
+    let status_period = Duration::from_millis(cfg.supervisor.status_ms.max(100));
+    loop {
+        let _ = waitset.wait_and_process_once(|_| {
+            let _ = pose_ready.try_wait(|_| {});
+            CallbackProgression::Continue
+        });
+        let now_ns = monotonic_ns();
+        while let Ok(Some(s)) = poses_sub.receive() {
+            let r = PoseRecord::from_msg(&s, now_ns);
+            if let Some(l) = last_seq {
+                if r.sequence > l {
+                    pose_gaps += r.sequence - l - 1;
+                }
+            }
+            last_seq = Some(r.sequence);
+            if first_pose.is_none() {
+                first_pose = Some(Instant::now());
+            }
+            if first_pose.is_some_and(|f| f.elapsed() < opts.warmup) {
+                measured_from = poses.len() + 1;
+            }
+            poses.push(r);
+        }
+        while let Ok(Some(s)) = stats_sub.receive() {
+            counters.update(*s);
+        }
+        while let Ok(Some(s)) = surface_sub.receive() {
+            clay_steps.push(s.user_header().step_ns as f64 / 1e6);
+        }
+        // Crashes: clean the dead node's resources, then restart after the backoff.
+        for p in procs.iter_mut() {
+            if let Some(st) = p.poll_exit() {
+                tracing::warn!("{} exited: {}", p.stage.name(), processes::describe(&st));
+                let cleaned = node.try_cleanup_dead_nodes();
+                tracing::debug!("cleaned dead nodes: {cleaned:?}");
+                if let Err(why) = p.on_unexpected_exit(&st) {
+                    failure = Some(format!("{why}; its log: {}", p.log.display()));
+                }
+            }
+            if p.restart_at.is_some_and(|t| Instant::now() >= t) && failure.is_none() {
+                tracing::warn!(
+                    "restarting {} (restart {} of at most {})",
+                    p.stage.name(),
+                    p.restarts,
+                    p.policy.max_restarts
+                );
+                p.spawn(&opts.run_id, &config_path)?;
+            }
+        }
+        if opts.live && last_status.elapsed() >= status_period {
+            let window = &poses[status_from.min(poses.len())..];
+            print_status(
+                t0,
+                window,
+                &counters,
+                &clay_steps,
+                pose_gaps,
+                last_status.elapsed(),
+                &procs,
+            );
+            status_from = poses.len();
+            last_status = Instant::now();
+        }
+        if failure.is_some() {
+            stopped_by = "failure".to_string();
+            break;
+        }
+        if stop.load(Ordering::Relaxed) {
+            stopped_by = "signal".to_string();
+            break;
+        }
+        if opts.duration.is_some_and(|d| t0.elapsed() >= d) {
+            stopped_by = "duration".to_string();
+            break;
+        }
+        if opts.frames.is_some_and(|n| poses.len() as u64 >= n) {
+            stopped_by = "frames".to_string();
+            break;
+        }
+    }
+    let elapsed = t0.elapsed();
+    // Per-process figures while they are still alive.
+    let mut proc_reports = BTreeMap::new();
+    let (mut rss, mut pss) = processes::memory_mb(std::process::id());
+    for p in &procs {
+        let mut r = ProcessReport {
+            pid: p.pid(),
+            restarts: p.restarts,
+            ..Default::default()
+        };
+        if let Some(pid) = p.pid() {
+            let life = p.started.elapsed().as_secs_f64().max(1e-3);
+            r.cpu_percent = processes::cpu_seconds(pid).unwrap_or(0.0) / life * 100.0;
+            (r.rss_mb, r.pss_mb) = processes::memory_mb(pid);
+            rss += r.rss_mb;
+            pss += r.pss_mb;
+        }
+        proc_reports.insert(p.stage.name(), r);
+    }
+
+    // Stop ladder: the stop request first (clean exits export the clay), then signals.
+    let _ = control_notifier.notify_with_custom_event_id(EventId::new(control::STOP));
+    processes::stop_ladder(
+        &mut procs,
+        Duration::from_millis(cfg.supervisor.grace_ms),
+        Duration::from_millis(cfg.supervisor.term_ms),
+    );
+    for p in &procs {
+        if let Some(r) = proc_reports.get_mut(p.stage.name()) {
+            r.exits = p.exits.clone();
+        }
+    }
+    while let Ok(Some(s)) = stats_sub.receive() {
+        counters.update(*s);
+    }
+    let _ = node.try_cleanup_dead_nodes();
+    drop(_tick);
+    drop(_pose_guard);
+    drop(waitset);
+    drop((
+        poses_sub,
+        stats_sub,
+        surface_sub,
+        pose_ready,
+        control_notifier,
+    ));
+    drop(services);
+    drop(node);
+    let stale_files = remove_run_files(&opts.run_id);
+
+    let measured = &poses[measured_from.min(poses.len())..];
+    let span_s = match (measured.first(), measured.last()) {
+        (Some(a), Some(b)) if measured.len() > 1 => (b.received_ns - a.received_ns) as f64 / 1e9,
+        _ => 0.0,
+    };
+    let stage_totals = counters.all();
+    // Frames captured that never became a pose (each stage's own skips are in `stages`).
+    let drops = pose_gaps;
+    let report = GroupReport {
+        run_id: opts.run_id.clone(),
+        elapsed_s: elapsed.as_secs_f64(),
+        poses: poses.len() as u64,
+        poses_measured: measured.len() as u64,
+        throughput_hz: if span_s > 0.0 {
+            (measured.len() - 1) as f64 / span_s
+        } else {
+            0.0
+        },
+        latency_ms: metrics::stage_latency(measured),
+        ipc_fraction: metrics::ipc_fraction(measured),
+        tracking_fraction: measured.iter().filter(|p| p.tracking).count() as f64
+            / measured.len().max(1) as f64,
+        truth_error_mm: metrics::quantiles(
+            measured
+                .iter()
+                .filter(|p| p.tracking)
+                .filter_map(|p| p.truth_mean_mm),
+        ),
+        max_pose_gap_ms: metrics::max_gap_ms(&poses),
+        drops,
+        stages: stage_totals,
+        clay_step_ms: metrics::quantiles(clay_steps.iter().copied()),
+        processes: proc_reports,
+        rss_mb: rss,
+        pss_mb: pss,
+        stopped_by,
+        stale_files: stale_files.clone(),
+        failure,
+        log_dir: run_dir.clone(),
+    };
+    // Logs are kept when something went wrong, removed after a clean run.
+    let failed = report.failure.is_some()
+        || procs
+            .iter()
+            .any(|p| p.exits.iter().any(|e| e != "exit code 0") || p.restarts > 0);
+    if !failed {
+        let _ = std::fs::remove_dir_all(&run_dir);
+    }
+    Ok(report)
+}
+
+/// Files of the run in /dev/shm and /tmp/iceoryx2 (by the run's iceoryx2 file prefix). Only the
+/// global management segment is expected (iceoryx2 keeps it for the next node of the prefix);
+/// it is removed here because the prefix is never used again. Returns the other leftovers.
+pub fn remove_run_files(run_id: &str) -> Vec<String> {
+    let prefix = format!("{run_id}_");
+    let mut left = Vec::new();
+    for f in run_files(&prefix) {
+        if f.ends_with(".global_mgmt") {
+            let _ = std::fs::remove_file(&f);
+        } else {
+            left.push(f);
+        }
+    }
+    left
+}
+
+/// Every file under /dev/shm and /tmp/iceoryx2 whose name starts with `prefix`.
+pub fn run_files(prefix: &str) -> Vec<String> {
+    fn walk(dir: &std::path::Path, prefix: &str, out: &mut Vec<String>) {
+        let Ok(rd) = std::fs::read_dir(dir) else {
+            return;
+        };
+        for e in rd.flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                walk(&p, prefix, out);
+            } else if e.file_name().to_string_lossy().starts_with(prefix) {
+                out.push(p.display().to_string());
+            }
+        }
+    }
+    let mut out = Vec::new();
+    walk(std::path::Path::new("/dev/shm"), prefix, &mut out);
+    walk(std::path::Path::new("/tmp/iceoryx2"), prefix, &mut out);
+    out
+}
+
+fn print_status(
+    t0: Instant,
+    window: &[PoseRecord],
+    counters: &StageCounters,
+    clay_steps: &[f64],
+    pose_gaps: u64,
+    period: Duration,
+    procs: &[Supervised],
+) {
+    let lat = metrics::quantiles(window.iter().map(|p| p.e2e_ms));
+    let err = metrics::quantiles(window.iter().filter_map(|p| p.truth_mean_mm));
+    let rate = window.len() as f64 / period.as_secs_f64();
+    let totals = counters.all();
+    let drops = pose_gaps;
+    let per_stage: Vec<String> = totals
+        .iter()
+        .filter(|(n, _)| procs.iter().any(|p| p.stage.name() == **n))
+        .map(|(n, t)| format!("{n} {:.1}ms", t.last_step_ms))
+        .collect();
+    let restarts: u32 = procs.iter().map(|p| p.restarts).sum();
+    let tracking = window.iter().filter(|p| p.tracking).count();
+    eprintln!(
+        "[{:6.1}s] pose {rate:5.1} Hz | e2e p50 {:5.1} p99 {:5.1} ms | err {:4.1} mm | tracking {}/{} | {} | clay {:.2} ms | drops {drops} | restarts {restarts}",
+        t0.elapsed().as_secs_f64(),
+        lat.p50,
+        lat.p99,
+        err.mean,
+        tracking,
+        window.len(),
+        per_stage.join(" "),
+        clay_steps.last().copied().unwrap_or(0.0),
+    );
+}
+
+/// Fails when files of the run were left behind.
+pub fn check_no_stale(report: &GroupReport) -> Result<()> {
+    if !report.stale_files.is_empty() {
+        bail!(
+            "{} files of run {} left behind: {:?}",
+            report.stale_files.len(),
+            report.run_id,
+            report.stale_files
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,204 @@
+//! What the supervisor measures from the poses and the stages' stats: rates, latency per stage
+//! and end to end, drops, ground-truth error, clay step time.
+
+use handclay_ipc_types::{HandPoseMsg, NodeStats, Stage, STAGES};
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+/// One received pose, its stage times (ms).
+#[derive(Clone, Copy, Debug)]
+pub struct PoseRecord {
+    pub received_ns: u64,
+    pub sequence: u64,
+    pub tracking: bool,
+    pub truth_mean_mm: Option<f64>,
+    /// capture stamp → pose published.
+    pub e2e_ms: f64,
+    /// capture stamp → frame set sent (filling shared memory).
+    pub fill_ms: f64,
+    /// frame set sent → carve took it (IPC wake-up and queueing).
+    pub frames_ipc_ms: f64,
+    pub carve_ms: f64,
+    /// octree sent → fit took it.
+    pub octree_ipc_ms: f64,
+    pub fit_ms: f64,
+    /// pose sent → supervisor received it.
+    pub pose_ipc_ms: f64,
+    /// Wake-up + receive of the frame set and of the octree, queueing excluded.
+    pub frames_handover_ms: f64,
+    pub octree_handover_ms: f64,
+}
+
+impl PoseRecord {
+    pub fn from_msg(m: &HandPoseMsg, received_ns: u64) -> Self {
+        let ms = |a: u64, b: u64| b.saturating_sub(a) as f64 / 1e6;
+        PoseRecord {
+            received_ns,
+            sequence: m.sequence,
+            tracking: m.is_tracking(),
+            truth_mean_mm: (m.truth_valid != 0).then_some(m.truth_mean_error_mm),
+            e2e_ms: ms(m.capture_ns, m.fit_done_ns),
+            fill_ms: ms(m.capture_ns, m.frame_published_ns),
+            frames_ipc_ms: ms(m.frame_published_ns, m.carve_start_ns),
+            carve_ms: ms(m.carve_start_ns, m.carve_done_ns),
+            octree_ipc_ms: ms(m.carve_done_ns, m.fit_start_ns),
+            fit_ms: ms(m.fit_start_ns, m.fit_done_ns),
+            pose_ipc_ms: ms(m.fit_done_ns, received_ns),
+            frames_handover_ms: m.frames_handover_ns as f64 / 1e6,
+            octree_handover_ms: m.octree_handover_ns as f64 / 1e6,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct Quantiles {
+    pub p50: f64,
+    pub p99: f64,
+    pub max: f64,
+    pub mean: f64,
+}
+
+pub fn quantiles(v: impl IntoIterator<Item = f64>) -> Quantiles {
+    let mut v: Vec<f64> = v.into_iter().filter(|x| x.is_finite()).collect();
+    if v.is_empty() {
+        return Quantiles::default();
+    }
+    v.sort_by(|a, b| a.total_cmp(b));
+    let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
+    Quantiles {
+        p50: at(0.5),
+        p99: at(0.99),
+        max: v[v.len() - 1],
+        mean: v.iter().sum::<f64>() / v.len() as f64,
+    }
+}
+
+/// Latest cumulative stats of every (stage, pid): a restarted process starts from zero, so the
+/// totals over a run add up the pids.
+#[derive(Default)]
+pub struct StageCounters {
+    latest: BTreeMap<(u32, u32), NodeStats>,
+}
+
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct StageTotals {
+    pub received: u64,
+    pub sent: u64,
+    pub dropped: u64,
+    pub busy_s: f64,
+    pub last_step_ms: f64,
+}
+
+impl StageCounters {
+    pub fn update(&mut self, s: NodeStats) {
+        self.latest.insert((s.stage, s.pid), s);
+    }
+
+    pub fn totals(&self, stage: Stage) -> StageTotals {
+        let mut t = StageTotals::default();
+        let mut last_stamp = 0;
+        for ((st, _), s) in &self.latest {
+            if *st != stage as u32 {
+                continue;
+            }
+            t.received += s.received;
+            t.sent += s.sent;
+            t.dropped += s.dropped;
+            t.busy_s += s.busy_ns as f64 / 1e9;
+            if s.stamp_ns >= last_stamp {
+                last_stamp = s.stamp_ns;
+                t.last_step_ms = s.last_step_ns as f64 / 1e6;
+            }
+        }
+        t
+    }
+
+    pub fn all(&self) -> BTreeMap<&'static str, StageTotals> {
+        STAGES.iter().map(|s| (s.name(), self.totals(*s))).collect()
+    }
+}
+
+/// Latency per stage over a set of poses (ms).
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct StageLatency {
+    pub end_to_end: Quantiles,
+    pub fill: Quantiles,
+    pub frames_ipc: Quantiles,
+    pub carve: Quantiles,
+    pub octree_ipc: Quantiles,
+    pub fit: Quantiles,
+    pub pose_ipc: Quantiles,
+    pub frames_handover: Quantiles,
+    pub octree_handover: Quantiles,
+}
+
+pub fn stage_latency(poses: &[PoseRecord]) -> StageLatency {
+    let q = |f: fn(&PoseRecord) -> f64| quantiles(poses.iter().map(f));
+    StageLatency {
+        end_to_end: q(|p| p.e2e_ms),
+        fill: q(|p| p.fill_ms),
+        frames_ipc: q(|p| p.frames_ipc_ms),
+        carve: q(|p| p.carve_ms),
+        octree_ipc: q(|p| p.octree_ipc_ms),
+        fit: q(|p| p.fit_ms),
+        pose_ipc: q(|p| p.pose_ipc_ms),
+        frames_handover: q(|p| p.frames_handover_ms),
+        octree_handover: q(|p| p.octree_handover_ms),
+    }
+}
+
+/// Share of the end-to-end time that passing data between processes costs (over all poses):
+/// filling the frame-set sample plus the two hand-overs (wake-up and receive of the frame set
+/// and of the octree). Time a sample waits because the next stage is still busy is queueing,
+/// which one process would have too, and is not counted.
+pub fn ipc_fraction(poses: &[PoseRecord]) -> f64 {
+    let ipc: f64 = poses
+        .iter()
+        .map(|p| p.fill_ms + p.frames_handover_ms + p.octree_handover_ms)
+        .sum();
+    let e2e: f64 = poses.iter().map(|p| p.e2e_ms).sum();
+    if e2e > 0.0 {
+        ipc / e2e
+    } else {
+        0.0
+    }
+}
+
+/// Longest time between consecutive poses (ms), e.g. across a restart.
+pub fn max_gap_ms(poses: &[PoseRecord]) -> f64 {
+    poses
+        .windows(2)
+        .map(|w| w[1].received_ns.saturating_sub(w[0].received_ns) as f64 / 1e6)
+        .fold(0.0, f64::max)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quantiles_of_a_ramp() {
+        let q = quantiles((1..=100).map(|v| v as f64));
+        assert_eq!(q.p50, 51.0);
+        assert_eq!(q.p99, 99.0);
+        assert_eq!(q.max, 100.0);
+        assert_eq!(quantiles(Vec::new()).max, 0.0);
+    }
+
+    #[test]
+    fn restarted_stages_add_up() {
+        let mut c = StageCounters::default();
+        let s = |pid, sent| NodeStats {
+            stage: Stage::Carve as u32,
+            pid,
+            sent,
+            stamp_ns: pid as u64,
+            ..NodeStats::default()
+        };
+        c.update(s(10, 5));
+        c.update(s(10, 7));
+        c.update(s(11, 3));
+        assert_eq!(c.totals(Stage::Carve).sent, 10);
+        assert_eq!(c.totals(Stage::Fit).sent, 0);
+    }
+}

@@ -1,0 +1,172 @@
+//! `handclay rig [CONFIG]`: capture, carve, fit and clay as separate processes over iceoryx2,
+//! supervised as one group (issue 5). With no CONFIG the embedded default runs: the simulated
+//! 4-camera rig thesis4 playing the scripted manipulative motion, level 8, clay on.
+
+pub mod group;
+pub mod metrics;
+pub mod processes;
+
+use anyhow::{Context, Result};
+use clap::Args;
+use group::{GroupOptions, GroupReport};
+use handclay_rig_node::config::RigConfig;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+#[derive(Args, Debug)]
+pub struct RigArgs {
+    /// Rig config (TOML); default: the embedded config/rig/default.toml.
+    pub config: Option<PathBuf>,
+    /// Stop after this many seconds (default: run until Ctrl-C or --frames).
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Stop after this many poses.
+    #[arg(long)]
+    pub frames: Option<u64>,
+    /// Print the summary as one JSON document on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Check the config and print it resolved, without starting anything.
+    #[arg(long)]
+    pub check: bool,
+    /// Per-run iceoryx2 prefix (default: unique per run); tests use it to find the run's files.
+    #[arg(long, hide = true)]
+    pub run_id: Option<String>,
+    /// Export the clay here instead of the config's clay.export.
+    #[arg(long)]
+    pub export: Option<PathBuf>,
+}
+
+/// Set by SIGINT/SIGTERM/SIGHUP: the supervisor then runs its stop ladder.
+pub static STOP: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_signal(_: libc::c_int) {
+    STOP.store(true, Ordering::SeqCst);
+}
+
+pub fn install_signal_handlers() {
+    for sig in [libc::SIGINT, libc::SIGTERM, libc::SIGHUP] {
+        // SAFETY: the handler only stores to an atomic (async-signal-safe).
+        unsafe {
+            let mut sa: libc::sigaction = std::mem::zeroed();
+            sa.sa_sigaction = on_signal as *const () as usize;
+            libc::sigemptyset(&mut sa.sa_mask);
+            libc::sigaction(sig, &sa, std::ptr::null_mut());
+        }
+    }
+}
+
+pub fn load_config(path: Option<&std::path::Path>) -> Result<RigConfig> {
+    Ok(match path {
+        Some(p) => RigConfig::load(p)?,
+        None => RigConfig::embedded_default(),
+    })
+}
+
+pub fn run(a: RigArgs) -> Result<()> {
+    // Every config error is reported here, before anything starts.
+    let mut cfg = load_config(a.config.as_deref())?;
+    if let Some(e) = &a.export {
+        let text = format!("[clay]\nexport = {:?}\n", e.display().to_string());
+        let over = RigConfig::parse(&text, "--export", None)?;
+        cfg.clay.export = over.clay.export;
+    }
+    if a.check {
+        print!("{}", cfg.to_toml());
+        return Ok(());
+    }
+    install_signal_handlers();
+    let opts = GroupOptions {
+        run_id: a.run_id.clone().unwrap_or_else(group::new_run_id),
+        duration: a.duration.map(Duration::from_secs_f64),
+        frames: a.frames,
+        warmup: Duration::from_millis(500),
+        live: true,
+    };
+    eprintln!(
+        "rig {}: {} cameras ({}), level {}, capture {} at {}, clay {} (Ctrl-C stops)",
+        opts.run_id,
+        cfg.cameras()?.len(),
+        cfg.rig.cameras,
+        cfg.rig.level,
+        match cfg.capture.source {
+            handclay_rig_node::config::SourceKind::Sim => "sim",
+            handclay_rig_node::config::SourceKind::Png => "png",
+        },
+        if cfg.capture.rate_hz == 0.0 {
+            "unthrottled".to_string()
+        } else {
+            format!("{} Hz", cfg.capture.rate_hz)
+        },
+        if cfg.clay.enabled { "on" } else { "off" }
+    );
+    let report = group::run_group(&cfg, &opts, &STOP)?;
+    if a.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&report).context("summary JSON")?
+        );
+    } else {
+        print_summary(&report, &cfg);
+    }
+    if let Some(f) = &report.failure {
+        anyhow::bail!(
+            "the rig stopped on a failure: {f} (logs kept in {})",
+            report.log_dir.display()
+        );
+    }
+    group::check_no_stale(&report)?;
+    Ok(())
+}
+
+fn print_summary(r: &GroupReport, cfg: &RigConfig) {
+    let l = &r.latency_ms;
+    println!(
+        "rig {} stopped ({}) after {:.1} s: {} poses, {:.1} Hz sustained",
+        r.run_id, r.stopped_by, r.elapsed_s, r.poses, r.throughput_hz
+    );
+    println!("latency ms        p50      p99      max");
+    for (name, q) in [
+        ("end to end", &l.end_to_end),
+        ("fill frames", &l.fill),
+        ("frames ipc", &l.frames_ipc),
+        ("  hand-over", &l.frames_handover),
+        ("carve", &l.carve),
+        ("octree ipc", &l.octree_ipc),
+        ("  hand-over", &l.octree_handover),
+        ("fit", &l.fit),
+        ("pose ipc", &l.pose_ipc),
+    ] {
+        println!("{name:<14} {:8.3} {:8.3} {:8.3}", q.p50, q.p99, q.max);
+    }
+    println!(
+        "ipc share of end to end {:.2} %; tracking {:.0} % of poses; truth error (mean keypoint) p50 {:.1} mm p99 {:.1} mm",
+        r.ipc_fraction * 100.0,
+        r.tracking_fraction * 100.0,
+        r.truth_error_mm.p50,
+        r.truth_error_mm.p99
+    );
+    println!(
+        "drops {}; clay step p50 {:.2} ms; memory: RSS {:.0} MB (shared pages counted per process), PSS {:.0} MB",
+        r.drops, r.clay_step_ms.p50, r.rss_mb, r.pss_mb
+    );
+    for (name, p) in &r.processes {
+        println!(
+            "  {name:<8} cpu {:5.1} %  rss {:6.1} MB  restarts {}  exits {:?}",
+            p.cpu_percent, p.rss_mb, p.restarts, p.exits
+        );
+    }
+    if let (true, Some(p)) = (cfg.clay.enabled, &cfg.clay.export) {
+        println!("clay exported to {}", p.display());
+    }
+    if r.stale_files.is_empty() {
+        println!("shared memory: nothing of the run left in /dev/shm or /tmp/iceoryx2");
+    } else {
+        println!(
+            "shared memory: {} files left: {:?}",
+            r.stale_files.len(),
+            r.stale_files
+        );
+    }
+}

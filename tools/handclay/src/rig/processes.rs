@@ -1,0 +1,240 @@
+//! The supervisor's process table: spawning the stage binaries (found next to `handclay`),
+//! the restart policy, and the stop ladder (stop request → grace → SIGTERM → SIGKILL).
+
+use anyhow::{bail, Context, Result};
+use handclay_ipc_types::Stage;
+use handclay_rig_node::config::{RestartPolicy, RestartWhen, RigConfig};
+use std::os::unix::process::{CommandExt, ExitStatusExt};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+/// One supervised stage process.
+pub struct Supervised {
+    pub stage: Stage,
+    pub binary: PathBuf,
+    pub policy: RestartPolicy,
+    pub child: Option<Child>,
+    pub started: Instant,
+    pub restarts: u32,
+    /// When a restart is due (after a failure and its backoff).
+    pub restart_at: Option<Instant>,
+    /// Exits seen, for the summary.
+    pub exits: Vec<String>,
+    pub log: PathBuf,
+}
+
+/// The stages a config runs.
+pub fn stages(cfg: &RigConfig) -> Vec<Stage> {
+    let mut v = vec![Stage::Capture, Stage::Carve, Stage::Fit];
+    if cfg.clay.enabled {
+        v.push(Stage::Clay);
+    }
+    v
+}
+
+pub fn policy(cfg: &RigConfig, stage: Stage) -> RestartPolicy {
+    match stage {
+        Stage::Capture => cfg.capture.restart,
+        Stage::Carve => cfg.carve.restart,
+        Stage::Fit => cfg.fit.restart,
+        Stage::Clay => cfg.clay.restart,
+    }
+}
+
+/// The stage binaries live next to the running `handclay` (target/<profile>/ in a build).
+pub fn locate_binaries(stages: &[Stage]) -> Result<Vec<PathBuf>> {
+    let exe = std::env::current_exe().context("locating the handclay executable")?;
+    let dir = exe
+        .parent()
+        .context("the handclay executable has no folder")?;
+    let mut out = Vec::new();
+    for s in stages {
+        let name = handclay_rig_node::binary_name(*s);
+        let p = dir.join(name);
+        if !p.is_file() {
+            bail!(
+                "the {} process binary '{name}' is missing from {} (next to handclay): \
+                 build it with `cargo build --release --workspace` (or -p handclay-rig-node)",
+                s.name(),
+                dir.display()
+            );
+        }
+        out.push(p);
+    }
+    Ok(out)
+}
+
+impl Supervised {
+    pub fn spawn(&mut self, run_id: &str, config: &Path) -> Result<()> {
+        let log = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&self.log)
+            .with_context(|| format!("opening {}", self.log.display()))?;
+        let mut cmd = Command::new(&self.binary);
+        cmd.args(["--run-id", run_id, "--config"])
+            .arg(config)
+            .stdin(Stdio::null())
+            .stdout(log.try_clone()?)
+            .stderr(log)
+            // Own process group: a terminal's Ctrl-C reaches the supervisor only, which then
+            // stops the children in order (the clay is exported on a clean stop).
+            .process_group(0);
+        // SAFETY: only async-signal-safe calls between fork and exec.
+        unsafe {
+            cmd.pre_exec(|| {
+                // Children die with the supervisor, even when it is SIGKILLed.
+                if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                // The supervisor may have died between fork and prctl.
+                if libc::getppid() == 1 {
+                    libc::_exit(1);
+                }
+                Ok(())
+            });
+        }
+        let child = cmd
+            .spawn()
+            .with_context(|| format!("starting {}", self.binary.display()))?;
+        tracing::debug!("{} started, pid {}", self.stage.name(), child.id());
+        self.child = Some(child);
+        self.started = Instant::now();
+        self.restart_at = None;
+        Ok(())
+    }
+
+    pub fn pid(&self) -> Option<u32> {
+        self.child.as_ref().map(|c| c.id())
+    }
+
+    /// Reaps the child if it exited.
+    pub fn poll_exit(&mut self) -> Option<ExitStatus> {
+        let c = self.child.as_mut()?;
+        match c.try_wait() {
+            Ok(Some(st)) => {
+                self.child = None;
+                self.exits.push(describe(&st));
+                Some(st)
+            }
+            _ => None,
+        }
+    }
+
+    /// After an exit the supervisor did not ask for: schedule a restart, or say why not.
+    pub fn on_unexpected_exit(&mut self, st: &ExitStatus) -> Result<(), String> {
+        let failed = !st.success();
+        let want = match self.policy.when {
+            RestartWhen::Always => true,
+            RestartWhen::OnFailure => failed,
+            RestartWhen::Never => false,
+        };
+        if !want {
+            return Err(format!(
+                "{} exited ({}) and its restart policy is {:?}",
+                self.stage.name(),
+                describe(st),
+                self.policy.when
+            ));
+        }
+        if self.restarts >= self.policy.max_restarts {
+            return Err(format!(
+                "{} exited ({}) after {} restarts (max_restarts = {})",
+                self.stage.name(),
+                describe(st),
+                self.restarts,
+                self.policy.max_restarts
+            ));
+        }
+        let backoff = self.policy.backoff_ms * (1u64 << self.restarts.min(3));
+        self.restarts += 1;
+        self.restart_at = Some(Instant::now() + Duration::from_millis(backoff));
+        Ok(())
+    }
+
+    pub fn signal(&self, sig: i32) {
+        if let Some(pid) = self.pid() {
+            // SAFETY: kill on a pid we own (our unreaped child, so it cannot have been reused).
+            unsafe { libc::kill(pid as i32, sig) };
+        }
+    }
+}
+
+pub fn describe(st: &ExitStatus) -> String {
+    match (st.code(), st.signal()) {
+        (Some(c), _) => format!("exit code {c}"),
+        (None, Some(s)) => format!("signal {s}"),
+        _ => "unknown".into(),
+    }
+}
+
+/// The stop ladder for every running child: the caller has already sent the stop request.
+pub fn stop_ladder(procs: &mut [Supervised], grace: Duration, term: Duration) {
+    let wait_all = |procs: &mut [Supervised], limit: Duration| {
+        let t = Instant::now();
+        loop {
+            for p in procs.iter_mut() {
+                p.poll_exit();
+            }
+            if procs.iter().all(|p| p.child.is_none()) || t.elapsed() >= limit {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    };
+    wait_all(procs, grace);
+    if procs.iter().any(|p| p.child.is_some()) {
+        for p in procs.iter().filter(|p| p.child.is_some()) {
+            tracing::warn!(
+                "{} did not stop within the grace period: SIGTERM",
+                p.stage.name()
+            );
+            p.signal(libc::SIGTERM);
+        }
+        wait_all(procs, term);
+    }
+    for p in procs.iter_mut().filter(|p| p.child.is_some()) {
+        tracing::warn!("{} ignored SIGTERM: SIGKILL", p.stage.name());
+        p.signal(libc::SIGKILL);
+        if let Some(c) = p.child.as_mut() {
+            if let Ok(st) = c.wait() {
+                p.exits.push(describe(&st));
+            }
+        }
+        p.child = None;
+    }
+}
+
+/// CPU seconds (user + system) of a live process, from /proc/<pid>/stat.
+pub fn cpu_seconds(pid: u32) -> Option<f64> {
+    let s = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // Fields after the command name (which may contain spaces) start after the last ')'.
+    let rest = &s[s.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let utime: f64 = f.get(11)?.parse().ok()?;
+    let stime: f64 = f.get(12)?.parse().ok()?;
+    // SAFETY: sysconf has no preconditions.
+    let tck = unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64;
+    Some((utime + stime) / tck)
+}
+
+/// Resident memory (MB): VmRSS (shared pages counted in every process) and Pss (shared pages
+/// split between the processes that map them, so a group's Pss adds up honestly).
+pub fn memory_mb(pid: u32) -> (f64, f64) {
+    let kb = |file: &str, key: &str| -> f64 {
+        std::fs::read_to_string(format!("/proc/{pid}/{file}"))
+            .ok()
+            .and_then(|s| {
+                s.lines()
+                    .find(|l| l.starts_with(key))
+                    .and_then(|l| l.split_whitespace().nth(1))
+                    .and_then(|v| v.parse::<f64>().ok())
+            })
+            .unwrap_or(0.0)
+    };
+    (
+        kb("status", "VmRSS:") / 1024.0,
+        kb("smaps_rollup", "Pss:") / 1024.0,
+    )
+}
