@@ -175,3 +175,13 @@ pub fn accumulate(
     }
     n
 }
+
+/// Fraction of `samples` farther than `slack` from every primitive: how much of the voxel model
+/// the posed hand leaves unexplained (a blob, another object, a second hand).
+pub fn unexplained_fraction(vol: &Volume, sk: &SkeletonPose, samples: &[Point], slack: f64) -> f64 {
+    if samples.is_empty() {
+        return 0.0;
+    }
+    let n = samples.iter().filter(|v| vol.nearest(sk, v).0 > slack).count();
+    n as f64 / samples.len() as f64
+}

@@ -123,6 +123,8 @@ pub enum Lost {
     EmptyModel,
     /// Too much of the fitted surface lies outside the outer model.
     PoorFit { outside_fraction: f64, mean_outside_mm: f64 },
+    /// Too much of the voxel model is far from the fitted hand (not a hand, or not this pose).
+    Unexplained { fraction: f64 },
     /// The solver produced a non-finite pose.
     NotFinite,
 }
@@ -142,6 +144,8 @@ pub struct FitResult {
     /// Fraction of the fine-level surface points outside the outer model, and their mean distance.
     pub outside_fraction: f64,
     pub mean_outside_mm: f64,
+    /// Fraction of inner-model samples more than `tracking::UNEXPLAINED_MM` from the hand.
+    pub unexplained_fraction: f64,
     pub lost: Option<Lost>,
 }
 

@@ -1,9 +1,9 @@
 //! The thesis's fitting method (§3.4, §4.4, §6.4.3), kept as the baseline.
 //!
-//! Each sweep: every surface point outside the outer model gets a unit force towards the model
-//! (the distance field's direction — the thesis leaves "towards" open), made perpendicular to its
-//! link; each joint sums the torques of the points it carries about its axis (which is Jᵀf) and
-//! turns by Δα in that direction. Δα starts at 4° and halves (2°, 1°) each time the torque's
+//! Each sweep visits the joints in turn: every surface point outside the outer model gets a unit
+//! force towards the model (the distance field's direction — the thesis leaves "towards" open),
+//! made perpendicular to its link; the joint sums the torques of the points it carries about its
+//! axis (which is Jᵀf) and turns by Δα in that direction. Δα starts at 4° and halves (2°, 1°) each time the torque's
 //! direction flips; a flip at 1° stops the joint (oscillation), as does reaching a range limit.
 //! The coarse stage does the same with lattice edge midpoints inside the inner model pushed
 //! outwards. The wrist moves by forces and moments (§6.4.3): 2 mm / 2° steps halving likewise.
@@ -44,9 +44,9 @@ fn stage(ctx: &FitContext, field: &dyn VoxelField, opts: &FitOptions, pose: &mut
     let mid_links: Vec<u8> = (0..ctx.midpoints.rows)
         .map(|e| ctx.model.lattice.link[ctx.midpoints.row(e).next().map(|(c, _)| c as usize).unwrap_or(0)])
         .collect();
-    let mut sweeps = 0;
-    for _ in 0..opts.max_iterations {
-        ctx.pose(pose, level, &mut s, coarse);
+    // Torques on every column at the current pose; None when no point needs to move.
+    let torques = |pose: &HandPose, s: &mut crate::context::Scratch| -> Option<Vec<f64>> {
+        ctx.pose(pose, level, s, coarse);
         let mut torque = vec![0.0; n];
         let mut any = false;
         if coarse {
@@ -56,9 +56,9 @@ fn stage(ctx: &FitContext, field: &dyn VoxelField, opts: &FitOptions, pose: &mut
                     continue;
                 }
                 any = true;
-                let ax = link_axis(&s, mid_links[e] as usize);
+                let ax = link_axis(s, mid_links[e] as usize);
                 let f = out - ax * out.dot(&ax);
-                ctx.mid_row(&s, e, &f, &mut torque);
+                ctx.mid_row(s, e, &f, &mut torque);
             }
         } else {
             for i in 0..s.posed.surface.len() {
@@ -67,19 +67,24 @@ fn stage(ctx: &FitContext, field: &dyn VoxelField, opts: &FitOptions, pose: &mut
                     continue;
                 }
                 any = true;
-                let ax = link_axis(&s, links[i] as usize);
+                let ax = link_axis(s, links[i] as usize);
                 let f = dir - ax * dir.dot(&ax);
-                ctx.fine_row(level, &s, i, &f, &mut torque);
+                ctx.fine_row(level, s, i, &f, &mut torque);
             }
         }
-        if !any {
-            break;
-        }
-        sweeps += 1;
-        let mut step = vec![0.0; n];
+        any.then_some(torque)
+    };
+    let mut sweeps = 0;
+    // Joints turn one at a time, wrist first, then proximal to distal, each seeing the forces
+    // after the previous one moved (the thesis's loop of steps 3–6 per joint).
+    let order: Vec<usize> = (ctx.params.n_joint..n).chain(0..ctx.params.n_joint).collect();
+    for _ in 0..opts.max_iterations {
         let mut moving = false;
-        for c in 0..n {
+        for &c in &order {
             let Joint::Active { step: a, last_sign } = joints[c] else { continue };
+            let Some(torque) = torques(pose, &mut s) else {
+                return sweeps;
+            };
             let t = torque[c];
             if t.abs() < 1e-9 {
                 continue; // all its points are inside: nothing pulls it
@@ -94,25 +99,23 @@ fn stage(ctx: &FitContext, field: &dyn VoxelField, opts: &FitOptions, pose: &mut
                 a /= 2.0;
             }
             joints[c] = Joint::Active { step: a, last_sign: sign };
+            let mut step = vec![0.0; n];
             step[c] = sign * a;
+            apply_step(&ctx.params, &mut pose.dof, &step);
             moving = true;
-        }
-        if !moving {
-            break;
-        }
-        let before = *pose;
-        apply_step(&ctx.params, &mut pose.dof, &step);
-        // A joint that would leave its range stops at the limit.
-        for d in 0..WRIST_DOF {
-            let clamped = pose.dof[d].clamp(ctx.model.ranges.min[d], ctx.model.ranges.max[d]);
-            if clamped != pose.dof[d] {
-                pose.dof[d] = clamped;
-                if let Some((c, 1.0)) = ctx.params.joint[d] {
-                    joints[c] = Joint::Done;
+            // A joint that would leave its range stops at the limit.
+            for d in 0..WRIST_DOF {
+                let clamped = pose.dof[d].clamp(ctx.model.ranges.min[d], ctx.model.ranges.max[d]);
+                if clamped != pose.dof[d] {
+                    pose.dof[d] = clamped;
+                    if let Some((cc, 1.0)) = ctx.params.joint[d] {
+                        joints[cc] = Joint::Done;
+                    }
                 }
             }
         }
-        if (0..31).all(|d| (pose.dof[d] - before.dof[d]).abs() < 1e-12) {
+        sweeps += 1;
+        if !moving {
             break;
         }
     }

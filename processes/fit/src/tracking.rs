@@ -8,8 +8,11 @@ use handclay_geometry::hand::{HandModel, HandPose};
 
 /// A fit is lost when more than this fraction of its surface lies outside the outer model…
 pub const LOST_OUTSIDE_FRACTION: f64 = 0.12;
-/// …or the outside part is on average this many cells away.
+/// …or the outside part is on average this many cells away…
 pub const LOST_MEAN_CELLS: f64 = 3.0;
+/// …or more than this fraction of the inner model lies over `UNEXPLAINED_MM` from the hand.
+pub const LOST_UNEXPLAINED_FRACTION: f64 = 0.08;
+pub const UNEXPLAINED_MM: f64 = 10.0;
 
 pub struct Fitter<'m> {
     pub ctx: FitContext<'m>,
@@ -123,9 +126,25 @@ impl<'m> Fitter<'m> {
         let mut s = self.ctx.scratch(&pose, level);
         self.ctx.pose(&pose, level, &mut s, false);
         let (convergence, outside_fraction, mean_outside_mm) = self.ctx.assess(field, level, &s);
-        let lost = (outside_fraction > LOST_OUTSIDE_FRACTION || mean_outside_mm > LOST_MEAN_CELLS * field.cell())
-            .then_some(Lost::PoorFit { outside_fraction, mean_outside_mm });
-        FitResult { pose, cost: f64::NAN, terms: [f64::NAN; 5], iterations, convergence, outside_fraction, mean_outside_mm, lost }
+        let unexplained_fraction = crate::coverage::unexplained_fraction(&self.ctx.volume, &s.posed.skeleton, field.inner_samples(), UNEXPLAINED_MM);
+        let lost = if outside_fraction > LOST_OUTSIDE_FRACTION || mean_outside_mm > LOST_MEAN_CELLS * field.cell() {
+            Some(Lost::PoorFit { outside_fraction, mean_outside_mm })
+        } else if unexplained_fraction > LOST_UNEXPLAINED_FRACTION {
+            Some(Lost::Unexplained { fraction: unexplained_fraction })
+        } else {
+            None
+        };
+        FitResult {
+            pose,
+            cost: f64::NAN,
+            terms: [f64::NAN; 5],
+            iterations,
+            convergence,
+            outside_fraction,
+            mean_outside_mm,
+            unexplained_fraction,
+            lost,
+        }
     }
 
     fn lost_result(&self, pose: HandPose, why: Lost) -> FitResult {
@@ -137,6 +156,7 @@ impl<'m> Fitter<'m> {
             convergence: [0.0; 31],
             outside_fraction: 1.0,
             mean_outside_mm: f64::INFINITY,
+            unexplained_fraction: 1.0,
             lost: Some(why),
         }
     }

@@ -183,7 +183,7 @@ fn pose_message(
     m.lost_reason = match r.lost {
         None => lost_reason::NONE,
         Some(Lost::EmptyModel) => lost_reason::EMPTY_MODEL,
-        Some(Lost::PoorFit { .. }) => lost_reason::POOR_FIT,
+        Some(Lost::PoorFit { .. }) | Some(Lost::Unexplained { .. }) => lost_reason::POOR_FIT,
         Some(Lost::NotFinite) => lost_reason::NOT_FINITE,
     };
     m.tracking_state = if r.lost.is_none() && tracker.last.is_some() {
