@@ -1,0 +1,281 @@
+//! The rig as real processes over real shared memory (issue 5): the embedded default end to
+//! end against the simulator's ground truth, carve killed with SIGKILL and restarted, SIGTERM to
+//! the supervisor taking every child with it, and no file of a run left in shared memory.
+//!
+//! The stage binaries must sit next to `handclay` (target/<profile>/): `cargo test --workspace`
+//! builds them (handclay-rig-node's own test needs them too).
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+/// The rigs run one at a time: two at once on 2 cores would measure each other.
+static SERIAL: Mutex<()> = Mutex::new(());
+
+/// Median of the mean keypoint error over tracked poses must stay under the fitting issue's
+/// tracking bound (6 mm per frame). Measured here on the embedded default: p50 ≈ 3–5 mm, p99
+/// ≈ 7–11 mm (4 cameras, level 8, voxels only), so 6 mm leaves room for a loaded machine.
+const MEDIAN_ERROR_BOUND_MM: f64 = 6.0;
+/// Worst tracked pose: a frame where a finger hides in the voxels of another can be ~12 mm off.
+const P99_ERROR_BOUND_MM: f64 = 20.0;
+
+fn handclay() -> PathBuf {
+    let exe = PathBuf::from(env!("CARGO_BIN_EXE_handclay"));
+    let dir = exe.parent().unwrap();
+    for b in [
+        "handclay-rig-capture",
+        "handclay-rig-carve",
+        "handclay-rig-fit",
+        "handclay-rig-clay",
+    ] {
+        assert!(
+            dir.join(b).is_file(),
+            "{b} is not built next to {}: run `cargo test --workspace` (or `cargo build -p handclay-rig-node`) first",
+            exe.display()
+        );
+    }
+    exe
+}
+
+fn run_id(tag: &str) -> String {
+    format!("hctest{}{tag}", std::process::id())
+}
+
+/// Every file of a run (by its iceoryx2 prefix) in /dev/shm and /tmp/iceoryx2.
+fn run_files(run_id: &str) -> Vec<PathBuf> {
+    fn walk(dir: &Path, prefix: &str, out: &mut Vec<PathBuf>) {
+        let Ok(rd) = std::fs::read_dir(dir) else {
+            return;
+        };
+        for e in rd.flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                walk(&p, prefix, out);
+            } else if e.file_name().to_string_lossy().starts_with(prefix) {
+                out.push(p);
+            }
+        }
+    }
+    let prefix = format!("{run_id}_");
+    let mut out = Vec::new();
+    walk(Path::new("/dev/shm"), &prefix, &mut out);
+    walk(Path::new("/tmp/iceoryx2"), &prefix, &mut out);
+    out
+}
+
+fn spawn_rig(id: &str, extra: &[&str]) -> Child {
+    Command::new(handclay())
+        .args(["rig", "--json", "--run-id", id])
+        .args(extra)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .expect("starting handclay rig")
+}
+
+fn json_of(child: Child) -> serde_json::Value {
+    let out = child.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "handclay rig failed: {:?}",
+        out.status
+    );
+    serde_json::from_slice(&out.stdout).expect("the summary is JSON")
+}
+
+/// Direct children of `pid` (all threads), from /proc.
+fn children(pid: u32) -> Vec<u32> {
+    let mut v = Vec::new();
+    if let Ok(rd) = std::fs::read_dir(format!("/proc/{pid}/task")) {
+        for t in rd.flatten() {
+            if let Ok(s) = std::fs::read_to_string(t.path().join("children")) {
+                v.extend(s.split_whitespace().filter_map(|x| x.parse::<u32>().ok()));
+            }
+        }
+    }
+    v
+}
+
+/// The executable's file name (argv[0]; /proc/<pid>/comm is cut at 15 characters).
+fn comm(pid: u32) -> String {
+    let cmd = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default();
+    let argv0 = cmd.split(|b| *b == 0).next().unwrap_or(&[]);
+    let s = String::from_utf8_lossy(argv0).to_string();
+    s.rsplit('/').next().unwrap_or("").to_string()
+}
+
+/// Alive = exists and is not a zombie.
+fn alive(pid: u32) -> bool {
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        Ok(s) => {
+            let state = s.rsplit(')').next().unwrap_or("").split_whitespace().next();
+            state != Some("Z") && state != Some("X")
+        }
+        Err(_) => false,
+    }
+}
+
+fn wait_for_children(sup: u32, n: usize, limit: Duration) -> Vec<u32> {
+    let t = Instant::now();
+    loop {
+        let c = children(sup);
+        if c.len() >= n || t.elapsed() > limit {
+            return c;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+#[test]
+fn embedded_default_tracks_the_simulated_hand() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let id = run_id("e2e");
+    let dir = std::env::temp_dir().join(format!("{id}-out"));
+    std::fs::create_dir_all(&dir).unwrap();
+    let clay = dir.join("clay.obj");
+    let child = spawn_rig(
+        &id,
+        &["--duration", "6", "--export", clay.to_str().unwrap()],
+    );
+    let d = json_of(child);
+    let poses = d["poses_measured"].as_u64().unwrap();
+    let tracking = d["tracking_fraction"].as_f64().unwrap();
+    let p50 = d["truth_error_mm"]["p50"].as_f64().unwrap();
+    let p99 = d["truth_error_mm"]["p99"].as_f64().unwrap();
+    eprintln!(
+        "{poses} poses, {:.1} Hz, tracking {:.0} %, error p50 {p50:.2} p99 {p99:.2} mm, e2e p50 {:.1} ms",
+        d["throughput_hz"].as_f64().unwrap(),
+        tracking * 100.0,
+        d["latency_ms"]["end_to_end"]["p50"].as_f64().unwrap()
+    );
+    // 30 Hz for ~5 s after warm-up; the fit may be slower than capture on a loaded machine.
+    assert!(poses >= 20, "only {poses} poses");
+    assert!(tracking >= 0.7, "tracking {tracking}");
+    assert!(
+        p50 > 0.0 && p50 <= MEDIAN_ERROR_BOUND_MM,
+        "error p50 {p50} mm"
+    );
+    assert!(p99 <= P99_ERROR_BOUND_MM, "error p99 {p99} mm");
+    assert_eq!(d["stopped_by"], "duration");
+    for stage in ["capture", "carve", "fit", "clay"] {
+        assert_eq!(
+            d["processes"][stage]["exits"],
+            serde_json::json!(["exit code 0"]),
+            "{stage} did not stop cleanly: {}",
+            d["processes"][stage]
+        );
+    }
+    assert!(clay.is_file(), "the clay was not exported");
+    assert!(d["stale_files"].as_array().unwrap().is_empty());
+    assert!(run_files(&id).is_empty(), "{:?}", run_files(&id));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn killed_carve_is_restarted_and_poses_resume() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let id = run_id("kill");
+    let child = spawn_rig(&id, &["--duration", "9"]);
+    let sup = child.id();
+    let kids = wait_for_children(sup, 4, Duration::from_secs(10));
+    let carve = *kids
+        .iter()
+        .find(|p| comm(**p) == "handclay-rig-carve")
+        .unwrap_or_else(|| panic!("no carve child among {kids:?}"));
+    // Poses are flowing after ~3 s (start-up + tracking acquired).
+    std::thread::sleep(Duration::from_secs(3));
+    // SAFETY: kill on the carve child's pid (it is alive: the supervisor has not reaped it).
+    assert_eq!(unsafe { libc::kill(carve as i32, libc::SIGKILL) }, 0);
+    let t = Instant::now();
+    let new_carve = loop {
+        let k = children(sup);
+        if let Some(p) = k
+            .iter()
+            .find(|p| **p != carve && comm(**p) == "handclay-rig-carve" && alive(**p))
+        {
+            break *p;
+        }
+        assert!(t.elapsed() < Duration::from_secs(2), "carve not restarted");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    eprintln!(
+        "carve {carve} killed, {new_carve} started after {:?}",
+        t.elapsed()
+    );
+    let d = json_of(child);
+    assert_eq!(d["processes"]["carve"]["restarts"], 1, "{}", d["processes"]);
+    assert_eq!(d["processes"]["fit"]["restarts"], 0);
+    assert_eq!(d["processes"]["capture"]["restarts"], 0);
+    assert!(d["failure"].is_null());
+    // Poses resumed: no pause of 2 s or more anywhere in the run, and poses after the kill.
+    let gap = d["max_pose_gap_ms"].as_f64().unwrap();
+    assert!(gap < 2000.0, "poses stopped for {gap} ms");
+    assert!(d["poses"].as_u64().unwrap() > 40);
+    assert!(d["stale_files"].as_array().unwrap().is_empty());
+    assert!(run_files(&id).is_empty(), "{:?}", run_files(&id));
+}
+
+#[test]
+fn sigterm_to_the_supervisor_ends_every_child() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let id = run_id("term");
+    let mut child = spawn_rig(&id, &[]);
+    let sup = child.id();
+    let kids = wait_for_children(sup, 4, Duration::from_secs(10));
+    assert_eq!(kids.len(), 4, "children {kids:?}");
+    std::thread::sleep(Duration::from_secs(2));
+    // SAFETY: kill on our own child's pid.
+    assert_eq!(unsafe { libc::kill(sup as i32, libc::SIGTERM) }, 0);
+    let t = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(
+            t.elapsed() < Duration::from_secs(10),
+            "supervisor still running"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert!(status.success(), "{status:?}");
+    for k in &kids {
+        assert!(
+            !alive(*k),
+            "child {k} ({}) outlived the supervisor",
+            comm(*k)
+        );
+    }
+    assert!(run_files(&id).is_empty(), "{:?}", run_files(&id));
+}
+
+#[test]
+fn config_errors_are_reported_before_anything_starts() {
+    let dir = std::env::temp_dir().join(format!("hctest{}cfg", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let cases = [
+        ("[rig]\nlevle = 8\n", "levle"),
+        ("[rig]\ncameras = \"missing-rig.toml\"\n", "rig.cameras"),
+        (
+            "[capture]\nsource = \"png\"\nfolder = \"no-such-folder\"\n",
+            "capture.folder",
+        ),
+    ];
+    for (i, (text, key)) in cases.iter().enumerate() {
+        let p = dir.join(format!("bad{i}.toml"));
+        std::fs::write(&p, text).unwrap();
+        let out = Command::new(handclay())
+            .args(["rig", "--duration", "1"])
+            .arg(&p)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{text} was accepted");
+        assert!(
+            err.contains(p.to_str().unwrap()) && err.contains(key),
+            "{text}: {err}"
+        );
+        assert!(!err.contains("rig hcrig"), "something started: {err}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
