@@ -50,6 +50,17 @@ impl<'m> Fitter<'m> {
         Ok(r)
     }
 
+    /// A fit with the per-chain search on, whatever the options say (for recovering a loss).
+    pub fn fit_searching(&self, obs: &Observation, start: &HandPose) -> Result<FitResult, FitError> {
+        let (pose, iterations) = self.multistart(obs, start);
+        let mut r = self.judge(obs.field, pose, iterations);
+        let mut s = self.ctx.scratch(&r.pose, self.options.fine_level);
+        let e = lm::evaluate(&self.ctx, obs, &self.options, start, &r.pose, &mut s, false);
+        r.cost = e.cost;
+        r.terms = e.terms;
+        Ok(r)
+    }
+
     fn cost(&self, obs: &Observation, start: &HandPose, pose: &HandPose) -> f64 {
         let mut s = self.ctx.scratch(pose, self.options.fine_level);
         let lm_opts = FitOptions { method: Method::Lm, ..self.options.clone() };
@@ -197,6 +208,16 @@ impl<'m> Tracker<'m> {
         let mut best: Option<FitResult> = None;
         if let Some(last) = self.last {
             best = Some(self.fitter.fit(obs, &last)?);
+        }
+        // Lost from the last pose: search each chain again from there (the hand is probably
+        // still near, one finger went astray), before starting over from the voxels.
+        if let (Some(last), Some(r)) = (self.last, best.as_ref()) {
+            if r.lost.is_some() && matches!(self.fitter.options.method, Method::Lm | Method::LmFine) {
+                let again = self.fitter.fit_searching(obs, &last)?;
+                if again.lost.is_none() || again.cost < r.cost {
+                    best = Some(again);
+                }
+            }
         }
         if best.as_ref().is_none_or(|r| r.lost.is_some()) {
             if let Some(init) = initial_pose(self.fitter.ctx.model, field) {

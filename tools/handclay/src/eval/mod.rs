@@ -3,6 +3,7 @@
 pub mod pictures;
 pub mod pipeline;
 pub mod poses;
+pub mod sweep;
 pub mod track;
 
 use anyhow::{bail, Result};
@@ -13,6 +14,8 @@ use handclay_fit::{FitOptions, Method};
 pub enum EvalCmd {
     /// Each pose of a pose file rendered, carved and fitted from the open hand (thesis §3.4.3, §5).
     Poses(poses::PosesArgs),
+    /// The thesis's chapter 5: levels, camera counts, fourth-camera position, coarse-to-fine.
+    Sweep(sweep::SweepArgs),
     /// A scripted manipulative motion (grasp, pinch, press) tracked frame to frame (§3.5.4).
     Track(track::TrackArgs),
 }
@@ -21,6 +24,7 @@ pub fn run(cmd: EvalCmd) -> Result<()> {
     match cmd {
         EvalCmd::Poses(a) => poses::run(a),
         EvalCmd::Track(a) => track::run(a),
+        EvalCmd::Sweep(a) => sweep::run(a),
     }
 }
 
