@@ -312,8 +312,10 @@ pub mod control {
 
 /// Event ids on a data service's "ready" event: a new sample was sent.
 pub const EVENT_SAMPLE_SENT: usize = 1;
-/// Carve took a frame set from the buffer (paces an unthrottled capture).
-pub const EVENT_FRAME_TAKEN: usize = 2;
+/// Carve is ready for a frame set (paces an unthrottled capture: it renders one on request).
+pub const EVENT_FRAME_WANTED: usize = 2;
+/// Fit took an octree (carve then takes the next frame set: one frame in flight per stage).
+pub const EVENT_OCTREE_TAKEN: usize = 3;
 
 /// Service names of one rig run; `prefix` keeps concurrent rigs (tests, bench) apart.
 pub mod service {
@@ -323,14 +325,17 @@ pub mod service {
     pub fn frames_ready(prefix: &str) -> String {
         format!("handclay/{prefix}/frames/ready")
     }
-    pub fn frames_taken(prefix: &str) -> String {
-        format!("handclay/{prefix}/frames/taken")
+    pub fn frames_wanted(prefix: &str) -> String {
+        format!("handclay/{prefix}/frames/wanted")
     }
     pub fn octree(prefix: &str) -> String {
         format!("handclay/{prefix}/octree")
     }
     pub fn octree_ready(prefix: &str) -> String {
         format!("handclay/{prefix}/octree/ready")
+    }
+    pub fn octree_taken(prefix: &str) -> String {
+        format!("handclay/{prefix}/octree/taken")
     }
     pub fn pose(prefix: &str) -> String {
         format!("handclay/{prefix}/pose")

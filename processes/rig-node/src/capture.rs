@@ -1,9 +1,10 @@
 //! The capture process: renders (or reads) a frame set, stamps it, writes the images straight
 //! into a loaned shared-memory sample (bulk copies, no `write_from_fn`) and notifies carve.
 //!
-//! Pacing: `rate_hz > 0` ticks the WaitSet at that rate; `rate_hz = 0` (unthrottled) sends the
-//! next frame as soon as carve has taken the last one (its "taken" event), so capture never
-//! renders frames only to drop them — on 2 cores that CPU belongs to carve and fit.
+//! Pacing: `rate_hz > 0` ticks the WaitSet at that rate, like a camera; `rate_hz = 0`
+//! (unthrottled) renders the next frame set as soon as carve asks for one (its "wanted" event,
+//! sent when fit has taken carve's last octree), so capture never renders frames only to drop
+//! them — on 2 cores that CPU belongs to carve and fit — and the frame carve gets is fresh.
 
 use crate::config::{RigConfig, SourceKind};
 use crate::ports;
@@ -13,12 +14,12 @@ use handclay_capture::{FrameSource, PngFolderSource, SimSource};
 use handclay_geometry::hand::HandModel;
 use handclay_geometry::image::Mask;
 use handclay_ipc_types::{
-    service, FrameSetHeader, PixelFormat, Stage, EVENT_FRAME_TAKEN, EVENT_SAMPLE_SENT, N_DOF,
+    service, FrameSetHeader, PixelFormat, Stage, EVENT_FRAME_WANTED, EVENT_SAMPLE_SENT, N_DOF,
 };
 use iceoryx2::prelude::*;
 use std::time::Duration;
 
-/// Unthrottled capture re-sends after this long without a "taken" (carve restarted, say).
+/// Unthrottled capture sends anyway after this long without a request (carve restarting).
 const CREDIT_TIMEOUT_NS: u64 = 200_000_000;
 
 pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
@@ -49,10 +50,10 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
         .notifier_builder()
         .create()
         .map_err(|e| anyhow::anyhow!("frames notifier: {e:?}"))?;
-    let taken = ports::event(&node, &service::frames_taken(&ctx.run_id))?
+    let wanted = ports::event(&node, &service::frames_wanted(&ctx.run_id))?
         .listener_builder()
         .create()
-        .map_err(|e| anyhow::anyhow!("frames-taken listener: {e:?}"))?;
+        .map_err(|e| anyhow::anyhow!("frames-wanted listener: {e:?}"))?;
     let mut stats = StatsPublisher::new(&node, ctx, Stage::Capture)?;
 
     let unthrottled = cfg.capture.rate_hz == 0.0;
@@ -77,9 +78,9 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
             format!("{} Hz", cfg.capture.rate_hz)
         }
     );
-    event_loop(ctx, &node, &[&taken], tick, |wake| {
+    event_loop(ctx, &node, &[&wanted], tick, |wake| {
         let now = clock.now_ns();
-        if wake.input(0, EVENT_FRAME_TAKEN) {
+        if wake.input(0, EVENT_FRAME_WANTED) {
             credit = true;
         }
         let due = if unthrottled {

@@ -1,5 +1,10 @@
 //! The carve process: takes the newest frame set, carves it (handclay-carve) and publishes the
 //! octree's leaf records. Older frame sets still in the buffer are skipped and counted.
+//!
+//! One octree in flight: after sending one, carve waits until fit has taken it (fit's "taken"
+//! event) before it takes the next frame set, so frame k+1 is carved while frame k is fitted,
+//! but no frame is carved only to be dropped behind a slower fit (on 2 cores that CPU is the
+//! fit's), and the frame set carve takes is the newest when fit can use it.
 
 use crate::config::RigConfig;
 use crate::ports;
@@ -8,7 +13,8 @@ use anyhow::Result;
 use handclay_carve::{CarveConfig, Carver, Leaf, Octree};
 use handclay_geometry::image::Mask;
 use handclay_ipc_types::{
-    service, LeafRecord, OctreeHeader, PixelFormat, Stage, EVENT_FRAME_TAKEN, EVENT_SAMPLE_SENT,
+    service, LeafRecord, OctreeHeader, PixelFormat, Stage, EVENT_FRAME_WANTED, EVENT_OCTREE_TAKEN,
+    EVENT_SAMPLE_SENT,
 };
 use iceoryx2::prelude::*;
 use std::time::Duration;
@@ -16,6 +22,9 @@ use std::time::Duration;
 // The leaf list goes to shared memory by one bulk copy: the two layouts must be one.
 const _: () = assert!(std::mem::size_of::<Leaf>() == std::mem::size_of::<LeafRecord>());
 const _: () = assert!(std::mem::align_of::<Leaf>() == std::mem::align_of::<LeafRecord>());
+
+/// Carve takes a frame set anyway after this long without fit's "taken" (fit restarting).
+const CREDIT_TIMEOUT_NS: u64 = 200_000_000;
 
 /// Leaves a first octree sample holds; the publisher grows (power of two) when one has more.
 const INITIAL_LEAVES: usize = 1 << 16;
@@ -39,10 +48,10 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
         .listener_builder()
         .create()
         .map_err(|e| anyhow::anyhow!("frames listener: {e:?}"))?;
-    let taken = ports::event(&node, &service::frames_taken(&ctx.run_id))?
+    let wanted = ports::event(&node, &service::frames_wanted(&ctx.run_id))?
         .notifier_builder()
         .create()
-        .map_err(|e| anyhow::anyhow!("frames-taken notifier: {e:?}"))?;
+        .map_err(|e| anyhow::anyhow!("frames-wanted notifier: {e:?}"))?;
     let publisher = ports::octree(&node, &ctx.run_id)?
         .publisher_builder()
         .initial_max_slice_len(INITIAL_LEAVES)
@@ -54,7 +63,15 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
         .notifier_builder()
         .create()
         .map_err(|e| anyhow::anyhow!("octree notifier: {e:?}"))?;
+    let octree_taken = ports::event(&node, &service::octree_taken(&ctx.run_id))?
+        .listener_builder()
+        .create()
+        .map_err(|e| anyhow::anyhow!("octree-taken listener: {e:?}"))?;
     let mut stats = StatsPublisher::new(&node, ctx, Stage::Carve)?;
+    let mut credit = true;
+    // When carve last became ready (fit took its octree): hand-over times start there.
+    let mut ready_ns = 0u64;
+    let _ = wanted.notify_with_custom_event_id(EventId::new(EVENT_FRAME_WANTED));
     let clock = ctx.clock.clone();
     let mut masks: Vec<Mask> = cams.iter().map(|c| Mask::new(c.width, c.height)).collect();
     let mut octree = Octree::default();
@@ -64,9 +81,19 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
     event_loop(
         ctx,
         &node,
-        &[&frames_ready],
-        Duration::from_millis(100),
-        |_wake| {
+        &[&frames_ready, &octree_taken],
+        Duration::from_millis(50),
+        |wake| {
+            if wake.input(1, EVENT_OCTREE_TAKEN) && !credit {
+                credit = true;
+                ready_ns = clock.now_ns();
+                let _ = wanted.notify_with_custom_event_id(EventId::new(EVENT_FRAME_WANTED));
+            }
+            if !credit && clock.now_ns().saturating_sub(last_done_ns) < CREDIT_TIMEOUT_NS {
+                // The last octree is still waiting for fit: leave the frames in the buffer
+                // (overflow drops the oldest) and take the newest when fit is ready.
+                return Ok(true);
+            }
             // Take the newest frame set; anything older in the buffer is skipped.
             let mut newest = None;
             while let Some(s) = subscriber
@@ -82,9 +109,8 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
             let now = clock.now_ns();
             if let Some(frame) = newest {
                 let t0 = now;
-                let _ = taken.notify_with_custom_event_id(EventId::new(EVENT_FRAME_TAKEN));
                 let hdr = *frame.user_header();
-                let handover = t0.saturating_sub(hdr.published_ns.max(last_done_ns));
+                let handover = t0.saturating_sub(hdr.published_ns.max(last_done_ns).max(ready_ns));
                 let (w, h) = (hdr.width as usize, hdr.height as usize);
                 if hdr.cameras as usize != masks.len()
                     || PixelFormat::from_u32(hdr.pixel_format) != Some(PixelFormat::Mask8)
@@ -148,6 +174,7 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                 let _ = ready.notify_with_custom_event_id(EventId::new(EVENT_SAMPLE_SENT));
                 let done = clock.now_ns();
                 last_done_ns = done;
+                credit = false;
                 stats.stats.sent += 1;
                 stats.stats.last_step_ns = done - t0;
                 stats.stats.busy_ns += done - t0;

@@ -12,7 +12,8 @@ use handclay_fit::voxels::CarvedField;
 use handclay_fit::{FitOptions, FitResult, Lost, Method, Observation};
 use handclay_geometry::hand::{HandModel, HandPose};
 use handclay_ipc_types::{
-    lost_reason, service, HandPoseMsg, OctreeHeader, Stage, TrackingState, EVENT_SAMPLE_SENT,
+    lost_reason, service, HandPoseMsg, OctreeHeader, Stage, TrackingState, EVENT_OCTREE_TAKEN,
+    EVENT_SAMPLE_SENT,
 };
 use iceoryx2::prelude::*;
 use std::time::Duration;
@@ -43,6 +44,10 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
         .listener_builder()
         .create()
         .map_err(|e| anyhow::anyhow!("octree listener: {e:?}"))?;
+    let taken = ports::event(&node, &service::octree_taken(&ctx.run_id))?
+        .notifier_builder()
+        .create()
+        .map_err(|e| anyhow::anyhow!("octree-taken notifier: {e:?}"))?;
     let publisher = ports::pose(&node, &ctx.run_id)?
         .publisher_builder()
         .create()
@@ -76,6 +81,8 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
             let now = clock.now_ns();
             if let Some(sample) = newest {
                 let t0 = now;
+                // Carve may start the next frame set now: it is carved while this one is fitted.
+                let _ = taken.notify_with_custom_event_id(EventId::new(EVENT_OCTREE_TAKEN));
                 let hdr: OctreeHeader = *sample.user_header();
                 let handover = t0.saturating_sub(hdr.carve_done_ns.max(last_done_ns));
                 // Reuse the voxel model's leaf buffer: no allocation per frame.

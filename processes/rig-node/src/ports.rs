@@ -179,8 +179,9 @@ pub struct AllServices {
 pub fn create_all(node: &Node<Srv>, prefix: &str) -> Result<AllServices> {
     let events = [
         service::frames_ready(prefix),
-        service::frames_taken(prefix),
+        service::frames_wanted(prefix),
         service::octree_ready(prefix),
+        service::octree_taken(prefix),
         service::pose_ready(prefix),
         service::control(prefix),
     ]

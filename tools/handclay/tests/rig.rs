@@ -65,8 +65,11 @@ fn run_files(run_id: &str) -> Vec<PathBuf> {
 }
 
 fn spawn_rig(id: &str, extra: &[&str]) -> Child {
+    // The clay goes to the temp folder unless a test says where (the default is the cwd).
+    let clay = std::env::temp_dir().join(format!("{id}-clay.obj"));
     Command::new(handclay())
-        .args(["rig", "--json", "--run-id", id])
+        .args(["rig", "--json", "--run-id", id, "--export"])
+        .arg(&clay)
         .args(extra)
         .stdout(Stdio::piped())
         .stderr(Stdio::inherit())
@@ -131,13 +134,9 @@ fn wait_for_children(sup: u32, n: usize, limit: Duration) -> Vec<u32> {
 fn embedded_default_tracks_the_simulated_hand() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let id = run_id("e2e");
-    let dir = std::env::temp_dir().join(format!("{id}-out"));
-    std::fs::create_dir_all(&dir).unwrap();
-    let clay = dir.join("clay.obj");
-    let child = spawn_rig(
-        &id,
-        &["--duration", "6", "--export", clay.to_str().unwrap()],
-    );
+    let clay = std::env::temp_dir().join(format!("{id}-clay.obj"));
+    let _ = std::fs::remove_file(&clay);
+    let child = spawn_rig(&id, &["--duration", "6"]);
     let d = json_of(child);
     let poses = d["poses_measured"].as_u64().unwrap();
     let tracking = d["tracking_fraction"].as_f64().unwrap();
@@ -169,7 +168,7 @@ fn embedded_default_tracks_the_simulated_hand() {
     assert!(clay.is_file(), "the clay was not exported");
     assert!(d["stale_files"].as_array().unwrap().is_empty());
     assert!(run_files(&id).is_empty(), "{:?}", run_files(&id));
-    std::fs::remove_dir_all(&dir).unwrap();
+    std::fs::remove_file(&clay).unwrap();
 }
 
 #[test]
