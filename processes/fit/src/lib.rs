@@ -88,6 +88,9 @@ pub struct FitOptions {
     pub method: Method,
     /// Fit the wrist's 6 DOF too.
     pub fit_wrist: bool,
+    /// LM: fit the joints with the wrist held before freeing it (robust far from the answer;
+    /// costs a second solve).
+    pub hold_wrist_first: bool,
     /// Iteration cap (LM steps, or thesis sweeps over all joints).
     pub max_iterations: usize,
     /// Subdivision level of the fine stage's surface points.
@@ -107,6 +110,7 @@ impl Default for FitOptions {
         FitOptions {
             method: Method::Lm,
             fit_wrist: true,
+            hold_wrist_first: true,
             max_iterations: 60,
             fine_level: 1,
             coverage: true,

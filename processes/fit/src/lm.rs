@@ -167,7 +167,7 @@ pub fn evaluate(
 /// the joints are fitted first with the wrist held: otherwise a finger's pull is often answered
 /// by turning the whole hand (the wrist has the longest lever), which then traps every finger.
 pub fn fit(ctx: &FitContext, obs: &Observation, opts: &FitOptions, start: &HandPose) -> (HandPose, usize) {
-    if !opts.fit_wrist {
+    if !opts.fit_wrist || !opts.hold_wrist_first {
         return fit_stage(ctx, obs, opts, start, start);
     }
     let held = FitOptions { fit_wrist: false, ..opts.clone() };

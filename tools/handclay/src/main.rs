@@ -2,6 +2,7 @@
 
 mod bench_carve;
 mod bench_rig;
+mod bench_fit;
 mod bench_geometry;
 mod calibrate;
 mod carve;
@@ -64,6 +65,8 @@ enum BenchCmd {
     Clay(clay::BenchArgs),
     /// Carving: the thesis's Table 3.4 (four variants, levels 6-9), map, table and field costs.
     Carve(bench_carve::Args),
+    /// One tracking fit per octree level: ours against the thesis's method in the same run.
+    Fit(bench_fit::Args),
     /// Posing (sparse mat-vec vs rebuilding the subdivision) and silhouette rendering speed.
     Geometry(bench_geometry::Args),
     /// The rig's processes: throughput, latency per stage at set rates, drops, CPU, memory,
@@ -104,6 +107,7 @@ fn run(cmd: Cmd) -> Result<()> {
         Cmd::Clay(c) => clay::run(c),
         Cmd::Bench(BenchCmd::Clay(a)) => clay::bench(a),
         Cmd::Bench(BenchCmd::Geometry(a)) => bench_geometry::run(a),
+        Cmd::Bench(BenchCmd::Fit(a)) => bench_fit::run(a),
         Cmd::Rig(a) => rig::run(a),
         Cmd::Bench(BenchCmd::Rig(a)) => bench_rig::run(a),
     }

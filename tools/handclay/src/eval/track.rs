@@ -67,7 +67,10 @@ pub fn run(a: TrackArgs) -> Result<()> {
     let frames = motion.frames(a.step, a.step / 4.0);
     let (rig, cams) = load_rig(&a.rig)?;
     let mut opts = a.fit.options()?;
-    opts.multistart = false; // tracking: each frame starts from the last
+    // Tracking: each frame starts from the last, so no search and no held-wrist stage (a loss
+    // still triggers the search: see Tracker::step).
+    opts.multistart = false;
+    opts.hold_wrist_first = false;
     let fitter = Fitter::new(&model, opts.clone())?;
     let mut tracker = Tracker::new(fitter);
     if a.init == "known" {
