@@ -36,7 +36,7 @@ impl Nearest {
 
 /// Queries search the finest cells exactly out to this many cells (Chebyshev) before falling
 /// back to the coarse transform: fitting needs true directions a few cells out.
-pub const EXACT_RADIUS: i64 = 3;
+pub const EXACT_RADIUS: i64 = 5;
 
 /// Largest outer transform grid (cells); the stride grows until the grid fits.
 pub const FIELD_CELL_BUDGET: usize = 40_000;
