@@ -130,14 +130,21 @@ impl SilhouetteRenderer {
     /// from outside, crossings into and out of it balance, so some crossing faces the camera and
     /// the union of front-facing triangles is the whole silhouette (even where the skin folds
     /// into itself). The test suite checks this against a renderer that draws everything.
-    pub fn render(&mut self, cam: &Camera, points: &[Point], triangles: &[[u32; 3]], mask: &mut Mask) {
+    pub fn render(
+        &mut self,
+        cam: &Camera,
+        points: &[Point],
+        triangles: &[[u32; 3]],
+        mask: &mut Mask,
+    ) {
         mask.width = cam.width;
         mask.height = cam.height;
         mask.data.clear();
         mask.data.resize((cam.width * cam.height) as usize, 0);
         project_all(cam, points, &mut self.proj);
         self.screen.clear();
-        self.screen.extend(self.proj.iter().map(|h| [h[0] / h[2], h[1] / h[2], h[2]]));
+        self.screen
+            .extend(self.proj.iter().map(|h| [h[0] / h[2], h[1] / h[2], h[2]]));
         let (w, h) = (cam.width, cam.height);
         let data = &mut mask.data;
         let mut fill = |j: u32, i0: u32, i1: u32| {

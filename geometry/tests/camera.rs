@@ -11,8 +11,17 @@ fn test_camera() -> Camera {
         "c",
         640,
         480,
-        &Intrinsics { fx: 700.0, fy: 690.0, cx: 330.0, cy: 235.0 },
-        &LookAt { eye: [300.0, 200.0, 150.0], target: [0.0, 10.0, -5.0], up: [0.0, 0.0, 1.0] },
+        &Intrinsics {
+            fx: 700.0,
+            fy: 690.0,
+            cx: 330.0,
+            cy: 235.0,
+        },
+        &LookAt {
+            eye: [300.0, 200.0, 150.0],
+            target: [0.0, 10.0, -5.0],
+            up: [0.0, 0.0, 1.0],
+        },
     )
     .unwrap()
 }
@@ -35,9 +44,16 @@ impl Rng {
 fn box_points(cam: &Camera, n: usize, rng: &mut Rng) -> Vec<Correspondence> {
     (0..n)
         .map(|_| {
-            let w = Vector3::new(rng.next() * 200.0 - 100.0, rng.next() * 200.0 - 100.0, rng.next() * 200.0 - 100.0);
+            let w = Vector3::new(
+                rng.next() * 200.0 - 100.0,
+                rng.next() * 200.0 - 100.0,
+                rng.next() * 200.0 - 100.0,
+            );
             let (u, v, _) = cam.project(&w).unwrap();
-            Correspondence { world: w, pixel: (u, v) }
+            Correspondence {
+                world: w,
+                pixel: (u, v),
+            }
         })
         .collect()
 }
@@ -73,7 +89,14 @@ fn dlt_recovers_known_camera_exactly() {
     assert!(rms < 1e-6, "rms {rms}");
     let (a, b) = (normalised(&p), normalised(&cam.p));
     assert!((a - b).norm() / b.norm() < 1e-9, "{a} vs {b}");
-    let d = Camera { name: "x".into(), width: 640, height: 480, p }.decompose().unwrap();
+    let d = Camera {
+        name: "x".into(),
+        width: 640,
+        height: 480,
+        p,
+    }
+    .decompose()
+    .unwrap();
     assert!((d.centre - Vector3::new(300.0, 200.0, 150.0)).norm() < 1e-6);
 }
 
@@ -88,12 +111,24 @@ fn dlt_from_noisy_correspondences() {
         c.pixel.1 += rng.gauss() * sigma;
     }
     let (p, rms) = calibrate_dlt(&pts).unwrap();
-    println!("noisy DLT: sigma {sigma} px per axis, RMS reprojection {rms:.3} px over {} points", pts.len());
+    println!(
+        "noisy DLT: sigma {sigma} px per axis, RMS reprojection {rms:.3} px over {} points",
+        pts.len()
+    );
     // RMS of 2-D residuals after fitting 11 parameters: ≈ sigma·sqrt(2·(1 − 11/120)).
     assert!(rms > 0.4 * sigma && rms < 1.6 * sigma, "rms {rms}");
-    let fitted = Camera { name: "x".into(), width: 640, height: 480, p };
+    let fitted = Camera {
+        name: "x".into(),
+        width: 640,
+        height: 480,
+        p,
+    };
     let d = fitted.decompose().unwrap();
-    assert!((d.centre - Vector3::new(300.0, 200.0, 150.0)).norm() < 5.0, "centre {:?}", d.centre);
+    assert!(
+        (d.centre - Vector3::new(300.0, 200.0, 150.0)).norm() < 5.0,
+        "centre {:?}",
+        d.centre
+    );
     // The fitted camera reprojects fresh points within a pixel or two of the true one.
     for c in box_points(&cam, 20, &mut Rng(99)) {
         let (u, v, _) = fitted.project(&c.world).unwrap();
@@ -105,7 +140,10 @@ fn dlt_from_noisy_correspondences() {
 fn dlt_refuses_degenerate_input() {
     let cam = test_camera();
     let pts = box_points(&cam, 12, &mut Rng(3));
-    assert_eq!(calibrate_dlt(&pts[..5]).unwrap_err(), CameraError::TooFewPoints(5));
+    assert_eq!(
+        calibrate_dlt(&pts[..5]).unwrap_err(),
+        CameraError::TooFewPoints(5)
+    );
     let mut nan = pts.clone();
     nan[4].world.y = f64::NAN;
     assert_eq!(calibrate_dlt(&nan).unwrap_err(), CameraError::NotFinite(4));
@@ -118,19 +156,31 @@ fn dlt_refuses_degenerate_input() {
         .map(|c| {
             let w = Vector3::new(c.world.x, c.world.y, 7.0);
             let (u, v, _) = cam.project(&w).unwrap();
-            Correspondence { world: w, pixel: (u, v) }
+            Correspondence {
+                world: w,
+                pixel: (u, v),
+            }
         })
         .collect();
-    assert!(matches!(calibrate_dlt(&planar), Err(CameraError::Coplanar(_))));
+    assert!(matches!(
+        calibrate_dlt(&planar),
+        Err(CameraError::Coplanar(_))
+    ));
     // Collinear.
     let line: Vec<Correspondence> = (0..8)
         .map(|i| {
             let w = Vector3::new(i as f64 * 10.0, i as f64 * 5.0, -(i as f64));
             let (u, v, _) = cam.project(&w).unwrap();
-            Correspondence { world: w, pixel: (u, v) }
+            Correspondence {
+                world: w,
+                pixel: (u, v),
+            }
         })
         .collect();
-    assert!(matches!(calibrate_dlt(&line), Err(CameraError::Coplanar(_))));
+    assert!(matches!(
+        calibrate_dlt(&line),
+        Err(CameraError::Coplanar(_))
+    ));
     // Duplicated points: 6 rows but only 2 distinct 3-D points.
     let dup: Vec<Correspondence> = (0..6).map(|i| pts[i % 2]).collect();
     assert!(calibrate_dlt(&dup).is_err());
@@ -139,18 +189,37 @@ fn dlt_refuses_degenerate_input() {
 #[test]
 fn shipped_rigs_are_what_the_generator_writes() {
     for rig in handclay_geometry::rigs::shipped() {
-        let text = handclay_config::embedded::rig(&rig.name).unwrap_or_else(|| panic!("{} not shipped", rig.name));
+        let text = handclay_config::embedded::rig(&rig.name)
+            .unwrap_or_else(|| panic!("{} not shipped", rig.name));
         let parsed = RigFile::parse(text, &rig.name).unwrap();
-        assert_eq!(parsed, rig, "config/rigs/{}.toml differs from `handclay rigs generate`", rig.name);
+        assert_eq!(
+            parsed, rig,
+            "config/rigs/{}.toml differs from `handclay rigs generate`",
+            rig.name
+        );
         let cams = rig_cameras(&parsed).unwrap();
         // Every camera sees the origin at its image centre, 400 mm away.
         for c in &cams {
             let (u, v, d) = c.project(&Point::zeros()).unwrap();
-            assert!((u - 320.0).abs() < 1e-6 && (v - 240.0).abs() < 1e-6 && (d - 400.0).abs() < 1e-6);
+            assert!(
+                (u - 320.0).abs() < 1e-6 && (v - 240.0).abs() < 1e-6 && (d - 400.0).abs() < 1e-6
+            );
         }
     }
-    let counts: Vec<(String, usize)> = handclay_geometry::rigs::shipped().iter().map(|r| (r.name.clone(), r.camera.len())).collect();
-    for (n, k) in [("thesis4", 4), ("ortho3", 3), ("poly4", 4), ("poly6", 6), ("poly8", 8), ("poly12", 12), ("poly20", 20), ("fourth12", 4)] {
+    let counts: Vec<(String, usize)> = handclay_geometry::rigs::shipped()
+        .iter()
+        .map(|r| (r.name.clone(), r.camera.len()))
+        .collect();
+    for (n, k) in [
+        ("thesis4", 4),
+        ("ortho3", 3),
+        ("poly4", 4),
+        ("poly6", 6),
+        ("poly8", 8),
+        ("poly12", 12),
+        ("poly20", 20),
+        ("fourth12", 4),
+    ] {
         assert!(counts.contains(&(n.to_string(), k)), "{n}");
     }
 }
@@ -158,15 +227,27 @@ fn shipped_rigs_are_what_the_generator_writes() {
 #[test]
 fn rig_files_reject_bad_input() {
     let ok = handclay_config::embedded::RIG_THESIS4;
-    let e = RigFile::parse(&ok.replace("fx = 700.0", "fx = 700.0\nskew = 0.0"), "r.toml").unwrap_err();
+    let e = RigFile::parse(
+        &ok.replace("fx = 700.0", "fx = 700.0\nskew = 0.0"),
+        "r.toml",
+    )
+    .unwrap_err();
     assert!(e.to_string().contains("skew"), "{e}");
     let e = RigFile::parse(&ok.replace("width = 640", "width = 0"), "r.toml").unwrap_err();
     assert!(e.to_string().contains("width"), "{e}");
     let e = RigFile::parse("name = \"x\"\ncamera = []\n", "r.toml").unwrap_err();
     assert!(e.to_string().contains("camera"), "{e}");
     // Eye on the target and up along the view are camera errors, not panics.
-    let r = RigFile::parse(&ok.replace("eye = [400.0, 0.0, 0.0]", "eye = [0.0, 0.0, 0.0]"), "r.toml").unwrap();
+    let r = RigFile::parse(
+        &ok.replace("eye = [400.0, 0.0, 0.0]", "eye = [0.0, 0.0, 0.0]"),
+        "r.toml",
+    )
+    .unwrap();
     assert!(rig_cameras(&r).is_err());
-    let r = RigFile::parse(&ok.replacen("up = [0.0, 0.0, 1.0]", "up = [1.0, 0.0, 0.0]", 1), "r.toml").unwrap();
+    let r = RigFile::parse(
+        &ok.replacen("up = [0.0, 0.0, 1.0]", "up = [1.0, 0.0, 0.0]", 1),
+        "r.toml",
+    )
+    .unwrap();
     assert!(matches!(rig_cameras(&r), Err((0, CameraError::UpParallel))));
 }

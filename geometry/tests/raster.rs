@@ -13,8 +13,17 @@ fn cam(w: u32, h: u32, f: f64, eye: [f64; 3]) -> Camera {
         "t",
         w,
         h,
-        &Intrinsics { fx: f, fy: f, cx: w as f64 / 2.0, cy: h as f64 / 2.0 },
-        &LookAt { eye, target: [0.0, 0.0, 0.0], up: [0.0, 0.0, 1.0] },
+        &Intrinsics {
+            fx: f,
+            fy: f,
+            cx: w as f64 / 2.0,
+            cy: h as f64 / 2.0,
+        },
+        &LookAt {
+            eye,
+            target: [0.0, 0.0, 0.0],
+            up: [0.0, 0.0, 1.0],
+        },
     )
     .unwrap()
 }
@@ -29,7 +38,9 @@ fn in_triangle(p: (f64, f64), a: (f64, f64), b: (f64, f64), c: (f64, f64)) -> Op
     {
         return Some(false);
     }
-    let cross = |o: (f64, f64), q: (f64, f64), r: (f64, f64)| (q.0 - o.0) * (r.1 - o.1) - (q.1 - o.1) * (r.0 - o.0);
+    let cross = |o: (f64, f64), q: (f64, f64), r: (f64, f64)| {
+        (q.0 - o.0) * (r.1 - o.1) - (q.1 - o.1) * (r.0 - o.0)
+    };
     let (d1, d2, d3) = (cross(a, b, p), cross(b, c, p), cross(c, a, p));
     let scale = 1e-9 * (1.0 + p.0.abs() + p.1.abs()).powi(2);
     if d1.abs() < scale || d2.abs() < scale || d3.abs() < scale {
@@ -80,18 +91,31 @@ fn hand_silhouette_matches_brute_force() {
         let c = cam(160, 120, 175.0, eye);
         let mut mask = Mask::new(0, 0);
         SilhouetteRenderer::default().render(&c, &posed.surface, &tris, &mut mask);
-        let proj: Vec<(f64, f64)> = posed.surface.iter().map(|p| c.project(p).map(|(u, v, _)| (u, v)).unwrap()).collect();
+        let proj: Vec<(f64, f64)> = posed
+            .surface
+            .iter()
+            .map(|p| c.project(p).map(|(u, v, _)| (u, v)).unwrap())
+            .collect();
         let mut checked = 0;
         for j in 0..120 {
             for i in 0..160 {
                 let p = (i as f64 + 0.5, j as f64 + 0.5);
                 let mut inside = Some(false);
                 for t in &tris {
-                    let (a, b, cc) = (proj[t[0] as usize], proj[t[1] as usize], proj[t[2] as usize]);
+                    let (a, b, cc) = (
+                        proj[t[0] as usize],
+                        proj[t[1] as usize],
+                        proj[t[2] as usize],
+                    );
                     if ((b.0 - a.0) * (cc.1 - a.1) - (b.1 - a.1) * (cc.0 - a.0)).abs() < 1e-9 {
                         continue; // zero area: covers no pixel centre's neighbourhood
                     }
-                    match in_triangle(p, proj[t[0] as usize], proj[t[1] as usize], proj[t[2] as usize]) {
+                    match in_triangle(
+                        p,
+                        proj[t[0] as usize],
+                        proj[t[1] as usize],
+                        proj[t[2] as usize],
+                    ) {
                         Some(true) => {
                             inside = Some(true);
                             break;
@@ -106,7 +130,11 @@ fn hand_silhouette_matches_brute_force() {
                 }
             }
         }
-        assert!(checked > 19_100 && mask.count() > 500, "checked {checked}, inside {}", mask.count());
+        assert!(
+            checked > 19_100 && mask.count() > 500,
+            "checked {checked}, inside {}",
+            mask.count()
+        );
     }
 }
 
@@ -115,12 +143,19 @@ fn triangles_behind_the_camera_are_clipped() {
     let c = cam(64, 48, 50.0, [100.0, 0.0, 0.0]);
     // A triangle (wound to face the camera) with one corner behind it (x > 100): its front part covers the image
     // centre (the centre ray meets it at x = 33.3, barycentric (0.44, 0.11) from a).
-    let pts = vec![Point::new(0.0, -50.0, -50.0), Point::new(0.0, -50.0, 50.0), Point::new(300.0, 400.0, 0.0)];
+    let pts = vec![
+        Point::new(0.0, -50.0, -50.0),
+        Point::new(0.0, -50.0, 50.0),
+        Point::new(300.0, 400.0, 0.0),
+    ];
     let mut mask = Mask::new(0, 0);
     SilhouetteRenderer::default().render(&c, &pts, &[[0, 2, 1]], &mut mask);
     assert!(mask.get(32, 24), "the visible part is drawn");
     // Entirely behind: nothing.
-    let behind: Vec<Point> = pts.iter().map(|p| Point::new(p.x + 400.0, p.y, p.z)).collect();
+    let behind: Vec<Point> = pts
+        .iter()
+        .map(|p| Point::new(p.x + 400.0, p.y, p.z))
+        .collect();
     SilhouetteRenderer::default().render(&c, &behind, &[[0, 2, 1]], &mut mask);
     assert_eq!(mask.count(), 0);
 }

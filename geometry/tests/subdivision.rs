@@ -5,9 +5,12 @@ use handclay_geometry::mesh::{Point, QuadMesh};
 use handclay_geometry::subdivision::{subdivide, Subdivision};
 use std::collections::HashMap;
 
+/// Face points, edge points (keyed by their edge) and vertex points.
+type Refined = (Vec<Point>, HashMap<(u32, u32), Point>, Vec<Point>);
+
 /// Textbook Catmull–Clark (face points, edge points, vertex points computed directly), returning
 /// the new points keyed by what they came from so the comparison does not depend on ordering.
-fn textbook(mesh: &QuadMesh) -> (Vec<Point>, HashMap<(u32, u32), Point>, Vec<Point>) {
+fn textbook(mesh: &QuadMesh) -> Refined {
     let fp: Vec<Point> = mesh
         .faces
         .iter()
@@ -30,8 +33,14 @@ fn textbook(mesh: &QuadMesh) -> (Vec<Point>, HashMap<(u32, u32), Point>, Vec<Poi
         .collect();
     let vp: Vec<Point> = (0..mesh.positions.len())
         .map(|v| {
-            let vf: Vec<usize> = (0..mesh.faces.len()).filter(|&f| mesh.faces[f].contains(&(v as u32))).collect();
-            let ve: Vec<(u32, u32)> = edge_faces.keys().filter(|e| e.0 == v as u32 || e.1 == v as u32).copied().collect();
+            let vf: Vec<usize> = (0..mesh.faces.len())
+                .filter(|&f| mesh.faces[f].contains(&(v as u32)))
+                .collect();
+            let ve: Vec<(u32, u32)> = edge_faces
+                .keys()
+                .filter(|e| e.0 == v as u32 || e.1 == v as u32)
+                .copied()
+                .collect();
             let n = ve.len() as f64;
             let f = vf.iter().map(|&f| fp[f]).sum::<Point>() / vf.len() as f64;
             let r = ve
@@ -57,7 +66,11 @@ fn cube_counts_and_corner_values() {
     l1.validate().unwrap();
     l2.validate().unwrap();
     // Vertex points come first, in input order: corner (1,1,1) is input vertex with all coords 1.
-    let corner = cube.positions.iter().position(|p| p.x > 0.0 && p.y > 0.0 && p.z > 0.0).unwrap();
+    let corner = cube
+        .positions
+        .iter()
+        .position(|p| p.x > 0.0 && p.y > 0.0 && p.z > 0.0)
+        .unwrap();
     for c in l1.positions[corner].iter() {
         assert!((c - 5.0 / 9.0).abs() < 1e-15, "level 1 corner {c}");
     }
@@ -69,16 +82,23 @@ fn cube_counts_and_corner_values() {
 #[test]
 fn matches_textbook_on_split_cube_and_hand_lattice() {
     let hand = handclay_geometry::hand::HandModel::default_adult();
-    for mesh in [QuadMesh::cube(1.0, 8), QuadMesh::cube(3.0, 3), hand.lattice.mesh.clone()] {
+    for mesh in [
+        QuadMesh::cube(1.0, 8),
+        QuadMesh::cube(3.0, 3),
+        hand.lattice.mesh.clone(),
+    ] {
         let nv = mesh.positions.len();
         let out = subdivide(&mesh, 1).unwrap();
         let (fp, ep, vp) = textbook(&mesh);
         assert_eq!(out.positions.len(), nv + ep.len() + fp.len());
-        for v in 0..nv {
-            assert!((out.positions[v] - vp[v]).norm() < 1e-12, "vertex point {v}");
+        for (v, p) in vp.iter().enumerate() {
+            assert!((out.positions[v] - p).norm() < 1e-12, "vertex point {v}");
         }
         for (f, p) in fp.iter().enumerate() {
-            assert!((out.positions[nv + ep.len() + f] - p).norm() < 1e-12, "face point {f}");
+            assert!(
+                (out.positions[nv + ep.len() + f] - p).norm() < 1e-12,
+                "face point {f}"
+            );
         }
         // Edge points: child faces 4f+i hold (vertex i, edge point of edge i, face point, edge point of edge i-1).
         for (fi, f) in mesh.faces.iter().enumerate() {
@@ -88,7 +108,10 @@ fn matches_textbook_on_split_cube_and_hand_lattice() {
                 assert_eq!(child[2] as usize, nv + ep.len() + fi);
                 let (a, b) = (f[i], f[(i + 1) % 4]);
                 let want = ep[&(a.min(b), a.max(b))];
-                assert!((out.positions[child[1] as usize] - want).norm() < 1e-12, "edge point");
+                assert!(
+                    (out.positions[child[1] as usize] - want).norm() < 1e-12,
+                    "edge point"
+                );
             }
         }
         out.validate().unwrap();
@@ -102,10 +125,19 @@ fn split_cube_8x8_two_levels() {
     let out = subdivide(&mesh, 2).unwrap();
     assert_eq!(out.faces.len(), 384 * 16);
     // Euler characteristic of a sphere: V − E + F = 2, with E = 2F for quads.
-    assert_eq!(out.positions.len() as i64 - 2 * out.faces.len() as i64 + out.faces.len() as i64, 2);
+    assert_eq!(
+        out.positions.len() as i64 - 2 * out.faces.len() as i64 + out.faces.len() as i64,
+        2
+    );
     out.validate().unwrap();
     // The cube's symmetry survives: the point set is invariant under x -> -x.
-    let key = |p: &Point| ((p.x * 1e9).round() as i64, (p.y * 1e9).round() as i64, (p.z * 1e9).round() as i64);
+    let key = |p: &Point| {
+        (
+            (p.x * 1e9).round() as i64,
+            (p.y * 1e9).round() as i64,
+            (p.z * 1e9).round() as i64,
+        )
+    };
     let set: std::collections::HashSet<_> = out.positions.iter().map(key).collect();
     for p in &out.positions {
         assert!(set.contains(&key(&Point::new(-p.x, p.y, p.z))));
@@ -115,7 +147,10 @@ fn split_cube_8x8_two_levels() {
         let m = p.x.abs().max(p.y.abs()).max(p.z.abs());
         let inner = [p.x, p.y, p.z].iter().filter(|c| c.abs() < 0.5).count();
         if inner == 2 {
-            assert!((m - 1.0).abs() < 1e-12, "a point in a face's middle left its plane: {p:?}");
+            assert!(
+                (m - 1.0).abs() < 1e-12,
+                "a point in a face's middle left its plane: {p:?}"
+            );
         }
     }
     // The volume shrinks but stays close for a finely split cube.
@@ -153,5 +188,9 @@ fn open_or_non_quad_meshes_are_refused() {
     assert!(QuadMesh::from_obj_str(bad).is_err());
     let mut flipped = QuadMesh::cube(1.0, 1);
     flipped.faces[0].reverse();
-    assert!(flipped.validate().unwrap_err().to_string().contains("oriented"));
+    assert!(flipped
+        .validate()
+        .unwrap_err()
+        .to_string()
+        .contains("oriented"));
 }

@@ -37,7 +37,7 @@ impl Builder {
 
     /// Replaces face `face` by a tube through `rings` (4 points each, corner j of every ring
     /// matching corner j of the face) closed by a cap.
-    fn extrude(&mut self, face: usize, rings: &[([Point; 4], usize)]) {
+    fn extrude(&mut self, face: usize, rings: &[Ring]) {
         let base = self.mesh.faces[face];
         self.mesh.faces.remove(face);
         let mut prev = base;
@@ -52,6 +52,9 @@ impl Builder {
         self.mesh.faces.push(prev);
     }
 }
+
+/// A ring of 4 control points and the link they are bound to.
+type Ring = ([Point; 4], usize);
 
 /// A ring of 4 points around `centre`, offset along `u` and `v` by the corner signs given.
 fn ring(
@@ -111,8 +114,8 @@ impl Lattice {
             }
         }
         let mut distal = [0usize; 4];
-        for j in 0..4 {
-            distal[j] = faces.len();
+        for (j, slot) in distal.iter_mut().enumerate() {
+            *slot = faces.len();
             faces.push([g(3, j, 0), g(3, j, 1), g(3, j + 1, 1), g(3, j + 1, 0)]);
             faces.push([g(0, j, 0), g(0, j + 1, 0), g(0, j + 1, 1), g(0, j, 1)]);
         }
@@ -127,8 +130,8 @@ impl Lattice {
         b.mesh.faces = faces;
 
         // Extrude from the highest face index down so earlier indices stay valid.
-        let mut jobs: Vec<(usize, Vec<([Point; 4], usize)>)> = Vec::new();
-        for f in 0..4 {
+        let mut jobs: Vec<(usize, Vec<Ring>)> = Vec::new();
+        for (f, &face) in distal.iter().enumerate() {
             let s = &spec.finger[f];
             let fr = &rest.frames[1 + f];
             let mp = fr[1].t;
@@ -161,7 +164,7 @@ impl Lattice {
                     l + 3,
                 ),
             ];
-            jobs.push((distal[f], rings));
+            jobs.push((face, rings));
         }
         {
             let t = &spec.thumb;

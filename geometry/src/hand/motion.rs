@@ -28,21 +28,30 @@ impl Motion {
 
     /// The shipped manipulative sequence (grasp, pinch, press).
     pub fn manipulation(model: &HandModel) -> Self {
-        let file = PoseFile::parse(handclay_config::embedded::MANIPULATION, "embedded:sequences/manipulation.toml")
-            .expect("the embedded sequence is valid");
+        let file = PoseFile::parse(
+            handclay_config::embedded::MANIPULATION,
+            "embedded:sequences/manipulation.toml",
+        )
+        .expect("the embedded sequence is valid");
         Self::from_file(model, &file)
     }
 
     /// All frames, keyframes included, with (frame pose, index of the keyframe segment).
     pub fn frames(&self, max_step_deg: f64, max_step_mm: f64) -> Vec<(HandPose, usize)> {
         let mut out = Vec::new();
-        let Some(first) = self.keys.first() else { return out };
+        let Some(first) = self.keys.first() else {
+            return out;
+        };
         out.push((*first, 0));
         for (seg, w) in self.keys.windows(2).enumerate() {
             let (a, b) = (&w[0], &w[1]);
             let mut n = 1usize;
             for d in 0..N_DOF {
-                let cap = if d >= WRIST_DOF + 3 { max_step_mm } else { max_step_deg };
+                let cap = if d >= WRIST_DOF + 3 {
+                    max_step_mm
+                } else {
+                    max_step_deg
+                };
                 n = n.max(((b.dof[d] - a.dof[d]).abs() / cap.max(1e-6)).ceil() as usize);
             }
             for k in 1..=n {

@@ -98,18 +98,15 @@ impl HandPose {
 
     /// Checks every value is finite and every joint within its range.
     pub fn check(&self, ranges: &Ranges) -> Result<(), PoseError> {
-        for i in 0..N_DOF {
+        for (i, &joint) in DOF_NAMES.iter().enumerate() {
             let v = self.dof[i];
             if !v.is_finite() {
-                return Err(PoseError::NotFinite {
-                    joint: DOF_NAMES[i],
-                    value: v,
-                });
+                return Err(PoseError::NotFinite { joint, value: v });
             }
             // A small tolerance so 2/3-coupled values at a range end are not refused.
             if v < ranges.min[i] - 1e-9 || v > ranges.max[i] + 1e-9 {
                 return Err(PoseError::OutOfRange {
-                    joint: DOF_NAMES[i],
+                    joint,
                     value: v,
                     min: ranges.min[i],
                     max: ranges.max[i],

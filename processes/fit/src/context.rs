@@ -37,7 +37,9 @@ impl<'m> FitContext<'m> {
     pub fn new(model: &'m HandModel) -> Self {
         let params = Parameters::new(model.coupled);
         let movers = movers(model);
-        let groupings = (0..model.subdivisions.len()).map(|l| LinkGrouping::new(model, l)).collect();
+        let groupings = (0..model.subdivisions.len())
+            .map(|l| LinkGrouping::new(model, l))
+            .collect();
         let mut edges: Vec<(u32, u32)> = Vec::new();
         for f in &model.lattice.mesh.faces {
             for i in 0..4 {
@@ -49,7 +51,10 @@ impl<'m> FitContext<'m> {
         }
         edges.sort_unstable();
         edges.dedup();
-        let rows: Vec<Vec<(u32, f64)>> = edges.iter().map(|&(a, b)| vec![(a, 0.5), (b, 0.5)]).collect();
+        let rows: Vec<Vec<(u32, f64)>> = edges
+            .iter()
+            .map(|&(a, b)| vec![(a, 0.5), (b, 0.5)])
+            .collect();
         let midpoints = Csr::from_rows(model.lattice.mesh.positions.len(), &rows);
         let midpoint_grouping = LinkGrouping::from_matrix(model, &midpoints);
         let mut column_links = vec![Vec::new(); params.n_cols()];
@@ -90,10 +95,14 @@ impl<'m> FitContext<'m> {
     /// Poses the hand and the grouped points needed for derivatives.
     pub fn pose(&self, pose: &HandPose, level: usize, s: &mut Scratch, coarse: bool) {
         self.model.pose_into(pose, level, &mut s.posed);
-        self.groupings[level].pairs.apply_into(&s.posed.control, &mut s.q_fine);
+        self.groupings[level]
+            .pairs
+            .apply_into(&s.posed.control, &mut s.q_fine);
         if coarse {
             self.midpoints.apply_into(&s.posed.control, &mut s.mid);
-            self.midpoint_grouping.pairs.apply_into(&s.posed.control, &mut s.q_mid);
+            self.midpoint_grouping
+                .pairs
+                .apply_into(&s.posed.control, &mut s.q_mid);
         }
     }
 
@@ -128,7 +137,12 @@ impl<'m> FitContext<'m> {
     }
 
     /// The thesis's convergence ratio per DOF, the outside fraction and mean outside distance.
-    pub fn assess(&self, field: &dyn VoxelField, level: usize, s: &Scratch) -> ([f64; N_DOF], f64, f64) {
+    pub fn assess(
+        &self,
+        field: &dyn VoxelField,
+        level: usize,
+        s: &Scratch,
+    ) -> ([f64; N_DOF], f64, f64) {
         let links = &self.model.point_link[level];
         let n_links = handclay_geometry::hand::N_LINKS;
         let mut inside = vec![0usize; n_links];
@@ -164,6 +178,14 @@ impl<'m> FitContext<'m> {
             }
         }
         let n = s.posed.surface.len().max(1);
-        (conv, n_out as f64 / n as f64, if n_out > 0 { sum_out / n_out as f64 } else { 0.0 })
+        (
+            conv,
+            n_out as f64 / n as f64,
+            if n_out > 0 {
+                sum_out / n_out as f64
+            } else {
+                0.0
+            },
+        )
     }
 }

@@ -85,7 +85,12 @@ impl Volume {
             }
             d.sort_by(|a, b| a.total_cmp(b));
             let radius = d.get(d.len() * 9 / 10).copied().unwrap_or(8.0);
-            capsules.push(Capsule { link, from, to, radius });
+            capsules.push(Capsule {
+                link,
+                from,
+                to,
+                radius,
+            });
         }
         let w = &posed.skeleton.wrist;
         let (mut lo, mut hi) = (Point::repeat(f64::MAX), Point::repeat(f64::MIN));
@@ -105,7 +110,11 @@ impl Volume {
             let w = &sk.wrist;
             let local = w.r.transpose() * (p - w.t);
             let (lo, hi) = self.palm;
-            let q = Point::new(local.x.clamp(lo.x, hi.x), local.y.clamp(lo.y, hi.y), local.z.clamp(lo.z, hi.z));
+            let q = Point::new(
+                local.x.clamp(lo.x, hi.x),
+                local.y.clamp(lo.y, hi.y),
+                local.z.clamp(lo.z, hi.z),
+            );
             return ((local - q).norm(), 0, w.apply(&q));
         }
         let c = &self.capsules[k - 1];
@@ -121,7 +130,11 @@ impl Volume {
         let w = &sk.wrist;
         let local = w.r.transpose() * (p - w.t);
         let (lo, hi) = self.palm;
-        let q = Point::new(local.x.clamp(lo.x, hi.x), local.y.clamp(lo.y, hi.y), local.z.clamp(lo.z, hi.z));
+        let q = Point::new(
+            local.x.clamp(lo.x, hi.x),
+            local.y.clamp(lo.y, hi.y),
+            local.z.clamp(lo.z, hi.z),
+        );
         let mut best = ((local - q).norm(), 0usize, w.apply(&q));
         let kp = &sk.keypoints;
         for c in &self.capsules {
@@ -135,6 +148,7 @@ impl Volume {
     }
 }
 
+#[allow(clippy::too_many_arguments)]
 /// Adds the coverage residuals of `samples` (weight `w`) to `add(r, row)`; returns how many
 /// samples are unexplained. Only the part of a sample's distance beyond `slack` counts: phantom
 /// volume of the visual hull next to the hand (§5.3) must not drag a correct model.
@@ -161,7 +175,15 @@ pub fn accumulate(
         let (d, link, c) = vol.nearest(sk, v);
         let d = d - slack;
         if d <= 0.0 {
-            *last = if link == 0 { 0 } else { 1 + vol.capsules.iter().position(|c| c.link == link).unwrap_or(0) as u8 };
+            *last = if link == 0 {
+                0
+            } else {
+                1 + vol
+                    .capsules
+                    .iter()
+                    .position(|c| c.link == link)
+                    .unwrap_or(0) as u8
+            };
             continue;
         }
         n += 1;
@@ -182,6 +204,9 @@ pub fn unexplained_fraction(vol: &Volume, sk: &SkeletonPose, samples: &[Point], 
     if samples.is_empty() {
         return 0.0;
     }
-    let n = samples.iter().filter(|v| vol.nearest(sk, v).0 > slack).count();
+    let n = samples
+        .iter()
+        .filter(|v| vol.nearest(sk, v).0 > slack)
+        .count();
     n as f64 / samples.len() as f64
 }

@@ -16,7 +16,11 @@ fn principal_axes(cov: &Matrix3<f64>) -> Matrix3<f64> {
     let eig = cov.symmetric_eigen();
     let mut idx = [0usize, 1, 2];
     idx.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
-    Matrix3::from_columns(&[eig.eigenvectors.column(idx[0]).into_owned(), eig.eigenvectors.column(idx[1]).into_owned(), eig.eigenvectors.column(idx[2]).into_owned()])
+    Matrix3::from_columns(&[
+        eig.eigenvectors.column(idx[0]).into_owned(),
+        eig.eigenvectors.column(idx[1]).into_owned(),
+        eig.eigenvectors.column(idx[2]).into_owned(),
+    ])
 }
 
 fn signed_frame(axes: &Matrix3<f64>) -> Matrix3<f64> {
@@ -38,7 +42,12 @@ fn model_moments(model: &HandModel) -> (Point, Matrix3<f64>) {
     let flat = model.pose(&model.flat_pose(), 1);
     let n = flat.surface.len() as f64;
     let c = flat.surface.iter().sum::<Point>() / n;
-    let cov = flat.surface.iter().map(|p| (p - c) * (p - c).transpose()).sum::<Matrix3<f64>>() / n;
+    let cov = flat
+        .surface
+        .iter()
+        .map(|p| (p - c) * (p - c).transpose())
+        .sum::<Matrix3<f64>>()
+        / n;
     (c, cov)
 }
 

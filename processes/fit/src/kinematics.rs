@@ -40,7 +40,10 @@ impl Parameters {
                 joint[pip + 1] = Some((joint[pip].expect("pip fitted").0, 2.0 / 3.0));
             }
         }
-        Parameters { joint, n_joint: col }
+        Parameters {
+            joint,
+            n_joint: col,
+        }
     }
 
     pub fn n_cols(&self) -> usize {
@@ -49,7 +52,9 @@ impl Parameters {
 
     /// The DOF a joint column drives with factor 1 (the primary DOF).
     pub fn column_dof(&self, col: usize) -> Option<usize> {
-        self.joint.iter().position(|j| matches!(j, Some((c, f)) if *c == col && *f == 1.0))
+        self.joint
+            .iter()
+            .position(|j| matches!(j, Some((c, f)) if *c == col && *f == 1.0))
     }
 }
 
@@ -114,7 +119,11 @@ impl LinkGrouping {
 pub fn movers(model: &HandModel) -> Vec<Vec<Mover>> {
     let mut out = vec![Vec::new(); N_LINKS];
     for (c, chain) in model.skeleton.chains.iter().enumerate() {
-        let frames: &[usize] = if c == 0 { &THUMB_LINK_FRAMES } else { &FINGER_LINK_FRAMES };
+        let frames: &[usize] = if c == 0 {
+            &THUMB_LINK_FRAMES
+        } else {
+            &FINGER_LINK_FRAMES
+        };
         let first_link = if c == 0 { 1 } else { 4 + 4 * (c - 1) };
         for (li, &frame) in frames.iter().enumerate() {
             for (k, j) in chain.joints.iter().enumerate() {
@@ -148,7 +157,10 @@ pub fn accumulate_row(
     g: &Vector3<f64>,
     row: &mut [f64],
 ) {
-    let (a, b) = (grouping.pair_ptr[point] as usize, grouping.pair_ptr[point + 1] as usize);
+    let (a, b) = (
+        grouping.pair_ptr[point] as usize,
+        grouping.pair_ptr[point + 1] as usize,
+    );
     for pair in a..b {
         let link = grouping.pair_link[pair] as usize;
         let w = grouping.pair_weight[pair];
@@ -182,7 +194,8 @@ pub fn apply_step(params: &Parameters, dof: &mut [f64; N_DOF], step: &[f64]) {
     let n = params.n_joint;
     let w = Vector3::new(step[n], step[n + 1], step[n + 2]);
     if w.norm() > 0.0 {
-        let cur = handclay_geometry::hand::skeleton::wrist_frame(dof[25], dof[26], dof[27], [0.0; 3]);
+        let cur =
+            handclay_geometry::hand::skeleton::wrist_frame(dof[25], dof[26], dof[27], [0.0; 3]);
         let r = nalgebra::Rotation3::new(w) * nalgebra::Rotation3::from_matrix_unchecked(cur.r);
         let (rx, ry, rz) = r.euler_angles();
         dof[25] = rx.to_degrees();

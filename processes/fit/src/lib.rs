@@ -13,6 +13,9 @@
 //! The voxel model comes in through [`VoxelField`], so this crate needs no carving code and tests
 //! can drive it with an exact field.
 
+// Residual and column loops index several parallel arrays at once; written out on purpose.
+#![allow(clippy::needless_range_loop)]
+
 pub mod context;
 pub mod coverage;
 pub mod init;
@@ -73,9 +76,14 @@ impl Method {
     }
 
     pub fn parse(s: &str) -> Option<Self> {
-        [Method::Thesis, Method::ThesisFine, Method::Lm, Method::LmFine]
-            .into_iter()
-            .find(|m| m.name() == s || (s == "coarse-fine" && *m == Method::Lm))
+        [
+            Method::Thesis,
+            Method::ThesisFine,
+            Method::Lm,
+            Method::LmFine,
+        ]
+        .into_iter()
+        .find(|m| m.name() == s || (s == "coarse-fine" && *m == Method::Lm))
     }
 
     pub fn coarse(&self) -> bool {
@@ -126,7 +134,10 @@ pub enum Lost {
     /// The voxel model is empty (no hand, or the silhouettes did not agree).
     EmptyModel,
     /// Too much of the fitted surface lies outside the outer model.
-    PoorFit { outside_fraction: f64, mean_outside_mm: f64 },
+    PoorFit {
+        outside_fraction: f64,
+        mean_outside_mm: f64,
+    },
     /// Too much of the voxel model is far from the fitted hand (not a hand, or not this pose).
     Unexplained { fraction: f64 },
     /// The solver produced a non-finite pose.

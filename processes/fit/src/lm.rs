@@ -60,20 +60,21 @@ pub fn evaluate(
     let mut jtr = DVector::zeros(if jacobian { n } else { 0 });
     let mut terms = [0.0; 5];
     let mut row = vec![0.0; n];
-    let mut add = |term: usize, r: f64, row: &[f64], jtj: &mut DMatrix<f64>, jtr: &mut DVector<f64>| {
-        terms[term] += 0.5 * r * r;
-        if jacobian {
-            for a in 0..n {
-                if row[a] == 0.0 {
-                    continue;
-                }
-                jtr[a] += row[a] * r;
-                for b in a..n {
-                    jtj[(a, b)] += row[a] * row[b];
+    let mut add =
+        |term: usize, r: f64, row: &[f64], jtj: &mut DMatrix<f64>, jtr: &mut DVector<f64>| {
+            terms[term] += 0.5 * r * r;
+            if jacobian {
+                for a in 0..n {
+                    if row[a] == 0.0 {
+                        continue;
+                    }
+                    jtr[a] += row[a] * r;
+                    for b in a..n {
+                        jtj[(a, b)] += row[a] * row[b];
+                    }
                 }
             }
-        }
-    };
+        };
     for i in 0..s.posed.surface.len() {
         let (d, dir) = field.outer(&s.posed.surface[i]);
         if d <= 0.0 {
@@ -103,15 +104,31 @@ pub fn evaluate(
     if opts.coverage {
         let mut crow = vec![0.0; n];
         let explained_by = &mut s.explained_by;
-        crate::coverage::accumulate(ctx, &ctx.volume, &s.posed.skeleton, field.inner_samples(), explained_by, COVERAGE_WEIGHT, (COVERAGE_SLACK_CELLS * field.cell()).max(4.0), jacobian, &mut crow, |r, row| {
-            add(2, r, row, &mut jtj, &mut jtr)
-        });
+        crate::coverage::accumulate(
+            ctx,
+            &ctx.volume,
+            &s.posed.skeleton,
+            field.inner_samples(),
+            explained_by,
+            COVERAGE_WEIGHT,
+            (COVERAGE_SLACK_CELLS * field.cell()).max(4.0),
+            jacobian,
+            &mut crow,
+            |r, row| add(2, r, row, &mut jtj, &mut jtr),
+        );
     }
     if let (true, Some(sil)) = (opts.silhouette, obs.silhouettes) {
         let mut crow = vec![0.0; n];
-        crate::silhouette::accumulate(ctx, &s.posed.skeleton, sil, SILHOUETTE_WEIGHT, SILHOUETTE_SLACK_PX, jacobian, &mut crow, |r, row| {
-            add(3, r, row, &mut jtj, &mut jtr)
-        });
+        crate::silhouette::accumulate(
+            ctx,
+            &s.posed.skeleton,
+            sil,
+            SILHOUETTE_WEIGHT,
+            SILHOUETTE_SLACK_PX,
+            jacobian,
+            &mut crow,
+            |r, row| add(3, r, row, &mut jtj, &mut jtr),
+        );
     }
     let mut cost = 0.0;
     // Prior towards the start.
@@ -128,8 +145,18 @@ pub fn evaluate(
     // The wrist's rotation prior is on the angle between the two rotations, as 3 small-angle
     // components about world axes (the columns' parameterisation).
     {
-        let ws = handclay_geometry::hand::skeleton::wrist_frame(start.dof[25], start.dof[26], start.dof[27], [0.0; 3]);
-        let wp = handclay_geometry::hand::skeleton::wrist_frame(pose.dof[25], pose.dof[26], pose.dof[27], [0.0; 3]);
+        let ws = handclay_geometry::hand::skeleton::wrist_frame(
+            start.dof[25],
+            start.dof[26],
+            start.dof[27],
+            [0.0; 3],
+        );
+        let wp = handclay_geometry::hand::skeleton::wrist_frame(
+            pose.dof[25],
+            pose.dof[26],
+            pose.dof[27],
+            [0.0; 3],
+        );
         let rel = nalgebra::Rotation3::from_matrix_unchecked(wp.r * ws.r.transpose());
         let v = rel.scaled_axis();
         for k in 0..3 {
@@ -160,24 +187,43 @@ pub fn evaluate(
     }
     terms[4] = cost;
     let cost = terms.iter().sum();
-    Normal { jtj, jtr, terms, cost }
+    Normal {
+        jtj,
+        jtr,
+        terms,
+        cost,
+    }
 }
 
 /// Runs LM from `start`; returns the pose and the number of accepted steps. With the wrist free,
 /// the joints are fitted first with the wrist held: otherwise a finger's pull is often answered
 /// by turning the whole hand (the wrist has the longest lever), which then traps every finger.
-pub fn fit(ctx: &FitContext, obs: &Observation, opts: &FitOptions, start: &HandPose) -> (HandPose, usize) {
+pub fn fit(
+    ctx: &FitContext,
+    obs: &Observation,
+    opts: &FitOptions,
+    start: &HandPose,
+) -> (HandPose, usize) {
     if !opts.fit_wrist || !opts.hold_wrist_first {
         return fit_stage(ctx, obs, opts, start, start);
     }
-    let held = FitOptions { fit_wrist: false, ..opts.clone() };
+    let held = FitOptions {
+        fit_wrist: false,
+        ..opts.clone()
+    };
     let (p, a) = fit_stage(ctx, obs, &held, start, start);
     let (q, b) = fit_stage(ctx, obs, opts, start, &p);
     (q, a + b)
 }
 
 /// One LM run from `from`, with the prior towards `start`.
-fn fit_stage(ctx: &FitContext, obs: &Observation, opts: &FitOptions, start: &HandPose, from: &HandPose) -> (HandPose, usize) {
+fn fit_stage(
+    ctx: &FitContext,
+    obs: &Observation,
+    opts: &FitOptions,
+    start: &HandPose,
+    from: &HandPose,
+) -> (HandPose, usize) {
     let n = ctx.params.n_cols();
     let ranges = &ctx.model.ranges;
     let mut pose = *from;
@@ -234,7 +280,9 @@ fn fit_stage(ctx: &FitContext, obs: &Observation, opts: &FitOptions, start: &Han
             let probe = evaluate(ctx, obs, opts, start, &cand, &mut s, false);
             if probe.cost < cur.cost {
                 let next = evaluate(ctx, obs, opts, start, &cand, &mut s, true);
-                let moved = (0..N_DOF).map(|d| (cand.dof[d] - pose.dof[d]).abs()).fold(0.0, f64::max);
+                let moved = (0..N_DOF)
+                    .map(|d| (cand.dof[d] - pose.dof[d]).abs())
+                    .fold(0.0, f64::max);
                 pose = cand;
                 cur = next;
                 mu = (mu / 3.0).max(1e-7);

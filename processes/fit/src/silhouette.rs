@@ -37,7 +37,10 @@ impl Silhouettes {
             .zip(masks)
             .map(|(cam, m)| {
                 let s = cam.depth_sign();
-                let focal = cam.decompose().map(|d| 0.5 * (d.k[(0, 0)] + d.k[(1, 1)])).unwrap_or(500.0);
+                let focal = cam
+                    .decompose()
+                    .map(|d| 0.5 * (d.k[(0, 0)] + d.k[(1, 1)]))
+                    .unwrap_or(500.0);
                 let mut samples = Vec::new();
                 let off = SAMPLE_STEP / 2;
                 for y in (off..m.height).step_by(SAMPLE_STEP as usize) {
@@ -47,7 +50,11 @@ impl Silhouettes {
                         }
                     }
                 }
-                View { p: cam.p * s, focal, samples }
+                View {
+                    p: cam.p * s,
+                    focal,
+                    samples,
+                }
             })
             .collect();
         Silhouettes { views }
@@ -89,21 +96,47 @@ pub fn accumulate(
     for view in &sil.views {
         caps.clear();
         for c in &ctx.volume.capsules {
-            let (Some((a, da)), Some((b, db))) = (project(&view.p, &kp[c.from]), project(&view.p, &kp[c.to])) else {
+            let (Some((a, da)), Some((b, db))) =
+                (project(&view.p, &kp[c.from]), project(&view.p, &kp[c.to]))
+            else {
                 continue;
             };
             let depth = 0.5 * (da + db);
-            caps.push(Projected { a, b, radius_px: c.radius * view.focal / depth, depth, link: c.link, a3: kp[c.from], b3: kp[c.to] });
+            caps.push(Projected {
+                a,
+                b,
+                radius_px: c.radius * view.focal / depth,
+                depth,
+                link: c.link,
+                a3: kp[c.from],
+                b3: kp[c.to],
+            });
         }
         // The palm as a thick capsule along its middle.
         let (lo, hi) = ctx.volume.palm;
         let half_w = 0.5 * (hi.y - lo.y);
         let mid_y = 0.5 * (hi.y + lo.y);
-        let pa = sk.wrist.apply(&Point::new(lo.x + half_w.min(0.5 * (hi.x - lo.x)), mid_y, 0.0));
-        let pb = sk.wrist.apply(&Point::new(hi.x - half_w.min(0.5 * (hi.x - lo.x)), mid_y, 0.0));
+        let pa = sk.wrist.apply(&Point::new(
+            lo.x + half_w.min(0.5 * (hi.x - lo.x)),
+            mid_y,
+            0.0,
+        ));
+        let pb = sk.wrist.apply(&Point::new(
+            hi.x - half_w.min(0.5 * (hi.x - lo.x)),
+            mid_y,
+            0.0,
+        ));
         if let (Some((a, da)), Some((b, db))) = (project(&view.p, &pa), project(&view.p, &pb)) {
             let depth = 0.5 * (da + db);
-            caps.push(Projected { a, b, radius_px: half_w * view.focal / depth, depth, link: 0, a3: pa, b3: pb });
+            caps.push(Projected {
+                a,
+                b,
+                radius_px: half_w * view.focal / depth,
+                depth,
+                link: 0,
+                a3: pa,
+                b3: pb,
+            });
         }
         for s in &view.samples {
             let mut best = (f64::INFINITY, 0usize, 0.0);
@@ -116,7 +149,7 @@ pub fn accumulate(
                 }
             }
             let (d, k, t) = best;
-            if !(d > slack_px) {
+            if d.is_nan() || d <= slack_px {
                 continue;
             }
             n += 1;

@@ -24,25 +24,49 @@ fn link_axis(s: &crate::context::Scratch, link: usize) -> nalgebra::Vector3<f64>
 }
 
 /// One stage (coarse or fine) of the thesis's method; returns the sweeps used.
-fn stage(ctx: &FitContext, field: &dyn VoxelField, opts: &FitOptions, pose: &mut HandPose, coarse: bool) -> usize {
+fn stage(
+    ctx: &FitContext,
+    field: &dyn VoxelField,
+    opts: &FitOptions,
+    pose: &mut HandPose,
+    coarse: bool,
+) -> usize {
     let n = ctx.params.n_cols();
     let level = opts.fine_level;
     let initial: Vec<f64> = (0..n)
-        .map(|c| if c < ctx.params.n_joint { 4f64.to_radians() } else if c < ctx.params.n_joint + 3 { 2f64.to_radians() } else { 2.0 })
+        .map(|c| {
+            if c < ctx.params.n_joint {
+                4f64.to_radians()
+            } else if c < ctx.params.n_joint + 3 {
+                2f64.to_radians()
+            } else {
+                2.0
+            }
+        })
         .collect();
     let mut joints: Vec<Joint> = (0..n)
         .map(|c| {
             if c >= ctx.params.n_joint && !opts.fit_wrist {
                 Joint::Done
             } else {
-                Joint::Active { step: initial[c], last_sign: 0.0 }
+                Joint::Active {
+                    step: initial[c],
+                    last_sign: 0.0,
+                }
             }
         })
         .collect();
     let mut s = ctx.scratch(pose, level);
     let links = &ctx.model.point_link[level];
     let mid_links: Vec<u8> = (0..ctx.midpoints.rows)
-        .map(|e| ctx.model.lattice.link[ctx.midpoints.row(e).next().map(|(c, _)| c as usize).unwrap_or(0)])
+        .map(|e| {
+            ctx.model.lattice.link[ctx
+                .midpoints
+                .row(e)
+                .next()
+                .map(|(c, _)| c as usize)
+                .unwrap_or(0)]
+        })
         .collect();
     // Torques on every column at the current pose; None when no point needs to move.
     let torques = |pose: &HandPose, s: &mut crate::context::Scratch| -> Option<Vec<f64>> {
@@ -77,11 +101,15 @@ fn stage(ctx: &FitContext, field: &dyn VoxelField, opts: &FitOptions, pose: &mut
     let mut sweeps = 0;
     // Joints turn one at a time, wrist first, then proximal to distal, each seeing the forces
     // after the previous one moved (the thesis's loop of steps 3–6 per joint).
-    let order: Vec<usize> = (ctx.params.n_joint..n).chain(0..ctx.params.n_joint).collect();
+    let order: Vec<usize> = (ctx.params.n_joint..n)
+        .chain(0..ctx.params.n_joint)
+        .collect();
     for _ in 0..opts.max_iterations {
         let mut moving = false;
         for &c in &order {
-            let Joint::Active { step: a, last_sign } = joints[c] else { continue };
+            let Joint::Active { step: a, last_sign } = joints[c] else {
+                continue;
+            };
             let Some(torque) = torques(pose, &mut s) else {
                 return sweeps;
             };
@@ -98,7 +126,10 @@ fn stage(ctx: &FitContext, field: &dyn VoxelField, opts: &FitOptions, pose: &mut
                 }
                 a /= 2.0;
             }
-            joints[c] = Joint::Active { step: a, last_sign: sign };
+            joints[c] = Joint::Active {
+                step: a,
+                last_sign: sign,
+            };
             let mut step = vec![0.0; n];
             step[c] = sign * a;
             apply_step(&ctx.params, &mut pose.dof, &step);
@@ -123,7 +154,12 @@ fn stage(ctx: &FitContext, field: &dyn VoxelField, opts: &FitOptions, pose: &mut
 }
 
 /// The thesis's method from `start`: coarse stage (if the method has it), then fine.
-pub fn fit(ctx: &FitContext, obs: &Observation, opts: &FitOptions, start: &HandPose) -> (HandPose, usize) {
+pub fn fit(
+    ctx: &FitContext,
+    obs: &Observation,
+    opts: &FitOptions,
+    start: &HandPose,
+) -> (HandPose, usize) {
     let field = obs.field;
     let mut pose = *start;
     pose.clamp(&ctx.model.ranges);

@@ -24,26 +24,43 @@ impl<'m> Fitter<'m> {
         if options.fine_level > handclay_geometry::hand::MAX_LEVEL {
             return Err(FitError::BadLevel(options.fine_level));
         }
-        Ok(Fitter { ctx: FitContext::new(model), options })
+        Ok(Fitter {
+            ctx: FitContext::new(model),
+            options,
+        })
     }
 
     /// Fits from `start` and judges the result.
     pub fn fit(&self, obs: &Observation, start: &HandPose) -> Result<FitResult, FitError> {
         let field = obs.field;
         if let Some(d) = start.dof.iter().position(|v| !v.is_finite()) {
-            return Err(FitError::BadStart(format!("{} = {}", handclay_config::pose::DOF_NAMES[d], start.dof[d])));
+            return Err(FitError::BadStart(format!(
+                "{} = {}",
+                handclay_config::pose::DOF_NAMES[d],
+                start.dof[d]
+            )));
         }
-        if field.inner_centroid().is_none() && field.outer(&handclay_geometry::Point::zeros()).0.is_infinite() {
+        if field.inner_centroid().is_none()
+            && field
+                .outer(&handclay_geometry::Point::zeros())
+                .0
+                .is_infinite()
+        {
             return Ok(self.lost_result(*start, Lost::EmptyModel));
         }
         let (pose, iterations) = match self.options.method {
-            Method::Thesis | Method::ThesisFine => thesis::fit(&self.ctx, obs, &self.options, start),
+            Method::Thesis | Method::ThesisFine => {
+                thesis::fit(&self.ctx, obs, &self.options, start)
+            }
             Method::Lm | Method::LmFine if self.options.multistart => self.multistart(obs, start),
             Method::Lm | Method::LmFine => lm::fit(&self.ctx, obs, &self.options, start),
         };
         let mut r = self.judge(field, pose, iterations);
         let mut s = self.ctx.scratch(&r.pose, self.options.fine_level);
-        let lm_opts = FitOptions { method: Method::Lm, ..self.options.clone() };
+        let lm_opts = FitOptions {
+            method: Method::Lm,
+            ..self.options.clone()
+        };
         let e = lm::evaluate(&self.ctx, obs, &lm_opts, start, &r.pose, &mut s, false);
         r.cost = e.cost;
         r.terms = e.terms;
@@ -51,7 +68,11 @@ impl<'m> Fitter<'m> {
     }
 
     /// A fit with the per-chain search on, whatever the options say (for recovering a loss).
-    pub fn fit_searching(&self, obs: &Observation, start: &HandPose) -> Result<FitResult, FitError> {
+    pub fn fit_searching(
+        &self,
+        obs: &Observation,
+        start: &HandPose,
+    ) -> Result<FitResult, FitError> {
         let (pose, iterations) = self.multistart(obs, start);
         let mut r = self.judge(obs.field, pose, iterations);
         let mut s = self.ctx.scratch(&r.pose, self.options.fine_level);
@@ -63,7 +84,10 @@ impl<'m> Fitter<'m> {
 
     fn cost(&self, obs: &Observation, start: &HandPose, pose: &HandPose) -> f64 {
         let mut s = self.ctx.scratch(pose, self.options.fine_level);
-        let lm_opts = FitOptions { method: Method::Lm, ..self.options.clone() };
+        let lm_opts = FitOptions {
+            method: Method::Lm,
+            ..self.options.clone()
+        };
         lm::evaluate(&self.ctx, obs, &lm_opts, start, pose, &mut s, false).cost
     }
 
@@ -79,7 +103,11 @@ impl<'m> Fitter<'m> {
         for chain in 0..5 {
             // (DOF, grid values) of the angles searched for this chain.
             let axes: Vec<(usize, Vec<f64>)> = if chain == 0 {
-                vec![(0, vec![0.0, 25.0, 50.0]), (1, vec![-10.0, 15.0, 40.0]), (3, vec![0.0, 30.0, 60.0])]
+                vec![
+                    (0, vec![0.0, 25.0, 50.0]),
+                    (1, vec![-10.0, 15.0, 40.0]),
+                    (3, vec![0.0, 30.0, 60.0]),
+                ]
             } else {
                 let f = chain - 1;
                 vec![
@@ -137,11 +165,23 @@ impl<'m> Fitter<'m> {
         let mut s = self.ctx.scratch(&pose, level);
         self.ctx.pose(&pose, level, &mut s, false);
         let (convergence, outside_fraction, mean_outside_mm) = self.ctx.assess(field, level, &s);
-        let unexplained_fraction = crate::coverage::unexplained_fraction(&self.ctx.volume, &s.posed.skeleton, field.inner_samples(), UNEXPLAINED_MM);
-        let lost = if outside_fraction > LOST_OUTSIDE_FRACTION || mean_outside_mm > LOST_MEAN_CELLS * field.cell() {
-            Some(Lost::PoorFit { outside_fraction, mean_outside_mm })
+        let unexplained_fraction = crate::coverage::unexplained_fraction(
+            &self.ctx.volume,
+            &s.posed.skeleton,
+            field.inner_samples(),
+            UNEXPLAINED_MM,
+        );
+        let lost = if outside_fraction > LOST_OUTSIDE_FRACTION
+            || mean_outside_mm > LOST_MEAN_CELLS * field.cell()
+        {
+            Some(Lost::PoorFit {
+                outside_fraction,
+                mean_outside_mm,
+            })
         } else if unexplained_fraction > LOST_UNEXPLAINED_FRACTION {
-            Some(Lost::Unexplained { fraction: unexplained_fraction })
+            Some(Lost::Unexplained {
+                fraction: unexplained_fraction,
+            })
         } else {
             None
         };
@@ -191,7 +231,13 @@ pub struct Tracker<'m> {
 
 impl<'m> Tracker<'m> {
     pub fn new(fitter: Fitter<'m>) -> Self {
-        Tracker { fitter, last: None, state: TrackState::Searching, losses: 0, recoveries: 0 }
+        Tracker {
+            fitter,
+            last: None,
+            state: TrackState::Searching,
+            losses: 0,
+            recoveries: 0,
+        }
     }
 
     /// Starts from a known pose (e.g. the user's calibration pose).
@@ -212,7 +258,8 @@ impl<'m> Tracker<'m> {
         // Lost from the last pose: search each chain again from there (the hand is probably
         // still near, one finger went astray), before starting over from the voxels.
         if let (Some(last), Some(r)) = (self.last, best.as_ref()) {
-            if r.lost.is_some() && matches!(self.fitter.options.method, Method::Lm | Method::LmFine) {
+            if r.lost.is_some() && matches!(self.fitter.options.method, Method::Lm | Method::LmFine)
+            {
                 let again = self.fitter.fit_searching(obs, &last)?;
                 if again.lost.is_none() || again.cost < r.cost {
                     best = Some(again);
@@ -236,7 +283,9 @@ impl<'m> Tracker<'m> {
         }
         let Some(r) = best else {
             self.state = TrackState::Searching;
-            return Ok(self.fitter.lost_result(self.fitter.ctx.model.flat_pose(), Lost::EmptyModel));
+            return Ok(self
+                .fitter
+                .lost_result(self.fitter.ctx.model.flat_pose(), Lost::EmptyModel));
         };
         if r.lost.is_some() {
             if self.state == TrackState::Tracking {

@@ -17,7 +17,11 @@ pub const SAMPLE_SPACING_MM: f64 = 5.0;
 impl<'a> CarvedField<'a> {
     /// `model` must have its distance field built (`VoxelModel::build_field`).
     pub fn new(model: &'a VoxelModel) -> Self {
-        CarvedField { model, moments: inner_moments(model), samples: inner_samples(model, SAMPLE_SPACING_MM) }
+        CarvedField {
+            model,
+            moments: inner_moments(model),
+            samples: inner_samples(model, SAMPLE_SPACING_MM),
+        }
     }
 }
 

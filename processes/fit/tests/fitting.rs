@@ -34,8 +34,21 @@ impl<'m> Bench<'m> {
     fn new(model: &'m HandModel, rig: &str, level: u8) -> Self {
         let cams = rig_cameras(&RigFile::load_or_named(rig).unwrap()).unwrap();
         let sim = SimRig::new(model, cams.clone(), 2);
-        let carver = Carver::new(&cams, CarveConfig { level, ..CarveConfig::default() }).unwrap();
-        Bench { model, cams, sim, carver, masks: Vec::new() }
+        let carver = Carver::new(
+            &cams,
+            CarveConfig {
+                level,
+                ..CarveConfig::default()
+            },
+        )
+        .unwrap();
+        Bench {
+            model,
+            cams,
+            sim,
+            carver,
+            masks: Vec::new(),
+        }
     }
 
     fn voxels(&mut self, truth: &HandPose) -> VoxelModel {
@@ -53,21 +66,40 @@ impl<'m> Bench<'m> {
     fn fit(&self, fitter: &Fitter, v: &VoxelModel, start: &HandPose) -> FitResult {
         let field = CarvedField::new(v);
         let sil = Silhouettes::new(&self.cams, &self.masks);
-        fitter.fit(&Observation { field: &field, silhouettes: Some(&sil) }, start).unwrap()
+        fitter
+            .fit(
+                &Observation {
+                    field: &field,
+                    silhouettes: Some(&sil),
+                },
+                start,
+            )
+            .unwrap()
     }
 }
 
 fn mean_error(model: &HandModel, a: &HandPose, b: &HandPose) -> f64 {
     let ka = model.skeleton.pose(&a.dof).keypoints;
     let kb = model.skeleton.pose(&b.dof).keypoints;
-    ka.iter().zip(kb.iter()).map(|(p, q)| (p - q).norm()).sum::<f64>() / ka.len() as f64
+    ka.iter()
+        .zip(kb.iter())
+        .map(|(p, q)| (p - q).norm())
+        .sum::<f64>()
+        / ka.len() as f64
 }
 
 #[test]
 fn thesis_poses_are_recovered_from_the_open_hand() {
     let model = HandModel::default_adult();
     let mut b = Bench::new(&model, "thesis4", 8);
-    let fitter = Fitter::new(&model, FitOptions { multistart: true, ..FitOptions::default() }).unwrap();
+    let fitter = Fitter::new(
+        &model,
+        FitOptions {
+            multistart: true,
+            ..FitOptions::default()
+        },
+    )
+    .unwrap();
     let start = model.flat_pose();
     let mut errs = Vec::new();
     for e in &PoseFile::thesis().pose {
@@ -75,9 +107,16 @@ fn thesis_poses_are_recovered_from_the_open_hand() {
         let v = b.voxels(&truth);
         let r = b.fit(&fitter, &v, &start);
         let err = mean_error(&model, &r.pose, &truth);
-        println!("{}: mean joint error {err:.2} mm, {} iterations, lost {:?}", e.name, r.iterations, r.lost);
+        println!(
+            "{}: mean joint error {err:.2} mm, {} iterations, lost {:?}",
+            e.name, r.iterations, r.lost
+        );
         let crossed = e.name == "Pose-A" || e.name == "Pose-E";
-        let bound = if crossed { CROSSED_BOUND_MM } else { POSE_BOUND_MM };
+        let bound = if crossed {
+            CROSSED_BOUND_MM
+        } else {
+            POSE_BOUND_MM
+        };
         assert!(err < bound, "{}: {err:.2} mm", e.name);
         if !crossed {
             assert!(r.lost.is_none(), "{}: {:?}", e.name, r.lost);
@@ -87,14 +126,21 @@ fn thesis_poses_are_recovered_from_the_open_hand() {
         assert!(err < mean_error(&model, &start, &truth) + 0.5, "{}", e.name);
     }
     errs.sort_by(|a, c| a.total_cmp(c));
-    assert!(errs[errs.len() / 2] < 2.0, "median {:.2} mm", errs[errs.len() / 2]);
+    assert!(
+        errs[errs.len() / 2] < 2.0,
+        "median {:.2} mm",
+        errs[errs.len() / 2]
+    );
 }
 
 #[test]
 fn thesis_method_runs_and_is_judged() {
     let model = HandModel::default_adult();
     let mut b = Bench::new(&model, "thesis4", 7);
-    let opts = FitOptions { method: handclay_fit::Method::Thesis, ..FitOptions::default() };
+    let opts = FitOptions {
+        method: handclay_fit::Method::Thesis,
+        ..FitOptions::default()
+    };
     let fitter = Fitter::new(&model, opts).unwrap();
     let truth = HandPose::from_entry(&model.spec, PoseFile::thesis().get("Pose-C").unwrap(), true);
     let v = b.voxels(&truth);
@@ -121,7 +167,12 @@ fn tracking_follows_a_short_motion() {
         let v = b.voxels(truth);
         let field = CarvedField::new(&v);
         let sil = Silhouettes::new(&b.cams, &b.masks);
-        let r = tracker.step(&Observation { field: &field, silhouettes: Some(&sil) }).unwrap();
+        let r = tracker
+            .step(&Observation {
+                field: &field,
+                silhouettes: Some(&sil),
+            })
+            .unwrap();
         errs.push(mean_error(&model, &r.pose, truth));
         assert!(r.lost.is_none(), "frame {}: {:?}", errs.len() - 1, r.lost);
     }
@@ -137,7 +188,11 @@ fn degenerate_input_is_lost_not_garbage() {
     let fitter = Fitter::new(&model, FitOptions::default()).unwrap();
     let start = model.flat_pose();
     // Empty silhouettes: an empty model, reported as lost.
-    b.masks = b.cams.iter().map(|c| Mask::new(c.width, c.height)).collect();
+    b.masks = b
+        .cams
+        .iter()
+        .map(|c| Mask::new(c.width, c.height))
+        .collect();
     let v = b.voxels_of_masks();
     let r = b.fit(&fitter, &v, &start);
     assert_eq!(r.lost, Some(Lost::EmptyModel));
@@ -155,18 +210,38 @@ fn degenerate_input_is_lost_not_garbage() {
     let v = b.voxels(&far);
     let r = b.fit(&fitter, &v, &start);
     assert!(r.pose.dof.iter().all(|x| x.is_finite()));
-    assert!(r.lost.is_some(), "the start is far from a cut-off hand: {r:?}");
+    assert!(
+        r.lost.is_some(),
+        "the start is far from a cut-off hand: {r:?}"
+    );
     // A non-finite start is an error, not a panic.
     let mut nan = start;
     nan.dof[3] = f64::NAN;
     let field = CarvedField::new(&v);
-    assert!(fitter.fit(&Observation { field: &field, silhouettes: None }, &nan).is_err());
+    assert!(fitter
+        .fit(
+            &Observation {
+                field: &field,
+                silhouettes: None
+            },
+            &nan
+        )
+        .is_err());
     // Tracking with no hand in view stays lost and keeps no pose.
     let mut tracker = Tracker::new(Fitter::new(&model, FitOptions::default()).unwrap());
-    b.masks = b.cams.iter().map(|c| Mask::new(c.width, c.height)).collect();
+    b.masks = b
+        .cams
+        .iter()
+        .map(|c| Mask::new(c.width, c.height))
+        .collect();
     let v = b.voxels_of_masks();
     let field = CarvedField::new(&v);
-    let r = tracker.step(&Observation { field: &field, silhouettes: None }).unwrap();
+    let r = tracker
+        .step(&Observation {
+            field: &field,
+            silhouettes: None,
+        })
+        .unwrap();
     assert!(r.lost.is_some());
     assert!(tracker.last.is_none());
 }

@@ -14,8 +14,10 @@ use serde_json::json;
 use std::time::Instant;
 
 #[derive(clap::Args)]
-#[command(after_help = "JSON (--json): {\"rig\", \"step_deg\", \"frames\", \"levels\": [{\"level\", \"lm_ms\" {median, p90}, \
-\"thesis_ms\" {median, p90}, \"speedup\", \"lm_error_mm\", \"thesis_error_mm\", \"carve_ms\", \"field_ms\"}]}")]
+#[command(
+    after_help = "JSON (--json): {\"rig\", \"step_deg\", \"frames\", \"levels\": [{\"level\", \"lm_ms\" {median, p90}, \
+\"thesis_ms\" {median, p90}, \"speedup\", \"lm_error_mm\", \"thesis_error_mm\", \"carve_ms\", \"field_ms\"}]}"
+)]
 pub struct Args {
     #[arg(long, default_value = "thesis4")]
     pub rig: String,
@@ -38,9 +40,22 @@ pub fn run(a: Args) -> Result<()> {
     for &level in &a.levels {
         let mut pipe = Pipeline::new(&model, cams.clone(), level, false)?;
         // The tracking configuration of `eval track`: no search, no held-wrist stage.
-        let ours = Fitter::new(&model, FitOptions { hold_wrist_first: false, ..FitOptions::default() })?;
-        let thesis = Fitter::new(&model, FitOptions { method: Method::Thesis, ..FitOptions::default() })?;
-        let (mut t_lm, mut t_th, mut e_lm, mut e_th, mut carve, mut field_ms) = (vec![], vec![], vec![], vec![], vec![], vec![]);
+        let ours = Fitter::new(
+            &model,
+            FitOptions {
+                hold_wrist_first: false,
+                ..FitOptions::default()
+            },
+        )?;
+        let thesis = Fitter::new(
+            &model,
+            FitOptions {
+                method: Method::Thesis,
+                ..FitOptions::default()
+            },
+        )?;
+        let (mut t_lm, mut t_th, mut e_lm, mut e_th, mut carve, mut field_ms) =
+            (vec![], vec![], vec![], vec![], vec![], vec![]);
         for w in frames.windows(2) {
             let (start, truth) = (&w[0].0, &w[1].0);
             let (_, c, f) = pipe.observe(&model, truth)?;
@@ -50,8 +65,14 @@ pub fn run(a: Args) -> Result<()> {
             let sil = Silhouettes::new(&cams, &pipe.masks);
             let prep = t.elapsed().as_secs_f64() * 1e3;
             field_ms.push(f + prep);
-            let obs = Observation { field: &field, silhouettes: Some(&sil) };
-            for (fitter, times, errs) in [(&ours, &mut t_lm, &mut e_lm), (&thesis, &mut t_th, &mut e_th)] {
+            let obs = Observation {
+                field: &field,
+                silhouettes: Some(&sil),
+            };
+            for (fitter, times, errs) in [
+                (&ours, &mut t_lm, &mut e_lm),
+                (&thesis, &mut t_th, &mut e_th),
+            ] {
                 let t = Instant::now();
                 let r = fitter.fit(&obs, start)?;
                 times.push(t.elapsed().as_secs_f64() * 1e3);
@@ -75,7 +96,8 @@ pub fn run(a: Args) -> Result<()> {
             "field_ms": st(&mut field_ms)["median"],
         }));
     }
-    let doc = json!({"rig": rig.name, "step_deg": a.step, "frames": frames.len() - 1, "levels": rows});
+    let doc =
+        json!({"rig": rig.name, "step_deg": a.step, "frames": frames.len() - 1, "levels": rows});
     if a.json {
         println!("{}", serde_json::to_string_pretty(&doc)?);
         return Ok(());
@@ -86,7 +108,18 @@ pub fn run(a: Args) -> Result<()> {
         frames.len() - 1,
         rig.name
     );
-    println!("{:>5} {:>10} {:>10} {:>12} {:>10} {:>11} {:>13} {:>9} {:>13}", "level", "lm ms", "lm p90", "thesis ms", "ratio", "lm err mm", "thesis err mm", "carve ms", "field+prep ms");
+    println!(
+        "{:>5} {:>10} {:>10} {:>12} {:>10} {:>11} {:>13} {:>9} {:>13}",
+        "level",
+        "lm ms",
+        "lm p90",
+        "thesis ms",
+        "ratio",
+        "lm err mm",
+        "thesis err mm",
+        "carve ms",
+        "field+prep ms"
+    );
     for r in doc["levels"].as_array().unwrap() {
         println!(
             "{:>5} {:>10.2} {:>10.2} {:>12.2} {:>9.2}x {:>11.2} {:>13.2} {:>9.2} {:>13.2}",

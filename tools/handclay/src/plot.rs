@@ -14,19 +14,32 @@ pub struct Series {
 
 impl Series {
     pub fn line(y: &[f64], color: [u8; 3]) -> Self {
-        Series { y: y.to_vec(), x: None, color, line: true }
+        Series {
+            y: y.to_vec(),
+            x: None,
+            color,
+            line: true,
+        }
     }
     pub fn points(y: &[f64], color: [u8; 3]) -> Self {
-        Series { y: y.to_vec(), x: None, color, line: false }
+        Series {
+            y: y.to_vec(),
+            x: None,
+            color,
+            line: false,
+        }
     }
     pub fn xy(x: &[f64], y: &[f64], color: [u8; 3]) -> Self {
-        Series { y: y.to_vec(), x: Some(x.to_vec()), color, line: true }
+        Series {
+            y: y.to_vec(),
+            x: Some(x.to_vec()),
+            color,
+            line: true,
+        }
     }
 }
 
 pub struct Plot {
-    pub title: String,
-    pub xlabel: String,
     pub series: Vec<Series>,
 }
 
@@ -59,7 +72,11 @@ fn text(img: &mut Rgb, s: &str, x: i64, y: i64, c: [u8; 3]) {
                 if bits & (4 >> col) != 0 {
                     for dy in 0..scale {
                         for dx in 0..scale {
-                            img.put(x + (k as i64 * 4 + col) * scale + dx, y + row as i64 * scale + dy, c);
+                            img.put(
+                                x + (k as i64 * 4 + col) * scale + dx,
+                                y + row as i64 * scale + dy,
+                                c,
+                            );
                         }
                     }
                 }
@@ -77,8 +94,8 @@ fn fmt(v: f64) -> String {
 }
 
 impl Plot {
-    pub fn new(title: &str, xlabel: &str) -> Self {
-        Plot { title: title.into(), xlabel: xlabel.into(), series: Vec::new() }
+    pub fn new() -> Self {
+        Plot { series: Vec::new() }
     }
 
     pub fn series(mut self, s: Series) -> Self {
@@ -100,11 +117,16 @@ impl Plot {
         if all.is_empty() {
             return img;
         }
-        let (x0, x1) = all.iter().fold((f64::MAX, f64::MIN), |a, p| (a.0.min(p.0), a.1.max(p.0)));
+        let (x0, x1) = all
+            .iter()
+            .fold((f64::MAX, f64::MIN), |a, p| (a.0.min(p.0), a.1.max(p.0)));
         let y1 = all.iter().fold(0.0f64, |a, p| a.max(p.1)).max(1e-9) * 1.05;
         let x1 = if x1 > x0 { x1 } else { x0 + 1.0 };
         let to = |p: (f64, f64)| {
-            (m as f64 + (p.0 - x0) / (x1 - x0) * (w - 2 * m) as f64, (h - m) as f64 - p.1 / y1 * (h - 2 * m) as f64)
+            (
+                m as f64 + (p.0 - x0) / (x1 - x0) * (w - 2 * m) as f64,
+                (h - m) as f64 - p.1 / y1 * (h - 2 * m) as f64,
+            )
         };
         let axis = [60, 60, 60];
         img.line(to((x0, 0.0)), to((x1, 0.0)), axis, 1);
@@ -112,7 +134,12 @@ impl Plot {
         for k in 0..=4 {
             let v = y1 * k as f64 / 4.0;
             let (px, py) = to((x0, v));
-            img.line((px - 4.0, py), (w as f64 - m as f64, py), [225, 225, 225], 1);
+            img.line(
+                (px - 4.0, py),
+                (w as f64 - m as f64, py),
+                [225, 225, 225],
+                1,
+            );
             text(&mut img, &fmt(v), 4, py as i64 - 5, axis);
             let xv = x0 + (x1 - x0) * k as f64 / 4.0;
             let (qx, qy) = to((xv, 0.0));

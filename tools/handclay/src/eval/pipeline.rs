@@ -3,9 +3,9 @@
 
 use anyhow::{Context, Result};
 use handclay_carve::{CarveConfig, Carver, Octree, VoxelModel};
+use handclay_fit::silhouette::Silhouettes;
 use handclay_fit::tracking::Fitter;
 use handclay_fit::voxels::CarvedField;
-use handclay_fit::silhouette::Silhouettes;
 use handclay_fit::{FitResult, Observation};
 use handclay_geometry::camera::Camera;
 use handclay_geometry::hand::{HandModel, HandPose, WRIST_DOF};
@@ -23,7 +23,6 @@ pub struct Pipeline {
     pub masks: Vec<Mask>,
     pub octree: Octree,
     pub voxels: VoxelModel,
-    pub level: u8,
 }
 
 #[derive(Clone, Debug)]
@@ -85,7 +84,6 @@ impl Pipeline {
             masks: Vec::new(),
             octree: Octree::default(),
             voxels: VoxelModel::default(),
-            level,
         })
     }
 
@@ -119,7 +117,10 @@ impl Pipeline {
         let t = Instant::now();
         let field = CarvedField::new(&self.voxels);
         let sil = Silhouettes::new(&self.sim.cameras, &self.masks);
-        let obs = Observation { field: &field, silhouettes: Some(&sil) };
+        let obs = Observation {
+            field: &field,
+            silhouettes: Some(&sil),
+        };
         let fit = fitter.fit(&obs, start)?;
         let fit_ms = t.elapsed().as_secs_f64() * 1e3;
         let errors = errors(model, &fit.pose, truth);

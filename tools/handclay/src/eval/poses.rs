@@ -82,6 +82,7 @@ pub fn run(a: PosesArgs) -> Result<()> {
                 .zip(r.fit.terms)
                 .map(|(n, v)| (n.to_string(), json!(v)))
                 .collect::<serde_json::Map<_, _>>(),
+            "render_ms": r.render_ms,
             "carve_ms": r.carve_ms,
             "field_ms": r.field_ms,
             "fit_ms": r.fit_ms,

@@ -16,9 +16,11 @@ use serde_json::{json, Value};
 use std::path::PathBuf;
 
 #[derive(Args)]
-#[command(after_help = "JSON (--json): {\"levels\": [case], \"cameras\": [case], \"fourth\": [case], \"stages\": [case]} \
+#[command(
+    after_help = "JSON (--json): {\"levels\": [case], \"cameras\": [case], \"fourth\": [case], \"stages\": [case]} \
 with case = {\"rig\", \"cameras\", \"level\", \"method\", \"mean_joint_error_mm\" (median over poses), \
-\"max_joint_error_mm\" (worst pose), \"per_pose_mean_mm\": [..], \"fit_ms\", \"carve_ms\" (medians)}")]
+\"max_joint_error_mm\" (worst pose), \"per_pose_mean_mm\": [..], \"fit_ms\", \"carve_ms\" (medians)}"
+)]
 pub struct SweepArgs {
     /// Pose file (default: the thesis's Pose-A…H).
     #[arg(long)]
@@ -54,7 +56,9 @@ impl Runner<'_> {
         let start = self.model.flat_pose();
         let (mut means, mut maxes, mut fit_ms, mut carve_ms) = (vec![], vec![], vec![], vec![]);
         for (name, truth) in &self.poses {
-            let r = pipe.case(self.model, &fitter, truth, &start).with_context(|| format!("{rig}, level {level}, {name}"))?;
+            let r = pipe
+                .case(self.model, &fitter, truth, &start)
+                .with_context(|| format!("{rig}, level {level}, {name}"))?;
             means.push(r.errors.mean_mm);
             maxes.push(r.errors.max_mm);
             fit_ms.push(r.fit_ms);
@@ -120,9 +124,17 @@ pub fn run(a: SweepArgs) -> Result<()> {
     let poses = file
         .pose
         .iter()
-        .map(|e| (e.name.clone(), HandPose::from_entry(&model.spec, e, model.coupled)))
+        .map(|e| {
+            (
+                e.name.clone(),
+                HandPose::from_entry(&model.spec, e, model.coupled),
+            )
+        })
         .collect();
-    let runner = Runner { model: &model, poses };
+    let runner = Runner {
+        model: &model,
+        poses,
+    };
     let opts = a.fit.options()?;
     let level = a.fit.level;
     let unknown = a.fit.unknown_outside;
@@ -130,15 +142,21 @@ pub fn run(a: SweepArgs) -> Result<()> {
     let mut doc = json!({"method": opts.method.name(), "level": level});
     if want("levels") {
         eprintln!("octree levels (thesis4):");
-        let rows: Vec<Value> = a.levels.iter().map(|&l| runner.case("thesis4", l, &opts, unknown)).collect::<Result<_>>()?;
+        let rows: Vec<Value> = a
+            .levels
+            .iter()
+            .map(|&l| runner.case("thesis4", l, &opts, unknown))
+            .collect::<Result<_>>()?;
         doc["levels"] = json!(rows);
     }
     if want("cameras") {
         eprintln!("camera count (level {level}):");
-        let rows: Vec<Value> = ["ortho3", "thesis4", "poly4", "poly6", "poly8", "poly12", "poly20"]
-            .iter()
-            .map(|r| runner.case(r, level, &opts, unknown))
-            .collect::<Result<_>>()?;
+        let rows: Vec<Value> = [
+            "ortho3", "thesis4", "poly4", "poly6", "poly8", "poly12", "poly20",
+        ]
+        .iter()
+        .map(|r| runner.case(r, level, &opts, unknown))
+        .collect::<Result<_>>()?;
         doc["cameras"] = json!(rows);
     }
     if want("fourth") {
@@ -150,10 +168,25 @@ pub fn run(a: SweepArgs) -> Result<()> {
     }
     if want("stages") {
         eprintln!("coarse-to-fine against fine only (thesis4, level {level}):");
-        let rows: Vec<Value> = [Method::Lm, Method::LmFine, Method::Thesis, Method::ThesisFine]
-            .iter()
-            .map(|m| runner.case("thesis4", level, &FitOptions { method: *m, ..opts.clone() }, unknown))
-            .collect::<Result<_>>()?;
+        let rows: Vec<Value> = [
+            Method::Lm,
+            Method::LmFine,
+            Method::Thesis,
+            Method::ThesisFine,
+        ]
+        .iter()
+        .map(|m| {
+            runner.case(
+                "thesis4",
+                level,
+                &FitOptions {
+                    method: *m,
+                    ..opts.clone()
+                },
+                unknown,
+            )
+        })
+        .collect::<Result<_>>()?;
         doc["stages"] = json!(rows);
     }
     if let Some(out) = &a.out {
@@ -170,9 +203,15 @@ pub fn run(a: SweepArgs) -> Result<()> {
                         _ => (i + 1) as f64,
                     })
                     .collect();
-                let y: Vec<f64> = rows.iter().map(|r| r["mean_joint_error_mm"].as_f64().unwrap()).collect();
-                let w: Vec<f64> = rows.iter().map(|r| r["worst_pose_mean_mm"].as_f64().unwrap()).collect();
-                Plot::new(&format!("mean joint error (mm) by {part}"), part)
+                let y: Vec<f64> = rows
+                    .iter()
+                    .map(|r| r["mean_joint_error_mm"].as_f64().unwrap())
+                    .collect();
+                let w: Vec<f64> = rows
+                    .iter()
+                    .map(|r| r["worst_pose_mean_mm"].as_f64().unwrap())
+                    .collect();
+                Plot::new()
                     .series(Series::xy(&x, &y, [40, 90, 200]))
                     .series(Series::xy(&x, &w, [220, 120, 40]))
                     .write_png(&out.join(format!("sweep-{part}.png")))?;
@@ -185,9 +224,14 @@ pub fn run(a: SweepArgs) -> Result<()> {
     }
     println!("eval sweep ({} poses, method {}, from the open hand): median over poses of the mean joint error", runner.poses.len(), opts.method.name());
     for part in ["levels", "cameras", "fourth", "stages"] {
-        let Some(rows) = doc[part].as_array() else { continue };
+        let Some(rows) = doc[part].as_array() else {
+            continue;
+        };
         println!("\n{part}:");
-        println!("{:10} {:>4} {:>5} {:>12} {:>10} {:>12} {:>9} {:>9}", "rig", "cams", "level", "method", "mean mm", "worst pose", "fit ms", "carve ms");
+        println!(
+            "{:10} {:>4} {:>5} {:>12} {:>10} {:>12} {:>9} {:>9}",
+            "rig", "cams", "level", "method", "mean mm", "worst pose", "fit ms", "carve ms"
+        );
         for r in rows {
             println!(
                 "{:10} {:>4} {:>5} {:>12} {:>10.2} {:>12.2} {:>9.1} {:>9.2}",

@@ -17,9 +17,11 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 #[derive(Args)]
-#[command(after_help = "JSON (--json): {\"rig\", \"level\", \"method\", \"step_deg\", \"frames\", \"losses\", \
+#[command(
+    after_help = "JSON (--json): {\"rig\", \"level\", \"method\", \"step_deg\", \"frames\", \"losses\", \
 \"recoveries\", \"mean_joint_error_mm\" {\"median\", \"p90\", \"max\"}, \"fit_ms\" {\"median\", \"p90\", \"max\"}, \
-\"per_frame\": [{\"frame\", \"key\", \"mean_joint_error_mm\", \"max_joint_error_mm\", \"lost\", \"fit_ms\", \"carve_ms\", \"field_ms\"}]}")]
+\"per_frame\": [{\"frame\", \"key\", \"mean_joint_error_mm\", \"max_joint_error_mm\", \"lost\", \"fit_ms\", \"carve_ms\", \"field_ms\"}]}"
+)]
 pub struct TrackArgs {
     /// Largest change of any joint between frames (degrees); the wrist moves at most STEP/4 mm.
     #[arg(long, default_value_t = 15.0)]
@@ -62,7 +64,8 @@ pub fn run(a: TrackArgs) -> Result<()> {
         None => Motion::manipulation(&model),
     };
     for (k, n) in motion.keys.iter().zip(&motion.names) {
-        k.check(&model.ranges).with_context(|| format!("keyframe '{n}'"))?;
+        k.check(&model.ranges)
+            .with_context(|| format!("keyframe '{n}'"))?;
     }
     let frames = motion.frames(a.step, a.step / 4.0);
     let (rig, cams) = load_rig(&a.rig)?;
@@ -86,13 +89,17 @@ pub fn run(a: TrackArgs) -> Result<()> {
         let t = Instant::now();
         let field = CarvedField::new(&pipe.voxels);
         let sil = Silhouettes::new(&cams, &pipe.masks);
-        let obs = Observation { field: &field, silhouettes: Some(&sil) };
+        let obs = Observation {
+            field: &field,
+            silhouettes: Some(&sil),
+        };
         let r = tracker.step(&obs)?;
         let fit_ms = t.elapsed().as_secs_f64() * 1e3;
         let e = errors(&model, &r.pose, truth);
         if let Some(d) = &a.png {
             if i % 10 == 0 {
-                super::pictures::case_picture(&model, &pipe, &r.pose, truth).write_png(&d.join(format!("frame{i:04}.png")))?;
+                super::pictures::case_picture(&model, &pipe, &r.pose, truth)
+                    .write_png(&d.join(format!("frame{i:04}.png")))?;
             }
         }
         rows.push(json!({
@@ -108,8 +115,16 @@ pub fn run(a: TrackArgs) -> Result<()> {
             "iterations": r.iterations,
         }));
     }
-    let col = |k: &str| rows.iter().map(|r| r[k].as_f64().unwrap_or(f64::NAN)).collect::<Vec<f64>>();
-    let trusted: Vec<f64> = rows.iter().filter(|r| r["lost"].is_null()).map(|r| r["mean_joint_error_mm"].as_f64().unwrap()).collect();
+    let col = |k: &str| {
+        rows.iter()
+            .map(|r| r[k].as_f64().unwrap_or(f64::NAN))
+            .collect::<Vec<f64>>()
+    };
+    let trusted: Vec<f64> = rows
+        .iter()
+        .filter(|r| r["lost"].is_null())
+        .map(|r| r["mean_joint_error_mm"].as_f64().unwrap())
+        .collect();
     let doc = json!({
         "rig": rig.name,
         "level": a.fit.level,
@@ -148,8 +163,17 @@ pub fn run(a: TrackArgs) -> Result<()> {
     }
     if let Some(d) = &a.png {
         let err = col("mean_joint_error_mm");
-        let lost: Vec<f64> = rows.iter().map(|r| if r["lost"].is_null() { f64::NAN } else { r["mean_joint_error_mm"].as_f64().unwrap() }).collect();
-        Plot::new("mean joint error (mm) per frame", "frame")
+        let lost: Vec<f64> = rows
+            .iter()
+            .map(|r| {
+                if r["lost"].is_null() {
+                    f64::NAN
+                } else {
+                    r["mean_joint_error_mm"].as_f64().unwrap()
+                }
+            })
+            .collect();
+        Plot::new()
             .series(Series::line(&err, [40, 90, 200]))
             .series(Series::points(&lost, [220, 40, 40]))
             .write_png(&d.join("track-error.png"))?;
