@@ -5,7 +5,9 @@ use std::collections::HashMap;
 use std::path::PathBuf;
 
 pub fn fixture(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures").join(name)
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("fixtures")
+        .join(name)
 }
 
 /// Reads "x y z" lines (comments with #).
@@ -24,7 +26,13 @@ pub fn read_points(path: &std::path::Path) -> Vec<Point> {
 /// The largest distance from a point of `a` to its nearest point of `b`, and whether the
 /// nearest-point map is one-to-one (so the sets match as sets, not just cover each other).
 pub fn match_point_sets(a: &[Point], b: &[Point], cell: f64) -> (f64, bool) {
-    let key = |p: &Point| ((p.x / cell).floor() as i64, (p.y / cell).floor() as i64, (p.z / cell).floor() as i64);
+    let key = |p: &Point| {
+        (
+            (p.x / cell).floor() as i64,
+            (p.y / cell).floor() as i64,
+            (p.z / cell).floor() as i64,
+        )
+    };
     let mut grid: HashMap<(i64, i64, i64), Vec<usize>> = HashMap::new();
     for (i, p) in b.iter().enumerate() {
         grid.entry(key(p)).or_default().push(i);

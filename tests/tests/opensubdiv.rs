@@ -16,7 +16,10 @@ fn check(obj: &str, levels: usize, reference: &str) {
     let (worst_back, _) = match_point_sets(&theirs, &ours.positions, scale / 50.0);
     let tol = 4.0 * f32::EPSILON as f64 * scale;
     assert!(one_to_one, "{obj}: points do not match one to one");
-    assert!(worst <= tol && worst_back <= tol, "{obj} level {levels}: worst {worst:e} / {worst_back:e} > {tol:e}");
+    assert!(
+        worst <= tol && worst_back <= tol,
+        "{obj} level {levels}: worst {worst:e} / {worst_back:e} > {tol:e}"
+    );
 }
 
 #[test]

@@ -1,9 +1,9 @@
 //! `handclay`: the one command-line tool of the project.
 
 mod bench_carve;
-mod bench_rig;
 mod bench_fit;
 mod bench_geometry;
+mod bench_rig;
 mod calibrate;
 mod carve;
 mod clay;
