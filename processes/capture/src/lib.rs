@@ -38,6 +38,9 @@ pub trait FrameSource {
     fn next_frame(&mut self, masks: &mut Vec<Mask>) -> Result<FrameInfo, CaptureError>;
     /// Frames before the sequence repeats.
     fn len(&self) -> usize;
+    /// The next `next_frame` gives frame `index` (modulo the length): sources are played in
+    /// time, so a capture faster than the recording repeats frames and a slower one skips.
+    fn seek(&mut self, index: usize);
     fn is_empty(&self) -> bool {
         self.len() == 0
     }
@@ -97,6 +100,10 @@ impl FrameSource for SimSource {
 
     fn len(&self) -> usize {
         self.frames.len()
+    }
+
+    fn seek(&mut self, index: usize) {
+        self.next = index % self.frames.len();
     }
 }
 
@@ -186,6 +193,10 @@ impl FrameSource for PngFolderSource {
     fn len(&self) -> usize {
         self.files[0].len()
     }
+
+    fn seek(&mut self, index: usize) {
+        self.next = index % self.len();
+    }
 }
 
 #[cfg(test)]
@@ -216,6 +227,8 @@ mod tests {
         let again = s.next_frame(&mut masks).unwrap();
         assert_eq!(again.index, 0);
         assert_eq!(again.truth.unwrap().dof, first.truth.unwrap().dof);
+        s.seek(n + 3);
+        assert_eq!(s.next_frame(&mut masks).unwrap().index, 3);
     }
 
     #[test]

@@ -68,6 +68,7 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
     let mut credit = true;
     let mut last_sent_ns = 0u64;
     let mut last_stats_ns = 0u64;
+    let start_ns = clock.now_ns();
     tracing::info!(
         "capture: {} frames of {} cameras {w}x{h}, {}",
         source.len(),
@@ -90,6 +91,9 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
         };
         if due {
             let t0 = clock.now_ns();
+            // Played in time: the hand moves at playback_fps whatever the capture rate.
+            let played = (t0 - start_ns) as f64 * 1e-9 * cfg.capture.playback_fps;
+            source.seek(played as usize);
             let info = source.next_frame(&mut masks)?;
             // The images "exist" now: a camera would stamp its exposure here.
             let capture_ns = clock.now_ns();

@@ -100,6 +100,9 @@ pub struct CaptureSection {
     pub rate_hz: f64,
     pub motion_step_deg: f64,
     pub motion_step_mm: f64,
+    /// The source's frames per second of real time: the hand moves at the same speed whatever
+    /// `rate_hz` is (a faster capture repeats frames, a slower one skips them).
+    pub playback_fps: f64,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub cpu: Option<usize>,
     pub restart: RestartPolicy,
@@ -113,6 +116,7 @@ impl Default for CaptureSection {
             rate_hz: 30.0,
             motion_step_deg: 3.0,
             motion_step_mm: 4.0,
+            playback_fps: 30.0,
             cpu: None,
             restart: RestartPolicy::default(),
         }
@@ -296,6 +300,7 @@ impl RigConfig {
         for (key, v) in [
             ("capture.motion_step_deg", cap.motion_step_deg),
             ("capture.motion_step_mm", cap.motion_step_mm),
+            ("capture.playback_fps", cap.playback_fps),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return bad(key, format!("{v}: expected a positive number"));

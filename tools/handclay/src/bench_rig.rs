@@ -25,7 +25,7 @@ pub struct Args {
     #[arg(long)]
     pub json: bool,
     /// Seconds measured per scenario (after a warm-up of 0.5 s).
-    #[arg(long, default_value_t = 2.0)]
+    #[arg(long, default_value_t = 3.0)]
     pub seconds: f64,
     /// Only the main scenario (4 cameras, level 8, unthrottled) and its baseline.
     #[arg(long)]
@@ -43,6 +43,8 @@ struct Row {
     latency_ms: Quantiles,
     carve_ms: Quantiles,
     fit_ms: Quantiles,
+    /// Every stage segment (fill, hand-overs, queueing, carve, fit, pose delivery).
+    stages_ms: crate::rig::metrics::StageLatency,
     ipc_fraction: f64,
     drops: u64,
     poses: u64,
@@ -153,7 +155,7 @@ fn run_scenario(cfg: &RigConfig, measure: Duration) -> Result<GroupReport> {
         let h = s.spawn(|| group::run_group(cfg, &opts, &stop));
         let t = Instant::now();
         // Process start-up (hand model, fitter) is a few hundred ms; measure after it.
-        std::thread::sleep(Duration::from_millis(1500) + measure);
+        std::thread::sleep(Duration::from_millis(1200) + measure);
         let _ = t;
         stop.store(true, std::sync::atomic::Ordering::Relaxed);
         h.join().expect("group thread")
@@ -175,6 +177,7 @@ fn row(name: &str, cfg: &RigConfig, r: &GroupReport) -> Result<Row> {
         latency_ms: r.latency_ms.end_to_end,
         carve_ms: r.latency_ms.carve,
         fit_ms: r.latency_ms.fit,
+        stages_ms: r.latency_ms.clone(),
         ipc_fraction: r.ipc_fraction,
         drops: r.drops,
         poses: r.poses_measured,
@@ -224,6 +227,8 @@ fn run_baseline(rig: &str, level: u8, time: Duration) -> Result<Baseline> {
     let mut measured_from = None;
     while t_start.elapsed() < time {
         let t0 = Instant::now();
+        // Played in time like the capture process does: the hand moves at playback_fps.
+        source.seek((t_start.elapsed().as_secs_f64() * cfg.capture.playback_fps) as usize);
         source.next_frame(&mut masks)?;
         let t1 = Instant::now();
         carver.set_silhouettes(&masks)?;
@@ -260,17 +265,17 @@ fn run_baseline(rig: &str, level: u8, time: Duration) -> Result<Baseline> {
 
 fn print_table(d: &Doc) {
     println!(
-        "handclay bench rig ({} s per scenario; medians over the poses of each run)",
+        "handclay bench rig ({} s per scenario; p50 = median over the poses of a run; ms; queue = octree waiting for fit, handovr = the two IPC wake-ups)",
         d.seconds_per_scenario
     );
     println!(
-        "{:<12} {:<8} {:>4} {:>3} {:>6} {:>8} {:>7} {:>7} {:>7} {:>7} {:>6} {:>6} {:>6} {:>26} {:>6} {:>6}",
-        "scenario", "rig", "cams", "lvl", "rate", "poses/s", "e2e p50", "p99", "max", "carve", "fit", "ipc %", "drops", "cpu % cap/carve/fit/clay", "RSS MB", "PSS MB"
+        "{:<12} {:<8} {:>4} {:>3} {:>6} {:>8} {:>7} {:>7} {:>7} {:>7} {:>6} {:>6} {:>7} {:>6} {:>6} {:>26} {:>6} {:>6}",
+        "scenario", "rig", "cams", "lvl", "rate", "poses/s", "e2e p50", "p99", "max", "carve", "queue", "fit", "handovr", "ipc %", "drops", "cpu % cap/carve/fit/clay", "RSS MB", "PSS MB"
     );
     for r in &d.rows {
         let cpu = |n: &str| r.cpu_percent.get(n).copied().unwrap_or(0.0);
         println!(
-            "{:<12} {:<8} {:>4} {:>3} {:>6} {:>8.1} {:>7.2} {:>7.2} {:>7.2} {:>7.2} {:>6.2} {:>6.2} {:>6} {:>26} {:>6.0} {:>6.0}",
+            "{:<12} {:<8} {:>4} {:>3} {:>6} {:>8.1} {:>7.2} {:>7.2} {:>7.2} {:>7.2} {:>6.2} {:>6.2} {:>7.3} {:>6.2} {:>6} {:>26} {:>6.0} {:>6.0}",
             r.scenario,
             r.rig,
             r.cameras,
@@ -281,7 +286,9 @@ fn print_table(d: &Doc) {
             r.latency_ms.p99,
             r.latency_ms.max,
             r.carve_ms.p50,
+            r.stages_ms.octree_ipc.p50,
             r.fit_ms.p50,
+            r.stages_ms.frames_handover.p50 + r.stages_ms.octree_handover.p50,
             r.ipc_fraction * 100.0,
             r.drops,
             format!("{:.0}/{:.0}/{:.0}/{:.0}", cpu("capture"), cpu("carve"), cpu("fit"), cpu("clay")),
