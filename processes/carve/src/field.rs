@@ -451,14 +451,20 @@ impl DistanceField {
         if model.cell_outer(c) {
             return Some(Nearest::ZERO);
         }
+        let s = self.outer.site[self.outer.clamp_index(c)];
+        let coarse = (s != NONE).then(|| self.to_box(p, self.outer.abs_cell(s), self.outer.stride));
+        // Far from the model the exact search would find nothing: skip it. The coarse box
+        // distance is within a field cell's diagonal of the true one.
+        if let Some(n) = coarse {
+            let slack = self.outer.stride as f64 * self.cell * 1.8;
+            if n.distance - slack > EXACT_RADIUS as f64 * self.cell {
+                return Some(n);
+            }
+        }
         if let Some(n) = self.near(p, c, |q| model.cell_outer(q)) {
             return Some(n);
         }
-        let s = self.outer.site[self.outer.clamp_index(c)];
-        if s == NONE {
-            return None;
-        }
-        Some(self.to_box(p, self.outer.abs_cell(s), self.outer.stride))
+        coarse
     }
 
     /// How deep `p` lies inside the inner model (0 outside it) and the unit outward direction

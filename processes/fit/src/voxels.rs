@@ -12,7 +12,7 @@ pub struct CarvedField<'a> {
 }
 
 /// Spacing of the coverage samples (mm): finer costs time, coarser misses thin fingers.
-pub const SAMPLE_SPACING_MM: f64 = 5.0;
+pub const SAMPLE_SPACING_MM: f64 = 8.0;
 
 impl<'a> CarvedField<'a> {
     /// `model` must have its distance field built (`VoxelModel::build_field`).
