@@ -114,6 +114,27 @@ pub struct OctreeHeader {
 }
 const _: () = assert!(core::mem::size_of::<OctreeHeader>() == 360);
 
+/// User header of a frame set's silhouette samples (what fit's silhouette term reads): per
+/// camera a `grid_h × grid_w` grid of bytes, 1 where pixel (offset + step·i, offset + step·j)
+/// is inside the silhouette. About 50 kB for 4 cameras instead of 1.2 MB of images.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[type_name("handclay.SilhouetteGridHeader.v1")]
+pub struct SilhouetteGridHeader {
+    /// Sequence of the frame set (fit pairs it with the octree of the same sequence).
+    pub sequence: u64,
+    pub cameras: u32,
+    /// Image size.
+    pub width: u32,
+    pub height: u32,
+    pub step: u32,
+    pub offset: u32,
+    pub grid_w: u32,
+    pub grid_h: u32,
+    pub _reserved: u32,
+}
+const _: () = assert!(core::mem::size_of::<SilhouetteGridHeader>() == 40);
+
 /// Tracking state in a [`HandPoseMsg`].
 #[repr(u32)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -337,6 +358,9 @@ pub mod service {
     pub fn octree_taken(prefix: &str) -> String {
         format!("handclay/{prefix}/octree/taken")
     }
+    pub fn silhouettes(prefix: &str) -> String {
+        format!("handclay/{prefix}/silhouettes")
+    }
     pub fn pose(prefix: &str) -> String {
         format!("handclay/{prefix}/pose")
     }
@@ -393,6 +417,7 @@ mod tests {
                 ClaySurfaceHeader::type_name(),
                 ClayTopologyHeader::type_name(),
                 NodeStats::type_name(),
+                SilhouetteGridHeader::type_name(),
             ]
         };
         for n in names {

@@ -11,10 +11,11 @@ use crate::ports;
 use crate::runtime::{event_loop, NodeContext, StatsPublisher};
 use anyhow::Result;
 use handclay_carve::{CarveConfig, Carver, Leaf, Octree};
+use handclay_fit::silhouette::SAMPLE_STEP;
 use handclay_geometry::image::Mask;
 use handclay_ipc_types::{
-    service, LeafRecord, OctreeHeader, PixelFormat, Stage, EVENT_FRAME_WANTED, EVENT_OCTREE_TAKEN,
-    EVENT_SAMPLE_SENT,
+    service, LeafRecord, OctreeHeader, PixelFormat, SilhouetteGridHeader, Stage,
+    EVENT_FRAME_WANTED, EVENT_OCTREE_TAKEN, EVENT_SAMPLE_SENT,
 };
 use iceoryx2::prelude::*;
 use std::time::Duration;
@@ -59,6 +60,19 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
         .max_loaned_samples(1)
         .create()
         .map_err(|e| anyhow::anyhow!("octree publisher: {e:?}"))?;
+    let (sw, sh) = (cams[0].width as usize, cams[0].height as usize);
+    let (step, offset) = (SAMPLE_STEP as usize, (SAMPLE_STEP / 2) as usize);
+    let (grid_w, grid_h) = (
+        sw.saturating_sub(offset).div_ceil(step),
+        sh.saturating_sub(offset).div_ceil(step),
+    );
+    let grid_len = cams.len() * grid_w * grid_h;
+    let silhouettes = ports::silhouettes(&node, &ctx.run_id)?
+        .publisher_builder()
+        .initial_max_slice_len(grid_len)
+        .max_loaned_samples(1)
+        .create()
+        .map_err(|e| anyhow::anyhow!("silhouettes publisher: {e:?}"))?;
     let ready = ports::event(&node, &service::octree_ready(&ctx.run_id))?
         .notifier_builder()
         .create()
@@ -67,6 +81,7 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
         .listener_builder()
         .create()
         .map_err(|e| anyhow::anyhow!("octree-taken listener: {e:?}"))?;
+    let send_silhouettes = cfg.fit.silhouettes;
     let mut stats = StatsPublisher::new(&node, ctx, Stage::Carve)?;
     let mut credit = true;
     // When carve last became ready (fit took its octree): hand-over times start there.
@@ -134,6 +149,28 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                 }
                 // Release the shared-memory sample before the long part.
                 drop(frame);
+                if send_silhouettes {
+                    // The pixels fit's silhouette term samples (handclay-fit's grid), sent before
+                    // the octree so that fit has them when the octree arrives.
+                    let (_, _, cells) = crate::fit::sample_grid(&masks, step, offset);
+                    let g = silhouettes
+                        .loan_slice_uninit(grid_len)
+                        .map_err(|e| anyhow::anyhow!("loan silhouettes: {e:?}"))?;
+                    let mut g = g.write_from_slice(&cells);
+                    *g.user_header_mut() = SilhouetteGridHeader {
+                        sequence: hdr.sequence,
+                        cameras: masks.len() as u32,
+                        width: w as u32,
+                        height: h as u32,
+                        step: step as u32,
+                        offset: offset as u32,
+                        grid_w: grid_w as u32,
+                        grid_h: grid_h as u32,
+                        _reserved: 0,
+                    };
+                    g.send()
+                        .map_err(|e| anyhow::anyhow!("send silhouettes: {e:?}"))?;
+                }
                 carver.set_silhouettes(&masks)?;
                 carver.carve_into(&mut octree)?;
                 let carve_done_ns = clock.now_ns();

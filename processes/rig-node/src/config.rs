@@ -135,6 +135,8 @@ pub struct CarveSection {
 #[serde(deny_unknown_fields, default)]
 pub struct FitSection {
     pub method: String,
+    /// Use the silhouette term too (carve sends the sampled silhouettes with each octree).
+    pub silhouettes: bool,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub cpu: Option<usize>,
     pub restart: RestartPolicy,
@@ -144,6 +146,7 @@ impl Default for FitSection {
     fn default() -> Self {
         FitSection {
             method: "lm".into(),
+            silhouettes: false,
             cpu: None,
             restart: RestartPolicy::default(),
         }

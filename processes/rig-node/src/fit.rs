@@ -7,13 +7,15 @@ use crate::ports;
 use crate::runtime::{event_loop, NodeContext, StatsPublisher};
 use anyhow::Result;
 use handclay_carve::{Leaf, Octree, VoxelModel, DEFAULT_MAX_GRID_CELLS};
+use handclay_fit::silhouette::Silhouettes;
 use handclay_fit::tracking::{Fitter, Tracker};
 use handclay_fit::voxels::CarvedField;
 use handclay_fit::{FitOptions, FitResult, Lost, Method, Observation};
 use handclay_geometry::hand::{HandModel, HandPose};
+use handclay_geometry::image::Mask;
 use handclay_ipc_types::{
-    lost_reason, service, HandPoseMsg, OctreeHeader, Stage, TrackingState, EVENT_OCTREE_TAKEN,
-    EVENT_SAMPLE_SENT,
+    lost_reason, service, HandPoseMsg, OctreeHeader, SilhouetteGridHeader, Stage, TrackingState,
+    EVENT_OCTREE_TAKEN, EVENT_SAMPLE_SENT,
 };
 use iceoryx2::prelude::*;
 use std::time::Duration;
@@ -35,7 +37,16 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
         },
     )?;
     let mut tracker = Tracker::new(fitter);
+    let cams = cfg.cameras()?;
     let node = ctx.node(Stage::Fit)?;
+    let silhouettes_sub = ports::silhouettes(&node, &ctx.run_id)?
+        .subscriber_builder()
+        .buffer_size(4)
+        .create()
+        .map_err(|e| anyhow::anyhow!("silhouettes subscriber: {e:?}"))?;
+    // Recent silhouette grids by sequence (a few: carve runs at most one frame ahead).
+    let mut grids: Vec<(SilhouetteGridHeader, Vec<u8>)> = Vec::new();
+    let mut sil_masks: Vec<Mask> = cams.iter().map(|c| Mask::new(c.width, c.height)).collect();
     let subscriber = ports::octree(&node, &ctx.run_id)?
         .subscriber_builder()
         .create()
@@ -78,6 +89,15 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                     stats.stats.dropped += 1;
                 }
             }
+            while let Some(g) = silhouettes_sub
+                .receive()
+                .map_err(|e| anyhow::anyhow!("receive silhouettes: {e:?}"))?
+            {
+                if grids.len() >= 4 {
+                    grids.remove(0);
+                }
+                grids.push((*g.user_header(), g.payload().to_vec()));
+            }
             let now = clock.now_ns();
             if let Some(sample) = newest {
                 let t0 = now;
@@ -100,7 +120,15 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                     color: r.color,
                 }));
                 drop(sample);
-                let r = fit_octree(&mut tracker, &mut voxels, octree)?;
+                let grid = grids.iter().find(|(g, _)| g.sequence == hdr.sequence);
+                let sil = match grid {
+                    Some((g, cells)) if cfg.fit.silhouettes => {
+                        masks_from_grid(g, cells, &mut sil_masks)
+                            .then(|| Silhouettes::new(&cams, &sil_masks))
+                    }
+                    _ => None,
+                };
+                let r = fit_octree(&mut tracker, &mut voxels, octree, sil.as_ref())?;
                 let fit_done_ns = clock.now_ns();
                 let mut msg = pose_message(&model, &hdr, &r, t0, fit_done_ns, &tracker);
                 msg.octree_handover_ns = handover;
@@ -131,16 +159,61 @@ pub fn fit_octree(
     tracker: &mut Tracker<'_>,
     voxels: &mut VoxelModel,
     octree: Octree,
+    silhouettes: Option<&Silhouettes>,
 ) -> Result<FitResult> {
     voxels.update(octree, DEFAULT_MAX_GRID_CELLS)?;
     voxels.build_field(FIELD_BAND);
     let field = CarvedField::new(voxels);
-    // The rig's fit sees the voxels only (the silhouette term would need the frame set too).
     let obs = Observation {
         field: &field,
-        silhouettes: None,
+        silhouettes,
     };
     Ok(tracker.step(&obs)?)
+}
+
+/// Masks holding exactly the sampled pixels of a silhouette grid (all that `Silhouettes::new`
+/// reads), so the silhouette term sees what it would see on the full images.
+pub fn masks_from_grid(g: &SilhouetteGridHeader, cells: &[u8], masks: &mut [Mask]) -> bool {
+    let (gw, gh) = (g.grid_w as usize, g.grid_h as usize);
+    if g.cameras as usize != masks.len()
+        || cells.len() != masks.len() * gw * gh
+        || masks
+            .iter()
+            .any(|m| (m.width, m.height) != (g.width, g.height))
+    {
+        return false;
+    }
+    let (step, off, w) = (g.step as usize, g.offset as usize, g.width as usize);
+    for (v, m) in masks.iter_mut().enumerate() {
+        m.data.fill(0);
+        for j in 0..gh {
+            for i in 0..gw {
+                if cells[(v * gh + j) * gw + i] != 0 {
+                    m.data[(off + j * step) * w + off + i * step] = 255;
+                }
+            }
+        }
+    }
+    true
+}
+
+/// The grid `masks_from_grid` reads back (carve's encoding), for tests and the baseline.
+pub fn sample_grid(masks: &[Mask], step: usize, offset: usize) -> (usize, usize, Vec<u8>) {
+    let (w, h) = (masks[0].width as usize, masks[0].height as usize);
+    let (gw, gh) = (
+        w.saturating_sub(offset).div_ceil(step),
+        h.saturating_sub(offset).div_ceil(step),
+    );
+    let mut out = vec![0u8; masks.len() * gw * gh];
+    for (v, m) in masks.iter().enumerate() {
+        for j in 0..gh {
+            for i in 0..gw {
+                out[(v * gh + j) * gw + i] =
+                    (m.data[(offset + j * step) * w + offset + i * step] != 0) as u8;
+            }
+        }
+    }
+    (gw, gh, out)
 }
 
 /// Mean and max keypoint distance (mm) between two poses.
@@ -205,4 +278,43 @@ fn pose_message(
         m.truth_max_error_mm = max;
     }
     m
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use handclay_fit::silhouette::SAMPLE_STEP;
+
+    #[test]
+    fn silhouette_grid_round_trips_to_the_same_samples() {
+        let cams = handclay_geometry::camera::rig_cameras(
+            &handclay_config::rig::RigFile::load_or_named("thesis4").unwrap(),
+        )
+        .unwrap();
+        let model = HandModel::default_adult();
+        let mut sim = handclay_geometry::sim::SimRig::new(&model, cams.clone(), 2);
+        let mut masks = Vec::new();
+        sim.render(&model, &model.flat_pose(), &mut masks);
+        let (step, off) = (SAMPLE_STEP as usize, (SAMPLE_STEP / 2) as usize);
+        let (gw, gh, cells) = sample_grid(&masks, step, off);
+        let g = SilhouetteGridHeader {
+            sequence: 0,
+            cameras: masks.len() as u32,
+            width: masks[0].width,
+            height: masks[0].height,
+            step: step as u32,
+            offset: off as u32,
+            grid_w: gw as u32,
+            grid_h: gh as u32,
+            _reserved: 0,
+        };
+        let mut back: Vec<Mask> = cams.iter().map(|c| Mask::new(c.width, c.height)).collect();
+        assert!(masks_from_grid(&g, &cells, &mut back));
+        let a = Silhouettes::new(&cams, &masks);
+        let b = Silhouettes::new(&cams, &back);
+        for (va, vb) in a.views.iter().zip(&b.views) {
+            assert!(!va.samples.is_empty());
+            assert_eq!(va.samples, vb.samples);
+        }
+    }
 }

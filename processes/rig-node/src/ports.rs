@@ -10,7 +10,7 @@
 use anyhow::{Context, Result};
 use handclay_ipc_types::{
     service, ClaySurfaceHeader, ClayTopologyHeader, FrameSetHeader, HandPoseMsg, LeafRecord,
-    NodeStats, OctreeHeader, Quad, Vertex,
+    NodeStats, OctreeHeader, Quad, SilhouetteGridHeader, Vertex,
 };
 use iceoryx2::config::Config;
 use iceoryx2::prelude::*;
@@ -19,6 +19,7 @@ use iceoryx2::service::port_factory::{event, publish_subscribe};
 pub type Srv = ipc::Service;
 pub type FramesService = publish_subscribe::PortFactory<Srv, [u8], FrameSetHeader>;
 pub type OctreeService = publish_subscribe::PortFactory<Srv, [LeafRecord], OctreeHeader>;
+pub type SilhouetteService = publish_subscribe::PortFactory<Srv, [u8], SilhouetteGridHeader>;
 pub type PoseService = publish_subscribe::PortFactory<Srv, HandPoseMsg, ()>;
 pub type SurfaceService = publish_subscribe::PortFactory<Srv, [Vertex], ClaySurfaceHeader>;
 pub type TopologyService = publish_subscribe::PortFactory<Srv, [Quad], ClayTopologyHeader>;
@@ -92,6 +93,22 @@ pub fn octree(node: &Node<Srv>, prefix: &str) -> Result<OctreeService> {
         .history_size(0)
         .open_or_create()
         .map_err(|e| anyhow::anyhow!("octree service: {e:?}"))
+}
+
+pub fn silhouettes(node: &Node<Srv>, prefix: &str) -> Result<SilhouetteService> {
+    node.service_builder(&name(&service::silhouettes(prefix))?)
+        .publish_subscribe::<[u8]>()
+        .user_header::<SilhouetteGridHeader>()
+        .enable_safe_overflow(true)
+        .max_publishers(2)
+        .max_subscribers(MAX_SUBSCRIBERS)
+        .max_nodes(MAX_NODES)
+        // Small (≈ 50 kB): room for the grids of the frames carved ahead of the fit.
+        .subscriber_max_buffer_size(4)
+        .subscriber_max_borrowed_samples(2)
+        .history_size(0)
+        .open_or_create()
+        .map_err(|e| anyhow::anyhow!("silhouettes service: {e:?}"))
 }
 
 pub fn pose(node: &Node<Srv>, prefix: &str) -> Result<PoseService> {
@@ -169,6 +186,7 @@ pub fn event(node: &Node<Srv>, service_name: &str) -> Result<EventService> {
 pub struct AllServices {
     pub frames: FramesService,
     pub octree: OctreeService,
+    pub silhouettes: SilhouetteService,
     pub pose: PoseService,
     pub clay_surface: SurfaceService,
     pub clay_topology: TopologyService,
@@ -191,6 +209,7 @@ pub fn create_all(node: &Node<Srv>, prefix: &str) -> Result<AllServices> {
     Ok(AllServices {
         frames: frames(node, prefix).context("creating the rig's services")?,
         octree: octree(node, prefix)?,
+        silhouettes: silhouettes(node, prefix)?,
         pose: pose(node, prefix)?,
         clay_surface: clay_surface(node, prefix)?,
         clay_topology: clay_topology(node, prefix)?,

@@ -9,6 +9,7 @@ use anyhow::{Context, Result};
 use clap::Args as ClapArgs;
 use handclay_capture::{FrameSource, SimSource};
 use handclay_carve::{CarveConfig, Carver, VoxelModel};
+use handclay_fit::silhouette::Silhouettes;
 use handclay_fit::tracking::{Fitter, Tracker};
 use handclay_fit::{FitOptions, Method};
 use handclay_geometry::hand::HandModel;
@@ -235,7 +236,8 @@ fn run_baseline(rig: &str, level: u8, time: Duration) -> Result<Baseline> {
         let mut octree = std::mem::take(&mut voxels.octree);
         carver.carve_into(&mut octree)?;
         let t2 = Instant::now();
-        fit_octree(&mut tracker, &mut voxels, octree).context("baseline fit")?;
+        let sil = cfg.fit.silhouettes.then(|| Silhouettes::new(&cams, &masks));
+        fit_octree(&mut tracker, &mut voxels, octree, sil.as_ref()).context("baseline fit")?;
         let t3 = Instant::now();
         let ms = |a: Instant, b: Instant| (b - a).as_secs_f64() * 1e3;
         // The same warm-up as the group's: the first 0.5 s are left out.
