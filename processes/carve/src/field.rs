@@ -34,6 +34,23 @@ impl Nearest {
     };
 }
 
+/// A cell of a distance query's answer: `cell` in units of `stride` finest cells.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Site {
+    pub cell: [i64; 3],
+    pub stride: i64,
+}
+
+/// The answer to a nearest-site query.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SiteQuery {
+    /// The point is in the model (outer query) or outside it (inner query): distance 0.
+    Inside,
+    At(Site),
+    /// The model is empty.
+    Nothing,
+}
+
 /// Queries search the finest cells exactly out to this many cells (Chebyshev) before falling
 /// back to the coarse transform: fitting needs true directions a few cells out.
 pub const EXACT_RADIUS: i64 = 5;
@@ -411,10 +428,15 @@ impl DistanceField {
     /// by shell out to [`EXACT_RADIUS`] cells; None when there is none that close. Exact: a cell
     /// in shell r is at least (r − 1) cells away, so the search stops once the best beats that.
     #[inline]
-    fn near(&self, p: &Point, c: [i64; 3], pick: impl Fn([i64; 3]) -> bool) -> Option<Nearest> {
-        let mut best: Option<Nearest> = None;
+    fn near(
+        &self,
+        p: &Point,
+        c: [i64; 3],
+        pick: impl Fn([i64; 3]) -> bool,
+    ) -> Option<(Nearest, [i64; 3])> {
+        let mut best: Option<(Nearest, [i64; 3])> = None;
         for r in 1..=EXACT_RADIUS {
-            if let Some(b) = best {
+            if let Some((b, _)) = best {
                 if b.distance <= (r - 1) as f64 * self.cell {
                     break;
                 }
@@ -427,8 +449,8 @@ impl DistanceField {
                         let q = [c[0] + dx, c[1] + dy, c[2] + dz];
                         if pick(q) {
                             let n = self.to_box(p, q, 1);
-                            if best.is_none_or(|b| n.distance < b.distance) {
-                                best = Some(n);
+                            if best.is_none_or(|(b, _)| n.distance < b.distance) {
+                                best = Some((n, q));
                             }
                         }
                         // Inside the shell's faces only the two x ends belong to it.
@@ -440,49 +462,80 @@ impl DistanceField {
         best
     }
 
+    /// The outer cell nearest `p` (a finest cell, or a coarse field cell far from the model).
+    #[inline]
+    pub fn outer_site(&self, model: &VoxelModel, p: &Point) -> SiteQuery {
+        if self.outer.dims[0] == 0 {
+            return SiteQuery::Nothing;
+        }
+        let c = self.cell_of(p);
+        if model.cell_outer(c) {
+            return SiteQuery::Inside;
+        }
+        let s = self.outer.site[self.outer.clamp_index(c)];
+        let coarse = (s != NONE).then(|| Site {
+            cell: self.outer.abs_cell(s),
+            stride: self.outer.stride,
+        });
+        // Far from the model the exact search would find nothing: skip it. The coarse box
+        // distance is within a field cell's diagonal of the true one.
+        if let Some(site) = coarse {
+            let slack = self.outer.stride as f64 * self.cell * 1.8;
+            if self.nearest_on(p, site).distance - slack > EXACT_RADIUS as f64 * self.cell {
+                return SiteQuery::At(site);
+            }
+        }
+        if let Some((_, q)) = self.near(p, c, |q| model.cell_outer(q)) {
+            return SiteQuery::At(Site { cell: q, stride: 1 });
+        }
+        coarse.map_or(SiteQuery::Nothing, SiteQuery::At)
+    }
+
+    /// The non-inner cell nearest `p`, for a point inside the inner model.
+    #[inline]
+    pub fn inner_site(&self, model: &VoxelModel, p: &Point) -> SiteQuery {
+        let c = self.cell_of(p);
+        if self.inner.dims[0] == 0 || !model.cell_inner(c) {
+            return SiteQuery::Inside; // outside the inner model: depth 0
+        }
+        if let Some((_, q)) = self.near(p, c, |q| !model.cell_inner(q)) {
+            return SiteQuery::At(Site { cell: q, stride: 1 });
+        }
+        let s = self.inner.site[self.inner.clamp_index(c)];
+        if s == NONE {
+            return SiteQuery::Inside;
+        }
+        SiteQuery::At(Site {
+            cell: self.inner.abs_cell(s),
+            stride: self.inner.stride,
+        })
+    }
+
+    /// Distance and direction from `p` to the box of `site`.
+    #[inline]
+    pub fn nearest_on(&self, p: &Point, site: Site) -> Nearest {
+        self.to_box(p, site.cell, site.stride)
+    }
+
     /// Distance from `p` to the outer model (0 inside it) and the unit direction towards it;
     /// None when the outer model is empty.
     #[inline]
     pub fn outer_distance(&self, model: &VoxelModel, p: &Point) -> Option<Nearest> {
-        if self.outer.dims[0] == 0 {
-            return None;
+        match self.outer_site(model, p) {
+            SiteQuery::Inside => Some(Nearest::ZERO),
+            SiteQuery::At(s) => Some(self.nearest_on(p, s)),
+            SiteQuery::Nothing => None,
         }
-        let c = self.cell_of(p);
-        if model.cell_outer(c) {
-            return Some(Nearest::ZERO);
-        }
-        let s = self.outer.site[self.outer.clamp_index(c)];
-        let coarse = (s != NONE).then(|| self.to_box(p, self.outer.abs_cell(s), self.outer.stride));
-        // Far from the model the exact search would find nothing: skip it. The coarse box
-        // distance is within a field cell's diagonal of the true one.
-        if let Some(n) = coarse {
-            let slack = self.outer.stride as f64 * self.cell * 1.8;
-            if n.distance - slack > EXACT_RADIUS as f64 * self.cell {
-                return Some(n);
-            }
-        }
-        if let Some(n) = self.near(p, c, |q| model.cell_outer(q)) {
-            return Some(n);
-        }
-        coarse
     }
 
     /// How deep `p` lies inside the inner model (0 outside it) and the unit outward direction
     /// (towards the nearest non-inner cell).
     #[inline]
     pub fn inner_depth(&self, model: &VoxelModel, p: &Point) -> Nearest {
-        let c = self.cell_of(p);
-        if self.inner.dims[0] == 0 || !model.cell_inner(c) {
-            return Nearest::ZERO;
+        match self.inner_site(model, p) {
+            SiteQuery::At(s) => self.nearest_on(p, s),
+            _ => Nearest::ZERO,
         }
-        if let Some(n) = self.near(p, c, |q| !model.cell_inner(q)) {
-            return n;
-        }
-        let s = self.inner.site[self.inner.clamp_index(c)];
-        if s == NONE {
-            return Nearest::ZERO;
-        }
-        self.to_box(p, self.inner.abs_cell(s), self.inner.stride)
     }
 
     /// Cells of the outer and inner transform grids.

@@ -1,14 +1,22 @@
 //! The carved voxel model as a [`VoxelField`], with its moments computed once per frame.
 
 use crate::VoxelField;
-use handclay_carve::VoxelModel;
+use handclay_carve::{DistanceField, SiteQuery, VoxelModel};
 use handclay_geometry::Point;
 use nalgebra::{Matrix3, Vector3};
+use std::collections::HashMap;
+use std::sync::Mutex;
 
 pub struct CarvedField<'a> {
     pub model: &'a VoxelModel,
+    field: Option<&'a DistanceField>,
     moments: Option<(Point, Matrix3<f64>, usize)>,
     samples: Vec<Point>,
+    /// Nearest sites by query cell, for this frame: a fit asks about the same few hundred cells
+    /// dozens of times, and the exact search is the costly part of a query. (Points of one cell
+    /// share its first answer: at most a cell off the exact nearest site.)
+    outer_cache: Mutex<HashMap<[i64; 3], SiteQuery>>,
+    inner_cache: Mutex<HashMap<[i64; 3], SiteQuery>>,
 }
 
 /// Spacing of the coverage samples (mm): finer costs time, coarser misses thin fingers.
@@ -19,8 +27,11 @@ impl<'a> CarvedField<'a> {
     pub fn new(model: &'a VoxelModel) -> Self {
         CarvedField {
             model,
+            field: model.field(),
             moments: inner_moments(model),
             samples: inner_samples(model, SAMPLE_SPACING_MM),
+            outer_cache: Mutex::new(HashMap::new()),
+            inner_cache: Mutex::new(HashMap::new()),
         }
     }
 }
@@ -82,16 +93,51 @@ fn inner_moments(model: &VoxelModel) -> Option<(Point, Matrix3<f64>, usize)> {
 impl VoxelField for CarvedField<'_> {
     #[inline]
     fn outer(&self, p: &Point) -> (f64, Vector3<f64>) {
-        match self.model.outer_distance(p) {
-            Some(n) => (n.distance, n.direction),
-            None => (f64::INFINITY, Vector3::zeros()),
+        let Some(field) = self.field else {
+            return (f64::INFINITY, Vector3::zeros());
+        };
+        let c = self.model.cell_of(p);
+        if self.model.cell_outer(c) {
+            return (0.0, Vector3::zeros());
+        }
+        let q = *self
+            .outer_cache
+            .lock()
+            .expect("cache lock")
+            .entry(c)
+            .or_insert_with(|| field.outer_site(self.model, p));
+        match q {
+            SiteQuery::Inside => (0.0, Vector3::zeros()),
+            SiteQuery::At(s) => {
+                let n = field.nearest_on(p, s);
+                (n.distance, n.direction)
+            }
+            SiteQuery::Nothing => (f64::INFINITY, Vector3::zeros()),
         }
     }
 
     #[inline]
     fn inner(&self, p: &Point) -> (f64, Vector3<f64>) {
-        let n = self.model.inner_depth(p);
-        (n.distance, n.direction)
+        let Some(field) = self.field else {
+            return (0.0, Vector3::zeros());
+        };
+        let c = self.model.cell_of(p);
+        if !self.model.cell_inner(c) {
+            return (0.0, Vector3::zeros());
+        }
+        let q = *self
+            .inner_cache
+            .lock()
+            .expect("cache lock")
+            .entry(c)
+            .or_insert_with(|| field.inner_site(self.model, p));
+        match q {
+            SiteQuery::At(s) => {
+                let n = field.nearest_on(p, s);
+                (n.distance, n.direction)
+            }
+            _ => (0.0, Vector3::zeros()),
+        }
     }
 
     fn cell(&self) -> f64 {
