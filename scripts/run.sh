@@ -1,10 +1,13 @@
 #!/usr/bin/env bash
-# The main job on its embedded default: the thesis's Pose-A…H rendered by the simulated 4-camera
-# rig, carved at level 8 and fitted, with the accuracy table printed and pictures written to
-# out/eval-poses/. Extra arguments go to `handclay eval poses`.
+# The main job on its embedded default: the whole rig — simulated 4-camera capture playing the
+# scripted manipulative motion, carve at level 8, fit, clay — as a supervised process group for
+# 10 s (live status, then a summary and the clay exported to out/), then the thesis's Pose-A…H
+# accuracy table with pictures in out/eval-poses/. Extra arguments go to `handclay rig`.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
-cargo build --release --locked -p handclay
+cargo build --release --locked --workspace
 mkdir -p out/eval-poses
-exec ./target/release/handclay eval poses --png out/eval-poses --csv out/eval-poses/poses.csv "$@"
+./target/release/handclay rig --duration 10 --export out/rig-clay.obj "$@"
+echo
+exec ./target/release/handclay eval poses --png out/eval-poses --csv out/eval-poses/poses.csv
