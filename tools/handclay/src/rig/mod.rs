@@ -76,6 +76,8 @@ pub fn run(a: RigArgs) -> Result<()> {
         print!("{}", cfg.to_toml());
         return Ok(());
     }
+    // A missing stage binary is reported before anything starts, too.
+    processes::locate_binaries(&processes::stages(&cfg))?;
     install_signal_handlers();
     let opts = GroupOptions {
         run_id: a.run_id.clone().unwrap_or_else(group::new_run_id),
