@@ -1,0 +1,210 @@
+//! The CLI end to end on small inputs: subdivide, calibrate, sim, eval — what a user types.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn handclay(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_handclay"))
+        .args(args)
+        .output()
+        .expect("runs handclay")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("handclay-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn fixture(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../tests/fixtures")
+        .join(name)
+}
+
+#[test]
+fn subdivide_split_cube_and_refuse_bad_meshes() {
+    let d = tmp("subdivide");
+    let out = d.join("cube8-2.obj");
+    let o = handclay(&[
+        "subdivide",
+        fixture("cube8.obj").to_str().unwrap(),
+        "2",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(&out).unwrap();
+    assert_eq!(text.lines().filter(|l| l.starts_with("v ")).count(), 6146);
+    assert_eq!(text.lines().filter(|l| l.starts_with("f ")).count(), 6144);
+    // An open mesh (one face removed) is refused with a reason, not a panic.
+    let cube = std::fs::read_to_string(fixture("cube8.obj")).unwrap();
+    let mut lines: Vec<&str> = cube.lines().collect();
+    let last_face = lines.iter().rposition(|l| l.starts_with("f ")).unwrap();
+    lines.remove(last_face);
+    let open = d.join("open.obj");
+    std::fs::write(&open, lines.join("\n")).unwrap();
+    let o = handclay(&[
+        "subdivide",
+        open.to_str().unwrap(),
+        "1",
+        d.join("x.obj").to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("not closed"), "{err}");
+    assert!(!err.contains("panicked"));
+}
+
+#[test]
+fn calibrate_recovers_a_shipped_camera_and_refuses_degenerate_points() {
+    let d = tmp("calibrate");
+    // Correspondences of the thesis4 front camera, projected by hand below.
+    let mut csv = String::from("X,Y,Z,u,v\n");
+    let pts = [
+        [-50.0, -40.0, -30.0],
+        [60.0, -30.0, 20.0],
+        [10.0, 70.0, -40.0],
+        [-30.0, 20.0, 50.0],
+        [40.0, 50.0, 10.0],
+        [-60.0, -70.0, 30.0],
+        [0.0, 0.0, 0.0],
+        [25.0, -45.0, -25.0],
+    ];
+    for w in pts {
+        // Front camera: eye (400, 0, 0) looking at the origin, up z, f = 700, c = (320, 240):
+        // camera x = +y_world, y = −z_world, depth = 400 − x_world.
+        let depth = 400.0 - w[0];
+        let u = 320.0 + 700.0 * w[1] / depth;
+        let v = 240.0 + 700.0 * (-w[2]) / depth;
+        csv += &format!("{},{},{},{u},{v}\n", w[0], w[1], w[2]);
+    }
+    let f = d.join("corr.csv");
+    std::fs::write(&f, &csv).unwrap();
+    let rig = d.join("my-rig.toml");
+    let o = handclay(&[
+        "calibrate",
+        "--points",
+        f.to_str().unwrap(),
+        "--json",
+        "--rig",
+        rig.to_str().unwrap(),
+        "--name",
+        "front",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(j["rms_px"].as_f64().unwrap() < 1e-6);
+    let k = &j["K"];
+    assert!(
+        (k[0][0].as_f64().unwrap() - 700.0).abs() < 1e-4
+            && (k[1][2].as_f64().unwrap() - 240.0).abs() < 1e-4
+    );
+    let c = &j["centre"];
+    assert!((c[0].as_f64().unwrap() - 400.0).abs() < 1e-4);
+    // The same camera as the shipped rig's front camera (P up to scale).
+    let front = handclay_config::rig::RigFile::load_or_named("thesis4").unwrap();
+    let cam = handclay_geometry::camera::Camera::from_entry(&front.camera[0]).unwrap();
+    let pj = &j["P"];
+    let scale = cam.p[(2, 3)].abs().max(cam.p[(0, 3)].abs())
+        / pj[2][3]
+            .as_f64()
+            .unwrap()
+            .abs()
+            .max(pj[0][3].as_f64().unwrap().abs());
+    let sign = (cam.p[(0, 3)] / pj[0][3].as_f64().unwrap()).signum();
+    for i in 0..3 {
+        for k in 0..4 {
+            let want = cam.p[(i, k)];
+            let got = pj[i][k].as_f64().unwrap() * scale * sign;
+            assert!(
+                (want - got).abs() < 1e-6 * cam.p.norm(),
+                "P[{i}][{k}]: {got} vs {want}"
+            );
+        }
+    }
+    // The rig file it wrote is a valid rig that `sim` accepts.
+    let out = d.join("sim");
+    let o = handclay(&[
+        "sim",
+        "--rig",
+        rig.to_str().unwrap(),
+        "--pose",
+        "Pose-C",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.join("front.png").exists());
+    // Five points: refused with the reason.
+    let few: String = csv.lines().take(6).map(|l| format!("{l}\n")).collect();
+    std::fs::write(&f, few).unwrap();
+    let o = handclay(&["calibrate", "--points", f.to_str().unwrap()]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("at least 6"));
+}
+
+#[test]
+fn sim_writes_silhouettes_truth_and_preview() {
+    let d = tmp("sim");
+    let o = handclay(&[
+        "sim",
+        "--rig",
+        "thesis4",
+        "--pose",
+        "Pose-H",
+        "--out",
+        d.to_str().unwrap(),
+        "--preview",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for n in ["front", "side", "top", "front45", "preview"] {
+        assert!(d.join(format!("{n}.png")).exists(), "{n}.png");
+    }
+    let t: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("truth.json")).unwrap()).unwrap();
+    assert_eq!(t["dof"]["index_mp_flex"].as_f64(), Some(30.0));
+    assert_eq!(t["keypoints"].as_object().unwrap().len(), 25);
+    // Unknown pose and unknown rig: clear errors.
+    let o = handclay(&["sim", "--pose", "Pose-Z", "--out", d.to_str().unwrap()]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no pose 'Pose-Z'"));
+    let o = handclay(&["sim", "--rig", "nowhere.toml", "--out", d.to_str().unwrap()]);
+    assert!(
+        !o.status.success() && String::from_utf8_lossy(&o.stderr).contains("not a shipped rig")
+    );
+}
+
+#[test]
+fn eval_poses_json_has_the_documented_fields() {
+    let d = tmp("eval");
+    let poses = d.join("one.toml");
+    std::fs::write(&poses, "[[pose]]\nname = \"bent\"\nmiddle_mp_flex = 30.0\n").unwrap();
+    let o = handclay(&[
+        "eval",
+        "poses",
+        "--poses",
+        poses.to_str().unwrap(),
+        "--level",
+        "7",
+        "--json",
+        "--png",
+        d.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let r = &j["poses"][0];
+    for k in [
+        "pose",
+        "sum_error_mm",
+        "mean_joint_error_mm",
+        "max_joint_error_mm",
+        "max_angle_error_deg",
+        "iterations",
+        "carve_ms",
+        "fit_ms",
+    ] {
+        assert!(!r[k].is_null(), "{k}");
+    }
+    assert!(r["mean_joint_error_mm"].as_f64().unwrap() < 4.0, "{r}");
+    assert!(d.join("bent.png").exists());
+}
