@@ -213,6 +213,14 @@ fn killed_carve_is_restarted_and_poses_resume() {
     assert!(d["poses"].as_u64().unwrap() > 40);
     assert!(d["stale_files"].as_array().unwrap().is_empty());
     assert!(run_files(&id).is_empty(), "{:?}", run_files(&id));
+    cleanup(&id);
+}
+
+/// The run's clay and the logs the supervisor keeps after a restart.
+fn cleanup(id: &str) {
+    let tmp = std::env::temp_dir();
+    let _ = std::fs::remove_file(tmp.join(format!("{id}-clay.obj")));
+    let _ = std::fs::remove_dir_all(tmp.join(format!("handclay-{id}")));
 }
 
 #[test]
@@ -246,6 +254,7 @@ fn sigterm_to_the_supervisor_ends_every_child() {
         );
     }
     assert!(run_files(&id).is_empty(), "{:?}", run_files(&id));
+    cleanup(&id);
 }
 
 #[test]
