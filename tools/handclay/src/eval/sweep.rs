@@ -40,11 +40,16 @@ pub struct SweepArgs {
     /// Write CSV tables and PNG plots here.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Write, per case, a picture of its worst pose (silhouettes, voxels, fitted and true hand).
+    #[arg(long)]
+    pub png: Option<PathBuf>,
 }
 
 struct Runner<'a> {
     model: &'a HandModel,
     poses: Vec<(String, HandPose)>,
+    /// Where to write each case's picture of its worst pose.
+    png: Option<PathBuf>,
 }
 
 impl Runner<'_> {
@@ -55,10 +60,15 @@ impl Runner<'_> {
         let mut pipe = Pipeline::new(self.model, cams, level, unknown)?;
         let start = self.model.flat_pose();
         let (mut means, mut maxes, mut fit_ms, mut carve_ms) = (vec![], vec![], vec![], vec![]);
+        let mut worst: Option<(f64, handclay_geometry::image::Rgb)> = None;
         for (name, truth) in &self.poses {
             let r = pipe
                 .case(self.model, &fitter, truth, &start)
                 .with_context(|| format!("{rig}, level {level}, {name}"))?;
+            if self.png.is_some() && worst.as_ref().is_none_or(|(e, _)| r.errors.mean_mm > *e) {
+                let img = super::pictures::case_picture(self.model, &pipe, &r.fit.pose, truth);
+                worst = Some((r.errors.mean_mm, img));
+            }
             means.push(r.errors.mean_mm);
             maxes.push(r.errors.max_mm);
             fit_ms.push(r.fit_ms);
@@ -69,6 +79,14 @@ impl Runner<'_> {
             s.sort_by(|a, b| a.total_cmp(b));
             s
         };
+        if let (Some(dir), Some((_, img))) = (&self.png, worst) {
+            std::fs::create_dir_all(dir)?;
+            img.write_png(&dir.join(format!(
+                "{}-L{level}-{}-worst.png",
+                rf.name,
+                opts.method.name()
+            )))?;
+        }
         let row = json!({
             "rig": rf.name,
             "cameras": n,
@@ -134,6 +152,7 @@ pub fn run(a: SweepArgs) -> Result<()> {
     let runner = Runner {
         model: &model,
         poses,
+        png: a.png.clone(),
     };
     let opts = a.fit.options()?;
     let level = a.fit.level;
