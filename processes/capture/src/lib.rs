@@ -3,9 +3,9 @@
 //!
 //! - [`SimSource`]: the simulated rig rendering the scripted manipulative motion
 //!   (config/sequences/manipulation.toml), looping, with the true pose of every frame.
-//! - [`PngFolderSource`]: a folder with one sub-folder per camera (sorted by name, matched to
-//!   the rig's cameras in order), each holding the same number of PNG silhouettes, played in
-//!   file-name order and looping. No ground truth.
+//! - [`PngFolderSource`]: a folder with one sub-folder per camera, named after the rig's cameras
+//!   (as `handclay sim` names its files), each holding the same number of PNG silhouettes,
+//!   played in file-name order and looping. No ground truth.
 
 use handclay_geometry::camera::Camera;
 use handclay_geometry::hand::motion::Motion;
@@ -115,19 +115,34 @@ pub struct PngFolderSource {
 }
 
 impl PngFolderSource {
-    /// Lists the folder; checks the camera count and that every camera has the same number of
-    /// frames. Images are read (and their sizes checked by the carver) frame by frame.
-    pub fn open(dir: &Path, cameras: usize) -> Result<Self, CaptureError> {
-        let views = camera_folders(dir)?;
+    /// Lists the folder; checks that there is one sub-folder per camera, named after it, and
+    /// that every camera has the same number of frames. Images are read (and their sizes
+    /// checked by the carver) frame by frame.
+    pub fn open(dir: &Path, cameras: &[&str]) -> Result<Self, CaptureError> {
+        let found = camera_folders(dir)?;
         let folder_err = |msg: String| CaptureError::Folder {
             path: dir.display().to_string(),
             msg,
         };
-        if views.len() != cameras {
+        if found.len() != cameras.len() {
             return Err(folder_err(format!(
-                "{} camera folders, but the rig has {cameras} cameras (expected one sub-folder per camera)",
-                views.len()
+                "{} camera folders, but the rig has {} cameras (expected one sub-folder per camera: {})",
+                found.len(),
+                cameras.len(),
+                cameras.join(", ")
             )));
+        }
+        // Matched by name: a sorted listing would pair images with the wrong cameras.
+        let mut views = Vec::new();
+        for name in cameras {
+            let v = dir.join(name);
+            if !v.is_dir() {
+                return Err(folder_err(format!(
+                    "no sub-folder '{name}' for camera '{name}' (expected one per camera: {})",
+                    cameras.join(", ")
+                )));
+            }
+            views.push(v);
         }
         let mut files = Vec::new();
         for v in &views {
@@ -238,25 +253,41 @@ mod tests {
         let mut m = Mask::new(8, 6);
         m.data[10] = 255;
         for cam in ["a", "b"] {
+            if cam == "b" {
+                m.data[11] = 255;
+            }
             std::fs::create_dir_all(dir.join(cam)).unwrap();
             for f in 0..3 {
                 m.write_png(&dir.join(cam).join(format!("{f:04}.png")))
                     .unwrap();
             }
         }
-        let mut s = PngFolderSource::open(&dir, 2).unwrap();
+        let mut s = PngFolderSource::open(&dir, &["b", "a"]).unwrap();
         assert_eq!(s.len(), 3);
         let mut masks = Vec::new();
         let info = s.next_frame(&mut masks).unwrap();
         assert!(info.truth.is_none());
+        // Camera order, not folder order: "b" first.
+        assert_eq!(masks[0].count(), 2);
         assert_eq!(masks[1].count(), 1);
-        let e = PngFolderSource::open(&dir, 4).err().unwrap().to_string();
+        let e = PngFolderSource::open(&dir, &["a", "b", "c", "d"])
+            .err()
+            .unwrap()
+            .to_string();
         assert!(
             e.contains("2 camera folders") && e.contains("4 cameras"),
             "{e}"
         );
+        let e = PngFolderSource::open(&dir, &["a", "x"])
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("no sub-folder 'x'"), "{e}");
         std::fs::remove_file(dir.join("b").join("0002.png")).unwrap();
-        let e = PngFolderSource::open(&dir, 2).err().unwrap().to_string();
+        let e = PngFolderSource::open(&dir, &["a", "b"])
+            .err()
+            .unwrap()
+            .to_string();
         assert!(e.contains("same number of frames"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
     }

@@ -324,7 +324,8 @@ impl RigConfig {
                         format!("{}: no such folder", dir.display()),
                     );
                 }
-                handclay_capture::PngFolderSource::open(dir, cams.len())
+                let names: Vec<&str> = cams.iter().map(|c| c.name.as_str()).collect();
+                handclay_capture::PngFolderSource::open(dir, &names)
                     .map_err(|e| ConfigError::invalid(origin, "capture.folder", e.to_string()))?;
             }
             _ => {}
@@ -432,7 +433,7 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("hc-rigcfg-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         let m = handclay_geometry::image::Mask::new(640, 480);
-        for cam in ["c0", "c1", "c2"] {
+        for cam in ["front", "side", "top"] {
             std::fs::create_dir_all(dir.join(cam)).unwrap();
             m.write_png(&dir.join(cam).join("0000.png")).unwrap();
         }
