@@ -96,65 +96,80 @@ impl<'m> Fitter<'m> {
     /// chain's main angles are searched on a coarse grid, the others held, by the objective
     /// alone; the best grid point restarts LM, and a result is kept only if its objective falls.
     fn multistart(&self, obs: &Observation, start: &HandPose) -> (HandPose, usize) {
-        use handclay_geometry::hand::finger_dof;
         let (mut best, mut it) = lm::fit(&self.ctx, obs, &self.options, start);
         let mut best_cost = self.cost(obs, start, &best);
-        let ranges = &self.ctx.model.ranges;
         for chain in 0..5 {
-            // (DOF, grid values) of the angles searched for this chain.
-            let axes: Vec<(usize, Vec<f64>)> = if chain == 0 {
-                vec![
-                    (0, vec![0.0, 25.0, 50.0]),
-                    (1, vec![-10.0, 15.0, 40.0]),
-                    (3, vec![0.0, 30.0, 60.0]),
-                ]
-            } else {
-                let f = chain - 1;
-                vec![
-                    (finger_dof(f, 1), vec![-12.0, 0.0, 12.0]),
-                    (finger_dof(f, 2), vec![0.0, 25.0, 50.0, 75.0]),
-                    (finger_dof(f, 3), vec![0.0, 30.0, 60.0, 90.0]),
-                ]
-            };
-            let mut grid_best: Option<(f64, HandPose)> = None;
-            let mut idx = vec![0usize; axes.len()];
-            loop {
-                let mut cand = best;
-                for (k, (d, vals)) in axes.iter().enumerate() {
-                    cand.dof[*d] = vals[idx[k]];
-                }
-                cand.clamp(ranges);
-                if self.ctx.model.coupled {
-                    cand.couple_dip();
-                }
-                let c = self.cost(obs, start, &cand);
-                if grid_best.as_ref().is_none_or(|(b, _)| c < *b) {
-                    grid_best = Some((c, cand));
-                }
-                // Next grid point (odometer order).
-                let mut k = 0;
-                while k < idx.len() {
-                    idx[k] += 1;
-                    if idx[k] < axes[k].1.len() {
-                        break;
-                    }
-                    idx[k] = 0;
-                    k += 1;
-                }
-                if k == idx.len() {
-                    break;
-                }
-            }
-            let Some((_, cand)) = grid_best else { continue };
-            let (p, n) = lm::fit(&self.ctx, obs, &self.options, &cand);
+            let (p, c, n) = self.search_chain(obs, start, &best, chain);
             it += n;
-            let c = self.cost(obs, start, &p);
             if c < best_cost {
                 best = p;
                 best_cost = c;
             }
         }
         (best, it)
+    }
+
+    /// One chain's grid search from `pose` (0 thumb, 1… fingers) followed by LM from the best
+    /// grid point: the pose, its objective and the LM steps taken.
+    fn search_chain(
+        &self,
+        obs: &Observation,
+        start: &HandPose,
+        pose: &HandPose,
+        chain: usize,
+    ) -> (HandPose, f64, usize) {
+        use handclay_geometry::hand::finger_dof;
+        let ranges = &self.ctx.model.ranges;
+        // (DOF, grid values) of the angles searched for this chain.
+        let axes: Vec<(usize, Vec<f64>)> = if chain == 0 {
+            vec![
+                (0, vec![0.0, 25.0, 50.0]),
+                (1, vec![-10.0, 15.0, 40.0]),
+                (3, vec![0.0, 30.0, 60.0]),
+            ]
+        } else {
+            let f = chain - 1;
+            vec![
+                (finger_dof(f, 1), vec![-12.0, 0.0, 12.0]),
+                (finger_dof(f, 2), vec![0.0, 25.0, 50.0, 75.0]),
+                (finger_dof(f, 3), vec![0.0, 30.0, 60.0, 90.0]),
+            ]
+        };
+        let mut grid_best: Option<(f64, HandPose)> = None;
+        let mut idx = vec![0usize; axes.len()];
+        loop {
+            let mut cand = *pose;
+            for (k, (d, vals)) in axes.iter().enumerate() {
+                cand.dof[*d] = vals[idx[k]];
+            }
+            cand.clamp(ranges);
+            if self.ctx.model.coupled {
+                cand.couple_dip();
+            }
+            let c = self.cost(obs, start, &cand);
+            if grid_best.as_ref().is_none_or(|(b, _)| c < *b) {
+                grid_best = Some((c, cand));
+            }
+            // Next grid point (odometer order).
+            let mut k = 0;
+            while k < idx.len() {
+                idx[k] += 1;
+                if idx[k] < axes[k].1.len() {
+                    break;
+                }
+                idx[k] = 0;
+                k += 1;
+            }
+            if k == idx.len() {
+                break;
+            }
+        }
+        let Some((_, cand)) = grid_best else {
+            return (*pose, f64::INFINITY, 0);
+        };
+        let (p, n) = lm::fit(&self.ctx, obs, &self.options, &cand);
+        let c = self.cost(obs, start, &p);
+        (p, c, n)
     }
 
     fn judge(&self, field: &dyn VoxelField, pose: HandPose, iterations: usize) -> FitResult {
