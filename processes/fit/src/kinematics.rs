@@ -172,15 +172,25 @@ pub fn accumulate_row(
             }
         }
     }
-    // Wrist: rotation about world axes through the wrist centre, then translation.
+    add_wrist_columns(params, sk, d, g, row);
+}
+
+/// The wrist's 6 columns for a point `p`: rotation about world axes through the wrist centre
+/// (g · (e × (p − w)) = e · ((p − w) × g)), then translation (g).
+#[inline]
+fn add_wrist_columns(
+    params: &Parameters,
+    sk: &SkeletonPose,
+    p: &Point,
+    g: &Vector3<f64>,
+    row: &mut [f64],
+) {
     let n = params.n_joint;
-    let r = (d - sk.wrist.t).cross(g);
-    row[n] += r.x;
-    row[n + 1] += r.y;
-    row[n + 2] += r.z;
-    row[n + 3] += g.x;
-    row[n + 4] += g.y;
-    row[n + 5] += g.z;
+    let r = (p - sk.wrist.t).cross(g);
+    for k in 0..3 {
+        row[n + k] += r[k];
+        row[n + 3 + k] += g[k];
+    }
 }
 
 /// Applies a step in column space (radians for joints and wrist rotation, mm for translation)
@@ -223,12 +233,5 @@ pub fn rigid_point_row(
             row[col] += m.sign * factor * axis.cross(&(p - o)).dot(g);
         }
     }
-    let n = params.n_joint;
-    let r = (p - sk.wrist.t).cross(g);
-    row[n] += r.x;
-    row[n + 1] += r.y;
-    row[n + 2] += r.z;
-    row[n + 3] += g.x;
-    row[n + 4] += g.y;
-    row[n + 5] += g.z;
+    add_wrist_columns(params, sk, p, g, row);
 }
