@@ -43,6 +43,26 @@ pub struct PosesArgs {
     pub png: Option<PathBuf>,
 }
 
+/// Numeric columns of the table and the CSV: (JSON field, table heading).
+const COLUMNS: [(&str, &str); 8] = [
+    ("sum_error_mm", "sum mm"),
+    ("mean_joint_error_mm", "mean mm"),
+    ("max_joint_error_mm", "max mm"),
+    ("max_angle_error_deg", "max deg"),
+    ("iterations", "iter"),
+    ("carve_ms", "carve ms"),
+    ("field_ms", "field ms"),
+    ("fit_ms", "fit ms"),
+];
+
+/// One numeric cell: integers as they are, other numbers with `digits` decimals.
+fn cell(r: &serde_json::Value, key: &str, digits: usize) -> String {
+    match &r[key] {
+        v if v.is_u64() => v.to_string(),
+        v => format!("{:.*}", digits, v.as_f64().unwrap_or(f64::NAN)),
+    }
+}
+
 pub fn run(a: PosesArgs) -> Result<()> {
     let model = a.hand.model()?;
     let file = match &a.poses {
@@ -120,19 +140,13 @@ pub fn run(a: PosesArgs) -> Result<()> {
         "median_mean_joint_error_mm": med("mean_joint_error_mm"),
     });
     if let Some(p) = &a.csv {
-        let mut s = String::from("pose,sum_error_mm,mean_joint_error_mm,max_joint_error_mm,max_angle_error_deg,iterations,carve_ms,field_ms,fit_ms,lost\n");
+        let mut s = format!("pose,{},lost\n", COLUMNS.map(|c| c.0).join(","));
         for r in doc["poses"].as_array().unwrap() {
+            let vals: Vec<String> = COLUMNS.iter().map(|c| cell(r, c.0, 3)).collect();
             s += &format!(
-                "{},{:.3},{:.3},{:.3},{:.2},{},{:.3},{:.3},{:.3},{}\n",
+                "{},{},{}\n",
                 r["pose"].as_str().unwrap(),
-                r["sum_error_mm"].as_f64().unwrap(),
-                r["mean_joint_error_mm"].as_f64().unwrap(),
-                r["max_joint_error_mm"].as_f64().unwrap(),
-                r["max_angle_error_deg"].as_f64().unwrap(),
-                r["iterations"],
-                r["carve_ms"].as_f64().unwrap(),
-                r["field_ms"].as_f64().unwrap(),
-                r["fit_ms"].as_f64().unwrap(),
+                vals.join(","),
                 r["lost"].as_str().unwrap_or("")
             );
         }
@@ -155,22 +169,17 @@ pub fn run(a: PosesArgs) -> Result<()> {
             "open hand"
         }
     );
-    println!(
-        "{:8} {:>9} {:>9} {:>9} {:>9} {:>5} {:>8} {:>8} {:>8}  state",
-        "pose", "sum mm", "mean mm", "max mm", "max deg", "iter", "carve ms", "field ms", "fit ms"
-    );
+    let head: Vec<String> = COLUMNS.iter().map(|c| format!("{:>9}", c.1)).collect();
+    println!("{:8} {}  state", "pose", head.join(" "));
     for r in doc["poses"].as_array().unwrap() {
+        let vals: Vec<String> = COLUMNS
+            .iter()
+            .map(|c| format!("{:>9}", cell(r, c.0, 2)))
+            .collect();
         println!(
-            "{:8} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>5} {:>8.2} {:>8.2} {:>8.2}  {}",
+            "{:8} {}  {}",
             r["pose"].as_str().unwrap(),
-            r["sum_error_mm"].as_f64().unwrap(),
-            r["mean_joint_error_mm"].as_f64().unwrap(),
-            r["max_joint_error_mm"].as_f64().unwrap(),
-            r["max_angle_error_deg"].as_f64().unwrap(),
-            r["iterations"],
-            r["carve_ms"].as_f64().unwrap(),
-            r["field_ms"].as_f64().unwrap(),
-            r["fit_ms"].as_f64().unwrap(),
+            vals.join(" "),
             r["lost"].as_str().unwrap_or("ok")
         );
     }
