@@ -123,28 +123,27 @@ impl Volume {
         ((p - a).norm() - c.radius, c.link, a)
     }
 
-    /// Signed distance from `p` to the nearest primitive (≤ 0 inside), the primitive's link and the
-    /// point on it (axis point for capsules, box point for the palm) that moves towards `p`.
+    /// The nearest primitive to `p`: its index (as for `distance_to`), the signed distance
+    /// (≤ 0 inside), its link and the point on it (axis point for capsules, box point for the
+    /// palm) that moves towards `p`.
     #[inline]
-    pub fn nearest(&self, sk: &SkeletonPose, p: &Point) -> (f64, usize, Point) {
-        let w = &sk.wrist;
-        let local = w.r.transpose() * (p - w.t);
-        let (lo, hi) = self.palm;
-        let q = Point::new(
-            local.x.clamp(lo.x, hi.x),
-            local.y.clamp(lo.y, hi.y),
-            local.z.clamp(lo.z, hi.z),
-        );
-        let mut best = ((local - q).norm(), 0usize, w.apply(&q));
-        let kp = &sk.keypoints;
-        for c in &self.capsules {
-            let a = closest_on_segment(p, &kp[c.from], &kp[c.to]);
-            let d = (p - a).norm() - c.radius;
-            if d < best.0 {
-                best = (d, c.link, a);
+    fn nearest_primitive(&self, sk: &SkeletonPose, p: &Point) -> (usize, f64, usize, Point) {
+        let (d, link, q) = self.distance_to(sk, p, 0);
+        let mut best = (0, d, link, q);
+        for k in 1..=self.capsules.len() {
+            let (d, link, q) = self.distance_to(sk, p, k);
+            if d < best.1 {
+                best = (k, d, link, q);
             }
         }
         best
+    }
+
+    /// Signed distance from `p` to the nearest primitive, its link and its moving point.
+    #[inline]
+    pub fn nearest(&self, sk: &SkeletonPose, p: &Point) -> (f64, usize, Point) {
+        let (_, d, link, q) = self.nearest_primitive(sk, p);
+        (d, link, q)
     }
 }
 
@@ -172,18 +171,10 @@ pub fn accumulate(
         if vol.distance_to(sk, v, *last as usize).0 <= slack {
             continue;
         }
-        let (d, link, c) = vol.nearest(sk, v);
+        let (k, d, link, c) = vol.nearest_primitive(sk, v);
         let d = d - slack;
         if d <= 0.0 {
-            *last = if link == 0 {
-                0
-            } else {
-                1 + vol
-                    .capsules
-                    .iter()
-                    .position(|c| c.link == link)
-                    .unwrap_or(0) as u8
-            };
+            *last = k as u8;
             continue;
         }
         n += 1;
