@@ -116,15 +116,28 @@ impl Camera {
         }
     }
 
-    /// Projects a world point: Some((u, v, depth)) in front of the camera, None behind it.
+    /// Projects a world point: Some((u, v, depth in mm)) in front of the camera, None behind it.
     #[inline]
     pub fn project(&self, x: &Point) -> Option<(f64, f64, f64)> {
-        let h = self.p * x.push(1.0);
-        let w = h.z * self.depth_sign();
-        if w <= 1e-9 {
+        let h = self.depth_p() * x.push(1.0);
+        if h.z <= 1e-9 {
             return None;
         }
-        Some((h.x / h.z, h.y / h.z, w))
+        Some((h.x / h.z, h.y / h.z, h.z))
+    }
+
+    /// P rescaled so that the third coordinate of P·(X, 1) is the depth in mm along the optical
+    /// axis (positive in front): P divided by ±‖p₃‖, the norm of its third row's 3×3 part.
+    /// A P from DLT (p34 = 1) or any other scale or sign then projects and clips the same.
+    #[inline]
+    pub fn depth_p(&self) -> Matrix3x4<f64> {
+        let n = self.p.fixed_view::<1, 3>(2, 0).norm();
+        let s = if n > 0.0 && n.is_finite() {
+            self.depth_sign() / n
+        } else {
+            self.depth_sign()
+        };
+        self.p * s
     }
 
     /// P is defined up to scale, possibly negative; this sign makes the third row give depth.
@@ -143,6 +156,53 @@ impl Camera {
 
     pub fn centre(&self) -> Result<Vector3<f64>, CameraError> {
         Ok(self.decompose()?.centre)
+    }
+}
+
+impl Camera {
+    /// The same camera as a slightly wrong calibration would give it: its pose turned and moved
+    /// and its principal point shifted at random, scaled so that `points` reproject `rms_px`
+    /// pixels (RMS) from where this camera puts them.
+    pub fn perturbed(&self, rms_px: f64, points: &[Point], rng: &mut crate::rng::Rng) -> Camera {
+        let Ok(d) = self.decompose() else {
+            return self.clone();
+        };
+        let unit = |rng: &mut crate::rng::Rng| {
+            Vector3::new(rng.gauss(), rng.gauss(), rng.gauss()).normalize()
+        };
+        let (axis, shift, pp) = (unit(rng), unit(rng), (rng.gauss(), rng.gauss()));
+        let make = |s: f64| {
+            let r = nalgebra::Rotation3::new(axis * (s * 1e-3)).into_inner() * d.r;
+            let t = d.t + shift * (s * 0.3);
+            let mut k = d.k;
+            k[(0, 2)] += pp.0 * s * 0.5;
+            k[(1, 2)] += pp.1 * s * 0.5;
+            let mut rt = Matrix3x4::zeros();
+            rt.fixed_view_mut::<3, 3>(0, 0).copy_from(&r);
+            rt.set_column(3, &t);
+            Camera {
+                p: k * rt,
+                ..self.clone()
+            }
+        };
+        let rms = |c: &Camera| {
+            let mut sq = 0.0;
+            let mut n = 0;
+            for x in points {
+                if let (Some(a), Some(b)) = (self.project(x), c.project(x)) {
+                    sq += (a.0 - b.0).powi(2) + (a.1 - b.1).powi(2);
+                    n += 1;
+                }
+            }
+            (sq / n.max(1) as f64).sqrt()
+        };
+        if rms_px <= 0.0 || points.is_empty() {
+            return self.clone();
+        }
+        // The displacement is nearly linear in s: one secant step, then one correction.
+        let mut s = rms_px / rms(&make(1.0)).max(1e-12);
+        s *= rms_px / rms(&make(s)).max(1e-12);
+        make(s)
     }
 }
 

@@ -102,6 +102,69 @@ impl Mask {
     }
 }
 
+impl Mask {
+    /// Bounding box of the inside pixels: (x0, y0, x1, y1) inclusive, None when empty.
+    pub fn bounds(&self) -> Option<(u32, u32, u32, u32)> {
+        let w = self.width as usize;
+        let (mut x0, mut y0, mut x1, mut y1) = (u32::MAX, u32::MAX, 0, 0);
+        for (j, row) in self.data.chunks_exact(w.max(1)).enumerate() {
+            let Some(a) = row.iter().position(|&b| b != 0) else {
+                continue;
+            };
+            let b = row.iter().rposition(|&b| b != 0).unwrap_or(a);
+            x0 = x0.min(a as u32);
+            x1 = x1.max(b as u32);
+            y0 = y0.min(j as u32);
+            y1 = j as u32;
+        }
+        (x0 != u32::MAX).then_some((x0, y0, x1, y1))
+    }
+
+    /// Segmentation-like noise on the boundary: `passes` times, boundary pixels are eroded or
+    /// dilated by one pixel in random patches about `patch` pixels across (a smooth random
+    /// field decides which), so the outline wanders by up to `passes` pixels.
+    pub fn jitter_boundary(&mut self, rng: &mut crate::rng::Rng, passes: u32, patch: u32) {
+        let (w, h) = (self.width as i64, self.height as i64);
+        let patch = patch.max(1) as i64;
+        for _ in 0..passes {
+            // Value noise on a coarse lattice, sign taken per pixel (bilinear).
+            let (gw, gh) = (w / patch + 2, h / patch + 2);
+            let lattice: Vec<f64> = (0..gw * gh).map(|_| rng.range(-1.0, 1.0)).collect();
+            let field = |x: i64, y: i64| {
+                let (fx, fy) = (x as f64 / patch as f64, y as f64 / patch as f64);
+                let (ix, iy) = (fx.floor() as i64, fy.floor() as i64);
+                let (tx, ty) = (fx - ix as f64, fy - iy as f64);
+                let at = |i: i64, j: i64| lattice[(j.min(gh - 1) * gw + i.min(gw - 1)) as usize];
+                let a = at(ix, iy) * (1.0 - tx) + at(ix + 1, iy) * tx;
+                let b = at(ix, iy + 1) * (1.0 - tx) + at(ix + 1, iy + 1) * tx;
+                a * (1.0 - ty) + b * ty
+            };
+            let src = self.data.clone();
+            let get = |x: i64, y: i64| {
+                x >= 0 && y >= 0 && x < w && y < h && src[(y * w + x) as usize] != 0
+            };
+            for y in 0..h {
+                for x in 0..w {
+                    let inside = get(x, y);
+                    let edge = [(1, 0), (-1, 0), (0, 1), (0, -1)]
+                        .iter()
+                        .any(|(dx, dy)| get(x + dx, y + dy) != inside);
+                    if !edge {
+                        continue;
+                    }
+                    let n = field(x, y);
+                    let k = (y * w + x) as usize;
+                    if inside && n < -0.2 {
+                        self.data[k] = 0;
+                    } else if !inside && n > 0.2 {
+                        self.data[k] = 255;
+                    }
+                }
+            }
+        }
+    }
+}
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct Rgb {
     pub width: u32,

@@ -8,6 +8,7 @@ pub mod image;
 pub mod mesh;
 pub mod raster;
 pub mod rigs;
+pub mod rng;
 pub mod sim;
 pub mod sparse;
 pub mod subdivision;

@@ -13,10 +13,10 @@ use nalgebra::Vector3;
 /// Near clipping depth in mm.
 pub const NEAR: f64 = 1.0;
 
-/// Homogeneous image coordinates (u·w, v·w, w) with w the depth, for every point.
+/// Homogeneous image coordinates (u·w, v·w, w) with w the depth in mm, for every point, whatever
+/// the scale and sign of the camera's P.
 pub fn project_all(cam: &Camera, points: &[Point], out: &mut Vec<[f64; 3]>) {
-    let s = cam.depth_sign();
-    let p = cam.p * s;
+    let p = cam.depth_p();
     out.clear();
     out.extend(points.iter().map(|x| {
         let h = p * x.push(1.0);

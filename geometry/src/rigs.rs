@@ -177,3 +177,58 @@ pub fn shipped() -> Vec<RigFile> {
     }
     rigs
 }
+
+/// A random rig: `n` cameras on the upper hemisphere (elevation 0°…80°) at 380–460 mm, looking
+/// at the workspace's centre (within ±20 mm), no two closer than `min_separation_deg`
+/// (relaxed when the hemisphere cannot hold that many).
+pub fn random_hemisphere(n: usize, min_separation_deg: f64, rng: &mut crate::rng::Rng) -> RigFile {
+    let mut dirs: Vec<Vector3<f64>> = Vec::new();
+    let mut sep = min_separation_deg.to_radians().cos();
+    let mut tries = 0;
+    while dirs.len() < n {
+        // Uniform on the spherical cap z ∈ [sin 0°, sin 80°].
+        let z = rng.range(0.0, 80f64.to_radians().sin());
+        let az = rng.range(0.0, std::f64::consts::TAU);
+        let r = (1.0 - z * z).sqrt();
+        let d = Vector3::new(r * az.cos(), r * az.sin(), z);
+        if dirs.iter().all(|e| e.dot(&d) < sep) {
+            dirs.push(d);
+        }
+        tries += 1;
+        if tries % 2000 == 0 {
+            // Too tight for n cameras: relax by 2°.
+            sep = (sep.acos() - 2f64.to_radians()).max(0.0).cos();
+        }
+    }
+    let round = |v: f64| (v * 1e6).round() / 1e6;
+    let camera = dirs
+        .iter()
+        .enumerate()
+        .map(|(i, d)| {
+            let dist = rng.range(380.0, 460.0);
+            let target = [
+                round(rng.range(-20.0, 20.0)),
+                round(rng.range(-20.0, 20.0)),
+                round(rng.range(-20.0, 20.0)),
+            ];
+            let eye = d * dist + Vector3::from(target);
+            CameraEntry {
+                name: format!("r{i:02}"),
+                width: 640,
+                height: 480,
+                intrinsics: Some(INTRINSICS),
+                look_at: Some(LookAt {
+                    eye: [round(eye.x), round(eye.y), round(eye.z)],
+                    target,
+                    up: [0.0, 0.0, 1.0],
+                }),
+                projection: None,
+            }
+        })
+        .collect();
+    RigFile {
+        name: format!("random{n}"),
+        description: Some(format!("{n} random cameras on the upper hemisphere")),
+        camera,
+    }
+}

@@ -52,3 +52,14 @@ impl SimRig {
         &self.triangles
     }
 }
+
+/// Whether every view sees the whole hand: each silhouette non-empty and at least `margin`
+/// pixels from every image border (a hand cut by an image edge is outside the workspace).
+pub fn fully_in_view(masks: &[Mask], margin: u32) -> bool {
+    masks.iter().all(|m| match m.bounds() {
+        Some((x0, y0, x1, y1)) => {
+            x0 >= margin && y0 >= margin && x1 + margin < m.width && y1 + margin < m.height
+        }
+        None => false,
+    })
+}

@@ -159,3 +159,84 @@ fn triangles_behind_the_camera_are_clipped() {
     SilhouetteRenderer::default().render(&c, &behind, &[[0, 2, 1]], &mut mask);
     assert_eq!(mask.count(), 0);
 }
+
+/// A camera written as its DLT calibration (p34 = 1, what `handclay calibrate` produces), or
+/// with P scaled by any non-zero factor of either sign, renders exactly the masks of the same
+/// camera in K[R|t] form: the near plane is in mm of depth whatever P's scale.
+#[test]
+fn calibrated_and_rescaled_cameras_render_the_same_masks() {
+    use handclay_geometry::camera::{calibrate_dlt, Correspondence};
+    let model = HandModel::default_adult();
+    let posed = model.pose(&model.flat_pose(), 2);
+    let tris = quads_to_triangles(model.faces(2));
+    for eye in [[400.0, 0.0, 0.0], [0.0, 0.0, 400.0], [230.0, 210.0, 250.0]] {
+        let krt = if eye[0] != 0.0 || eye[1] != 0.0 {
+            cam(640, 480, 700.0, eye)
+        } else {
+            Camera::from_intrinsics_look_at(
+                "top",
+                640,
+                480,
+                &Intrinsics {
+                    fx: 700.0,
+                    fy: 700.0,
+                    cx: 320.0,
+                    cy: 240.0,
+                },
+                &LookAt {
+                    eye,
+                    target: [0.0, 0.0, 0.0],
+                    up: [1.0, 0.0, 0.0],
+                },
+            )
+            .unwrap()
+        };
+        // DLT from exact correspondences on a box around the hand.
+        let mut pts = Vec::new();
+        for i in 0..4 {
+            for j in 0..4 {
+                for k in 0..3 {
+                    let w = Point::new(
+                        -120.0 + 80.0 * i as f64,
+                        -90.0 + 60.0 * j as f64,
+                        -60.0 + 60.0 * k as f64,
+                    );
+                    let (u, v, _) = krt.project(&w).unwrap();
+                    pts.push(Correspondence {
+                        world: w,
+                        pixel: (u, v),
+                    });
+                }
+            }
+        }
+        let (p, rms) = calibrate_dlt(&pts).unwrap();
+        assert!(rms < 1e-6);
+        let mut reference = Mask::new(0, 0);
+        SilhouetteRenderer::default().render(&krt, &posed.surface, &tris, &mut reference);
+        assert!(reference.count() > 1000, "the hand is in view");
+        for (label, pm) in [
+            ("dlt p34 = 1", p),
+            ("x 1e-3", krt.p * 1e-3),
+            ("x -2.5", krt.p * -2.5),
+        ] {
+            let c = Camera {
+                p: pm,
+                ..krt.clone()
+            };
+            let (u0, v0, d0) = krt.project(&posed.surface[0]).unwrap();
+            let (u1, v1, d1) = c.project(&posed.surface[0]).unwrap();
+            assert!((u0 - u1).abs() < 1e-6 && (v0 - v1).abs() < 1e-6, "{label}");
+            assert!((d0 - d1).abs() < 1e-6, "{label}: depth {d1} vs {d0}");
+            let mut m = Mask::new(0, 0);
+            SilhouetteRenderer::default().render(&c, &posed.surface, &tris, &mut m);
+            let differ = m
+                .data
+                .iter()
+                .zip(&reference.data)
+                .filter(|(a, b)| a != b)
+                .count();
+            // Exact correspondences give P to ~1e-12: at most a pixel whose centre sits on an edge.
+            assert!(differ <= 2, "{label} at {eye:?}: {differ} pixels differ");
+        }
+    }
+}

@@ -7,7 +7,9 @@
 pub mod lattice;
 pub mod motion;
 pub mod pose;
+pub mod random;
 pub mod skeleton;
+pub mod volume;
 
 pub use lattice::Lattice;
 pub use pose::{finger_dof, HandPose, PoseError, Ranges, N_DOF, WRIST_DOF};

@@ -67,6 +67,15 @@ impl<'m> Fitter<'m> {
         Ok(r)
     }
 
+    /// A fit with no known start: the hand placed on the voxels (§3.5.3), then the per-chain
+    /// search.
+    pub fn fit_from_scratch(&self, obs: &Observation) -> Result<FitResult, FitError> {
+        match initial_pose(self.ctx.model, obs.field) {
+            Some(init) => self.fit_searching(obs, &init),
+            None => Ok(self.lost_result(self.ctx.model.flat_pose(), Lost::EmptyModel)),
+        }
+    }
+
     /// A fit with the per-chain search on, whatever the options say (for recovering a loss).
     pub fn fit_searching(
         &self,

@@ -3,6 +3,7 @@
 pub mod pictures;
 pub mod pipeline;
 pub mod poses;
+pub mod random;
 pub mod sweep;
 pub mod track;
 
@@ -16,6 +17,8 @@ pub enum EvalCmd {
     Poses(poses::PosesArgs),
     /// The thesis's chapter 5: levels, camera counts, fourth-camera position, coarse-to-fine.
     Sweep(sweep::SweepArgs),
+    /// Poses drawn at random by kind, anywhere in the workspace, fitted with no known start.
+    Random(random::RandomArgs),
     /// A scripted manipulative motion (grasp, pinch, press) tracked frame to frame (§3.5.4).
     Track(track::TrackArgs),
 }
@@ -25,6 +28,7 @@ pub fn run(cmd: EvalCmd) -> Result<()> {
         EvalCmd::Poses(a) => poses::run(a),
         EvalCmd::Track(a) => track::run(a),
         EvalCmd::Sweep(a) => sweep::run(a),
+        EvalCmd::Random(a) => random::run(a),
     }
 }
 

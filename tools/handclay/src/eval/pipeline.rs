@@ -19,10 +19,15 @@ pub const FIELD_BAND: u32 = 16;
 
 pub struct Pipeline {
     pub sim: SimRig,
+    /// The cameras carving and fitting believe in: the simulator's own, or a perturbed copy
+    /// (calibration error).
+    pub fit_cameras: Vec<Camera>,
     pub carver: Carver,
     pub masks: Vec<Mask>,
     pub octree: Octree,
     pub voxels: VoxelModel,
+    /// Boundary noise added to each rendered silhouette: (passes of one pixel, random stream).
+    pub noise: Option<(u32, handclay_geometry::rng::Rng)>,
 }
 
 #[derive(Clone, Debug)]
@@ -79,18 +84,34 @@ impl Pipeline {
         };
         let carver = Carver::new(&cameras, cfg).context("setting up the carver")?;
         Ok(Pipeline {
-            sim: SimRig::new(model, cameras, 2),
+            sim: SimRig::new(model, cameras.clone(), 2),
+            fit_cameras: cameras,
             carver,
             masks: Vec::new(),
             octree: Octree::default(),
             voxels: VoxelModel::default(),
+            noise: None,
         })
+    }
+
+    /// Carving and fitting use `cameras` (e.g. a perturbed calibration) while the simulator
+    /// keeps rendering with the true ones.
+    pub fn set_fit_cameras(&mut self, cameras: Vec<Camera>) -> Result<()> {
+        self.carver =
+            Carver::new(&cameras, self.carver.config().clone()).context("setting up the carver")?;
+        self.fit_cameras = cameras;
+        Ok(())
     }
 
     /// Renders `truth` and carves it; returns (render ms, carve ms, field ms).
     pub fn observe(&mut self, model: &HandModel, truth: &HandPose) -> Result<(f64, f64, f64)> {
         let t0 = Instant::now();
         self.sim.render(model, truth, &mut self.masks);
+        if let Some((passes, rng)) = &mut self.noise {
+            for m in &mut self.masks {
+                m.jitter_boundary(rng, *passes, 6);
+            }
+        }
         let t1 = Instant::now();
         self.carver.set_silhouettes(&self.masks)?;
         self.carver.carve_into(&mut self.octree)?;
@@ -116,7 +137,7 @@ impl Pipeline {
         let (render_ms, carve_ms, field_ms) = self.observe(model, truth)?;
         let t = Instant::now();
         let field = CarvedField::new(&self.voxels);
-        let sil = Silhouettes::new(&self.sim.cameras, &self.masks);
+        let sil = Silhouettes::new(&self.fit_cameras, &self.masks);
         let obs = Observation {
             field: &field,
             silhouettes: Some(&sil),

@@ -1,0 +1,501 @@
+//! `handclay eval random`: poses drawn at random by kind, anywhere in the workspace, on a shipped
+//! rig or on random rigs, fitted with no known start (or from the truth, for the cost's floor),
+//! optionally with silhouette noise and calibration error. A benchmark that cannot be tuned to:
+//! every seed draws new poses.
+
+use super::pipeline::{errors, Pipeline};
+use super::FitArgs;
+use crate::inputs::{load_rig, HandArgs};
+use crate::timing::{median, percentile};
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use handclay_fit::tracking::Fitter;
+use handclay_fit::voxels::CarvedField;
+use handclay_fit::{FitResult, Observation};
+use handclay_geometry::camera::{rig_cameras, Camera};
+use handclay_geometry::hand::random::{Drawn, PoseKind, PoseSampler, Workspace};
+use handclay_geometry::hand::{HandModel, HandPose};
+use handclay_geometry::rng::Rng;
+use handclay_geometry::sim::fully_in_view;
+use serde_json::{json, Value};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// Mean joint error bins of the confidence table (mm): good ≤ 3, wrong > 8.
+pub const GOOD_MM: f64 = 3.0;
+pub const WRONG_MM: f64 = 8.0;
+
+#[derive(Args, Clone)]
+#[command(
+    after_help = "Each pose is drawn from its own stream of the seed (seed, kind, index), so \
+adding poses or kinds never changes the others. A drawn pose whose hand is cut by an image edge in \
+any camera is redrawn (counted as refused).\n\n\
+JSON (--json): {\"seed\", \"count\", \"kinds\", \"rigs\", \"level\", \"start\", \"noise_px\", \
+\"calibration_px\", \"workspace\", \"per_kind\": {kind: {\"n\", \"median_mm\", \"p90_mm\", \"worst_mm\", \
+\"flagged\", \"fit_ms_median\"}}, \"all\": {…}, \"confidence\": {\"good_flagged\", \"good\", \"wrong_flagged\", \
+\"wrong\", …}, \"cases\": [{\"kind\", \"index\", \"rig\", \"mean_joint_error_mm\", \"max_joint_error_mm\", \
+\"state\", \"lost\", \"fingers\", \"fit_ms\", \"refused\", \"truth_dof\", \"fitted_dof\"}]}"
+)]
+pub struct RandomArgs {
+    /// Seed of the draw: report on seeds you did not develop with.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Poses per kind.
+    #[arg(long, default_value_t = 10)]
+    pub count: usize,
+    /// Pose kinds (comma-separated): small, grasp, mixed, extreme, flat.
+    #[arg(long, default_value = "small,grasp,mixed,extreme")]
+    pub kinds: String,
+    /// Rig: a shipped rig name or a rig file (ignored with --random-rigs).
+    #[arg(long, default_value = "thesis4")]
+    pub rig: String,
+    /// Instead of --rig: this many random rigs (cameras on the upper hemisphere), the poses
+    /// dealt out among them in turn.
+    #[arg(long)]
+    pub random_rigs: Option<usize>,
+    /// Cameras per random rig: a number, or a range LO-HI drawn per rig.
+    #[arg(long, default_value = "4-12")]
+    pub cameras: String,
+    /// Start of each fit: `scratch` (nothing known) or `truth` (the error floor of the cost).
+    #[arg(long, default_value = "scratch", value_parser = ["scratch", "truth"])]
+    pub start: String,
+    /// Silhouette noise: passes of one-pixel erosion/dilation in random patches along the
+    /// boundary.
+    #[arg(long, default_value_t = 0)]
+    pub noise_px: u32,
+    /// Calibration error: the cameras carving and fitting use reproject the hand this many
+    /// pixels (RMS) away from the true cameras.
+    #[arg(long, default_value_t = 0.0)]
+    pub calibration_px: f64,
+    /// Workspace: ± translation of the hand's centre from home (mm, per axis).
+    #[arg(long, default_value_t = 60.0)]
+    pub workspace_mm: f64,
+    /// Workspace: ± wrist rotation about the hand's centre (degrees, per axis).
+    #[arg(long, default_value_t = 45.0)]
+    pub workspace_deg: f64,
+    #[command(flatten)]
+    pub fit: FitArgs,
+    #[command(flatten)]
+    pub hand: HandArgs,
+    #[arg(long)]
+    pub json: bool,
+    /// Write the per-case table as CSV here.
+    #[arg(long)]
+    pub csv: Option<PathBuf>,
+    /// Write a picture per case (silhouettes, voxels with fitted and true skeletons) here.
+    #[arg(long)]
+    pub png: Option<PathBuf>,
+}
+
+/// A rig a case runs on.
+pub struct CaseRig {
+    pub name: String,
+    pub cameras: Vec<Camera>,
+}
+
+/// Parses "N" or "LO-HI".
+fn camera_range(s: &str) -> Result<(usize, usize)> {
+    let parse = |t: &str| {
+        t.trim()
+            .parse::<usize>()
+            .with_context(|| format!("--cameras {s}: expected N or LO-HI"))
+    };
+    let (lo, hi) = match s.split_once('-') {
+        Some((a, b)) => (parse(a)?, parse(b)?),
+        None => (parse(s)?, parse(s)?),
+    };
+    if lo < 2 || hi < lo || hi > 40 {
+        bail!("--cameras {s}: expected 2 ≤ LO ≤ HI ≤ 40");
+    }
+    Ok((lo, hi))
+}
+
+/// The rigs of a run: the named one, or `k` random rigs drawn from the seed.
+pub fn rigs(seed: u64, rig: &str, random: Option<usize>, cameras: &str) -> Result<Vec<CaseRig>> {
+    let Some(k) = random else {
+        let (rf, cams) = load_rig(rig)?;
+        return Ok(vec![CaseRig {
+            name: rf.name,
+            cameras: cams,
+        }]);
+    };
+    if k == 0 {
+        bail!("--random-rigs 0: expected at least one rig");
+    }
+    let (lo, hi) = camera_range(cameras)?;
+    (0..k)
+        .map(|i| {
+            let mut rng = Rng::fork(seed ^ 0x5249_4753, i as u64);
+            let n = lo + rng.below(hi - lo + 1);
+            let rf = handclay_geometry::rigs::random_hemisphere(n, 25.0, &mut rng);
+            let cams = rig_cameras(&rf)
+                .map_err(|(c, e)| anyhow::anyhow!("random rig {i}, camera {c}: {e}"))?;
+            Ok(CaseRig {
+                name: format!("random{i}-{n}cam"),
+                cameras: cams,
+            })
+        })
+        .collect()
+}
+
+/// Draws a pose of `kind` from `rng` until the whole hand is in every view of `pipe`'s rig.
+/// Returns the pose and how many draws were refused (collisions and views together).
+pub fn draw_in_view(
+    sampler: &PoseSampler,
+    pipe: &mut Pipeline,
+    kind: PoseKind,
+    rng: &mut Rng,
+) -> Result<(Drawn, usize)> {
+    let mut refused = 0;
+    for _ in 0..200 {
+        let Some(d) = sampler.draw(kind, rng) else {
+            bail!("could not draw a collision-free '{}' pose", kind.name());
+        };
+        refused += d.refused;
+        pipe.sim.render(sampler.model, &d.pose, &mut pipe.masks);
+        if fully_in_view(&pipe.masks, 2) {
+            return Ok((d, refused));
+        }
+        refused += 1;
+    }
+    bail!(
+        "no '{}' pose drawn in 200 tries lies wholly inside every camera: the workspace is too \
+         large for this rig (try --workspace-mm / --workspace-deg)",
+        kind.name()
+    )
+}
+
+/// The state of a fit as the confidence table counts it.
+pub fn state_name(r: &FitResult) -> &'static str {
+    if r.lost.is_some() {
+        "lost"
+    } else {
+        "tracking"
+    }
+}
+
+pub fn flagged(r: &FitResult) -> bool {
+    r.lost.is_some()
+}
+
+fn stats(v: &[f64]) -> (f64, f64, f64) {
+    let mut s = v.to_vec();
+    s.sort_by(|a, b| a.total_cmp(b));
+    (
+        median(&s),
+        percentile(&s, 0.9),
+        s.last().copied().unwrap_or(f64::NAN),
+    )
+}
+
+/// Per-kind summary rows and the confidence table of a set of cases (each a JSON case row).
+pub fn summarise(cases: &[Value]) -> (BTreeMap<String, Value>, Value, Value) {
+    let mut by_kind: BTreeMap<String, Vec<&Value>> = BTreeMap::new();
+    for c in cases {
+        by_kind
+            .entry(c["kind"].as_str().unwrap_or("?").to_string())
+            .or_default()
+            .push(c);
+    }
+    let row = |cs: &[&Value]| {
+        let e: Vec<f64> = cs
+            .iter()
+            .map(|c| c["mean_joint_error_mm"].as_f64().unwrap_or(f64::NAN))
+            .collect();
+        let t: Vec<f64> = cs
+            .iter()
+            .map(|c| c["fit_ms"].as_f64().unwrap_or(f64::NAN))
+            .collect();
+        let (m, p90, worst) = stats(&e);
+        let (tm, tp90, _) = stats(&t);
+        json!({
+            "n": cs.len(),
+            "median_mm": m,
+            "p90_mm": p90,
+            "worst_mm": worst,
+            "flagged": cs.iter().filter(|c| c["flagged"].as_bool() == Some(true)).count(),
+            "fit_ms_median": tm,
+            "fit_ms_p90": tp90,
+        })
+    };
+    let per_kind = by_kind.iter().map(|(k, cs)| (k.clone(), row(cs))).collect();
+    let all: Vec<&Value> = cases.iter().collect();
+    let count = |lo: f64, hi: f64, flag: bool| {
+        cases
+            .iter()
+            .filter(|c| {
+                let e = c["mean_joint_error_mm"].as_f64().unwrap_or(f64::INFINITY);
+                e > lo && e <= hi && (c["flagged"].as_bool() == Some(true)) == flag
+            })
+            .count()
+    };
+    let (gt, gf) = (
+        count(f64::NEG_INFINITY, GOOD_MM, false),
+        count(f64::NEG_INFINITY, GOOD_MM, true),
+    );
+    let (mt, mf) = (
+        count(GOOD_MM, WRONG_MM, false),
+        count(GOOD_MM, WRONG_MM, true),
+    );
+    let (wt, wf) = (
+        count(WRONG_MM, f64::INFINITY, false),
+        count(WRONG_MM, f64::INFINITY, true),
+    );
+    let ratio = |a: usize, b: usize| {
+        if a + b == 0 {
+            Value::Null
+        } else {
+            json!(a as f64 / (a + b) as f64)
+        }
+    };
+    let confidence = json!({
+        "good_mm": GOOD_MM,
+        "wrong_mm": WRONG_MM,
+        "good": gt + gf, "good_flagged": gf,
+        "middle": mt + mf, "middle_flagged": mf,
+        "wrong": wt + wf, "wrong_flagged": wf,
+        "good_flagged_share": ratio(gf, gt),
+        "wrong_flagged_share": ratio(wf, wt),
+    });
+    (per_kind, row(&all), confidence)
+}
+
+pub fn print_summary(per_kind: &BTreeMap<String, Value>, all: &Value, confidence: &Value) {
+    println!(
+        "{:8} {:>4} {:>9} {:>8} {:>9} {:>8} {:>10}",
+        "kind", "n", "median mm", "p90 mm", "worst mm", "flagged", "fit ms p50"
+    );
+    let line = |name: &str, r: &Value| {
+        println!(
+            "{:8} {:>4} {:>9.2} {:>8.2} {:>9.2} {:>8} {:>10.1}",
+            name,
+            r["n"],
+            r["median_mm"].as_f64().unwrap_or(f64::NAN),
+            r["p90_mm"].as_f64().unwrap_or(f64::NAN),
+            r["worst_mm"].as_f64().unwrap_or(f64::NAN),
+            r["flagged"],
+            r["fit_ms_median"].as_f64().unwrap_or(f64::NAN),
+        )
+    };
+    for (k, r) in per_kind {
+        line(k, r);
+    }
+    line("all", all);
+    let c = confidence;
+    let pct = |v: &Value| {
+        v.as_f64()
+            .map(|x| format!("{:.0} %", 100.0 * x))
+            .unwrap_or_else(|| "—".into())
+    };
+    println!(
+        "confidence: within {} mm {} fits, {} flagged ({}); {}–{} mm {} fits, {} flagged; \
+         over {} mm {} fits, {} flagged ({})",
+        c["good_mm"],
+        c["good"],
+        c["good_flagged"],
+        pct(&c["good_flagged_share"]),
+        c["good_mm"],
+        c["wrong_mm"],
+        c["middle"],
+        c["middle_flagged"],
+        c["wrong_mm"],
+        c["wrong"],
+        c["wrong_flagged"],
+        pct(&c["wrong_flagged_share"]),
+    );
+}
+
+fn dof_map(p: &HandPose) -> Value {
+    Value::Object(
+        handclay_config::pose::DOF_NAMES
+            .iter()
+            .zip(p.dof)
+            .map(|(n, v)| (n.to_string(), json!(v)))
+            .collect(),
+    )
+}
+
+/// Sets up a pipeline for `rig` with the run's corruption (noise, calibration error).
+pub fn pipeline_for(
+    model: &HandModel,
+    rig: &CaseRig,
+    level: u8,
+    unknown_outside: bool,
+    noise_px: u32,
+    calibration_px: f64,
+    rng: &mut Rng,
+) -> Result<Pipeline> {
+    let mut pipe = Pipeline::new(model, rig.cameras.clone(), level, unknown_outside)?;
+    if calibration_px > 0.0 {
+        // Reprojection error measured on the open hand's skin at home.
+        let pts = model.pose(&model.flat_pose(), 1).surface;
+        let cams = rig
+            .cameras
+            .iter()
+            .map(|c| c.perturbed(calibration_px, &pts, rng))
+            .collect();
+        pipe.set_fit_cameras(cams)?;
+    }
+    if noise_px > 0 {
+        pipe.noise = Some((noise_px, Rng::new(rng.next_u64())));
+    }
+    Ok(pipe)
+}
+
+pub fn run(a: RandomArgs) -> Result<()> {
+    let model = a.hand.model()?;
+    let kinds = PoseKind::parse_list(&a.kinds).map_err(|e| anyhow::anyhow!("--kinds: {e}"))?;
+    if a.count == 0 {
+        bail!("--count 0: expected at least one pose per kind");
+    }
+    if !(a.workspace_mm >= 0.0 && a.workspace_deg >= 0.0 && a.workspace_deg <= 90.0) {
+        bail!("--workspace-mm must be ≥ 0 and --workspace-deg in 0..=90");
+    }
+    if !(a.calibration_px >= 0.0 && a.calibration_px.is_finite()) {
+        bail!("--calibration-px must be a finite number ≥ 0");
+    }
+    let ws = Workspace {
+        translation_mm: [a.workspace_mm; 3],
+        rotation_deg: [a.workspace_deg; 3],
+    };
+    let sampler = PoseSampler::new(&model, ws);
+    let rigs = rigs(a.seed, &a.rig, a.random_rigs, &a.cameras)?;
+    let opts = a.fit.options()?;
+    let fitter = Fitter::new(&model, opts.clone())?;
+    let mut corrupt = Rng::new(a.seed ^ 0xC0DE);
+    let mut pipes = rigs
+        .iter()
+        .map(|r| {
+            pipeline_for(
+                &model,
+                r,
+                a.fit.level,
+                a.fit.unknown_outside,
+                a.noise_px,
+                a.calibration_px,
+                &mut corrupt,
+            )
+        })
+        .collect::<Result<Vec<_>>>()?;
+    if let Some(d) = &a.png {
+        std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
+    }
+    let mut cases = Vec::new();
+    let mut n = 0usize;
+    for (ki, &kind) in kinds.iter().enumerate() {
+        for i in 0..a.count {
+            let ri = n % rigs.len();
+            n += 1;
+            let pipe = &mut pipes[ri];
+            let mut rng = Rng::fork(a.seed, (kind as u64) << 32 | i as u64);
+            let (drawn, refused) = draw_in_view(&sampler, pipe, kind, &mut rng)?;
+            let truth = drawn.pose;
+            let (_, carve_ms, field_ms) = pipe.observe(&model, &truth)?;
+            let t = Instant::now();
+            let field = CarvedField::new(&pipe.voxels);
+            let sil = handclay_fit::silhouette::Silhouettes::new(&pipe.fit_cameras, &pipe.masks);
+            let obs = Observation {
+                field: &field,
+                silhouettes: Some(&sil),
+            };
+            let r = if a.start == "truth" {
+                fitter.fit(&obs, &truth)?
+            } else {
+                fitter.fit_from_scratch(&obs)?
+            };
+            let fit_ms = t.elapsed().as_secs_f64() * 1e3;
+            let e = errors(&model, &r.pose, &truth);
+            let _ = ki;
+            if let Some(d) = &a.png {
+                super::pictures::case_picture(&model, pipe, &r.pose, &truth)
+                    .write_png(&d.join(format!("{}-{i:03}.png", kind.name())))?;
+            }
+            cases.push(json!({
+                "kind": kind.name(),
+                "index": i,
+                "rig": rigs[ri].name,
+                "cameras": rigs[ri].cameras.len(),
+                "mean_joint_error_mm": e.mean_mm,
+                "max_joint_error_mm": e.max_mm,
+                "max_angle_error_deg": e.max_angle_deg,
+                "state": state_name(&r),
+                "flagged": flagged(&r),
+                "lost": r.lost.as_ref().map(|l| format!("{l:?}")),
+                "fit_ms": fit_ms,
+                "carve_ms": carve_ms,
+                "field_ms": field_ms,
+                "refused": refused,
+                "truth_dof": dof_map(&truth),
+                "fitted_dof": dof_map(&r.pose),
+            }));
+        }
+    }
+    let (per_kind, all, confidence) = summarise(&cases);
+    if let Some(p) = &a.csv {
+        let mut s = String::from(
+            "kind,index,rig,cameras,mean_joint_error_mm,max_joint_error_mm,max_angle_error_deg,state,fit_ms,refused\n",
+        );
+        for c in &cases {
+            s += &format!(
+                "{},{},{},{},{:.3},{:.3},{:.2},{},{:.2},{}\n",
+                c["kind"].as_str().unwrap_or(""),
+                c["index"],
+                c["rig"].as_str().unwrap_or(""),
+                c["cameras"],
+                c["mean_joint_error_mm"].as_f64().unwrap_or(f64::NAN),
+                c["max_joint_error_mm"].as_f64().unwrap_or(f64::NAN),
+                c["max_angle_error_deg"].as_f64().unwrap_or(f64::NAN),
+                c["state"].as_str().unwrap_or(""),
+                c["fit_ms"].as_f64().unwrap_or(f64::NAN),
+                c["refused"],
+            );
+        }
+        std::fs::write(p, s).with_context(|| format!("writing {}", p.display()))?;
+    }
+    let rig_names: Vec<&str> = rigs.iter().map(|r| r.name.as_str()).collect();
+    let doc = json!({
+        "seed": a.seed,
+        "count": a.count,
+        "kinds": kinds.iter().map(|k| k.name()).collect::<Vec<_>>(),
+        "rigs": rig_names,
+        "level": a.fit.level,
+        "method": opts.method.name(),
+        "start": a.start,
+        "noise_px": a.noise_px,
+        "calibration_px": a.calibration_px,
+        "workspace": {"translation_mm": a.workspace_mm, "rotation_deg": a.workspace_deg},
+        "per_kind": per_kind,
+        "all": all,
+        "confidence": confidence,
+        "cases": cases,
+    });
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+        return Ok(());
+    }
+    println!(
+        "eval random: seed {}, {} per kind, {} ({}), level {}, method {}, from {}{}{}; workspace ±{} mm, ±{}°",
+        a.seed,
+        a.count,
+        if rigs.len() == 1 { rig_names[0].to_string() } else { format!("{} random rigs", rigs.len()) },
+        if rigs.len() == 1 { format!("{} cameras", rigs[0].cameras.len()) } else { a.cameras.clone() + " cameras" },
+        a.fit.level,
+        opts.method.name(),
+        if a.start == "truth" { "the true pose (floor)" } else { "scratch" },
+        if a.noise_px > 0 { format!(", silhouette noise {} px", a.noise_px) } else { String::new() },
+        if a.calibration_px > 0.0 { format!(", calibration error {} px", a.calibration_px) } else { String::new() },
+        a.workspace_mm,
+        a.workspace_deg,
+    );
+    print_summary(
+        doc["per_kind"]
+            .as_object()
+            .map(|m| m.iter().map(|(k, v)| (k.clone(), v.clone())).collect())
+            .as_ref()
+            .unwrap_or(&BTreeMap::new()),
+        &doc["all"],
+        &doc["confidence"],
+    );
+    Ok(())
+}
