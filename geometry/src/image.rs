@@ -108,6 +108,17 @@ impl Mask {
         let w = self.width as usize;
         let (mut x0, mut y0, mut x1, mut y1) = (u32::MAX, u32::MAX, 0, 0);
         for (j, row) in self.data.chunks_exact(w.max(1)).enumerate() {
+            // Most rows are background: test them eight bytes at a time.
+            let words = row.chunks_exact(8);
+            let tail = words.remainder();
+            let empty = words
+                .map(|c| u64::from_ne_bytes(c.try_into().expect("8 bytes")))
+                .fold(0u64, |a, v| a | v)
+                == 0
+                && tail.iter().all(|&b| b == 0);
+            if empty {
+                continue;
+            }
             let Some(a) = row.iter().position(|&b| b != 0) else {
                 continue;
             };

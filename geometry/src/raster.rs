@@ -61,14 +61,14 @@ fn clip_near(tri: [[f64; 3]; 3], mut emit: impl FnMut([[f64; 3]; 3])) {
 /// Signed area of a screen triangle: negative when it faces the camera (counter-clockwise seen
 /// from outside appears clockwise with v pointing down).
 #[inline]
-fn signed_area(t: &[[f64; 3]; 3]) -> f64 {
+pub fn signed_area(t: &[[f64; 3]; 3]) -> f64 {
     (t[1][0] - t[0][0]) * (t[2][1] - t[0][1]) - (t[1][1] - t[0][1]) * (t[2][0] - t[0][0])
 }
 
 /// Calls `span(j, i0, i1)` for each row j of pixels whose centres lie in the closed triangle,
 /// i0..=i1 clipped to the image.
 #[inline]
-fn scan_triangle(t: [[f64; 3]; 3], w: u32, h: u32, mut span: impl FnMut(u32, u32, u32)) {
+pub fn scan_triangle(t: [[f64; 3]; 3], w: u32, h: u32, mut span: impl FnMut(u32, u32, u32)) {
     let (a, b, c) = (t[0], t[1], t[2]);
     let area = signed_area(&t);
     if area == 0.0 || !area.is_finite() {

@@ -81,6 +81,20 @@ impl Csr {
         }
     }
 
+    /// The first `k` rows (e.g. a finer level's vertex points, which stand for the coarser
+    /// level's vertices: subdivision orders them first).
+    pub fn first_rows(&self, k: usize) -> Csr {
+        let k = k.min(self.rows);
+        let end = self.row_ptr[k] as usize;
+        Csr {
+            rows: k,
+            cols: self.cols,
+            row_ptr: self.row_ptr[..=k].to_vec(),
+            col: self.col[..end].to_vec(),
+            val: self.val[..end].to_vec(),
+        }
+    }
+
     pub fn apply(&self, x: &[Point]) -> Vec<Point> {
         let mut out = Vec::new();
         self.apply_into(x, &mut out);

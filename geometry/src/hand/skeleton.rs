@@ -290,6 +290,47 @@ impl Skeleton {
     }
 }
 
+impl Skeleton {
+    /// One chain's frames [base, frame 1, …, frame 5] under `wrist` (world): forward
+    /// kinematics of that chain alone, for searches that vary one finger at a time.
+    pub fn chain_frames(&self, wrist: &Frame, chain: usize, dof: &[f64; 31]) -> [Frame; 6] {
+        let c = &self.chains[chain];
+        let mut out = [Frame::IDENTITY; 6];
+        let mut f = wrist.compose(&c.base);
+        out[0] = f;
+        for (k, jt) in c.joints.iter().enumerate() {
+            let theta = jt.sign * dof[jt.dof].to_radians();
+            f = f.compose(&Frame::dh(theta, jt.d, jt.alpha, jt.a));
+            out[k + 1] = f;
+        }
+        out
+    }
+
+    /// The keypoints of a chain (as in `KEYPOINT_NAMES`, from its CM joint to its tip) from its
+    /// frames: 4 for the thumb, 5 for a finger (the rest of the array is unused).
+    pub fn chain_keypoints(chain: usize, frames: &[Frame; 6]) -> ([Point; 5], usize) {
+        let mut out = [Point::zeros(); 5];
+        let idx: &[usize] = if chain == 0 {
+            &THUMB_KEY_FRAMES
+        } else {
+            &FINGER_KEY_FRAMES
+        };
+        for (k, &fi) in idx.iter().enumerate() {
+            out[k] = frames[fi].t;
+        }
+        (out, idx.len())
+    }
+
+    /// Index of a chain's first keypoint in `KEYPOINT_NAMES` (thumb 1, finger f 5 + 5f).
+    pub fn chain_first_keypoint(chain: usize) -> usize {
+        if chain == 0 {
+            1
+        } else {
+            5 + 5 * (chain - 1)
+        }
+    }
+}
+
 impl SkeletonPose {
     /// The rotation axis (world) and a point on it for DH joint `k` (0..5) of chain `c`: joint k
     /// turns about the z axis of frame k (frame 0 = the base).

@@ -17,6 +17,8 @@ pub struct Capsule {
     pub to: usize,
     /// Covers the skin (90th percentile of its points' distance to the axis).
     pub radius: f64,
+    /// The skin's typical distance from the axis (median).
+    pub median: f64,
     /// The core that neighbouring fingers may not enter (25th percentile): skin may touch
     /// and flatten, bone may not pass through bone.
     pub core: f64,
@@ -150,11 +152,11 @@ impl Volume {
                     .collect()
             };
             let d = dist(link);
-            let (radius, core) = if d.is_empty() {
+            let (radius, core, median) = if d.is_empty() {
                 // The thumb's metacarpal carries no skin of its own: its capsule covers the
                 // thenar skin (its distal neighbour's points, measured from this axis), and
                 // its core is its neighbour's core.
-                let next = posed
+                let next: Vec<f64> = posed
                     .surface
                     .iter()
                     .zip(links)
@@ -163,16 +165,22 @@ impl Volume {
                     .collect();
                 (
                     percentile(dist(link + 1), 0.9, 8.0),
-                    percentile(next, 0.25, 6.0),
+                    percentile(next.clone(), 0.25, 6.0),
+                    percentile(next, 0.5, 7.0),
                 )
             } else {
-                (percentile(d.clone(), 0.9, 8.0), percentile(d, 0.25, 6.0))
+                (
+                    percentile(d.clone(), 0.9, 8.0),
+                    percentile(d.clone(), 0.25, 6.0),
+                    percentile(d, 0.5, 7.0),
+                )
             };
             capsules.push(Capsule {
                 link,
                 from,
                 to,
                 radius,
+                median,
                 core,
                 chain: link_chain(link).expect("bones are on chains"),
             });

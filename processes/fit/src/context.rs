@@ -2,11 +2,91 @@
 //! links, per-level weight groupings, and the lattice's edges.
 
 use crate::kinematics::{accumulate_row, movers, LinkGrouping, Mover, Parameters};
+use crate::surface::Surface;
 use crate::VoxelField;
-use handclay_geometry::hand::{HandModel, HandPose, PosedHand, N_DOF, WRIST_DOF};
+use handclay_geometry::hand::volume::Volume;
+use handclay_geometry::hand::{HandModel, HandPose, PosedHand, SkeletonPose, N_DOF, WRIST_DOF};
 use handclay_geometry::sparse::Csr;
 use handclay_geometry::Point;
 use nalgebra::Vector3;
+
+/// A set of skin points as weights over the control points, grouped by link for derivatives.
+#[derive(Clone, Debug)]
+pub struct PointSet {
+    pub matrix: Csr,
+    pub grouping: LinkGrouping,
+}
+
+/// The posed points of a set and their grouped points.
+#[derive(Clone, Debug, Default)]
+pub struct PosedSet {
+    pub points: Vec<Point>,
+    pub q: Vec<Point>,
+}
+
+/// The point sets the silhouette objective uses: points of the renderer's skin (level 2) —
+/// all of them, or only those standing for a coarser level's vertices — and each level's
+/// vertices as they are.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Points {
+    /// Level-2 points standing for the lattice's vertices (on the level-2 skin).
+    Skin0,
+    /// Level-2 points standing for level 1's vertices.
+    Skin1,
+    /// Every level-2 point.
+    Skin2,
+    /// Level 1's own vertices (its polygons lie just outside level 2's).
+    Level1,
+}
+
+impl Points {
+    /// The level whose faces join the set's points into a surface.
+    pub fn topology(self) -> usize {
+        match self {
+            Points::Skin0 => 0,
+            Points::Skin1 | Points::Level1 => 1,
+            Points::Skin2 => 2,
+        }
+    }
+}
+
+impl<'m> FitContext<'m> {
+    /// The point set `which`.
+    pub fn points(&self, which: Points) -> &PointSet {
+        &self.point_sets[which as usize]
+    }
+
+    /// Poses set `which` from the control points in `s` (after `pose`).
+    pub fn pose_set(&self, which: Points, control: &[Point], out: &mut PosedSet) {
+        let set = self.points(which);
+        set.matrix.apply_into(control, &mut out.points);
+        set.grouping.pairs.apply_into(control, &mut out.q);
+    }
+
+    /// Adds g · ∂p/∂columns of point i of set `which` (posed in `ps`) to `row`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn set_row(
+        &self,
+        which: Points,
+        sk: &SkeletonPose,
+        ps: &PosedSet,
+        i: usize,
+        g: &Vector3<f64>,
+        row: &mut [f64],
+    ) {
+        accumulate_row(
+            &self.params,
+            &self.movers,
+            sk,
+            &self.points(which).grouping,
+            &ps.q,
+            i,
+            &ps.points[i],
+            g,
+            row,
+        );
+    }
+}
 
 pub struct FitContext<'m> {
     pub model: &'m HandModel,
@@ -20,7 +100,11 @@ pub struct FitContext<'m> {
     /// For each fitted joint column, the links it moves (for convergence ratios).
     pub column_links: Vec<Vec<usize>>,
     /// The hand's volume as capsules and a palm box, for the coverage term.
-    pub volume: crate::coverage::Volume,
+    pub volume: Volume,
+    /// Per level, the skin as triangles with their edges (for silhouette tests).
+    pub surfaces: Vec<Surface>,
+    /// The sets of `Points`, in its order.
+    pub point_sets: Vec<PointSet>,
 }
 
 /// Scratch of one evaluation.
@@ -31,6 +115,9 @@ pub struct Scratch {
     pub mid: Vec<Point>,
     /// Per coverage sample, the primitive that explained it last time (checked first).
     pub explained_by: Vec<u8>,
+    /// The silhouette objective's point sets, posed.
+    pub inside: PosedSet,
+    pub cover: PosedSet,
 }
 
 impl<'m> FitContext<'m> {
@@ -78,7 +165,27 @@ impl<'m> FitContext<'m> {
             midpoints,
             midpoint_grouping,
             column_links,
-            volume: crate::coverage::Volume::new(model),
+            volume: Volume::new(model),
+            surfaces: (0..model.subdivisions.len())
+                .map(|l| Surface::new(model, l))
+                .collect(),
+            point_sets: {
+                let l2 = &model.subdivisions[2].matrix;
+                let n0 = model.subdivisions[0].n_points();
+                let n1 = model.subdivisions[1].n_points();
+                [
+                    l2.first_rows(n0),
+                    l2.first_rows(n1),
+                    l2.clone(),
+                    model.subdivisions[1].matrix.clone(),
+                ]
+                .into_iter()
+                .map(|m| PointSet {
+                    grouping: LinkGrouping::from_matrix(model, &m),
+                    matrix: m,
+                })
+                .collect()
+            },
         }
     }
 
@@ -89,7 +196,17 @@ impl<'m> FitContext<'m> {
             q_mid: Vec::new(),
             mid: Vec::new(),
             explained_by: Vec::new(),
+            inside: PosedSet::default(),
+            cover: PosedSet::default(),
         }
+    }
+
+    /// Poses the skeleton and the control points only (the point sets are posed from them).
+    pub fn pose_control(&self, pose: &HandPose, s: &mut Scratch) {
+        s.posed.skeleton = self.model.skeleton.pose(&pose.dof);
+        self.model
+            .lattice
+            .pose_into(&s.posed.skeleton, &mut s.posed.control);
     }
 
     /// Poses the hand and the grouped points needed for derivatives.

@@ -6,9 +6,12 @@
 //!   perpendicular to their link, summed into torques; each joint turns by Δα = 4° → 2° → 1°,
 //!   stopping at its range limit or when its torque direction oscillates; coarse-to-fine with
 //!   lattice edge midpoints inside the inner model pushed outwards first.
-//! - `Lm` (default): the same two conditions as least-squares residuals (distance of surface points
-//!   outside the outer model, depth of lattice edge midpoints inside the inner model) minimised by
-//!   Levenberg–Marquardt with exact kinematic derivatives and the distance field's directions.
+//! - `LmVoxels` (the previous default): the same two conditions as least-squares residuals
+//!   (distance of surface points outside the outer model, depth of lattice edge midpoints inside
+//!   the inner model) plus voxel coverage, minimised by Levenberg–Marquardt with exact kinematic
+//!   derivatives and the distance field's directions.
+//! - `Lm` (default): silhouette consistency in 2-D in every view, no fingers through each other,
+//!   by the same Levenberg–Marquardt; the voxel model only says where to look.
 //!
 //! The voxel model comes in through [`VoxelField`], so this crate needs no carving code and tests
 //! can drive it with an exact field.
@@ -16,14 +19,22 @@
 // Residual and column loops index several parallel arrays at once; written out on purpose.
 #![allow(clippy::needless_range_loop)]
 
+pub mod collision;
+pub mod consistency;
 pub mod context;
 pub mod coverage;
+pub mod fingers;
 pub mod init;
 pub mod kinematics;
-pub mod lm;
+pub mod prior;
+pub mod search;
 pub mod silhouette;
+pub mod silhouette_cost;
+pub mod solver;
+pub mod surface;
 pub mod thesis;
 pub mod tracking;
+pub mod voxel_cost;
 pub mod voxels;
 
 use handclay_geometry::hand::HandPose;
@@ -59,10 +70,12 @@ pub enum Method {
     Thesis,
     /// The thesis's method, fine stage only (§3.4, before §4.4).
     ThesisFine,
-    /// Levenberg–Marquardt, coarse and fine residuals together.
+    /// Levenberg–Marquardt on silhouette consistency in every view (the default).
     Lm,
-    /// Levenberg–Marquardt, fine residuals only.
-    LmFine,
+    /// Levenberg–Marquardt on the voxel model, coarse and fine residuals together.
+    LmVoxels,
+    /// Levenberg–Marquardt on the voxel model, fine residuals only.
+    LmVoxelsFine,
 }
 
 impl Method {
@@ -71,23 +84,33 @@ impl Method {
             Method::Thesis => "thesis",
             Method::ThesisFine => "thesis-fine",
             Method::Lm => "lm",
-            Method::LmFine => "lm-fine",
+            Method::LmVoxels => "lm-voxels",
+            Method::LmVoxelsFine => "lm-voxels-fine",
         }
     }
 
+    pub const ALL: [Method; 5] = [
+        Method::Thesis,
+        Method::ThesisFine,
+        Method::Lm,
+        Method::LmVoxels,
+        Method::LmVoxelsFine,
+    ];
+
     pub fn parse(s: &str) -> Option<Self> {
-        [
-            Method::Thesis,
-            Method::ThesisFine,
-            Method::Lm,
-            Method::LmFine,
-        ]
-        .into_iter()
-        .find(|m| m.name() == s || (s == "coarse-fine" && *m == Method::Lm))
+        Self::ALL
+            .into_iter()
+            .find(|m| m.name() == s || (s == "coarse-fine" && *m == Method::LmVoxels))
     }
 
+    /// Whether the voxel methods run the thesis's coarse stage (lattice midpoints).
     pub fn coarse(&self) -> bool {
-        matches!(self, Method::Thesis | Method::Lm)
+        matches!(self, Method::Thesis | Method::LmVoxels)
+    }
+
+    /// Whether the method fits the voxel model (rather than the silhouettes).
+    pub fn voxels(&self) -> bool {
+        !matches!(self, Method::Lm)
     }
 }
 
@@ -103,13 +126,10 @@ pub struct FitOptions {
     pub max_iterations: usize,
     /// Subdivision level of the fine stage's surface points.
     pub fine_level: usize,
-    /// LM only: also pull the model towards inner-model samples it leaves unexplained.
+    /// lm-voxels only: also pull the model towards inner-model samples it leaves unexplained.
     pub coverage: bool,
-    /// LM only: also pull the model towards silhouette pixels it leaves unexplained (needs the
-    /// silhouettes in the observation).
-    pub silhouette: bool,
-    /// LM only: restart each finger bent further after the first fit and keep the best (for
-    /// initialisation far from the answer; tracking leaves it off).
+    /// lm-voxels only: restart each finger bent further after the first fit and keep the best
+    /// (for initialisation far from the answer; tracking leaves it off).
     pub multistart: bool,
 }
 
@@ -122,7 +142,6 @@ impl Default for FitOptions {
             max_iterations: 60,
             fine_level: 1,
             coverage: true,
-            silhouette: false,
             multistart: false,
         }
     }
@@ -150,8 +169,8 @@ pub struct FitResult {
     /// The LM objective at the result (½ Σ r², mm²); for the thesis's method, the same objective
     /// evaluated at its result, so methods can be compared.
     pub cost: f64,
-    /// The objective's parts (`lm::TERMS`).
-    pub terms: [f64; 5],
+    /// The objective's parts by name.
+    pub terms: Vec<(&'static str, f64)>,
     pub iterations: usize,
     /// Per DOF (DOF_NAMES order): percentage of the surface points of the links it moves that lie
     /// inside the outer model (the thesis's convergence ratio); wrist DOF cover the whole hand.

@@ -1,178 +1,614 @@
-//! The silhouette term: silhouette pixels the model leaves unexplained pull the model.
+//! The observed silhouettes, prepared for fitting: per view the silhouette's pixels over its
+//! bounding box (plus a margin), its outline pixels, and a bucket grid over them that answers
+//! "how far is this image point outside the silhouette, and which way is back".
 //!
 //! Unlike the voxel model, a silhouette has no phantom volume (§5.3): every pixel in it is some
-//! part of the hand. So the model's projection must cover every silhouette pixel. The model's
-//! projection is approximated by its bones' capsules (coverage.rs), projected; pixels are
-//! sampled on a grid, and each one outside every projected capsule pulls the nearest capsule's
-//! axis point towards its ray. Residuals are converted to mm at the capsule's depth so they
-//! weigh like the voxel terms.
+//! part of the hand, and every part of the hand projects into it. The fit's cost asks exactly
+//! that of the model in 2-D, so its minimum is the true pose however fat the visual hull is.
+//!
+//! A point in an outside pixel is as far out as its distance to the nearest outline pixel's
+//! centre less half a pixel (the outline runs between inside and outside centres); near
+//! points get that exactly from the buckets around them, far ones (beyond `NEAR_RINGS` buckets)
+//! from a distance transform of the bucket grid. Outside an image nothing is known (the hand
+//! may leave a view). All of it costs a scan of the ROI per frame, not a full distance map.
 
-use crate::context::FitContext;
-use crate::kinematics::rigid_point_row;
 use handclay_geometry::camera::Camera;
-use handclay_geometry::hand::SkeletonPose;
 use handclay_geometry::image::Mask;
-use handclay_geometry::Point;
-use nalgebra::{Matrix3x4, Vector2, Vector3};
+use nalgebra::{Matrix3x4, Vector2};
 
-/// Grid step (pixels) of the samples.
-pub const SAMPLE_STEP: u32 = 5;
+/// Spacing (pixels) of the grid of silhouette samples a search counts as explained or not.
+pub const GRID_STEP: i32 = 4;
+/// Pixels of margin around the silhouette's box.
+pub const MARGIN_PX: i32 = 24;
+/// Side of a bucket of outline pixels (pixels).
+pub const BUCKET_PX: i32 = 8;
+/// Rings of buckets searched for the exact nearest outline pixel.
+pub const NEAR_RINGS: i32 = 3;
+/// Spacing (pixels) of the outline samples: every outline pixel, one per 2×2 block, one per
+/// 4×4 block.
+pub const OUTLINE_STEPS: [u32; 3] = [1, 2, 4];
 
-pub struct View {
-    pub p: Matrix3x4<f64>,
-    /// Focal length in pixels (mean of fx, fy), for pixel ↔ mm at a depth.
-    pub focal: f64,
-    pub samples: Vec<Vector2<f64>>,
+/// A rectangle of pixels: x0..x0+w, y0..y0+h.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Roi {
+    pub x0: i32,
+    pub y0: i32,
+    pub w: i32,
+    pub h: i32,
 }
 
+/// One camera's silhouette as the fit reads it.
+#[derive(Clone, Debug)]
+pub struct View {
+    /// Projection scaled so that its third row gives depth in mm (`Camera::depth_p`).
+    pub p: Matrix3x4<f64>,
+    /// Focal length in pixels (mean of fx and fy): mm per pixel at depth z is z / focal.
+    pub focal: f64,
+    pub width: u32,
+    pub height: u32,
+    /// The silhouette's box plus the margin, clipped to the image (empty: nothing seen).
+    pub roi: Roi,
+    /// Silhouette pixels in the ROI (1 inside).
+    pub inside: Vec<u8>,
+    /// Inside pixels in the whole image.
+    pub area: usize,
+    /// Centres of the outline's pixels (inside, with a 4-neighbour outside in the image),
+    /// at each spacing of `OUTLINE_STEPS` (image coordinates).
+    pub outline: [Vec<Vector2<f64>>; 3],
+    /// Silhouette pixel centres on a grid of `GRID_STEP` (image coordinates).
+    pub grid: Vec<Vector2<f64>>,
+    /// The grid as an image of `grid_w × grid_h` cells over the ROI: the sample's index, or
+    /// u32::MAX where the cell's pixel is not in the silhouette.
+    pub grid_w: i32,
+    pub grid_h: i32,
+    pub grid_index: Vec<u32>,
+    /// Per grid cell, the distance (pixels) from its centre to the nearest cell in the
+    /// silhouette: a coarse distance map for searches.
+    grid_far: Vec<f32>,
+    /// Buckets of `BUCKET_PX` over the ROI: outline pixels (indices into `outline[0]`) in CSR.
+    nbx: i32,
+    nby: i32,
+    bucket_start: Vec<u32>,
+    bucket_items: Vec<u32>,
+    /// Per bucket, the distance (pixels) from its centre to the nearest bucket holding outline.
+    bucket_far: Vec<f32>,
+}
+
+#[derive(Clone, Debug, Default)]
 pub struct Silhouettes {
     pub views: Vec<View>,
 }
 
-impl Silhouettes {
-    /// Samples every `SAMPLE_STEP`-th pixel centre inside each silhouette.
-    pub fn new(cameras: &[Camera], masks: &[Mask]) -> Self {
-        let views = cameras
+/// Squared Euclidean distance from every pixel to the nearest pixel where `mask[i] == want`
+/// (f32::INFINITY when there is none): exact, in two separable passes (Felzenszwalb and
+/// Huttenlocher 2012).
+pub fn squared_distance(mask: &[u8], w: usize, h: usize, want: u8) -> Vec<f32> {
+    const INF: f32 = 1e20;
+    let mut g = vec![INF; w * h];
+    // Columns: 1-D distance to the nearest wanted pixel, two sweeps.
+    for x in 0..w {
+        let mut d = INF;
+        for y in 0..h {
+            let i = y * w + x;
+            d = if mask[i] == want { 0.0 } else { d + 1.0 };
+            g[i] = d;
+        }
+        let mut d = INF;
+        for y in (0..h).rev() {
+            let i = y * w + x;
+            d = if mask[i] == want { 0.0 } else { d + 1.0 };
+            if d < g[i] {
+                g[i] = d;
+            }
+        }
+    }
+    // Rows: lower envelope of parabolas (x − q)² + g(q)².
+    let mut out = vec![0f32; w * h];
+    let mut v = vec![0usize; w];
+    let mut z = vec![0f32; w + 1];
+    let mut f = vec![0f32; w];
+    for y in 0..h {
+        let row = &g[y * w..(y + 1) * w];
+        for x in 0..w {
+            let gx = row[x];
+            f[x] = if gx >= INF { INF } else { gx * gx };
+        }
+        let mut k = 0usize;
+        v[0] = 0;
+        z[0] = f32::NEG_INFINITY;
+        z[1] = f32::INFINITY;
+        for q in 1..w {
+            if f[q] >= INF {
+                continue;
+            }
+            loop {
+                let p = v[k];
+                let s = if f[p] >= INF {
+                    f32::NEG_INFINITY
+                } else {
+                    ((f[q] + (q * q) as f32) - (f[p] + (p * p) as f32)) / (2.0 * (q - p) as f32)
+                };
+                if s <= z[k] && k > 0 {
+                    k -= 1;
+                    continue;
+                }
+                if s <= z[k] {
+                    // k == 0 and the first parabola is dominated everywhere.
+                    v[0] = q;
+                    z[0] = f32::NEG_INFINITY;
+                    z[1] = f32::INFINITY;
+                } else {
+                    k += 1;
+                    v[k] = q;
+                    z[k] = s;
+                    z[k + 1] = f32::INFINITY;
+                }
+                break;
+            }
+        }
+        let mut k = 0usize;
+        for x in 0..w {
+            while z[k + 1] < x as f32 {
+                k += 1;
+            }
+            let p = v[k];
+            let d = x as f32 - p as f32;
+            out[y * w + x] = if f[p] >= INF {
+                f32::INFINITY
+            } else {
+                d * d + f[p]
+            };
+        }
+    }
+    out
+}
+
+impl View {
+    pub fn new(cam: &Camera, mask: &Mask) -> Self {
+        let p = cam.depth_p();
+        let focal = cam
+            .decompose()
+            .map(|d| 0.5 * (d.k[(0, 0)] + d.k[(1, 1)]))
+            .unwrap_or(500.0);
+        let (w, h) = (mask.width as i32, mask.height as i32);
+        let bounds = mask.bounds();
+        let roi = match bounds {
+            Some((x0, y0, x1, y1)) => {
+                let (a, b) = (
+                    (x0 as i32 - MARGIN_PX).max(0),
+                    (y0 as i32 - MARGIN_PX).max(0),
+                );
+                let (c, d) = (
+                    (x1 as i32 + 1 + MARGIN_PX).min(w),
+                    (y1 as i32 + 1 + MARGIN_PX).min(h),
+                );
+                Roi {
+                    x0: a,
+                    y0: b,
+                    w: c - a,
+                    h: d - b,
+                }
+            }
+            None => Roi::default(),
+        };
+        let (rw, rh) = (roi.w as usize, roi.h as usize);
+        let mut inside = vec![0u8; rw * rh];
+        let mut area = 0usize;
+        for y in 0..rh {
+            let src = ((roi.y0 as usize + y) * mask.width as usize) + roi.x0 as usize;
+            for x in 0..rw {
+                let v = (mask.data[src + x] != 0) as u8;
+                inside[y * rw + x] = v;
+                area += v as usize;
+            }
+        }
+        // Outline pixels: inside, with a 4-neighbour outside. Neighbours beyond the ROI count
+        // as inside: at an image edge nothing is known there, and elsewhere the ROI's margin
+        // is background anyway.
+        let mut outline = [Vec::new(), Vec::new(), Vec::new()];
+        let mut taken: [Vec<bool>; 2] = [Vec::new(), Vec::new()];
+        let blocks: Vec<(i32, i32)> = OUTLINE_STEPS[1..]
             .iter()
-            .zip(masks)
-            .map(|(cam, m)| {
-                let s = cam.depth_sign();
-                let focal = cam
-                    .decompose()
-                    .map(|d| 0.5 * (d.k[(0, 0)] + d.k[(1, 1)]))
-                    .unwrap_or(500.0);
-                let mut samples = Vec::new();
-                let off = SAMPLE_STEP / 2;
-                for y in (off..m.height).step_by(SAMPLE_STEP as usize) {
-                    for x in (off..m.width).step_by(SAMPLE_STEP as usize) {
-                        if m.get(x, y) {
-                            samples.push(Vector2::new(x as f64 + 0.5, y as f64 + 0.5));
+            .map(|&s| {
+                let s = s as i32;
+                let bw = (roi.w + s - 1) / s;
+                (s, bw)
+            })
+            .collect();
+        for (k, &(s, bw)) in blocks.iter().enumerate() {
+            taken[k] = vec![false; (bw * ((roi.h + s - 1) / s)).max(0) as usize];
+        }
+        for y in 0..rh {
+            let row = &inside[y * rw..(y + 1) * rw];
+            let up = (y > 0).then(|| &inside[(y - 1) * rw..y * rw]);
+            let down = (y + 1 < rh).then(|| &inside[(y + 1) * rw..(y + 2) * rw]);
+            for x in 0..rw {
+                if row[x] == 0 {
+                    continue;
+                }
+                let out = (x > 0 && row[x - 1] == 0)
+                    || (x + 1 < rw && row[x + 1] == 0)
+                    || up.is_some_and(|u| u[x] == 0)
+                    || down.is_some_and(|d| d[x] == 0);
+                if !out {
+                    continue;
+                }
+                let (ix, iy) = (x as i32 + roi.x0, y as i32 + roi.y0);
+                let c = Vector2::new(ix as f64 + 0.5, iy as f64 + 0.5);
+                outline[0].push(c);
+                for (k, &(s, bw)) in blocks.iter().enumerate() {
+                    let b = ((y as i32 / s) * bw + x as i32 / s) as usize;
+                    if !taken[k][b] {
+                        taken[k][b] = true;
+                        outline[k + 1].push(c);
+                    }
+                }
+            }
+        }
+        let mut grid = Vec::new();
+        let off = GRID_STEP / 2;
+        let grid_w = ((roi.w - off).max(0) + GRID_STEP - 1) / GRID_STEP;
+        let grid_h = ((roi.h - off).max(0) + GRID_STEP - 1) / GRID_STEP;
+        let mut grid_index = vec![u32::MAX; (grid_w * grid_h).max(0) as usize];
+        for gy in 0..grid_h {
+            for gx in 0..grid_w {
+                let (x, y) = (off + gx * GRID_STEP, off + gy * GRID_STEP);
+                if inside[(y * roi.w + x) as usize] != 0 {
+                    grid_index[(gy * grid_w + gx) as usize] = grid.len() as u32;
+                    grid.push(Vector2::new(
+                        (x + roi.x0) as f64 + 0.5,
+                        (y + roi.y0) as f64 + 0.5,
+                    ));
+                }
+            }
+        }
+        let occupied: Vec<u8> = grid_index.iter().map(|&k| (k != u32::MAX) as u8).collect();
+        let grid_far =
+            squared_distance(&occupied, grid_w.max(0) as usize, grid_h.max(0) as usize, 1)
+                .into_iter()
+                .map(|d| d.min(1e12).sqrt() * GRID_STEP as f32)
+                .collect();
+        // Outline pixels by bucket.
+        let (nbx, nby) = (
+            (roi.w + BUCKET_PX - 1) / BUCKET_PX,
+            (roi.h + BUCKET_PX - 1) / BUCKET_PX,
+        );
+        let nb = (nbx * nby).max(0) as usize;
+        let bucket = |c: &Vector2<f64>| {
+            let bx = (c.x as i32 - roi.x0) / BUCKET_PX;
+            let by = (c.y as i32 - roi.y0) / BUCKET_PX;
+            (by * nbx + bx) as usize
+        };
+        let mut counts = vec![0u32; nb + 1];
+        for c in &outline[0] {
+            counts[bucket(c) + 1] += 1;
+        }
+        let mut bucket_start = Vec::with_capacity(nb + 1);
+        let mut acc = 0;
+        for c in &counts {
+            acc += c;
+            bucket_start.push(acc);
+        }
+        let mut fill = bucket_start.clone();
+        let mut bucket_items = vec![0u32; acc as usize];
+        for (i, c) in outline[0].iter().enumerate() {
+            let b = bucket(c);
+            bucket_items[fill[b] as usize] = i as u32;
+            fill[b] += 1;
+        }
+        let occupied: Vec<u8> = (0..nb)
+            .map(|b| (bucket_start[b + 1] > bucket_start[b]) as u8)
+            .collect();
+        let bucket_far = squared_distance(&occupied, nbx.max(0) as usize, nby.max(0) as usize, 1)
+            .into_iter()
+            .map(|d| d.sqrt() * BUCKET_PX as f32)
+            .collect();
+        View {
+            p,
+            focal,
+            width: mask.width,
+            height: mask.height,
+            roi,
+            inside,
+            area,
+            outline,
+            grid,
+            grid_w,
+            grid_h,
+            grid_index,
+            grid_far,
+            nbx,
+            nby,
+            bucket_start,
+            bucket_items,
+            bucket_far,
+        }
+    }
+
+    /// The nearest outline pixel centre to `p` within `NEAR_RINGS` rings of buckets around
+    /// bucket (bx, by): (distance, centre).
+    fn nearest_outline(&self, p: &Vector2<f64>, bx: i32, by: i32) -> Option<(f64, Vector2<f64>)> {
+        let mut best: Option<(f64, Vector2<f64>)> = None;
+        for r in 0..=NEAR_RINGS {
+            if let Some((d, _)) = best {
+                if d <= ((r - 1).max(0) * BUCKET_PX) as f64 {
+                    break;
+                }
+            }
+            for y in by - r..=by + r {
+                if y < 0 || y >= self.nby {
+                    continue;
+                }
+                let full = y == by - r || y == by + r;
+                let mut x = bx - r;
+                while x <= bx + r {
+                    if x >= 0 && x < self.nbx {
+                        let b = (y * self.nbx + x) as usize;
+                        let items = &self.bucket_items
+                            [self.bucket_start[b] as usize..self.bucket_start[b + 1] as usize];
+                        for &i in items {
+                            let c = self.outline[0][i as usize];
+                            let d = (p - c).norm_squared();
+                            if best.is_none_or(|(bd, _)| d < bd * bd) {
+                                best = Some((d.sqrt(), c));
+                            }
+                        }
+                    }
+                    x += if full || r == 0 { 1 } else { 2 * r };
+                }
+            }
+        }
+        best
+    }
+
+    /// Whether bucket (bx, by) of the ROI (side `BUCKET_PX`, from the ROI's corner) holds
+    /// outline pixels.
+    #[inline]
+    pub fn bucket_has_outline(&self, bx: i32, by: i32) -> bool {
+        if bx < 0 || by < 0 || bx >= self.nbx || by >= self.nby {
+            return false;
+        }
+        let b = (by * self.nbx + bx) as usize;
+        self.bucket_start[b + 1] > self.bucket_start[b]
+    }
+
+    /// A coarse version of [`View::distance`] for searches: 0 in the silhouette, else the
+    /// grid's distance map (within a grid step or two); None outside the image.
+    #[inline]
+    pub fn rough_distance(&self, u: f64, v: f64) -> Option<f64> {
+        if !self.in_image(u, v) {
+            return None;
+        }
+        if self.grid_w < 1 || self.grid_h < 1 || self.grid.is_empty() {
+            return self.distance(u, v).map(|d| d.0);
+        }
+        if self.inside_px(u as i32, v as i32) {
+            return Some(0.0);
+        }
+        let off = (GRID_STEP / 2) as f64 + 0.5;
+        let s = GRID_STEP as f64;
+        let fx = (u - self.roi.x0 as f64 - off) / s;
+        let fy = (v - self.roi.y0 as f64 - off) / s;
+        let cx = fx.clamp(0.0, (self.grid_w - 1) as f64);
+        let cy = fy.clamp(0.0, (self.grid_h - 1) as f64);
+        let (ix, iy) = (cx as i32, cy as i32);
+        let (jx, jy) = ((ix + 1).min(self.grid_w - 1), (iy + 1).min(self.grid_h - 1));
+        let (tx, ty) = (cx - ix as f64, cy - iy as f64);
+        let at = |i: i32, j: i32| self.grid_far[(j * self.grid_w + i) as usize] as f64;
+        let val = (at(ix, iy) * (1.0 - tx) + at(jx, iy) * tx) * (1.0 - ty)
+            + (at(ix, jy) * (1.0 - tx) + at(jx, jy) * tx) * ty;
+        let beyond = ((fx - cx).powi(2) + (fy - cy).powi(2)).sqrt() * s;
+        Some(val + beyond)
+    }
+
+    /// The grid cells (gx0..=gx1, gy0..=gy1) whose samples may lie in the image box
+    /// [x0, x1] × [y0, y1]; None when it misses the grid.
+    pub fn grid_cells(&self, x0: f64, y0: f64, x1: f64, y1: f64) -> Option<(i32, i32, i32, i32)> {
+        let off = (GRID_STEP / 2) as f64 + 0.5;
+        let s = GRID_STEP as f64;
+        let c = |v: f64, o: i32| (v - o as f64 - off) / s;
+        let gx0 = (c(x0, self.roi.x0).ceil() as i32).max(0);
+        let gy0 = (c(y0, self.roi.y0).ceil() as i32).max(0);
+        let gx1 = (c(x1, self.roi.x0).floor() as i32).min(self.grid_w - 1);
+        let gy1 = (c(y1, self.roi.y0).floor() as i32).min(self.grid_h - 1);
+        (gx0 <= gx1 && gy0 <= gy1).then_some((gx0, gx1, gy0, gy1))
+    }
+
+    /// Is (u, v) inside the image?
+    #[inline]
+    pub fn in_image(&self, u: f64, v: f64) -> bool {
+        u >= 0.0 && v >= 0.0 && u < self.width as f64 && v < self.height as f64
+    }
+
+    /// How far image point (u, v) lies outside the silhouette (pixels, 0 inside) and the unit
+    /// direction in which that distance grows; None outside the image, where nothing is known.
+    #[inline]
+    pub fn distance(&self, u: f64, v: f64) -> Option<(f64, Vector2<f64>)> {
+        if !self.in_image(u, v) {
+            return None;
+        }
+        let r = &self.roi;
+        if r.w < 1 || r.h < 1 || self.outline[0].is_empty() {
+            // Nothing seen in this view: every point of the hand in its image is wrong; the
+            // way out is the nearest image edge.
+            let d = [u, v, self.width as f64 - u, self.height as f64 - v];
+            let (k, m) = d
+                .iter()
+                .enumerate()
+                .fold((0, f64::MAX), |b, (k, &x)| if x < b.1 { (k, x) } else { b });
+            let g = [
+                Vector2::new(-1.0, 0.0),
+                Vector2::new(0.0, -1.0),
+                Vector2::new(1.0, 0.0),
+                Vector2::new(0.0, 1.0),
+            ][k];
+            return Some((m + MARGIN_PX as f64, -g));
+        }
+        // In the image, so non-negative: truncation is the floor.
+        let (x, y) = (u as i32, v as i32);
+        if self.inside_px(x, y) {
+            return Some((0.0, Vector2::zeros()));
+        }
+        let p = Vector2::new(u, v);
+        // The ROI point nearest p, and the way out to p beyond the ROI.
+        let cx = u.clamp(r.x0 as f64, (r.x0 + r.w) as f64 - 1e-6);
+        let cy = v.clamp(r.y0 as f64, (r.y0 + r.h) as f64 - 1e-6);
+        let bx = ((cx as i32 - r.x0) / BUCKET_PX).min(self.nbx - 1);
+        let by = ((cy as i32 - r.y0) / BUCKET_PX).min(self.nby - 1);
+        if cx == u && cy == v {
+            if let Some((d, c)) = self.nearest_outline(&p, bx, by) {
+                let g = if d > 1e-9 {
+                    (p - c) / d
+                } else {
+                    Vector2::zeros()
+                };
+                return Some(((d - 0.5).max(0.0), g));
+            }
+        }
+        // Far: the bucket distance transform, bilinear between bucket centres.
+        let fx = ((cx - r.x0 as f64) / BUCKET_PX as f64 - 0.5).clamp(0.0, (self.nbx - 1) as f64);
+        let fy = ((cy - r.y0 as f64) / BUCKET_PX as f64 - 0.5).clamp(0.0, (self.nby - 1) as f64);
+        let (ix, iy) = (fx.floor() as i32, fy.floor() as i32);
+        let (jx, jy) = ((ix + 1).min(self.nbx - 1), (iy + 1).min(self.nby - 1));
+        let (tx, ty) = (fx - ix as f64, fy - iy as f64);
+        let at = |i: i32, j: i32| self.bucket_far[(j * self.nbx + i) as usize] as f64;
+        let (a, b, c, d) = (at(ix, iy), at(jx, iy), at(ix, jy), at(jx, jy));
+        let val = (a * (1.0 - tx) + b * tx) * (1.0 - ty) + (c * (1.0 - tx) + d * tx) * ty;
+        let mut g = Vector2::new(
+            (b - a) * (1.0 - ty) + (d - c) * ty,
+            (c - a) * (1.0 - tx) + (d - b) * tx,
+        );
+        let out = Vector2::new(u - cx, v - cy);
+        let n = out.norm();
+        if n > 0.0 {
+            g += out / n * BUCKET_PX as f64;
+        }
+        let gn = g.norm();
+        let g = if gn > 1e-12 { g / gn } else { Vector2::zeros() };
+        Some((val + n, g))
+    }
+
+    /// Is image pixel (x, y) in the silhouette?
+    #[inline]
+    pub fn inside_px(&self, x: i32, y: i32) -> bool {
+        let r = &self.roi;
+        let (i, j) = (x - r.x0, y - r.y0);
+        i >= 0 && j >= 0 && i < r.w && j < r.h && self.inside[(j * r.w + i) as usize] != 0
+    }
+}
+
+impl Silhouettes {
+    /// Prepares every view. `cameras` and `masks` pair up in order.
+    pub fn new(cameras: &[Camera], masks: &[Mask]) -> Self {
+        Silhouettes {
+            views: cameras
+                .iter()
+                .zip(masks)
+                .map(|(c, m)| View::new(c, m))
+                .collect(),
+        }
+    }
+
+    /// True when no view sees anything.
+    pub fn is_empty(&self) -> bool {
+        self.views.iter().all(|v| v.area == 0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn squared_distance_is_exact() {
+        let mut rng = handclay_geometry::rng::Rng::new(3);
+        for (w, h) in [(1, 1), (7, 1), (1, 9), (23, 17), (40, 31)] {
+            for density in [0.01, 0.1, 0.5, 0.95] {
+                let m: Vec<u8> = (0..w * h).map(|_| rng.chance(density) as u8).collect();
+                for want in [0u8, 1] {
+                    let d = squared_distance(&m, w, h, want);
+                    for y in 0..h {
+                        for x in 0..w {
+                            let mut best = f32::INFINITY;
+                            for yy in 0..h {
+                                for xx in 0..w {
+                                    if m[yy * w + xx] == want {
+                                        let dx = x as f32 - xx as f32;
+                                        let dy = y as f32 - yy as f32;
+                                        best = best.min(dx * dx + dy * dy);
+                                    }
+                                }
+                            }
+                            let got = d[y * w + x];
+                            assert!(
+                                (got - best).abs() < 1e-3
+                                    || (got.is_infinite() && best.is_infinite()),
+                                "{w}x{h} at ({x},{y}): {got} vs {best}"
+                            );
                         }
                     }
                 }
-                View {
-                    p: cam.p * s,
-                    focal,
-                    samples,
-                }
-            })
-            .collect();
-        Silhouettes { views }
-    }
-}
-
-struct Projected {
-    a: Vector2<f64>,
-    b: Vector2<f64>,
-    radius_px: f64,
-    depth: f64,
-    link: usize,
-    a3: Point,
-    b3: Point,
-}
-
-fn project(p: &Matrix3x4<f64>, x: &Point) -> Option<(Vector2<f64>, f64)> {
-    let h = p * x.push(1.0);
-    (h.z > 1.0).then(|| (Vector2::new(h.x / h.z, h.y / h.z), h.z))
-}
-
-/// Adds the silhouette residuals (weight `w`) through `add(r, row)`; returns the number of
-/// unexplained samples. `slack_px` pixels beyond a capsule are free (the capsules are slightly
-/// larger than the skin, so this only absorbs rounding).
-#[allow(clippy::too_many_arguments)]
-pub fn accumulate(
-    ctx: &FitContext,
-    sk: &SkeletonPose,
-    sil: &Silhouettes,
-    w: f64,
-    slack_px: f64,
-    jacobian: bool,
-    row: &mut [f64],
-    mut add: impl FnMut(f64, &[f64]),
-) -> usize {
-    let kp = &sk.keypoints;
-    let mut n = 0;
-    let mut caps: Vec<Projected> = Vec::with_capacity(ctx.volume.capsules.len() + 1);
-    for view in &sil.views {
-        caps.clear();
-        for c in &ctx.volume.capsules {
-            let (Some((a, da)), Some((b, db))) =
-                (project(&view.p, &kp[c.from]), project(&view.p, &kp[c.to]))
-            else {
-                continue;
-            };
-            let depth = 0.5 * (da + db);
-            caps.push(Projected {
-                a,
-                b,
-                radius_px: c.radius * view.focal / depth,
-                depth,
-                link: c.link,
-                a3: kp[c.from],
-                b3: kp[c.to],
-            });
-        }
-        // The palm as a thick capsule along its middle.
-        let (lo, hi) = ctx.volume.palm;
-        let half_w = 0.5 * (hi.y - lo.y);
-        let mid_y = 0.5 * (hi.y + lo.y);
-        let pa = sk.wrist.apply(&Point::new(
-            lo.x + half_w.min(0.5 * (hi.x - lo.x)),
-            mid_y,
-            0.0,
-        ));
-        let pb = sk.wrist.apply(&Point::new(
-            hi.x - half_w.min(0.5 * (hi.x - lo.x)),
-            mid_y,
-            0.0,
-        ));
-        if let (Some((a, da)), Some((b, db))) = (project(&view.p, &pa), project(&view.p, &pb)) {
-            let depth = 0.5 * (da + db);
-            caps.push(Projected {
-                a,
-                b,
-                radius_px: half_w * view.focal / depth,
-                depth,
-                link: 0,
-                a3: pa,
-                b3: pb,
-            });
-        }
-        for s in &view.samples {
-            let mut best = (f64::INFINITY, 0usize, 0.0);
-            for (k, c) in caps.iter().enumerate() {
-                let ab = c.b - c.a;
-                let t = ((s - c.a).dot(&ab) / ab.norm_squared().max(1e-12)).clamp(0.0, 1.0);
-                let d = (s - (c.a + ab * t)).norm() - c.radius_px;
-                if d < best.0 {
-                    best = (d, k, t);
-                }
             }
-            let (d, k, t) = best;
-            if d.is_nan() || d <= slack_px {
-                continue;
-            }
-            n += 1;
-            let c = &caps[k];
-            let mm_per_px = c.depth / view.focal;
-            if jacobian {
-                row.iter_mut().for_each(|x| *x = 0.0);
-                let c2 = c.a + (c.b - c.a) * t;
-                let g2 = (s - c2).normalize();
-                let c3 = c.a3 + (c.b3 - c.a3) * t;
-                let h = view.p * c3.push(1.0);
-                let (u, v) = (h.x / h.z, h.y / h.z);
-                let r0 = view.p.fixed_view::<1, 3>(0, 0).transpose();
-                let r1 = view.p.fixed_view::<1, 3>(1, 0).transpose();
-                let r2 = view.p.fixed_view::<1, 3>(2, 0).transpose();
-                let du: Vector3<f64> = (r0 - r2 * u) / h.z;
-                let dv: Vector3<f64> = (r1 - r2 * v) / h.z;
-                // The residual (mm) falls as the axis point's projection moves along g2.
-                let g3 = -(du * g2.x + dv * g2.y) * (mm_per_px * w);
-                rigid_point_row(&ctx.params, &ctx.movers, sk, c.link, &c3, &g3, row);
-            }
-            add(w * ((d - slack_px) * mm_per_px).min(crate::lm::CAP), row);
         }
     }
-    n
+
+    #[test]
+    fn distances_outside_are_to_the_outline_to_a_fraction_of_a_pixel() {
+        // A disc of radius 30 px centred at (100.5, 80.5)… its outline is known exactly.
+        let (cx, cy, r) = (100.3, 80.7, 30.0);
+        let mut m = Mask::new(200, 160);
+        for y in 0..160 {
+            for x in 0..200 {
+                let (dx, dy) = (x as f64 + 0.5 - cx, y as f64 + 0.5 - cy);
+                if dx * dx + dy * dy <= r * r {
+                    m.data[(y * 200 + x) as usize] = 255;
+                }
+            }
+        }
+        let cam = Camera {
+            name: "t".into(),
+            width: 200,
+            height: 160,
+            p: Matrix3x4::new(
+                500.0, 0.0, 100.0, 0.0, 0.0, 500.0, 80.0, 0.0, 0.0, 0.0, 1.0, 400.0,
+            ),
+        };
+        let v = View::new(&cam, &m);
+        for k in 0..64 {
+            let a = k as f64 * std::f64::consts::TAU / 64.0;
+            for (off, want) in [
+                (0.0, 0.0),
+                (3.0, 3.0),
+                (12.0, 12.0),
+                (40.0, 40.0),
+                (-5.0, 0.0),
+            ] {
+                let (u, vv) = (cx + (r + off) * a.cos(), cy + (r + off) * a.sin());
+                let (d, g) = v.distance(u, vv).unwrap();
+                // Near: exact to the pixel grid; far (bucket transform): within a bucket.
+                let tol = if off > 20.0 { BUCKET_PX as f64 } else { 0.75 };
+                assert!((d - want).abs() < tol, "angle {k} offset {off}: {d}");
+                if off > 1.0 {
+                    // The gradient points away from the disc.
+                    assert!(
+                        g.dot(&Vector2::new(a.cos(), a.sin())) > 0.7,
+                        "{k} {off} {g:?}"
+                    );
+                }
+            }
+        }
+        // Far outside the ROI the distance keeps growing; outside the image nothing is known.
+        assert!(v.distance(5.0, 5.0).unwrap().0 > 60.0);
+        assert!(v.distance(-1.0, 5.0).is_none());
+        assert_eq!(v.area, m.count());
+        // The outline: about 2πr pixels, every one of them next to the background.
+        let n = v.outline[0].len() as f64;
+        assert!((n - std::f64::consts::TAU * r).abs() < 0.35 * n, "{n}");
+        assert!(v.outline[1].len() < v.outline[0].len() && !v.outline[1].is_empty());
+        assert!(v.outline[2].len() < v.outline[1].len() && !v.outline[2].is_empty());
+        for c in &v.outline[0] {
+            let d = ((c.x - cx).powi(2) + (c.y - cy).powi(2)).sqrt();
+            assert!(d <= r && d > r - 1.5, "{d}");
+        }
+    }
 }

@@ -3,7 +3,12 @@
 
 use crate::context::FitContext;
 use crate::init::initial_pose;
-use crate::{lm, thesis, FitError, FitOptions, FitResult, Lost, Method, Observation, VoxelField};
+use crate::silhouette::Silhouettes;
+use crate::silhouette_cost::{self, Settings, SilhouetteCost};
+use crate::solver::{solve, Normal, Objective};
+use crate::{
+    thesis, voxel_cost, FitError, FitOptions, FitResult, Lost, Method, Observation, VoxelField,
+};
 use handclay_geometry::hand::{HandModel, HandPose};
 
 /// A fit is lost when more than this fraction of its surface lies outside the outer model…
@@ -30,9 +35,49 @@ impl<'m> Fitter<'m> {
         })
     }
 
-    /// Fits from `start` and judges the result.
+    /// Fits from `start` (a local fit: tracking, or the truth for the cost's floor) and judges
+    /// the result.
     pub fn fit(&self, obs: &Observation, start: &HandPose) -> Result<FitResult, FitError> {
-        let field = obs.field;
+        self.check_start(start)?;
+        if let Some(lost) = self.empty(obs) {
+            return Ok(self.lost_result(*start, lost));
+        }
+        let (pose, iterations) = match self.options.method {
+            Method::Thesis | Method::ThesisFine => {
+                thesis::fit(&self.ctx, obs, &self.options, start)
+            }
+            Method::Lm => match obs.silhouettes {
+                Some(sil) => self.fit_silhouettes(sil, start, start),
+                None => voxel_cost::fit(&self.ctx, obs.field, &self.options, start),
+            },
+            Method::LmVoxels | Method::LmVoxelsFine if self.options.multistart => {
+                self.multistart(obs, start)
+            }
+            Method::LmVoxels | Method::LmVoxelsFine => {
+                voxel_cost::fit(&self.ctx, obs.field, &self.options, start)
+            }
+        };
+        Ok(self.finish(obs, start, pose, iterations))
+    }
+
+    /// A local silhouette fit from `from` with the prior towards `reference`: the coarse
+    /// objective first (a wider basin, cheaper), then the exact one.
+    pub fn fit_silhouettes(
+        &self,
+        sil: &Silhouettes,
+        from: &HandPose,
+        reference: &HandPose,
+    ) -> (HandPose, usize) {
+        let fit_wrist = self.options.fit_wrist;
+        let it = self.options.max_iterations;
+        let mut coarse = SilhouetteCost::new(&self.ctx, sil, Settings::COARSE, reference);
+        let (p, a) = solve(&self.ctx, &mut coarse, from, fit_wrist, it);
+        let mut fine = SilhouetteCost::new(&self.ctx, sil, Settings::FINE, reference);
+        let (q, b) = solve(&self.ctx, &mut fine, &p, fit_wrist, it);
+        (q, a + b)
+    }
+
+    fn check_start(&self, start: &HandPose) -> Result<(), FitError> {
         if let Some(d) = start.dof.iter().position(|v| !v.is_finite()) {
             return Err(FitError::BadStart(format!(
                 "{} = {}",
@@ -40,36 +85,76 @@ impl<'m> Fitter<'m> {
                 start.dof[d]
             )));
         }
-        if field.inner_centroid().is_none()
-            && field
+        Ok(())
+    }
+
+    /// Why there is nothing to fit, if so.
+    fn empty(&self, obs: &Observation) -> Option<Lost> {
+        let no_voxels = obs.field.inner_centroid().is_none()
+            && obs
+                .field
                 .outer(&handclay_geometry::Point::zeros())
                 .0
-                .is_infinite()
-        {
-            return Ok(self.lost_result(*start, Lost::EmptyModel));
-        }
-        let (pose, iterations) = match self.options.method {
-            Method::Thesis | Method::ThesisFine => {
-                thesis::fit(&self.ctx, obs, &self.options, start)
+                .is_infinite();
+        let no_silhouettes = obs.silhouettes.is_some_and(|s| s.is_empty());
+        (no_voxels || no_silhouettes).then_some(Lost::EmptyModel)
+    }
+
+    /// Judges a fitted pose and fills in its objective.
+    fn finish(
+        &self,
+        obs: &Observation,
+        start: &HandPose,
+        pose: HandPose,
+        iterations: usize,
+    ) -> FitResult {
+        let mut r = self.judge(obs.field, pose, iterations);
+        let (names, n) = self.objective(obs, start, &r.pose);
+        r.cost = n.cost;
+        r.terms = names.iter().copied().zip(n.terms).collect();
+        r
+    }
+
+    /// The objective of this fitter's method at `pose` (prior towards `start`), with its names.
+    fn objective(
+        &self,
+        obs: &Observation,
+        start: &HandPose,
+        pose: &HandPose,
+    ) -> (&'static [&'static str], Normal) {
+        match (self.options.method, obs.silhouettes) {
+            (Method::Lm, Some(sil)) => (
+                &silhouette_cost::TERMS,
+                SilhouetteCost::new(&self.ctx, sil, Settings::FINE, start).evaluate(pose, false),
+            ),
+            _ => {
+                let opts = FitOptions {
+                    method: Method::LmVoxels,
+                    ..self.options.clone()
+                };
+                (
+                    &voxel_cost::TERMS,
+                    voxel_cost::cost(&self.ctx, obs.field, &opts, start, pose),
+                )
             }
-            Method::Lm | Method::LmFine if self.options.multistart => self.multistart(obs, start),
-            Method::Lm | Method::LmFine => lm::fit(&self.ctx, obs, &self.options, start),
-        };
-        let mut r = self.judge(field, pose, iterations);
-        let mut s = self.ctx.scratch(&r.pose, self.options.fine_level);
-        let lm_opts = FitOptions {
-            method: Method::Lm,
-            ..self.options.clone()
-        };
-        let e = lm::evaluate(&self.ctx, obs, &lm_opts, start, &r.pose, &mut s, false);
-        r.cost = e.cost;
-        r.terms = e.terms;
-        Ok(r)
+        }
     }
 
     /// A fit with no known start: the hand placed on the voxels (§3.5.3), then the per-chain
     /// search.
     pub fn fit_from_scratch(&self, obs: &Observation) -> Result<FitResult, FitError> {
+        if let Some(lost) = self.empty(obs) {
+            return Ok(self.lost_result(self.ctx.model.flat_pose(), lost));
+        }
+        if let (Method::Lm, Some(sil)) = (self.options.method, obs.silhouettes) {
+            let budget = crate::search::SearchBudget::default();
+            return Ok(
+                match crate::search::search(&self.ctx, obs.field, sil, &budget) {
+                    Some(f) => self.finish(obs, &f.pose, f.pose, f.iterations),
+                    None => self.lost_result(self.ctx.model.flat_pose(), Lost::EmptyModel),
+                },
+            );
+        }
         match initial_pose(self.ctx.model, obs.field) {
             Some(init) => self.fit_searching(obs, &init),
             None => Ok(self.lost_result(self.ctx.model.flat_pose(), Lost::EmptyModel)),
@@ -82,22 +167,20 @@ impl<'m> Fitter<'m> {
         obs: &Observation,
         start: &HandPose,
     ) -> Result<FitResult, FitError> {
+        self.check_start(start)?;
         let (pose, iterations) = self.multistart(obs, start);
-        let mut r = self.judge(obs.field, pose, iterations);
-        let mut s = self.ctx.scratch(&r.pose, self.options.fine_level);
-        let e = lm::evaluate(&self.ctx, obs, &self.options, start, &r.pose, &mut s, false);
-        r.cost = e.cost;
-        r.terms = e.terms;
-        Ok(r)
+        Ok(self.finish(obs, start, pose, iterations))
+    }
+
+    fn local(&self, obs: &Observation, from: &HandPose) -> (HandPose, usize) {
+        match (self.options.method, obs.silhouettes) {
+            (Method::Lm, Some(sil)) => self.fit_silhouettes(sil, from, from),
+            _ => voxel_cost::fit(&self.ctx, obs.field, &self.options, from),
+        }
     }
 
     fn cost(&self, obs: &Observation, start: &HandPose, pose: &HandPose) -> f64 {
-        let mut s = self.ctx.scratch(pose, self.options.fine_level);
-        let lm_opts = FitOptions {
-            method: Method::Lm,
-            ..self.options.clone()
-        };
-        lm::evaluate(&self.ctx, obs, &lm_opts, start, pose, &mut s, false).cost
+        self.objective(obs, start, pose).1.cost
     }
 
     /// A fit far from its start (initialisation) can settle with a finger in the wrong place
@@ -105,7 +188,7 @@ impl<'m> Fitter<'m> {
     /// chain's main angles are searched on a coarse grid, the others held, by the objective
     /// alone; the best grid point restarts LM, and a result is kept only if its objective falls.
     fn multistart(&self, obs: &Observation, start: &HandPose) -> (HandPose, usize) {
-        let (mut best, mut it) = lm::fit(&self.ctx, obs, &self.options, start);
+        let (mut best, mut it) = self.local(obs, start);
         let mut best_cost = self.cost(obs, start, &best);
         for chain in 0..5 {
             let (p, c, n) = self.search_chain(obs, start, &best, chain);
@@ -117,7 +200,6 @@ impl<'m> Fitter<'m> {
         }
         (best, it)
     }
-
     /// One chain's grid search from `pose` (0 thumb, 1… fingers) followed by LM from the best
     /// grid point: the pose, its objective and the LM steps taken.
     fn search_chain(
@@ -176,7 +258,7 @@ impl<'m> Fitter<'m> {
         let Some((_, cand)) = grid_best else {
             return (*pose, f64::INFINITY, 0);
         };
-        let (p, n) = lm::fit(&self.ctx, obs, &self.options, &cand);
+        let (p, n) = self.local(obs, &cand);
         let c = self.cost(obs, start, &p);
         (p, c, n)
     }
@@ -212,7 +294,7 @@ impl<'m> Fitter<'m> {
         FitResult {
             pose,
             cost: f64::NAN,
-            terms: [f64::NAN; 5],
+            terms: Vec::new(),
             iterations,
             convergence,
             outside_fraction,
@@ -226,7 +308,7 @@ impl<'m> Fitter<'m> {
         FitResult {
             pose,
             cost: f64::INFINITY,
-            terms: [f64::INFINITY; 5],
+            terms: Vec::new(),
             iterations: 0,
             convergence: [0.0; 31],
             outside_fraction: 1.0,
@@ -282,7 +364,11 @@ impl<'m> Tracker<'m> {
         // Lost from the last pose: search each chain again from there (the hand is probably
         // still near, one finger went astray), before starting over from the voxels.
         if let (Some(last), Some(r)) = (self.last, best.as_ref()) {
-            if r.lost.is_some() && matches!(self.fitter.options.method, Method::Lm | Method::LmFine)
+            if r.lost.is_some()
+                && !matches!(
+                    self.fitter.options.method,
+                    Method::Thesis | Method::ThesisFine
+                )
             {
                 let again = self.fitter.fit_searching(obs, &last)?;
                 if again.lost.is_none() || again.cost < r.cost {

@@ -11,7 +11,8 @@ use crate::ports;
 use crate::runtime::{event_loop, NodeContext, StatsPublisher};
 use anyhow::Result;
 use handclay_carve::{CarveConfig, Carver, Leaf, Octree};
-use handclay_fit::silhouette::SAMPLE_STEP;
+/// Grid step of the sampled silhouettes sent to fit (pixels).
+pub const SAMPLE_STEP: u32 = 5;
 use handclay_geometry::image::Mask;
 use handclay_ipc_types::{
     service, LeafRecord, OctreeHeader, PixelFormat, SilhouetteGridHeader, Stage,

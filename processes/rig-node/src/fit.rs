@@ -283,7 +283,7 @@ fn pose_message(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use handclay_fit::silhouette::SAMPLE_STEP;
+    use crate::carve::SAMPLE_STEP;
 
     #[test]
     fn silhouette_grid_round_trips_to_the_same_samples() {

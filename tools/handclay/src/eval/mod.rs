@@ -34,8 +34,10 @@ pub fn run(cmd: EvalCmd) -> Result<()> {
 
 #[derive(Args, Clone, Debug)]
 pub struct FitArgs {
-    /// Fitting method: lm (ours: Levenberg–Marquardt, coarse + fine), lm-fine, thesis (forces and
-    /// torques, Δα 4°→2°→1°, coarse-to-fine), thesis-fine. `coarse-fine` means lm.
+    /// Fitting method: lm (ours: Levenberg–Marquardt on silhouette consistency in every view),
+    /// lm-voxels (the previous fit: LM on the voxel model, coarse + fine), lm-voxels-fine,
+    /// thesis (forces and torques, Δα 4°→2°→1°, coarse-to-fine), thesis-fine. `coarse-fine`
+    /// means lm-voxels.
     #[arg(long, default_value = "lm")]
     pub method: String,
     /// Octree level of the voxel model (6 = 8 mm … 9 = 1 mm cells in a 512 mm cube).
@@ -47,20 +49,17 @@ pub struct FitArgs {
     /// Space outside a camera's image is unknown rather than empty (§6.4.1).
     #[arg(long)]
     pub unknown_outside: bool,
-    /// lm: no restarts per finger (by default a fit from the open hand restarts each finger
-    /// bent further and keeps the best).
+    /// No search per finger (by default a fit from the open hand searches each finger's angles
+    /// on a grid and keeps the best).
     #[arg(long)]
     pub single_start: bool,
-    /// lm: add the silhouette-coverage term (experimental; off by default, see README).
-    #[arg(long)]
-    pub silhouette: bool,
 }
 
 impl FitArgs {
     pub fn options(&self) -> Result<FitOptions> {
         let Some(method) = Method::parse(&self.method) else {
             bail!(
-                "--method {}: expected lm, lm-fine, thesis, thesis-fine or coarse-fine",
+                "--method {}: expected lm, lm-voxels, lm-voxels-fine, thesis, thesis-fine or coarse-fine",
                 self.method
             );
         };
@@ -71,7 +70,6 @@ impl FitArgs {
             method,
             fit_wrist: !self.fixed_wrist,
             multistart: !self.single_start,
-            silhouette: self.silhouette,
             ..FitOptions::default()
         })
     }

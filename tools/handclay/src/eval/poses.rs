@@ -97,9 +97,10 @@ pub fn run(a: PosesArgs) -> Result<()> {
             "max_angle_error_deg": r.errors.max_angle_deg,
             "iterations": r.fit.iterations,
             "cost": r.fit.cost,
-            "cost_terms": handclay_fit::lm::TERMS
+            "cost_terms": r
+                .fit
+                .terms
                 .iter()
-                .zip(r.fit.terms)
                 .map(|(n, v)| (n.to_string(), json!(v)))
                 .collect::<serde_json::Map<_, _>>(),
             "render_ms": r.render_ms,

@@ -186,10 +186,11 @@ pub fn run(a: SweepArgs) -> Result<()> {
         doc["fourth"] = json!(rows);
     }
     if want("stages") {
-        eprintln!("coarse-to-fine against fine only (thesis4, level {level}):");
+        eprintln!("methods: ours; the voxel fit and the thesis's, coarse-to-fine and fine only (thesis4, level {level}):");
         let rows: Vec<Value> = [
             Method::Lm,
-            Method::LmFine,
+            Method::LmVoxels,
+            Method::LmVoxelsFine,
             Method::Thesis,
             Method::ThesisFine,
         ]

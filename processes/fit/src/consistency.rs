@@ -1,0 +1,478 @@
+//! Silhouette consistency in 2-D, in every view (htrack's model-to-data and data-to-model
+//! terms, for several silhouettes):
+//! - *inside*: every skin point must project into the silhouette — its residual is the signed
+//!   distance map's value where it lands (mm at its depth);
+//! - *cover*: every outline pixel of the silhouette must be covered by the skin's projection —
+//!   an uncovered one's residual is its distance to the projected skin's outline, found among
+//!   the outline edges of the posed surface (one triangle towards the camera, one away).
+//!
+//! At the true pose both vanish: the skin's rim projects onto the outline and the skin's
+//! projection is the silhouette, whatever phantom volume the visual hull has. Both are exact
+//! functions of the skin's points, so their derivatives come from the kinematic rows.
+
+use crate::context::{FitContext, Points, Scratch};
+use crate::silhouette::{Silhouettes, View};
+use crate::surface::Surface;
+use handclay_geometry::raster::signed_area;
+use nalgebra::{Vector2, Vector3};
+
+/// Term indices these residuals are reported under (see `objective::TERMS`).
+pub const TERM_INSIDE: usize = 0;
+pub const TERM_COVER: usize = 1;
+
+#[derive(Clone, Copy, Debug)]
+pub struct Weights {
+    /// Weight of a skin point's distance outside a silhouette.
+    pub inside: f64,
+    /// Weight of an uncovered outline pixel's distance.
+    pub cover: f64,
+    /// Which outline spacing of `silhouette::OUTLINE_STEPS` to use (0 every pixel, 1 coarse).
+    pub outline: usize,
+    /// Pixels a residual may be for free (segmentation noise, rounding).
+    pub slack_px: f64,
+    /// At most this many residual rows of each kind per view (the rest are thinned evenly
+    /// and the kept ones weigh for them).
+    pub max_rows: usize,
+}
+
+/// Per view, what one evaluation found.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct ViewStats {
+    /// Skin points projecting into the image, and those outside the silhouette by > slack.
+    pub points: usize,
+    pub outside: usize,
+    /// Outline samples, and those uncovered by > slack.
+    pub outline: usize,
+    pub uncovered: usize,
+}
+
+/// Outline edges of the projected skin, bucketed on a grid for nearest-edge queries.
+#[derive(Default)]
+struct EdgeGrid {
+    x0: f64,
+    y0: f64,
+    cell: f64,
+    nx: i32,
+    ny: i32,
+    start: Vec<u32>,
+    items: Vec<u32>,
+    counts: Vec<u32>,
+}
+
+impl EdgeGrid {
+    fn build(&mut self, segs: &[[u32; 2]], proj: &[[f64; 3]], roi: (f64, f64, f64, f64)) {
+        let (mut lo_x, mut lo_y, mut hi_x, mut hi_y) = roi;
+        for s in segs {
+            for &k in s {
+                let p = proj[k as usize];
+                lo_x = lo_x.min(p[0]);
+                lo_y = lo_y.min(p[1]);
+                hi_x = hi_x.max(p[0]);
+                hi_y = hi_y.max(p[1]);
+            }
+        }
+        let ext = (hi_x - lo_x).max(hi_y - lo_y).max(1.0);
+        self.cell = (ext / 48.0).max(6.0);
+        self.x0 = lo_x;
+        self.y0 = lo_y;
+        self.nx = floor_i32((hi_x - lo_x) / self.cell) + 1;
+        self.ny = floor_i32((hi_y - lo_y) / self.cell) + 1;
+        let n = (self.nx * self.ny) as usize;
+        self.counts.clear();
+        self.counts.resize(n + 1, 0);
+        let span = |g: &EdgeGrid, s: &[u32; 2]| {
+            let (a, b) = (proj[s[0] as usize], proj[s[1] as usize]);
+            let bx = |u: f64| floor_i32((u - g.x0) / g.cell).clamp(0, g.nx - 1);
+            let by = |v: f64| floor_i32((v - g.y0) / g.cell).clamp(0, g.ny - 1);
+            (
+                bx(a[0].min(b[0])),
+                bx(a[0].max(b[0])),
+                by(a[1].min(b[1])),
+                by(a[1].max(b[1])),
+            )
+        };
+        for s in segs {
+            let (x0, x1, y0, y1) = span(self, s);
+            for y in y0..=y1 {
+                for x in x0..=x1 {
+                    self.counts[(y * self.nx + x) as usize + 1] += 1;
+                }
+            }
+        }
+        self.start.clear();
+        let mut acc = 0u32;
+        for c in &self.counts {
+            acc += c;
+            self.start.push(acc);
+        }
+        self.items.clear();
+        self.items.resize(acc as usize, 0);
+        let mut fill: Vec<u32> = self.start[..n].to_vec();
+        for (i, s) in segs.iter().enumerate() {
+            let (x0, x1, y0, y1) = span(self, s);
+            for y in y0..=y1 {
+                for x in x0..=x1 {
+                    let b = (y * self.nx + x) as usize;
+                    self.items[fill[b] as usize] = i as u32;
+                    fill[b] += 1;
+                }
+            }
+        }
+    }
+
+    /// The nearest segment to `p`: (distance, segment, parameter t along it).
+    fn nearest(
+        &self,
+        p: &Vector2<f64>,
+        segs: &[[u32; 2]],
+        proj: &[[f64; 3]],
+    ) -> Option<(f64, usize, f64)> {
+        if self.items.is_empty() {
+            return None;
+        }
+        let cx = floor_i32((p.x - self.x0) / self.cell).clamp(0, self.nx - 1);
+        let cy = floor_i32((p.y - self.y0) / self.cell).clamp(0, self.ny - 1);
+        let mut best: Option<(f64, usize, f64)> = None;
+        let max_r = self.nx.max(self.ny);
+        for r in 0..=max_r {
+            if let Some((d, _, _)) = best {
+                if d <= (r - 1).max(0) as f64 * self.cell {
+                    break;
+                }
+            }
+            for y in cy - r..=cy + r {
+                if y < 0 || y >= self.ny {
+                    continue;
+                }
+                let edge_row = y == cy - r || y == cy + r;
+                let mut x = cx - r;
+                while x <= cx + r {
+                    if x >= 0 && x < self.nx {
+                        let b = (y * self.nx + x) as usize;
+                        for &si in &self.items[self.start[b] as usize..self.start[b + 1] as usize] {
+                            let s = segs[si as usize];
+                            let (a, c) = (proj[s[0] as usize], proj[s[1] as usize]);
+                            let (a2, c2) = (Vector2::new(a[0], a[1]), Vector2::new(c[0], c[1]));
+                            let ab = c2 - a2;
+                            let t =
+                                ((p - a2).dot(&ab) / ab.norm_squared().max(1e-18)).clamp(0.0, 1.0);
+                            let d = (p - (a2 + ab * t)).norm();
+                            if best.is_none_or(|(bd, _, _)| d < bd) {
+                                best = Some((d, si as usize, t));
+                            }
+                        }
+                    }
+                    // Inner rows of the ring: only its two end columns.
+                    x += if edge_row || r == 0 {
+                        1
+                    } else {
+                        (2 * r).max(1)
+                    };
+                }
+            }
+        }
+        best
+    }
+}
+
+/// The front-facing triangles of the projected skin, bucketed over a view's ROI: is a pixel
+/// centre covered by the skin's projection? (The renderer's rule: inside or on a triangle.)
+#[derive(Default)]
+struct TriangleGrid {
+    x0: f64,
+    y0: f64,
+    nx: i32,
+    ny: i32,
+    start: Vec<u32>,
+    items: Vec<u32>,
+    counts: Vec<u32>,
+    /// Per bucketed triangle, its three edge functions (a, b, c): a·x + b·y + c ≤ 0 inside.
+    edges: Vec<[[f64; 3]; 3]>,
+}
+
+/// ⌊x⌋ for the finite values of image coordinates, without a libm call.
+#[inline]
+pub fn floor_i32(x: f64) -> i32 {
+    let i = x as i32;
+    if (i as f64) > x {
+        i - 1
+    } else {
+        i
+    }
+}
+
+/// The same buckets as the view's outline buckets, so that triangles go only where outline
+/// pixels will ask about them.
+const TRI_BUCKET: f64 = crate::silhouette::BUCKET_PX as f64;
+
+impl TriangleGrid {
+    fn build(&mut self, tris: &[[u32; 3]], front: &[bool], proj: &[[f64; 3]], view: &View) {
+        let roi = &view.roi;
+        self.x0 = roi.x0 as f64;
+        self.y0 = roi.y0 as f64;
+        self.nx = ((roi.w as f64 / TRI_BUCKET).ceil() as i32).max(1);
+        self.ny = ((roi.h as f64 / TRI_BUCKET).ceil() as i32).max(1);
+        let n = (self.nx * self.ny) as usize;
+        self.counts.clear();
+        self.counts.resize(n + 1, 0);
+        let span = |g: &TriangleGrid, t: &[u32; 3]| -> Option<(i32, i32, i32, i32)> {
+            let (a, b, c) = (
+                proj[t[0] as usize],
+                proj[t[1] as usize],
+                proj[t[2] as usize],
+            );
+            let (lx, hx) = (a[0].min(b[0]).min(c[0]), a[0].max(b[0]).max(c[0]));
+            let (ly, hy) = (a[1].min(b[1]).min(c[1]), a[1].max(b[1]).max(c[1]));
+            let bx0 = floor_i32((lx - g.x0) / TRI_BUCKET);
+            let bx1 = floor_i32((hx - g.x0) / TRI_BUCKET);
+            let by0 = floor_i32((ly - g.y0) / TRI_BUCKET);
+            let by1 = floor_i32((hy - g.y0) / TRI_BUCKET);
+            if bx1 < 0 || by1 < 0 || bx0 >= g.nx || by0 >= g.ny {
+                return None;
+            }
+            Some((bx0.max(0), bx1.min(g.nx - 1), by0.max(0), by1.min(g.ny - 1)))
+        };
+        self.edges.clear();
+        let mut kept: Vec<(u32, (i32, i32, i32, i32))> = Vec::new();
+        for (t, _) in tris.iter().zip(front).filter(|(_, &f)| f) {
+            if let Some(sp) = span(self, t) {
+                let (x0, x1, y0, y1) = sp;
+                let mut any = false;
+                for y in y0..=y1 {
+                    for x in x0..=x1 {
+                        if view.bucket_has_outline(x, y) {
+                            self.counts[(y * self.nx + x) as usize + 1] += 1;
+                            any = true;
+                        }
+                    }
+                }
+                if !any {
+                    continue;
+                }
+                let (a, b, c) = (
+                    proj[t[0] as usize],
+                    proj[t[1] as usize],
+                    proj[t[2] as usize],
+                );
+                // e(p) = (p1 − p0) × (p − p0) = a·x + b·y + c.
+                let e = |p0: [f64; 3], p1: [f64; 3]| {
+                    let (dx, dy) = (p1[0] - p0[0], p1[1] - p0[1]);
+                    [-dy, dx, dy * p0[0] - dx * p0[1]]
+                };
+                kept.push((self.edges.len() as u32, sp));
+                self.edges.push([e(a, b), e(b, c), e(c, a)]);
+            }
+        }
+        self.start.clear();
+        let mut acc = 0u32;
+        for c in &self.counts {
+            acc += c;
+            self.start.push(acc);
+        }
+        self.items.clear();
+        self.items.resize(acc as usize, 0);
+        let mut fill: Vec<u32> = self.start[..n].to_vec();
+        for (i, (x0, x1, y0, y1)) in kept {
+            for y in y0..=y1 {
+                for x in x0..=x1 {
+                    if !view.bucket_has_outline(x, y) {
+                        continue;
+                    }
+                    let b = (y * self.nx + x) as usize;
+                    self.items[fill[b] as usize] = i;
+                    fill[b] += 1;
+                }
+            }
+        }
+    }
+
+    /// Whether image point `p` lies in (or on) a front-facing triangle.
+    fn covered(&self, p: &Vector2<f64>) -> bool {
+        let bx = floor_i32((p.x - self.x0) / TRI_BUCKET);
+        let by = floor_i32((p.y - self.y0) / TRI_BUCKET);
+        if bx < 0 || by < 0 || bx >= self.nx || by >= self.ny {
+            return false;
+        }
+        let b = (by * self.nx + bx) as usize;
+        // Front-facing triangles have negative signed area: every edge function ≤ 0 inside.
+        self.items[self.start[b] as usize..self.start[b + 1] as usize]
+            .iter()
+            .any(|&t| {
+                // Branch-free: the largest edge function decides.
+                let e = &self.edges[t as usize];
+                let f = |k: usize| e[k][0] * p.x + e[k][1] * p.y + e[k][2];
+                f(0).max(f(1)).max(f(2)) <= 0.0
+            })
+    }
+}
+
+/// Reusable buffers of one view.
+#[derive(Default)]
+pub struct ViewScratch {
+    /// (u, v, depth) of every skin point tested for being inside.
+    points: Vec<[f64; 3]>,
+    /// (u, v, depth) of every vertex of the skin whose projection covers the outline.
+    proj: Vec<[f64; 3]>,
+    front: Vec<bool>,
+    triangles: TriangleGrid,
+    segs: Vec<[u32; 2]>,
+    grid: EdgeGrid,
+    outline_ready: bool,
+    pub stats: ViewStats,
+}
+
+/// ∂(u, v)/∂x of a projection at a world point with homogeneous image h = P·x.
+#[inline]
+fn projection_rows(view: &View, h: &[f64; 3]) -> (Vector3<f64>, Vector3<f64>) {
+    let p = &view.p;
+    let (u, v, w) = (h[0] / h[2], h[1] / h[2], h[2]);
+    let r0 = Vector3::new(p[(0, 0)], p[(0, 1)], p[(0, 2)]);
+    let r1 = Vector3::new(p[(1, 0)], p[(1, 1)], p[(1, 2)]);
+    let r2 = Vector3::new(p[(2, 0)], p[(2, 1)], p[(2, 2)]);
+    ((r0 - r2 * u) / w, (r1 - r2 * v) / w)
+}
+
+/// Projects the posed skin into `view` and buckets the triangles facing it.
+fn prepare(view: &View, surf: &Surface, s: &Scratch, vs: &mut ViewScratch) {
+    let p = &view.p;
+    let project = |x: &handclay_geometry::Point| {
+        let h = p * x.push(1.0);
+        [h.x / h.z, h.y / h.z, h.z]
+    };
+    vs.points.clear();
+    vs.points.extend(s.inside.points.iter().map(project));
+    vs.proj.clear();
+    vs.proj.extend(s.cover.points.iter().map(project));
+    vs.front.clear();
+    vs.front.extend(surf.triangles.iter().map(|t| {
+        let tri = [
+            vs.proj[t[0] as usize],
+            vs.proj[t[1] as usize],
+            vs.proj[t[2] as usize],
+        ];
+        tri.iter().all(|q| q[2] > 1.0) && signed_area(&tri) < 0.0
+    }));
+    vs.triangles
+        .build(&surf.triangles, &vs.front, &vs.proj, view);
+    vs.segs.clear();
+    vs.outline_ready = false;
+}
+
+/// Finds the projected skin's outline edges and buckets them (only when some outline pixel is
+/// uncovered: near the answer, often none is).
+fn prepare_outline(view: &View, surf: &Surface, vs: &mut ViewScratch) {
+    let r = view.roi;
+    vs.segs.clear();
+    for e in &surf.edges {
+        if vs.front[e[2] as usize] != vs.front[e[3] as usize] {
+            vs.segs.push([e[0], e[1]]);
+        }
+    }
+    vs.grid.build(
+        &vs.segs,
+        &vs.proj,
+        (
+            r.x0 as f64,
+            r.y0 as f64,
+            (r.x0 + r.w) as f64,
+            (r.y0 + r.h) as f64,
+        ),
+    );
+    vs.outline_ready = true;
+}
+
+/// Adds the consistency residuals of every view through `add(term, r, row)`; `row` is scratch
+/// of the fitted columns' length. The inside term tests the points `s.inside` (set `inside`),
+/// the cover term the projection of the surface `s.cover` (set `cover`). Per-view statistics
+/// are left in `vs[v].stats`.
+#[allow(clippy::too_many_arguments)]
+pub fn accumulate(
+    ctx: &FitContext,
+    inside: Points,
+    cover: Points,
+    s: &Scratch,
+    sil: &Silhouettes,
+    vs: &mut Vec<ViewScratch>,
+    w: &Weights,
+    jacobian: bool,
+    row: &mut [f64],
+    mut add: impl FnMut(usize, f64, &[f64]),
+) {
+    vs.resize_with(sil.views.len(), ViewScratch::default);
+    let surf = &ctx.surfaces[cover.topology()];
+    let sk = &s.posed.skeleton;
+    for (view, vs) in sil.views.iter().zip(vs.iter_mut()) {
+        prepare(view, surf, s, vs);
+        let mut st = ViewStats::default();
+        // Inside: skin points outside the silhouette.
+        let n_pts = vs.points.len();
+        let stride = n_pts.div_ceil(w.max_rows.max(1)).max(1);
+        let thin = (stride as f64).sqrt();
+        for i in (0..n_pts).step_by(stride) {
+            let q = vs.points[i];
+            let Some((d, g)) = view.distance(q[0], q[1]) else {
+                continue;
+            };
+            st.points += 1;
+            if d <= w.slack_px {
+                continue;
+            }
+            st.outside += 1;
+            let mm = q[2] / view.focal;
+            let k = w.inside * thin;
+            if jacobian {
+                row.iter_mut().for_each(|x| *x = 0.0);
+                let h = [q[0] * q[2], q[1] * q[2], q[2]];
+                let (du, dv) = projection_rows(view, &h);
+                let g3 = (du * g.x + dv * g.y) * (k * mm);
+                ctx.set_row(inside, sk, &s.inside, i, &g3, row);
+            }
+            add(TERM_INSIDE, k * (d - w.slack_px) * mm, row);
+        }
+        // Cover: outline pixels outside the skin's projection.
+        let samples = &view.outline[w.outline];
+        let mut unc: Vec<usize> = Vec::new();
+        for (k, c) in samples.iter().enumerate() {
+            st.outline += 1;
+            if !vs.triangles.covered(c) {
+                unc.push(k);
+            }
+        }
+        let stride = unc.len().div_ceil(w.max_rows.max(1)).max(1);
+        let thin = (stride as f64).sqrt();
+        if !unc.is_empty() {
+            prepare_outline(view, surf, vs);
+        }
+        for &k in unc.iter().step_by(stride) {
+            let c = samples[k];
+            let Some((d, si, t)) = vs.grid.nearest(&c, &vs.segs, &vs.proj) else {
+                continue;
+            };
+            if d <= w.slack_px {
+                continue;
+            }
+            st.uncovered += stride;
+            let [a, b] = vs.segs[si];
+            let (pa, pb) = (vs.proj[a as usize], vs.proj[b as usize]);
+            let mm = (pa[2] * (1.0 - t) + pb[2] * t) / view.focal;
+            let kw = w.cover * thin;
+            if jacobian {
+                row.iter_mut().for_each(|x| *x = 0.0);
+                let q = Vector2::new(pa[0] + (pb[0] - pa[0]) * t, pa[1] + (pb[1] - pa[1]) * t);
+                let n = (c - q) / d.max(1e-9);
+                // The residual falls as the outline point q moves along n.
+                for (idx, pq, wt) in [(a, pa, 1.0 - t), (b, pb, t)] {
+                    if wt <= 0.0 {
+                        continue;
+                    }
+                    let h = [pq[0] * pq[2], pq[1] * pq[2], pq[2]];
+                    let (du, dv) = projection_rows(view, &h);
+                    let g3 = -(du * n.x + dv * n.y) * (kw * mm * wt);
+                    ctx.set_row(cover, sk, &s.cover, idx as usize, &g3, row);
+                }
+            }
+            add(TERM_COVER, kw * (d - w.slack_px) * mm, row);
+        }
+        vs.stats = st;
+    }
+}

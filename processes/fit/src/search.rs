@@ -1,0 +1,292 @@
+//! Fitting with nothing known: a search over wrist hypotheses, each completed by the finger
+//! search (fingers.rs) and refined by LM, the best by the silhouette objective winning.
+//!
+//! 1. Wrist orientations: a grid over the workspace's rotations and the voxel model's principal
+//!    axes (§3.5.3's idea, turned about each axis, since bent fingers tilt the axes).
+//! 2. For each, the palm's position: the box of the palm placed where it holds the most of the
+//!    inner voxel model (one 3-D prefix sum over a grid of offsets).
+//! 3. The hypotheses ranked by what the palm explains of the silhouettes; the best few get a
+//!    coarse finger search and a short LM; the best of those the full finger search, LM on the
+//!    coarse and then the exact objective. Hypotheses run in parallel (rayon).
+
+use crate::context::FitContext;
+use crate::fingers::FingerSearch;
+use crate::silhouette::Silhouettes;
+use crate::silhouette_cost::{Settings, SilhouetteCost};
+use crate::solver::{solve, Objective};
+use crate::VoxelField;
+use handclay_geometry::hand::skeleton::wrist_frame;
+use handclay_geometry::hand::HandPose;
+use handclay_geometry::Point;
+use nalgebra::{Matrix3, Rotation3, Vector3};
+use rayon::prelude::*;
+
+/// How much searching to do.
+#[derive(Clone, Copy, Debug)]
+pub struct SearchBudget {
+    /// Wrist hypotheses given the coarse finger search and a short LM.
+    pub hypotheses: usize,
+    /// Of those, how many get the full finger search and the exact LM.
+    pub finalists: usize,
+    /// LM iterations of the short and the final fits.
+    pub short_iterations: usize,
+    pub final_iterations: usize,
+}
+
+impl Default for SearchBudget {
+    fn default() -> Self {
+        SearchBudget {
+            hypotheses: 12,
+            finalists: 3,
+            short_iterations: 12,
+            final_iterations: 40,
+        }
+    }
+}
+
+/// Half-range (degrees) of the orientation grid about home, and its step.
+const GRID_DEG: f64 = 30.0;
+/// Offsets (mm) of the palm's placement searched about the voxels' centroid, and the step.
+const OFFSET_MM: f64 = 45.0;
+const OFFSET_STEP: f64 = 5.0;
+
+/// Principal axes (columns, by decreasing variance) of a covariance matrix.
+fn principal_axes(cov: &Matrix3<f64>) -> Matrix3<f64> {
+    let eig = cov.symmetric_eigen();
+    let mut idx = [0usize, 1, 2];
+    idx.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
+    Matrix3::from_columns(&[
+        eig.eigenvectors.column(idx[0]).into_owned(),
+        eig.eigenvectors.column(idx[1]).into_owned(),
+        eig.eigenvectors.column(idx[2]).into_owned(),
+    ])
+}
+
+/// Wrist orientations to try: the grid, and the principal axes with both signs of the long
+/// axis that keep the back of the hand up, each turned about the axes.
+fn orientations(field: &dyn VoxelField) -> Vec<Matrix3<f64>> {
+    let mut out = Vec::new();
+    let g = [-GRID_DEG, 0.0, GRID_DEG];
+    for &rx in &g {
+        for &ry in &g {
+            for &rz in &g {
+                out.push(wrist_frame(rx, ry, rz, [0.0; 3]).r);
+            }
+        }
+    }
+    if let Some(cov) = field.inner_covariance() {
+        let a = principal_axes(&cov);
+        let mut x: Vector3<f64> = a.column(0).into_owned();
+        let mut z: Vector3<f64> = a.column(2).into_owned();
+        // Fingers towards +x and the back of the hand up (the workspace's home), within it.
+        if x.x < 0.0 {
+            x = -x;
+        }
+        if z.z < 0.0 {
+            z = -z;
+        }
+        let y = z.cross(&x).normalize();
+        let z = x.cross(&y);
+        let base = Matrix3::from_columns(&[x, y, z]);
+        for (axis, deg) in [
+            (Vector3::x(), 0.0f64),
+            (Vector3::x(), 25.0),
+            (Vector3::x(), -25.0),
+            (Vector3::y(), 25.0),
+            (Vector3::y(), -25.0),
+            (Vector3::z(), 25.0),
+            (Vector3::z(), -25.0),
+        ] {
+            let r = Rotation3::new(axis * deg.to_radians()).into_inner();
+            out.push(base * r);
+        }
+    }
+    out
+}
+
+/// The wrist translation that puts the palm's box over the most inner-voxel samples, for
+/// orientation `r`; returns (translation, samples held).
+fn place_palm(
+    ctx: &FitContext,
+    field: &dyn VoxelField,
+    r: &Matrix3<f64>,
+) -> Option<(Point, usize)> {
+    let (c, _) = field.inner_centroid()?;
+    let samples = field.inner_samples();
+    if samples.is_empty() {
+        return None;
+    }
+    let (lo, hi) = ctx.volume.palm;
+    // τ: the wrist's offset from the centroid in the hand frame. A sample q (hand frame, from
+    // the centroid) is in the box iff q − hi ≤ τ ≤ q − lo.
+    let tau0 = -(lo + hi) / 2.0;
+    let n = (2.0 * OFFSET_MM / OFFSET_STEP) as i64 + 1;
+    let idx = |v: f64, k: usize| ((v - (tau0[k] - OFFSET_MM)) / OFFSET_STEP).ceil() as i64;
+    let dim = (n + 1) as usize;
+    let mut diff = vec![0i32; dim * dim * dim];
+    let at = |x: i64, y: i64, z: i64| (x as usize * dim + y as usize) * dim + z as usize;
+    for p in samples {
+        let q = r.transpose() * (p - c);
+        let (a, b) = (q - hi, q - lo);
+        let mut lo_i = [0i64; 3];
+        let mut hi_i = [0i64; 3];
+        let mut empty = false;
+        for k in 0..3 {
+            lo_i[k] = idx(a[k], k).max(0);
+            // Last grid index with τ ≤ b.
+            hi_i[k] = (((b[k] - (tau0[k] - OFFSET_MM)) / OFFSET_STEP).floor() as i64).min(n - 1);
+            if lo_i[k] > hi_i[k] {
+                empty = true;
+            }
+        }
+        if empty {
+            continue;
+        }
+        // +1 over the box lo..=hi in a 3-D difference array.
+        for (dx, x) in [(1, lo_i[0]), (-1, hi_i[0] + 1)] {
+            for (dy, y) in [(1, lo_i[1]), (-1, hi_i[1] + 1)] {
+                for (dz, z) in [(1, lo_i[2]), (-1, hi_i[2] + 1)] {
+                    diff[at(x, y, z)] += dx * dy * dz;
+                }
+            }
+        }
+    }
+    // Prefix sums along each axis turn the differences into counts.
+    for x in 0..dim {
+        for y in 0..dim {
+            for z in 1..dim {
+                diff[(x * dim + y) * dim + z] += diff[(x * dim + y) * dim + z - 1];
+            }
+        }
+    }
+    for x in 0..dim {
+        for z in 0..dim {
+            for y in 1..dim {
+                diff[(x * dim + y) * dim + z] += diff[(x * dim + y - 1) * dim + z];
+            }
+        }
+    }
+    for y in 0..dim {
+        for z in 0..dim {
+            for x in 1..dim {
+                diff[(x * dim + y) * dim + z] += diff[((x - 1) * dim + y) * dim + z];
+            }
+        }
+    }
+    let mut best = (0i32, f64::MAX, [0i64; 3]);
+    for x in 0..n {
+        for y in 0..n {
+            for z in 0..n {
+                let v = diff[at(x, y, z)];
+                // Ties: nearest the centred placement.
+                let d = ((x - n / 2).pow(2) + (y - n / 2).pow(2) + (z - n / 2).pow(2)) as f64;
+                if v > best.0 || (v == best.0 && d < best.1) {
+                    best = (v, d, [x, y, z]);
+                }
+            }
+        }
+    }
+    let tau = Vector3::new(
+        tau0.x - OFFSET_MM + best.2[0] as f64 * OFFSET_STEP,
+        tau0.y - OFFSET_MM + best.2[1] as f64 * OFFSET_STEP,
+        tau0.z - OFFSET_MM + best.2[2] as f64 * OFFSET_STEP,
+    );
+    Some((c + r * tau, best.0.max(0) as usize))
+}
+
+fn with_wrist(model_flat: &HandPose, r: &Matrix3<f64>, t: &Point) -> HandPose {
+    let mut p = *model_flat;
+    let (rx, ry, rz) = Rotation3::from_matrix_unchecked(*r).euler_angles();
+    p.dof[25] = rx.to_degrees();
+    p.dof[26] = ry.to_degrees();
+    p.dof[27] = rz.to_degrees();
+    p.dof[28] = t.x;
+    p.dof[29] = t.y;
+    p.dof[30] = t.z;
+    p
+}
+
+/// The result of a search: the pose, its exact objective, LM steps taken.
+#[derive(Clone, Copy, Debug)]
+pub struct Found {
+    pub pose: HandPose,
+    pub cost: f64,
+    pub iterations: usize,
+}
+
+/// Coarse finger search from `start`, then a short LM on the coarse objective.
+fn complete(
+    ctx: &FitContext,
+    sil: &Silhouettes,
+    start: &HandPose,
+    coarse: bool,
+    iterations: usize,
+) -> (HandPose, f64, usize) {
+    let fs = FingerSearch::new(ctx, sil, coarse);
+    let from = fs
+        .choose(start, if coarse { 4 } else { 6 }, 1)
+        .first()
+        .map(|c| c.pose)
+        .unwrap_or(*start);
+    let mut cost = SilhouetteCost::new(ctx, sil, Settings::COARSE, &from);
+    let (p, it) = solve(ctx, &mut cost, &from, true, iterations);
+    let c = cost.evaluate(&p, false).cost;
+    (p, c, it)
+}
+
+/// Searches for the hand with no start: see the module's doc.
+pub fn search(
+    ctx: &FitContext,
+    field: &dyn VoxelField,
+    sil: &Silhouettes,
+    budget: &SearchBudget,
+) -> Option<Found> {
+    let flat = ctx.model.flat_pose();
+    let palm_probe = FingerSearch::new(ctx, sil, true);
+    // Hypotheses with the palm placed, ranked by the palm's explanation of the silhouettes.
+    let mut hyps: Vec<(f64, HandPose)> = orientations(field)
+        .par_iter()
+        .filter_map(|r| {
+            let (t, _) = place_palm(ctx, field, r)?;
+            let p = with_wrist(&flat, r, &t);
+            let w = wrist_frame(
+                p.dof[25],
+                p.dof[26],
+                p.dof[27],
+                [p.dof[28], p.dof[29], p.dof[30]],
+            );
+            let (bits, outside) = palm_probe.palm(&w);
+            let score = bits.count() as f64 / palm_probe.samples.max(1) as f64 - outside;
+            Some((score, p))
+        })
+        .collect();
+    if hyps.is_empty() {
+        return None;
+    }
+    hyps.sort_by(|a, b| b.0.total_cmp(&a.0));
+    hyps.truncate(budget.hypotheses.max(1));
+    // Each completed coarsely.
+    let mut short: Vec<(HandPose, f64, usize)> = hyps
+        .par_iter()
+        .map(|(_, p)| complete(ctx, sil, p, true, budget.short_iterations))
+        .collect();
+    short.sort_by(|a, b| a.1.total_cmp(&b.1));
+    short.truncate(budget.finalists.max(1));
+    // The finalists: the full finger search from the refined wrist, then LM to the exact
+    // objective.
+    let finals: Vec<Found> = short
+        .par_iter()
+        .map(|(p, _, it0)| {
+            let (q, _, it1) = complete(ctx, sil, p, false, budget.final_iterations);
+            let mut fine = SilhouetteCost::new(ctx, sil, Settings::FINE, &q);
+            let (q, it2) = solve(ctx, &mut fine, &q, true, budget.final_iterations);
+            let cost = fine.evaluate(&q, false).cost;
+            Found {
+                pose: q,
+                cost,
+                iterations: it0 + it1 + it2,
+            }
+        })
+        .collect();
+    finals.into_iter().min_by(|a, b| a.cost.total_cmp(&b.cost))
+}
