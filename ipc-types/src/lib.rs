@@ -114,26 +114,43 @@ pub struct OctreeHeader {
 }
 const _: () = assert!(core::mem::size_of::<OctreeHeader>() == 360);
 
-/// User header of a frame set's silhouette samples (what fit's silhouette term reads): per
-/// camera a `grid_h × grid_w` grid of bytes, 1 where pixel (offset + step·i, offset + step·j)
-/// is inside the silhouette. About 50 kB for 4 cameras instead of 1.2 MB of images.
+/// User header of a frame set's silhouettes as fit reads them: per camera the silhouette's
+/// bounding box; the payload holds each box's pixels in turn (row-major, one byte each, 1
+/// inside). A hand's boxes are ~50–100 kB for 4 cameras instead of 1.2 MB of images.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
-#[type_name("handclay.SilhouetteGridHeader.v1")]
-pub struct SilhouetteGridHeader {
+#[type_name("handclay.SilhouetteSetHeader.v1")]
+pub struct SilhouetteSetHeader {
     /// Sequence of the frame set (fit pairs it with the octree of the same sequence).
     pub sequence: u64,
     pub cameras: u32,
     /// Image size.
     pub width: u32,
     pub height: u32,
-    pub step: u32,
-    pub offset: u32,
-    pub grid_w: u32,
-    pub grid_h: u32,
     pub _reserved: u32,
+    /// Per camera (x0, y0, x1, y1), inclusive; x1 < x0 when the camera sees nothing.
+    pub boxes: [[u32; 4]; MAX_CAMERAS],
 }
-const _: () = assert!(core::mem::size_of::<SilhouetteGridHeader>() == 40);
+const _: () = assert!(core::mem::size_of::<SilhouetteSetHeader>() == 24 + 16 * MAX_CAMERAS);
+
+impl SilhouetteSetHeader {
+    /// Bytes of camera c's box in the payload.
+    pub fn box_len(&self, c: usize) -> usize {
+        let [x0, y0, x1, y1] = self.boxes[c];
+        if x1 < x0 || y1 < y0 {
+            0
+        } else {
+            ((x1 - x0 + 1) * (y1 - y0 + 1)) as usize
+        }
+    }
+
+    /// The payload's length for this header.
+    pub fn payload_len(&self) -> usize {
+        (0..(self.cameras as usize).min(MAX_CAMERAS))
+            .map(|c| self.box_len(c))
+            .sum()
+    }
+}
 
 /// Tracking state in a [`HandPoseMsg`].
 #[repr(u32)]
@@ -417,7 +434,7 @@ mod tests {
                 ClaySurfaceHeader::type_name(),
                 ClayTopologyHeader::type_name(),
                 NodeStats::type_name(),
-                SilhouetteGridHeader::type_name(),
+                SilhouetteSetHeader::type_name(),
             ]
         };
         for n in names {

@@ -99,39 +99,6 @@ pub fn chain_grid(chain: usize, coarse: bool) -> Vec<(usize, Vec<f64>)> {
     }
 }
 
-/// Test points of a capsule projected into a view: (pixel position, in image).
-fn capsule_points(view: &View, a: &Point, b: &Point, radius: f64, out: &mut Vec<(i32, i32)>) {
-    let len = (b - a).norm();
-    let n = ((len / 5.0).ceil() as usize).max(1);
-    let project = |p: &Point| {
-        let h = view.p * p.push(1.0);
-        (h.z > 1.0).then(|| (Vector2::new(h.x / h.z, h.y / h.z), h.z))
-    };
-    let (Some((pa, _)), Some((pb, _))) = (project(a), project(b)) else {
-        return;
-    };
-    let d = pb - pa;
-    let dn = d.norm();
-    let nrm = if dn > 1e-9 {
-        Vector2::new(-d.y / dn, d.x / dn)
-    } else {
-        Vector2::new(1.0, 0.0)
-    };
-    for k in 0..=n {
-        let t = k as f64 / n as f64;
-        let Some((q, z)) = project(&(a + (b - a) * t)) else {
-            continue;
-        };
-        let r = 0.7 * radius * view.focal / z;
-        for s in [-1.0, 0.0, 1.0] {
-            let p = q + nrm * (r * s);
-            if view.in_image(p.x, p.y) {
-                out.push((p.x as i32, p.y as i32));
-            }
-        }
-    }
-}
-
 /// Sets the bits of view `v`'s grid samples within `radius` of the projected segment a–b.
 fn cover_capsule(view: &View, offset: usize, a: &Point, b: &Point, radius: f64, bits: &mut Bits) {
     let project = |p: &Point| {

@@ -24,7 +24,9 @@ pub mod consistency;
 pub mod context;
 pub mod coverage;
 pub mod fingers;
+pub mod fitter;
 pub mod init;
+pub mod judge;
 pub mod kinematics;
 pub mod prior;
 pub mod search;
@@ -114,6 +116,11 @@ impl Method {
     }
 }
 
+/// A tracking frame's local fit: its start (the prediction) is near, so the exact objective
+/// alone, a few steps (`eval track`: 0.47 mm median at 15°/frame with 6, 0.79 with 3).
+pub const TRACKING_COARSE_ITERATIONS: usize = 0;
+pub const TRACKING_FINE_ITERATIONS: usize = 6;
+
 #[derive(Clone, Debug)]
 pub struct FitOptions {
     pub method: Method,
@@ -124,6 +131,10 @@ pub struct FitOptions {
     pub hold_wrist_first: bool,
     /// Iteration cap (LM steps, or thesis sweeps over all joints).
     pub max_iterations: usize,
+    /// lm: LM iterations on the coarse silhouette objective, then on the exact one, of a local
+    /// fit (tracking sets them low: its start is near).
+    pub coarse_iterations: usize,
+    pub fine_iterations: usize,
     /// Subdivision level of the fine stage's surface points.
     pub fine_level: usize,
     /// lm-voxels only: also pull the model towards inner-model samples it leaves unexplained.
@@ -140,6 +151,8 @@ impl Default for FitOptions {
             fit_wrist: true,
             hold_wrist_first: true,
             max_iterations: 60,
+            coarse_iterations: 40,
+            fine_iterations: 40,
             fine_level: 1,
             coverage: true,
             multistart: false,
@@ -161,6 +174,9 @@ pub enum Lost {
     Unexplained { fraction: f64 },
     /// The solver produced a non-finite pose.
     NotFinite,
+    /// The fitted hand does not match the silhouettes: worst view's share of silhouette pixels
+    /// it leaves unexplained, and of its own pixels outside the silhouette.
+    Mismatch { unexplained: f64, spurious: f64 },
 }
 
 #[derive(Clone, Debug)]
@@ -180,6 +196,12 @@ pub struct FitResult {
     pub mean_outside_mm: f64,
     /// Fraction of inner-model samples more than `tracking::UNEXPLAINED_MM` from the hand.
     pub unexplained_fraction: f64,
+    /// How the fitted hand agrees with the silhouettes, per view and per chain (None without
+    /// silhouettes).
+    pub agreement: Option<judge::Agreement>,
+    /// Per chain (thumb, index … little): whether the silhouettes see it at all. An unobserved
+    /// chain's angles come from the prior or the last frame, not from the cameras.
+    pub observed: [bool; 5],
     pub lost: Option<Lost>,
 }
 

@@ -5,9 +5,10 @@
 //!    axes (§3.5.3's idea, turned about each axis, since bent fingers tilt the axes).
 //! 2. For each, the palm's position: the box of the palm placed where it holds the most of the
 //!    inner voxel model (one 3-D prefix sum over a grid of offsets).
-//! 3. The hypotheses ranked by what the palm explains of the silhouettes; the best few get a
-//!    coarse finger search and a short LM; the best of those the full finger search, LM on the
-//!    coarse and then the exact objective. Hypotheses run in parallel (rayon).
+//! 3. The hypotheses ranked by what the palm explains of the silhouettes; the best dozen get
+//!    the coarse finger search and are ranked again by what the whole hand explains; the best
+//!    few get the full finger search, LM on the coarse and then the exact objective, and the
+//!    lowest objective wins. Hypotheses run in parallel (rayon).
 
 use crate::context::FitContext;
 use crate::fingers::FingerSearch;
@@ -24,28 +25,30 @@ use rayon::prelude::*;
 /// How much searching to do.
 #[derive(Clone, Copy, Debug)]
 pub struct SearchBudget {
-    /// Wrist hypotheses given the coarse finger search and a short LM.
+    /// Wrist hypotheses given the coarse finger search.
     pub hypotheses: usize,
-    /// Of those, how many get the full finger search and the exact LM.
+    /// Of those, how many get the full finger search and LM.
     pub finalists: usize,
-    /// LM iterations of the short and the final fits.
-    pub short_iterations: usize,
+    /// LM iterations of each stage of a finalist's fit.
     pub final_iterations: usize,
+    /// Rounds of further search while the best disagrees with the silhouettes.
+    pub retries: usize,
 }
 
 impl Default for SearchBudget {
     fn default() -> Self {
         SearchBudget {
-            hypotheses: 12,
+            hypotheses: 24,
             finalists: 3,
-            short_iterations: 12,
             final_iterations: 40,
+            retries: 2,
         }
     }
 }
 
 /// Half-range (degrees) of the orientation grid about home, and its step.
-const GRID_DEG: f64 = 30.0;
+const GRID_DEG: f64 = 45.0;
+const GRID_STEP_DEG: f64 = 15.0;
 /// Offsets (mm) of the palm's placement searched about the voxels' centroid, and the step.
 const OFFSET_MM: f64 = 45.0;
 const OFFSET_STEP: f64 = 5.0;
@@ -66,7 +69,10 @@ fn principal_axes(cov: &Matrix3<f64>) -> Matrix3<f64> {
 /// axis that keep the back of the hand up, each turned about the axes.
 fn orientations(field: &dyn VoxelField) -> Vec<Matrix3<f64>> {
     let mut out = Vec::new();
-    let g = [-GRID_DEG, 0.0, GRID_DEG];
+    let n = (2.0 * GRID_DEG / GRID_STEP_DEG).round() as i32;
+    let g: Vec<f64> = (0..=n)
+        .map(|k| -GRID_DEG + k as f64 * GRID_STEP_DEG)
+        .collect();
     for &rx in &g {
         for &ry in &g {
             for &rz in &g {
@@ -265,28 +271,59 @@ pub fn search(
     }
     hyps.sort_by(|a, b| b.0.total_cmp(&a.0));
     hyps.truncate(budget.hypotheses.max(1));
-    // Each completed coarsely.
-    let mut short: Vec<(HandPose, f64, usize)> = hyps
+    // Each completed by the coarse finger search, ranked by how much of the silhouettes the
+    // whole hand then explains.
+    let mut ranked: Vec<(f64, HandPose)> = hyps
         .par_iter()
-        .map(|(_, p)| complete(ctx, sil, p, true, budget.short_iterations))
-        .collect();
-    short.sort_by(|a, b| a.1.total_cmp(&b.1));
-    short.truncate(budget.finalists.max(1));
-    // The finalists: the full finger search from the refined wrist, then LM to the exact
-    // objective.
-    let finals: Vec<Found> = short
-        .par_iter()
-        .map(|(p, _, it0)| {
-            let (q, _, it1) = complete(ctx, sil, p, false, budget.final_iterations);
-            let mut fine = SilhouetteCost::new(ctx, sil, Settings::FINE, &q);
-            let (q, it2) = solve(ctx, &mut fine, &q, true, budget.final_iterations);
-            let cost = fine.evaluate(&q, false).cost;
-            Found {
-                pose: q,
-                cost,
-                iterations: it0 + it1 + it2,
+        .map(|(_, p)| {
+            let fs = FingerSearch::new(ctx, sil, true);
+            match fs.choose(p, 4, 1).first() {
+                Some(c) => (c.score, c.pose),
+                None => (f64::NEG_INFINITY, *p),
             }
         })
         .collect();
-    finals.into_iter().min_by(|a, b| a.cost.total_cmp(&b.cost))
+    ranked.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let k = budget.finalists.max(1);
+    let run = |from: &[(f64, HandPose)]| {
+        from.par_iter()
+            .map(|(_, p)| finalist(ctx, sil, p, budget.final_iterations))
+            .collect::<Vec<_>>()
+            .into_iter()
+            .min_by(|a, b| a.cost.total_cmp(&b.cost))
+    };
+    let mut best = run(&ranked[..k.min(ranked.len())])?;
+    // The best disagrees with the silhouettes: its wrist is now refined, so the fingers are
+    // searched again from it, and the next finalists are tried too.
+    for round in 0..budget.retries {
+        if !crate::judge::agreement(ctx, sil, &best.pose).mismatch() {
+            break;
+        }
+        let mut more: Vec<(f64, HandPose)> = vec![(0.0, best.pose)];
+        let (a, b) = (k * (round + 1), k * (round + 2) - 1);
+        more.extend(ranked.iter().skip(a).take(b - a).copied());
+        if let Some(f) = run(&more) {
+            if f.cost < best.cost {
+                best = Found {
+                    iterations: best.iterations + f.iterations,
+                    ..f
+                };
+            }
+        }
+    }
+    Some(best)
+}
+
+/// A finalist: the full finger search from its wrist, LM on the coarse objective, then on the
+/// exact one.
+pub fn finalist(ctx: &FitContext, sil: &Silhouettes, p: &HandPose, iterations: usize) -> Found {
+    let (q, _, it1) = complete(ctx, sil, p, false, iterations);
+    let mut fine = SilhouetteCost::new(ctx, sil, Settings::FINE, &q);
+    let (q, it2) = solve(ctx, &mut fine, &q, true, iterations);
+    let cost = fine.evaluate(&q, false).cost;
+    Found {
+        pose: q,
+        cost,
+        iterations: it1 + it2,
+    }
 }

@@ -163,15 +163,58 @@ pub fn squared_distance(mask: &[u8], w: usize, h: usize, want: u8) -> Vec<f32> {
     out
 }
 
+/// A silhouette given as its bounding box and the box's pixels (row-major, non-zero inside):
+/// what the rig's carve process sends to fit.
+#[derive(Clone, Copy, Debug)]
+pub struct Crop<'a> {
+    pub width: u32,
+    pub height: u32,
+    /// (x0, y0, x1, y1) inclusive; None when nothing is seen.
+    pub bounds: Option<(u32, u32, u32, u32)>,
+    pub pixels: &'a [u8],
+}
+
+impl<'a> Crop<'a> {
+    /// The crop of a whole mask (its pixels are read in place).
+    pub fn of_mask(mask: &'a Mask) -> Self {
+        Crop {
+            width: mask.width,
+            height: mask.height,
+            bounds: mask.bounds(),
+            pixels: &mask.data,
+        }
+    }
+
+    /// Whether image pixel (x, y) — inside the bounds — is in the silhouette.
+    #[inline]
+    fn at(&self, x: u32, y: u32, whole: bool) -> bool {
+        if whole {
+            return self.pixels[(y * self.width + x) as usize] != 0;
+        }
+        let (x0, y0, x1, _) = self.bounds.expect("pixels only within bounds");
+        self.pixels[((y - y0) * (x1 - x0 + 1) + (x - x0)) as usize] != 0
+    }
+
+    /// Whether the crop holds the whole image (a mask) rather than the box.
+    fn whole(&self) -> bool {
+        self.pixels.len() == (self.width * self.height) as usize
+    }
+}
+
 impl View {
     pub fn new(cam: &Camera, mask: &Mask) -> Self {
+        Self::from_crop(cam, &Crop::of_mask(mask))
+    }
+
+    pub fn from_crop(cam: &Camera, crop: &Crop) -> Self {
         let p = cam.depth_p();
         let focal = cam
             .decompose()
             .map(|d| 0.5 * (d.k[(0, 0)] + d.k[(1, 1)]))
             .unwrap_or(500.0);
-        let (w, h) = (mask.width as i32, mask.height as i32);
-        let bounds = mask.bounds();
+        let (w, h) = (crop.width as i32, crop.height as i32);
+        let bounds = crop.bounds;
+        let whole = crop.whole();
         let roi = match bounds {
             Some((x0, y0, x1, y1)) => {
                 let (a, b) = (
@@ -194,12 +237,14 @@ impl View {
         let (rw, rh) = (roi.w as usize, roi.h as usize);
         let mut inside = vec![0u8; rw * rh];
         let mut area = 0usize;
-        for y in 0..rh {
-            let src = ((roi.y0 as usize + y) * mask.width as usize) + roi.x0 as usize;
-            for x in 0..rw {
-                let v = (mask.data[src + x] != 0) as u8;
-                inside[y * rw + x] = v;
-                area += v as usize;
+        if let Some((x0, y0, x1, y1)) = bounds {
+            for y in y0..=y1 {
+                let row = (y as i32 - roi.y0) as usize * rw;
+                for x in x0..=x1 {
+                    let v = crop.at(x, y, whole) as u8;
+                    inside[row + (x as i32 - roi.x0) as usize] = v;
+                    area += v as usize;
+                }
             }
         }
         // Outline pixels: inside, with a 4-neighbour outside. Neighbours beyond the ROI count
@@ -306,8 +351,8 @@ impl View {
         View {
             p,
             focal,
-            width: mask.width,
-            height: mask.height,
+            width: crop.width,
+            height: crop.height,
             roi,
             inside,
             area,
@@ -505,6 +550,17 @@ impl Silhouettes {
                 .iter()
                 .zip(masks)
                 .map(|(c, m)| View::new(c, m))
+                .collect(),
+        }
+    }
+
+    /// From crops (the rig's carve → fit hand-over), paired with `cameras` in order.
+    pub fn from_crops(cameras: &[Camera], crops: &[Crop]) -> Self {
+        Silhouettes {
+            views: cameras
+                .iter()
+                .zip(crops)
+                .map(|(c, m)| View::from_crop(c, m))
                 .collect(),
         }
     }

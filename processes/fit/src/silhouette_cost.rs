@@ -40,7 +40,7 @@ impl Settings {
         weights: Weights {
             inside: 1.0,
             cover: 1.0,
-            outline: 0,
+            outline: 1,
             slack_px: 0.0,
             max_rows: 1500,
         },

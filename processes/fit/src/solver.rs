@@ -178,7 +178,9 @@ pub fn solve(
                 nu = 2.0;
                 accepted += 1;
                 // Converged: the step is small and bought almost nothing.
-                improved = moved > 1e-3 && !(moved < 0.05 && gain < 1e-3 * cur.cost.max(1e-9));
+                improved = moved > 1e-3
+                    && gain > 1e-4 * cur.cost
+                    && !(moved < 0.2 && gain < 2e-3 * cur.cost.max(1e-9));
                 break;
             }
             mu *= nu;

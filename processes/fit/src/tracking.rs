@@ -1,323 +1,13 @@
-//! The fitter and tracking: fit each frame from the last, judge the result, and re-initialise
-//! from the voxels when it is lost — never hand out an untrusted pose as if it were good.
+//! Tracking one hand: each frame fitted from a prediction, and on a loss recovered within the
+//! frame by searching harder — never an untrusted pose handed out as if it were good.
+//!
+//! Per frame, stopping at the first fit the judge trusts: (1) a local fit from the constant-
+//! velocity prediction; (2) from the last pose; (3) the finger search with the last wrist
+//! (a finger went astray, the hand is near); (4) the full search from nothing.
 
-use crate::context::FitContext;
-use crate::init::initial_pose;
-use crate::silhouette::Silhouettes;
-use crate::silhouette_cost::{self, Settings, SilhouetteCost};
-use crate::solver::{solve, Normal, Objective};
-use crate::{
-    thesis, voxel_cost, FitError, FitOptions, FitResult, Lost, Method, Observation, VoxelField,
-};
-use handclay_geometry::hand::{HandModel, HandPose};
-
-/// A fit is lost when more than this fraction of its surface lies outside the outer model…
-pub const LOST_OUTSIDE_FRACTION: f64 = 0.12;
-/// …or the outside part is on average this many cells away…
-pub const LOST_MEAN_CELLS: f64 = 3.0;
-/// …or more than this fraction of the inner model lies over `UNEXPLAINED_MM` from the hand.
-pub const LOST_UNEXPLAINED_FRACTION: f64 = 0.08;
-pub const UNEXPLAINED_MM: f64 = 10.0;
-
-pub struct Fitter<'m> {
-    pub ctx: FitContext<'m>,
-    pub options: FitOptions,
-}
-
-impl<'m> Fitter<'m> {
-    pub fn new(model: &'m HandModel, options: FitOptions) -> Result<Self, FitError> {
-        if options.fine_level > handclay_geometry::hand::MAX_LEVEL {
-            return Err(FitError::BadLevel(options.fine_level));
-        }
-        Ok(Fitter {
-            ctx: FitContext::new(model),
-            options,
-        })
-    }
-
-    /// Fits from `start` (a local fit: tracking, or the truth for the cost's floor) and judges
-    /// the result.
-    pub fn fit(&self, obs: &Observation, start: &HandPose) -> Result<FitResult, FitError> {
-        self.check_start(start)?;
-        if let Some(lost) = self.empty(obs) {
-            return Ok(self.lost_result(*start, lost));
-        }
-        let (pose, iterations) = match self.options.method {
-            Method::Thesis | Method::ThesisFine => {
-                thesis::fit(&self.ctx, obs, &self.options, start)
-            }
-            Method::Lm => match obs.silhouettes {
-                Some(sil) => self.fit_silhouettes(sil, start, start),
-                None => voxel_cost::fit(&self.ctx, obs.field, &self.options, start),
-            },
-            Method::LmVoxels | Method::LmVoxelsFine if self.options.multistart => {
-                self.multistart(obs, start)
-            }
-            Method::LmVoxels | Method::LmVoxelsFine => {
-                voxel_cost::fit(&self.ctx, obs.field, &self.options, start)
-            }
-        };
-        Ok(self.finish(obs, start, pose, iterations))
-    }
-
-    /// A local silhouette fit from `from` with the prior towards `reference`: the coarse
-    /// objective first (a wider basin, cheaper), then the exact one.
-    pub fn fit_silhouettes(
-        &self,
-        sil: &Silhouettes,
-        from: &HandPose,
-        reference: &HandPose,
-    ) -> (HandPose, usize) {
-        let fit_wrist = self.options.fit_wrist;
-        let it = self.options.max_iterations;
-        let mut coarse = SilhouetteCost::new(&self.ctx, sil, Settings::COARSE, reference);
-        let (p, a) = solve(&self.ctx, &mut coarse, from, fit_wrist, it);
-        let mut fine = SilhouetteCost::new(&self.ctx, sil, Settings::FINE, reference);
-        let (q, b) = solve(&self.ctx, &mut fine, &p, fit_wrist, it);
-        (q, a + b)
-    }
-
-    fn check_start(&self, start: &HandPose) -> Result<(), FitError> {
-        if let Some(d) = start.dof.iter().position(|v| !v.is_finite()) {
-            return Err(FitError::BadStart(format!(
-                "{} = {}",
-                handclay_config::pose::DOF_NAMES[d],
-                start.dof[d]
-            )));
-        }
-        Ok(())
-    }
-
-    /// Why there is nothing to fit, if so.
-    fn empty(&self, obs: &Observation) -> Option<Lost> {
-        let no_voxels = obs.field.inner_centroid().is_none()
-            && obs
-                .field
-                .outer(&handclay_geometry::Point::zeros())
-                .0
-                .is_infinite();
-        let no_silhouettes = obs.silhouettes.is_some_and(|s| s.is_empty());
-        (no_voxels || no_silhouettes).then_some(Lost::EmptyModel)
-    }
-
-    /// Judges a fitted pose and fills in its objective.
-    fn finish(
-        &self,
-        obs: &Observation,
-        start: &HandPose,
-        pose: HandPose,
-        iterations: usize,
-    ) -> FitResult {
-        let mut r = self.judge(obs.field, pose, iterations);
-        let (names, n) = self.objective(obs, start, &r.pose);
-        r.cost = n.cost;
-        r.terms = names.iter().copied().zip(n.terms).collect();
-        r
-    }
-
-    /// The objective of this fitter's method at `pose` (prior towards `start`), with its names.
-    fn objective(
-        &self,
-        obs: &Observation,
-        start: &HandPose,
-        pose: &HandPose,
-    ) -> (&'static [&'static str], Normal) {
-        match (self.options.method, obs.silhouettes) {
-            (Method::Lm, Some(sil)) => (
-                &silhouette_cost::TERMS,
-                SilhouetteCost::new(&self.ctx, sil, Settings::FINE, start).evaluate(pose, false),
-            ),
-            _ => {
-                let opts = FitOptions {
-                    method: Method::LmVoxels,
-                    ..self.options.clone()
-                };
-                (
-                    &voxel_cost::TERMS,
-                    voxel_cost::cost(&self.ctx, obs.field, &opts, start, pose),
-                )
-            }
-        }
-    }
-
-    /// A fit with no known start: the hand placed on the voxels (§3.5.3), then the per-chain
-    /// search.
-    pub fn fit_from_scratch(&self, obs: &Observation) -> Result<FitResult, FitError> {
-        if let Some(lost) = self.empty(obs) {
-            return Ok(self.lost_result(self.ctx.model.flat_pose(), lost));
-        }
-        if let (Method::Lm, Some(sil)) = (self.options.method, obs.silhouettes) {
-            let budget = crate::search::SearchBudget::default();
-            return Ok(
-                match crate::search::search(&self.ctx, obs.field, sil, &budget) {
-                    Some(f) => self.finish(obs, &f.pose, f.pose, f.iterations),
-                    None => self.lost_result(self.ctx.model.flat_pose(), Lost::EmptyModel),
-                },
-            );
-        }
-        match initial_pose(self.ctx.model, obs.field) {
-            Some(init) => self.fit_searching(obs, &init),
-            None => Ok(self.lost_result(self.ctx.model.flat_pose(), Lost::EmptyModel)),
-        }
-    }
-
-    /// A fit with the per-chain search on, whatever the options say (for recovering a loss).
-    pub fn fit_searching(
-        &self,
-        obs: &Observation,
-        start: &HandPose,
-    ) -> Result<FitResult, FitError> {
-        self.check_start(start)?;
-        let (pose, iterations) = self.multistart(obs, start);
-        Ok(self.finish(obs, start, pose, iterations))
-    }
-
-    fn local(&self, obs: &Observation, from: &HandPose) -> (HandPose, usize) {
-        match (self.options.method, obs.silhouettes) {
-            (Method::Lm, Some(sil)) => self.fit_silhouettes(sil, from, from),
-            _ => voxel_cost::fit(&self.ctx, obs.field, &self.options, from),
-        }
-    }
-
-    fn cost(&self, obs: &Observation, start: &HandPose, pose: &HandPose) -> f64 {
-        self.objective(obs, start, pose).1.cost
-    }
-
-    /// A fit far from its start (initialisation) can settle with a finger in the wrong place
-    /// (in a neighbour's voxels, or straight where it should bend). So after the first fit each
-    /// chain's main angles are searched on a coarse grid, the others held, by the objective
-    /// alone; the best grid point restarts LM, and a result is kept only if its objective falls.
-    fn multistart(&self, obs: &Observation, start: &HandPose) -> (HandPose, usize) {
-        let (mut best, mut it) = self.local(obs, start);
-        let mut best_cost = self.cost(obs, start, &best);
-        for chain in 0..5 {
-            let (p, c, n) = self.search_chain(obs, start, &best, chain);
-            it += n;
-            if c < best_cost {
-                best = p;
-                best_cost = c;
-            }
-        }
-        (best, it)
-    }
-    /// One chain's grid search from `pose` (0 thumb, 1… fingers) followed by LM from the best
-    /// grid point: the pose, its objective and the LM steps taken.
-    fn search_chain(
-        &self,
-        obs: &Observation,
-        start: &HandPose,
-        pose: &HandPose,
-        chain: usize,
-    ) -> (HandPose, f64, usize) {
-        use handclay_geometry::hand::finger_dof;
-        let ranges = &self.ctx.model.ranges;
-        // (DOF, grid values) of the angles searched for this chain.
-        let axes: Vec<(usize, Vec<f64>)> = if chain == 0 {
-            vec![
-                (0, vec![0.0, 25.0, 50.0]),
-                (1, vec![-10.0, 15.0, 40.0]),
-                (3, vec![0.0, 30.0, 60.0]),
-            ]
-        } else {
-            let f = chain - 1;
-            vec![
-                (finger_dof(f, 1), vec![-12.0, 0.0, 12.0]),
-                (finger_dof(f, 2), vec![0.0, 25.0, 50.0, 75.0]),
-                (finger_dof(f, 3), vec![0.0, 30.0, 60.0, 90.0]),
-            ]
-        };
-        let mut grid_best: Option<(f64, HandPose)> = None;
-        let mut idx = vec![0usize; axes.len()];
-        loop {
-            let mut cand = *pose;
-            for (k, (d, vals)) in axes.iter().enumerate() {
-                cand.dof[*d] = vals[idx[k]];
-            }
-            cand.clamp(ranges);
-            if self.ctx.model.coupled {
-                cand.couple_dip();
-            }
-            let c = self.cost(obs, start, &cand);
-            if grid_best.as_ref().is_none_or(|(b, _)| c < *b) {
-                grid_best = Some((c, cand));
-            }
-            // Next grid point (odometer order).
-            let mut k = 0;
-            while k < idx.len() {
-                idx[k] += 1;
-                if idx[k] < axes[k].1.len() {
-                    break;
-                }
-                idx[k] = 0;
-                k += 1;
-            }
-            if k == idx.len() {
-                break;
-            }
-        }
-        let Some((_, cand)) = grid_best else {
-            return (*pose, f64::INFINITY, 0);
-        };
-        let (p, n) = self.local(obs, &cand);
-        let c = self.cost(obs, start, &p);
-        (p, c, n)
-    }
-
-    fn judge(&self, field: &dyn VoxelField, pose: HandPose, iterations: usize) -> FitResult {
-        if pose.dof.iter().any(|v| !v.is_finite()) {
-            return self.lost_result(pose, Lost::NotFinite);
-        }
-        let level = self.options.fine_level;
-        let mut s = self.ctx.scratch(&pose, level);
-        self.ctx.pose(&pose, level, &mut s, false);
-        let (convergence, outside_fraction, mean_outside_mm) = self.ctx.assess(field, level, &s);
-        let unexplained_fraction = crate::coverage::unexplained_fraction(
-            &self.ctx.volume,
-            &s.posed.skeleton,
-            field.inner_samples(),
-            UNEXPLAINED_MM,
-        );
-        let lost = if outside_fraction > LOST_OUTSIDE_FRACTION
-            || mean_outside_mm > LOST_MEAN_CELLS * field.cell()
-        {
-            Some(Lost::PoorFit {
-                outside_fraction,
-                mean_outside_mm,
-            })
-        } else if unexplained_fraction > LOST_UNEXPLAINED_FRACTION {
-            Some(Lost::Unexplained {
-                fraction: unexplained_fraction,
-            })
-        } else {
-            None
-        };
-        FitResult {
-            pose,
-            cost: f64::NAN,
-            terms: Vec::new(),
-            iterations,
-            convergence,
-            outside_fraction,
-            mean_outside_mm,
-            unexplained_fraction,
-            lost,
-        }
-    }
-
-    fn lost_result(&self, pose: HandPose, why: Lost) -> FitResult {
-        FitResult {
-            pose,
-            cost: f64::INFINITY,
-            terms: Vec::new(),
-            iterations: 0,
-            convergence: [0.0; 31],
-            outside_fraction: 1.0,
-            mean_outside_mm: f64::INFINITY,
-            unexplained_fraction: 1.0,
-            lost: Some(why),
-        }
-    }
-}
+use crate::fitter::Fitter;
+use crate::{FitError, FitResult, Lost, Method, Observation};
+use handclay_geometry::hand::{HandPose, N_DOF};
 
 /// Tracking state of one hand.
 #[derive(Clone, Debug, PartialEq)]
@@ -327,12 +17,21 @@ pub enum TrackState {
     Tracking,
 }
 
+/// How far the prediction extrapolates the last change (1 = constant velocity): a little less
+/// than all of it, since hands slow down as often as they keep going.
+pub const PREDICTION_GAIN: f64 = 0.7;
+
 pub struct Tracker<'m> {
     pub fitter: Fitter<'m>,
+    /// The last trusted pose, and the one before it (for the prediction).
     pub last: Option<HandPose>,
+    pub previous: Option<HandPose>,
     pub state: TrackState,
+    /// Trusted → lost transitions, and lost → trusted ones.
     pub losses: usize,
     pub recoveries: usize,
+    /// Which stage produced the last result (1–4 as in the module's doc; 0 none).
+    pub last_stage: u8,
 }
 
 impl<'m> Tracker<'m> {
@@ -340,72 +39,140 @@ impl<'m> Tracker<'m> {
         Tracker {
             fitter,
             last: None,
+            previous: None,
             state: TrackState::Searching,
             losses: 0,
             recoveries: 0,
+            last_stage: 0,
         }
     }
 
     /// Starts from a known pose (e.g. the user's calibration pose).
     pub fn seed(&mut self, pose: HandPose) {
         self.last = Some(pose);
+        self.previous = None;
         self.state = TrackState::Tracking;
     }
 
-    /// One frame: fit from the last pose; if that is lost, re-initialise from the voxels (flat hand
-    /// placed on them) and keep whichever fit is better. Returns the result; `lost` set means the
-    /// pose must not be used.
-    pub fn step(&mut self, obs: &Observation) -> Result<FitResult, FitError> {
-        let field = obs.field;
-        let mut best: Option<FitResult> = None;
-        if let Some(last) = self.last {
-            best = Some(self.fitter.fit(obs, &last)?);
-        }
-        // Lost from the last pose: search each chain again from there (the hand is probably
-        // still near, one finger went astray), before starting over from the voxels.
-        if let (Some(last), Some(r)) = (self.last, best.as_ref()) {
-            if r.lost.is_some()
-                && !matches!(
-                    self.fitter.options.method,
-                    Method::Thesis | Method::ThesisFine
-                )
-            {
-                let again = self.fitter.fit_searching(obs, &last)?;
-                if again.lost.is_none() || again.cost < r.cost {
-                    best = Some(again);
-                }
-            }
-        }
-        if best.as_ref().is_none_or(|r| r.lost.is_some()) {
-            if let Some(init) = initial_pose(self.fitter.ctx.model, field) {
-                let r = self.fitter.fit(obs, &init)?;
-                let better = match &best {
-                    None => true,
-                    Some(b) => r.lost.is_none() || r.outside_fraction < b.outside_fraction,
-                };
-                if better {
-                    if r.lost.is_none() && self.state == TrackState::Tracking {
-                        self.recoveries += 1;
-                    }
-                    best = Some(r);
-                }
-            }
-        }
-        let Some(r) = best else {
-            self.state = TrackState::Searching;
-            return Ok(self
-                .fitter
-                .lost_result(self.fitter.ctx.model.flat_pose(), Lost::EmptyModel));
+    /// The last pose moved on by `PREDICTION_GAIN` of its last change, within the ranges.
+    pub fn prediction(&self) -> Option<HandPose> {
+        let last = self.last?;
+        let Some(prev) = self.previous else {
+            return Some(last);
         };
+        let mut p = last;
+        for d in 0..N_DOF {
+            p.dof[d] += PREDICTION_GAIN * (last.dof[d] - prev.dof[d]);
+        }
+        p.clamp(&self.fitter.ctx.model.ranges);
+        if self.fitter.ctx.model.coupled {
+            p.couple_dip();
+        }
+        Some(p)
+    }
+
+    /// One frame. Returns the result; `lost` set means the pose must not be used.
+    pub fn step(&mut self, obs: &Observation) -> Result<FitResult, FitError> {
+        let r = if matches!(self.fitter.options.method, Method::Lm) && obs.silhouettes.is_some() {
+            self.step_silhouettes(obs)?
+        } else {
+            self.step_voxels(obs)?
+        };
+        let was = self.state.clone();
         if r.lost.is_some() {
-            if self.state == TrackState::Tracking {
+            if was == TrackState::Tracking {
                 self.losses += 1;
             }
             self.state = TrackState::Searching;
+            self.last = None;
+            self.previous = None;
         } else {
+            if was == TrackState::Searching && self.last_stage > 0 && self.losses > 0 {
+                self.recoveries += 1;
+            }
             self.state = TrackState::Tracking;
+            self.previous = self.last;
             self.last = Some(r.pose);
         }
         Ok(r)
+    }
+
+    fn step_silhouettes(&mut self, obs: &Observation) -> Result<FitResult, FitError> {
+        let f = &self.fitter;
+        let mut best: Option<FitResult> = None;
+        let better = |a: &FitResult, b: &Option<FitResult>| match b {
+            None => true,
+            Some(b) => {
+                a.lost.is_none() && b.lost.is_some()
+                    || (a.lost.is_some() == b.lost.is_some() && a.cost < b.cost)
+            }
+        };
+        if let (Some(last), Some(pred)) = (self.last, self.prediction()) {
+            let r = f.fit(obs, &pred)?;
+            self.last_stage = 1;
+            if r.lost.is_none() {
+                return Ok(r);
+            }
+            best = Some(r);
+            if pred != last {
+                let r = f.fit(obs, &last)?;
+                if r.lost.is_none() {
+                    self.last_stage = 2;
+                    return Ok(r);
+                }
+                if better(&r, &best) {
+                    best = Some(r);
+                }
+            }
+            let r = f.fit_at_wrist(obs, &last)?;
+            if r.lost.is_none() {
+                self.last_stage = 3;
+                return Ok(r);
+            }
+            if better(&r, &best) {
+                best = Some(r);
+            }
+        }
+        let r = f.fit_from_scratch(obs)?;
+        self.last_stage = 4;
+        if better(&r, &best) {
+            best = Some(r);
+        }
+        Ok(best.expect("at least the search ran"))
+    }
+
+    /// The voxel methods' tracking: fit from the last pose; if that is lost, the per-chain
+    /// search from there; then the flat hand placed on the voxels.
+    fn step_voxels(&mut self, obs: &Observation) -> Result<FitResult, FitError> {
+        let f = &self.fitter;
+        let mut best: Option<FitResult> = None;
+        if let Some(last) = self.last {
+            let r = f.fit(obs, &last)?;
+            self.last_stage = 1;
+            if r.lost.is_some() && !matches!(f.options.method, Method::Thesis | Method::ThesisFine)
+            {
+                let again = f.fit_searching(obs, &last)?;
+                self.last_stage = 3;
+                best = Some(if again.lost.is_none() || again.cost < r.cost {
+                    again
+                } else {
+                    r
+                });
+            } else {
+                best = Some(r);
+            }
+        }
+        if best.as_ref().is_none_or(|r| r.lost.is_some()) {
+            let r = f.fit_from_scratch(obs)?;
+            let take = match &best {
+                None => true,
+                Some(b) => r.lost.is_none() || r.outside_fraction < b.outside_fraction,
+            };
+            if take {
+                self.last_stage = 4;
+                best = Some(r);
+            }
+        }
+        Ok(best.unwrap_or_else(|| f.lost_result(f.ctx.model.flat_pose(), Lost::EmptyModel)))
     }
 }

@@ -4,8 +4,9 @@
 use handclay_carve::{CarveConfig, Carver, VoxelModel};
 use handclay_config::pose::PoseFile;
 use handclay_config::rig::RigFile;
+use handclay_fit::fitter::Fitter;
 use handclay_fit::silhouette::Silhouettes;
-use handclay_fit::tracking::{Fitter, Tracker};
+use handclay_fit::tracking::Tracker;
 use handclay_fit::voxels::CarvedField;
 use handclay_fit::{FitOptions, FitResult, Lost, Observation};
 use handclay_geometry::camera::{rig_cameras, Camera};

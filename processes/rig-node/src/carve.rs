@@ -11,12 +11,10 @@ use crate::ports;
 use crate::runtime::{event_loop, NodeContext, StatsPublisher};
 use anyhow::Result;
 use handclay_carve::{CarveConfig, Carver, Leaf, Octree};
-/// Grid step of the sampled silhouettes sent to fit (pixels).
-pub const SAMPLE_STEP: u32 = 5;
 use handclay_geometry::image::Mask;
 use handclay_ipc_types::{
-    service, LeafRecord, OctreeHeader, PixelFormat, SilhouetteGridHeader, Stage,
-    EVENT_FRAME_WANTED, EVENT_OCTREE_TAKEN, EVENT_SAMPLE_SENT,
+    service, LeafRecord, OctreeHeader, PixelFormat, SilhouetteSetHeader, Stage, EVENT_FRAME_WANTED,
+    EVENT_OCTREE_TAKEN, EVENT_SAMPLE_SENT, MAX_CAMERAS,
 };
 use iceoryx2::prelude::*;
 use std::time::Duration;
@@ -61,16 +59,17 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
         .max_loaned_samples(1)
         .create()
         .map_err(|e| anyhow::anyhow!("octree publisher: {e:?}"))?;
-    let (sw, sh) = (cams[0].width as usize, cams[0].height as usize);
-    let (step, offset) = (SAMPLE_STEP as usize, (SAMPLE_STEP / 2) as usize);
-    let (grid_w, grid_h) = (
-        sw.saturating_sub(offset).div_ceil(step),
-        sh.saturating_sub(offset).div_ceil(step),
-    );
-    let grid_len = cams.len() * grid_w * grid_h;
+    if cams.len() > MAX_CAMERAS {
+        anyhow::bail!(
+            "{} cameras: a frame set holds at most {MAX_CAMERAS}",
+            cams.len()
+        );
+    }
+    // A hand's boxes are a fraction of the images; the sample grows when a frame needs more.
     let silhouettes = ports::silhouettes(&node, &ctx.run_id)?
         .publisher_builder()
-        .initial_max_slice_len(grid_len)
+        .initial_max_slice_len(1 << 18)
+        .allocation_strategy(AllocationStrategy::PowerOfTwo)
         .max_loaned_samples(1)
         .create()
         .map_err(|e| anyhow::anyhow!("silhouettes publisher: {e:?}"))?;
@@ -150,29 +149,12 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                 }
                 // Release the shared-memory sample before the long part.
                 drop(frame);
-                if send_silhouettes {
-                    // The pixels fit's silhouette term samples (handclay-fit's grid), sent before
-                    // the octree so that fit has them when the octree arrives.
-                    let (_, _, cells) = crate::fit::sample_grid(&masks, step, offset);
-                    let g = silhouettes
-                        .loan_slice_uninit(grid_len)
-                        .map_err(|e| anyhow::anyhow!("loan silhouettes: {e:?}"))?;
-                    let mut g = g.write_from_slice(&cells);
-                    *g.user_header_mut() = SilhouetteGridHeader {
-                        sequence: hdr.sequence,
-                        cameras: masks.len() as u32,
-                        width: w as u32,
-                        height: h as u32,
-                        step: step as u32,
-                        offset: offset as u32,
-                        grid_w: grid_w as u32,
-                        grid_h: grid_h as u32,
-                        _reserved: 0,
-                    };
-                    g.send()
-                        .map_err(|e| anyhow::anyhow!("send silhouettes: {e:?}"))?;
-                }
                 carver.set_silhouettes(&masks)?;
+                if send_silhouettes {
+                    // The silhouettes' boxes (the maps just found them), sent before the
+                    // octree so that fit has them when the octree arrives.
+                    send_boxes(&silhouettes, &carver, &masks, hdr.sequence)?;
+                }
                 carver.carve_into(&mut octree)?;
                 let carve_done_ns = clock.now_ns();
                 let n = octree.leaves.len();
@@ -225,5 +207,56 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
         },
     )?;
     stats.publish(clock.now_ns());
+    Ok(())
+}
+
+/// Publishes each silhouette's bounding box and its pixels (bulk row copies).
+fn send_boxes(
+    publisher: &iceoryx2::port::publisher::Publisher<ports::Srv, [u8], SilhouetteSetHeader>,
+    carver: &Carver,
+    masks: &[Mask],
+    sequence: u64,
+) -> Result<()> {
+    let mut hdr = SilhouetteSetHeader {
+        sequence,
+        cameras: masks.len() as u32,
+        width: masks[0].width,
+        height: masks[0].height,
+        ..SilhouetteSetHeader::default()
+    };
+    for (c, m) in carver.half_maps().iter().enumerate() {
+        hdr.boxes[c] = if m.is_empty() {
+            [1, 1, 0, 0]
+        } else {
+            [m.x0 as u32, m.y0 as u32, m.x1 as u32, m.y1 as u32]
+        };
+    }
+    let len = hdr.payload_len();
+    let mut sample = publisher
+        .loan_slice_uninit(len)
+        .map_err(|e| anyhow::anyhow!("loan silhouettes ({len} bytes): {e:?}"))?;
+    let out = sample.payload_mut();
+    let mut at = 0;
+    for (c, m) in masks.iter().enumerate() {
+        let [x0, y0, x1, y1] = hdr.boxes[c];
+        if hdr.box_len(c) == 0 {
+            continue;
+        }
+        let (bw, w) = ((x1 - x0 + 1) as usize, m.width as usize);
+        for y in y0 as usize..=y1 as usize {
+            let src = &m.data[y * w + x0 as usize..y * w + x0 as usize + bw];
+            for (d, s) in out[at..at + bw].iter_mut().zip(src) {
+                d.write(*s);
+            }
+            at += bw;
+        }
+    }
+    debug_assert_eq!(at, len);
+    // SAFETY: the boxes' rows fill the payload exactly (its length is their sum).
+    let mut sample = unsafe { sample.assume_init() };
+    *sample.user_header_mut() = hdr;
+    sample
+        .send()
+        .map_err(|e| anyhow::anyhow!("send silhouettes: {e:?}"))?;
     Ok(())
 }

@@ -135,7 +135,8 @@ pub struct CarveSection {
 #[serde(deny_unknown_fields, default)]
 pub struct FitSection {
     pub method: String,
-    /// Use the silhouette term too (carve sends the sampled silhouettes with each octree).
+    /// Carve sends each frame's silhouettes (their boxes) to fit, which the default method
+    /// (`lm`) fits; off, fit has the octree only and `lm` falls back to the voxel fit.
     pub silhouettes: bool,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub cpu: Option<usize>,
@@ -146,7 +147,7 @@ impl Default for FitSection {
     fn default() -> Self {
         FitSection {
             method: "lm".into(),
-            silhouettes: false,
+            silhouettes: true,
             cpu: None,
             restart: RestartPolicy::default(),
         }

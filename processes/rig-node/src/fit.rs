@@ -7,14 +7,15 @@ use crate::ports;
 use crate::runtime::{event_loop, NodeContext, StatsPublisher};
 use anyhow::Result;
 use handclay_carve::{Leaf, Octree, VoxelModel, DEFAULT_MAX_GRID_CELLS};
-use handclay_fit::silhouette::Silhouettes;
-use handclay_fit::tracking::{Fitter, Tracker};
+use handclay_fit::fitter::Fitter;
+use handclay_fit::silhouette::{Crop, Silhouettes};
+use handclay_fit::tracking::Tracker;
 use handclay_fit::voxels::CarvedField;
 use handclay_fit::{FitOptions, FitResult, Lost, Method, Observation};
 use handclay_geometry::hand::{HandModel, HandPose};
 use handclay_geometry::image::Mask;
 use handclay_ipc_types::{
-    lost_reason, service, HandPoseMsg, OctreeHeader, SilhouetteGridHeader, Stage, TrackingState,
+    lost_reason, service, HandPoseMsg, OctreeHeader, SilhouetteSetHeader, Stage, TrackingState,
     EVENT_OCTREE_TAKEN, EVENT_SAMPLE_SENT,
 };
 use iceoryx2::prelude::*;
@@ -44,9 +45,8 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
         .buffer_size(4)
         .create()
         .map_err(|e| anyhow::anyhow!("silhouettes subscriber: {e:?}"))?;
-    // Recent silhouette grids by sequence (a few: carve runs at most one frame ahead).
-    let mut grids: Vec<(SilhouetteGridHeader, Vec<u8>)> = Vec::new();
-    let mut sil_masks: Vec<Mask> = cams.iter().map(|c| Mask::new(c.width, c.height)).collect();
+    // Recent silhouette sets by sequence (a few: carve runs at most one frame ahead).
+    let mut sets: Vec<(SilhouetteSetHeader, Vec<u8>)> = Vec::new();
     let subscriber = ports::octree(&node, &ctx.run_id)?
         .subscriber_builder()
         .create()
@@ -93,10 +93,10 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                 .receive()
                 .map_err(|e| anyhow::anyhow!("receive silhouettes: {e:?}"))?
             {
-                if grids.len() >= 4 {
-                    grids.remove(0);
+                if sets.len() >= 4 {
+                    sets.remove(0);
                 }
-                grids.push((*g.user_header(), g.payload().to_vec()));
+                sets.push((*g.user_header(), g.payload().to_vec()));
             }
             let now = clock.now_ns();
             if let Some(sample) = newest {
@@ -120,14 +120,17 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                     color: r.color,
                 }));
                 drop(sample);
-                let grid = grids.iter().find(|(g, _)| g.sequence == hdr.sequence);
-                let sil = match grid {
-                    Some((g, cells)) if cfg.fit.silhouettes => {
-                        masks_from_grid(g, cells, &mut sil_masks)
-                            .then(|| Silhouettes::new(&cams, &sil_masks))
-                    }
+                let set = sets.iter().find(|(g, _)| g.sequence == hdr.sequence);
+                let sil = match set {
+                    Some((g, px)) if cfg.fit.silhouettes => silhouettes_from_set(&cams, g, px),
                     _ => None,
                 };
+                if cfg.fit.silhouettes && sil.is_none() {
+                    tracing::debug!(
+                        sequence = hdr.sequence,
+                        "no silhouettes for this octree: voxels only"
+                    );
+                }
                 let r = fit_octree(&mut tracker, &mut voxels, octree, sil.as_ref())?;
                 let fit_done_ns = clock.now_ns();
                 let mut msg = pose_message(&model, &hdr, &r, t0, fit_done_ns, &tracker);
@@ -171,49 +174,64 @@ pub fn fit_octree(
     Ok(tracker.step(&obs)?)
 }
 
-/// Masks holding exactly the sampled pixels of a silhouette grid (all that `Silhouettes::new`
-/// reads), so the silhouette term sees what it would see on the full images.
-pub fn masks_from_grid(g: &SilhouetteGridHeader, cells: &[u8], masks: &mut [Mask]) -> bool {
-    let (gw, gh) = (g.grid_w as usize, g.grid_h as usize);
-    if g.cameras as usize != masks.len()
-        || cells.len() != masks.len() * gw * gh
-        || masks
+/// The silhouettes of a received set, checked against the rig's cameras (None when they do
+/// not match: wrong count or size, or a payload of the wrong length).
+pub fn silhouettes_from_set(
+    cams: &[handclay_geometry::camera::Camera],
+    g: &SilhouetteSetHeader,
+    px: &[u8],
+) -> Option<Silhouettes> {
+    if g.cameras as usize != cams.len()
+        || cams.len() > handclay_ipc_types::MAX_CAMERAS
+        || cams
             .iter()
-            .any(|m| (m.width, m.height) != (g.width, g.height))
+            .any(|c| (c.width, c.height) != (g.width, g.height))
+        || px.len() != g.payload_len()
     {
-        return false;
+        return None;
     }
-    let (step, off, w) = (g.step as usize, g.offset as usize, g.width as usize);
-    for (v, m) in masks.iter_mut().enumerate() {
-        m.data.fill(0);
-        for j in 0..gh {
-            for i in 0..gw {
-                if cells[(v * gh + j) * gw + i] != 0 {
-                    m.data[(off + j * step) * w + off + i * step] = 255;
-                }
-            }
+    let mut crops = Vec::with_capacity(cams.len());
+    let mut at = 0;
+    for c in 0..cams.len() {
+        let n = g.box_len(c);
+        let [x0, y0, x1, y1] = g.boxes[c];
+        if n > 0 && (x1 >= g.width || y1 >= g.height) {
+            return None;
         }
+        crops.push(Crop {
+            width: g.width,
+            height: g.height,
+            bounds: (n > 0).then_some((x0, y0, x1, y1)),
+            pixels: &px[at..at + n],
+        });
+        at += n;
     }
-    true
+    Some(Silhouettes::from_crops(cams, &crops))
 }
 
-/// The grid `masks_from_grid` reads back (carve's encoding), for tests and the baseline.
-pub fn sample_grid(masks: &[Mask], step: usize, offset: usize) -> (usize, usize, Vec<u8>) {
-    let (w, h) = (masks[0].width as usize, masks[0].height as usize);
-    let (gw, gh) = (
-        w.saturating_sub(offset).div_ceil(step),
-        h.saturating_sub(offset).div_ceil(step),
-    );
-    let mut out = vec![0u8; masks.len() * gw * gh];
-    for (v, m) in masks.iter().enumerate() {
-        for j in 0..gh {
-            for i in 0..gw {
-                out[(v * gh + j) * gw + i] =
-                    (m.data[(offset + j * step) * w + offset + i * step] != 0) as u8;
+/// The set carve sends for `masks` (its encoding), for tests and the single-process baseline.
+pub fn silhouette_set(masks: &[Mask], sequence: u64) -> (SilhouetteSetHeader, Vec<u8>) {
+    let mut hdr = SilhouetteSetHeader {
+        sequence,
+        cameras: masks.len() as u32,
+        width: masks[0].width,
+        height: masks[0].height,
+        ..SilhouetteSetHeader::default()
+    };
+    let mut px = Vec::new();
+    for (c, m) in masks.iter().enumerate() {
+        match m.bounds() {
+            Some((x0, y0, x1, y1)) => {
+                hdr.boxes[c] = [x0, y0, x1, y1];
+                for y in y0..=y1 {
+                    let r = (y * m.width) as usize;
+                    px.extend_from_slice(&m.data[r + x0 as usize..=r + x1 as usize]);
+                }
             }
+            None => hdr.boxes[c] = [1, 1, 0, 0],
         }
     }
-    (gw, gh, out)
+    (hdr, px)
 }
 
 /// Mean and max keypoint distance (mm) between two poses.
@@ -263,7 +281,9 @@ fn pose_message(
     m.lost_reason = match r.lost {
         None => lost_reason::NONE,
         Some(Lost::EmptyModel) => lost_reason::EMPTY_MODEL,
-        Some(Lost::PoorFit { .. }) | Some(Lost::Unexplained { .. }) => lost_reason::POOR_FIT,
+        Some(Lost::PoorFit { .. })
+        | Some(Lost::Unexplained { .. })
+        | Some(Lost::Mismatch { .. }) => lost_reason::POOR_FIT,
         Some(Lost::NotFinite) => lost_reason::NOT_FINITE,
     };
     m.tracking_state = if r.lost.is_none() && tracker.last.is_some() {
@@ -283,10 +303,9 @@ fn pose_message(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::carve::SAMPLE_STEP;
 
     #[test]
-    fn silhouette_grid_round_trips_to_the_same_samples() {
+    fn silhouette_sets_round_trip_to_the_same_silhouettes() {
         let cams = handclay_geometry::camera::rig_cameras(
             &handclay_config::rig::RigFile::load_or_named("thesis4").unwrap(),
         )
@@ -295,26 +314,24 @@ mod tests {
         let mut sim = handclay_geometry::sim::SimRig::new(&model, cams.clone(), 2);
         let mut masks = Vec::new();
         sim.render(&model, &model.flat_pose(), &mut masks);
-        let (step, off) = (SAMPLE_STEP as usize, (SAMPLE_STEP / 2) as usize);
-        let (gw, gh, cells) = sample_grid(&masks, step, off);
-        let g = SilhouetteGridHeader {
-            sequence: 0,
-            cameras: masks.len() as u32,
-            width: masks[0].width,
-            height: masks[0].height,
-            step: step as u32,
-            offset: off as u32,
-            grid_w: gw as u32,
-            grid_h: gh as u32,
-            _reserved: 0,
-        };
-        let mut back: Vec<Mask> = cams.iter().map(|c| Mask::new(c.width, c.height)).collect();
-        assert!(masks_from_grid(&g, &cells, &mut back));
+        // One camera sees nothing.
+        masks[2].data.fill(0);
+        let (g, px) = silhouette_set(&masks, 7);
+        assert!(
+            px.len() < masks.len() * masks[0].data.len() / 4,
+            "boxes, not images"
+        );
         let a = Silhouettes::new(&cams, &masks);
-        let b = Silhouettes::new(&cams, &back);
+        let b = silhouettes_from_set(&cams, &g, &px).expect("a matching set");
         for (va, vb) in a.views.iter().zip(&b.views) {
-            assert!(!va.samples.is_empty());
-            assert_eq!(va.samples, vb.samples);
+            assert_eq!(va.roi, vb.roi);
+            assert_eq!(va.inside, vb.inside);
+            assert_eq!(va.outline, vb.outline);
+            assert_eq!(va.area, vb.area);
         }
+        assert_eq!(b.views[2].area, 0);
+        // A payload of the wrong length, or another camera count, is refused.
+        assert!(silhouettes_from_set(&cams, &g, &px[1..]).is_none());
+        assert!(silhouettes_from_set(&cams[..3], &g, &px).is_none());
     }
 }

@@ -10,7 +10,7 @@
 use anyhow::{Context, Result};
 use handclay_ipc_types::{
     service, ClaySurfaceHeader, ClayTopologyHeader, FrameSetHeader, HandPoseMsg, LeafRecord,
-    NodeStats, OctreeHeader, Quad, SilhouetteGridHeader, Vertex,
+    NodeStats, OctreeHeader, Quad, SilhouetteSetHeader, Vertex,
 };
 use iceoryx2::config::Config;
 use iceoryx2::prelude::*;
@@ -19,7 +19,7 @@ use iceoryx2::service::port_factory::{event, publish_subscribe};
 pub type Srv = ipc::Service;
 pub type FramesService = publish_subscribe::PortFactory<Srv, [u8], FrameSetHeader>;
 pub type OctreeService = publish_subscribe::PortFactory<Srv, [LeafRecord], OctreeHeader>;
-pub type SilhouetteService = publish_subscribe::PortFactory<Srv, [u8], SilhouetteGridHeader>;
+pub type SilhouetteService = publish_subscribe::PortFactory<Srv, [u8], SilhouetteSetHeader>;
 pub type PoseService = publish_subscribe::PortFactory<Srv, HandPoseMsg, ()>;
 pub type SurfaceService = publish_subscribe::PortFactory<Srv, [Vertex], ClaySurfaceHeader>;
 pub type TopologyService = publish_subscribe::PortFactory<Srv, [Quad], ClayTopologyHeader>;
@@ -98,12 +98,12 @@ pub fn octree(node: &Node<Srv>, prefix: &str) -> Result<OctreeService> {
 pub fn silhouettes(node: &Node<Srv>, prefix: &str) -> Result<SilhouetteService> {
     node.service_builder(&name(&service::silhouettes(prefix))?)
         .publish_subscribe::<[u8]>()
-        .user_header::<SilhouetteGridHeader>()
+        .user_header::<SilhouetteSetHeader>()
         .enable_safe_overflow(true)
         .max_publishers(2)
         .max_subscribers(MAX_SUBSCRIBERS)
         .max_nodes(MAX_NODES)
-        // Small (≈ 50 kB): room for the grids of the frames carved ahead of the fit.
+        // Small (the silhouettes' boxes): room for the frames carved ahead of the fit.
         .subscriber_max_buffer_size(4)
         .subscriber_max_borrowed_samples(2)
         .history_size(0)

@@ -3,8 +3,8 @@
 
 use anyhow::{Context, Result};
 use handclay_carve::{CarveConfig, Carver, Octree, VoxelModel};
+use handclay_fit::fitter::Fitter;
 use handclay_fit::silhouette::Silhouettes;
-use handclay_fit::tracking::Fitter;
 use handclay_fit::voxels::CarvedField;
 use handclay_fit::{FitResult, Observation};
 use handclay_geometry::camera::Camera;

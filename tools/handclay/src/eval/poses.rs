@@ -6,7 +6,7 @@ use crate::inputs::{load_rig, HandArgs};
 use anyhow::{Context, Result};
 use clap::Args;
 use handclay_config::pose::PoseFile;
-use handclay_fit::tracking::Fitter;
+use handclay_fit::fitter::Fitter;
 use handclay_geometry::hand::HandPose;
 use serde_json::json;
 use std::path::PathBuf;

@@ -9,7 +9,7 @@ use crate::inputs::{load_rig, HandArgs};
 use crate::timing::{median, percentile};
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use handclay_fit::tracking::Fitter;
+use handclay_fit::fitter::Fitter;
 use handclay_fit::voxels::CarvedField;
 use handclay_fit::{FitResult, Observation};
 use handclay_geometry::camera::{rig_cameras, Camera};
@@ -164,6 +164,63 @@ pub fn draw_in_view(
          large for this rig (try --workspace-mm / --workspace-deg)",
         kind.name()
     )
+}
+
+/// Random keyframes of `kinds` (in turn), each wholly in view of `pipe`'s rig, such that every
+/// frame between two keyframes played at `step_deg` is collision-free and in view too (a
+/// keyframe whose segment is not is drawn again). Returns the motion and the draws refused.
+pub fn random_motion(
+    sampler: &PoseSampler,
+    pipe: &mut Pipeline,
+    kinds: &[PoseKind],
+    keys: usize,
+    seed: u64,
+    step_deg: f64,
+) -> Result<(handclay_geometry::hand::motion::Motion, usize)> {
+    use handclay_geometry::hand::motion::Motion;
+    let mut names = Vec::new();
+    let mut poses: Vec<HandPose> = Vec::new();
+    let mut refused = 0;
+    for k in 0..keys.max(2) {
+        let kind = kinds[k % kinds.len()];
+        let mut rng = Rng::fork(seed ^ 0x7472_6163, k as u64);
+        let mut tries = 0;
+        loop {
+            let (d, r) = draw_in_view(sampler, pipe, kind, &mut rng)?;
+            refused += r;
+            let ok = match poses.last() {
+                None => true,
+                Some(prev) => {
+                    let seg = Motion {
+                        names: vec![String::new(); 2],
+                        keys: vec![*prev, d.pose],
+                    };
+                    seg.frames(step_deg, step_deg / 4.0).iter().all(|(p, _)| {
+                        let sk = sampler.model.skeleton.pose(&p.dof);
+                        if sampler.volume.max_penetration(&sk) > 0.0 {
+                            return false;
+                        }
+                        pipe.sim.render(sampler.model, p, &mut pipe.masks);
+                        fully_in_view(&pipe.masks, 2)
+                    })
+                }
+            };
+            if ok {
+                names.push(format!("{}{k}", kind.name()));
+                poses.push(d.pose);
+                break;
+            }
+            refused += 1;
+            tries += 1;
+            if tries > 50 {
+                bail!(
+                    "no collision-free, in-view motion to a '{}' keyframe after 50 draws",
+                    kind.name()
+                );
+            }
+        }
+    }
+    Ok((Motion { names, keys: poses }, refused))
 }
 
 /// The state of a fit as the confidence table counts it.
@@ -426,6 +483,14 @@ pub fn run(a: RandomArgs) -> Result<()> {
                 "carve_ms": carve_ms,
                 "field_ms": field_ms,
                 "refused": refused,
+                "observed": r.observed,
+                "agreement": r.agreement.as_ref().map(|a| json!({
+                    "unexplained": a.views.iter().map(|v| v.unexplained).collect::<Vec<_>>(),
+                    "spurious": a.views.iter().map(|v| v.spurious).collect::<Vec<_>>(),
+                    "visible": a.chains.iter().map(|c| c.visible).collect::<Vec<_>>(),
+                    "visible_px": a.chains.iter().map(|c| c.visible_px).collect::<Vec<_>>(),
+                    "chain_spurious": a.chains.iter().map(|c| c.spurious).collect::<Vec<_>>(),
+                })),
                 "truth_dof": dof_map(&truth),
                 "fitted_dof": dof_map(&r.pose),
             }));

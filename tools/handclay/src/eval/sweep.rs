@@ -9,7 +9,7 @@ use crate::timing::median;
 use anyhow::{Context, Result};
 use clap::Args;
 use handclay_config::pose::PoseFile;
-use handclay_fit::tracking::Fitter;
+use handclay_fit::fitter::Fitter;
 use handclay_fit::{FitOptions, Method};
 use handclay_geometry::hand::{HandModel, HandPose};
 use serde_json::{json, Value};

@@ -7,11 +7,13 @@ use crate::plot::{Plot, Series};
 use anyhow::{Context, Result};
 use clap::Args;
 use handclay_config::pose::PoseFile;
+use handclay_fit::fitter::Fitter;
 use handclay_fit::silhouette::Silhouettes;
-use handclay_fit::tracking::{Fitter, Tracker};
+use handclay_fit::tracking::Tracker;
 use handclay_fit::voxels::CarvedField;
 use handclay_fit::Observation;
 use handclay_geometry::hand::motion::Motion;
+use handclay_geometry::hand::random::{PoseKind, PoseSampler, Workspace};
 use serde_json::json;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -27,8 +29,23 @@ pub struct TrackArgs {
     #[arg(long, default_value_t = 15.0)]
     pub step: f64,
     /// Keyframes (a pose file played in order); default: the shipped grasp–pinch–press motion.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "random")]
     pub sequence: Option<PathBuf>,
+    /// Instead of a sequence: random keyframes drawn from this seed (kinds in turn, the wrist
+    /// anywhere in the workspace), the motion between them collision-free and in view.
+    #[arg(long)]
+    pub random: Option<u64>,
+    /// Random motion: number of keyframes.
+    #[arg(long, default_value_t = 8)]
+    pub keys: usize,
+    /// Random motion: pose kinds of the keyframes (comma-separated, used in turn).
+    #[arg(long, default_value = "small,grasp,mixed,extreme")]
+    pub kinds: String,
+    /// Random motion: workspace ± translation (mm) and ± rotation (degrees) per axis.
+    #[arg(long, default_value_t = 60.0)]
+    pub workspace_mm: f64,
+    #[arg(long, default_value_t = 45.0)]
+    pub workspace_deg: f64,
     #[arg(long, default_value = "thesis4")]
     pub rig: String,
     #[command(flatten)]
@@ -59,21 +76,40 @@ fn stats(mut v: Vec<f64>) -> serde_json::Value {
 
 pub fn run(a: TrackArgs) -> Result<()> {
     let model = a.hand.model()?;
-    let motion = match &a.sequence {
-        Some(p) => Motion::from_file(&model, &PoseFile::load(p)?),
-        None => Motion::manipulation(&model),
+    if !(a.step > 0.0 && a.step.is_finite()) {
+        anyhow::bail!("--step {}: expected a positive number of degrees", a.step);
+    }
+    let (rig, cams) = load_rig(&a.rig)?;
+    let motion = match (&a.sequence, a.random) {
+        (Some(p), _) => Motion::from_file(&model, &PoseFile::load(p)?),
+        (None, Some(seed)) => {
+            let kinds =
+                PoseKind::parse_list(&a.kinds).map_err(|e| anyhow::anyhow!("--kinds: {e}"))?;
+            let sampler = PoseSampler::new(
+                &model,
+                Workspace {
+                    translation_mm: [a.workspace_mm; 3],
+                    rotation_deg: [a.workspace_deg; 3],
+                },
+            );
+            let mut probe =
+                Pipeline::new(&model, cams.clone(), a.fit.level, a.fit.unknown_outside)?;
+            super::random::random_motion(&sampler, &mut probe, &kinds, a.keys, seed, a.step)?.0
+        }
+        (None, None) => Motion::manipulation(&model),
     };
     for (k, n) in motion.keys.iter().zip(&motion.names) {
         k.check(&model.ranges)
             .with_context(|| format!("keyframe '{n}'"))?;
     }
     let frames = motion.frames(a.step, a.step / 4.0);
-    let (rig, cams) = load_rig(&a.rig)?;
     let mut opts = a.fit.options()?;
     // Tracking: each frame starts from the last, so no search and no held-wrist stage (a loss
     // still triggers the search: see Tracker::step).
     opts.multistart = false;
     opts.hold_wrist_first = false;
+    opts.coarse_iterations = handclay_fit::TRACKING_COARSE_ITERATIONS;
+    opts.fine_iterations = handclay_fit::TRACKING_FINE_ITERATIONS;
     let fitter = Fitter::new(&model, opts.clone())?;
     let mut tracker = Tracker::new(fitter);
     if a.init == "known" {

@@ -1,0 +1,251 @@
+//! How far a fitted pose can be trusted, from the silhouettes themselves.
+//!
+//! The fitted skin (the renderer's own, level 2) is drawn into each view, every pixel labelled
+//! with the chains whose skin covers it. Against the observed silhouette, per view:
+//! - *unexplained*: silhouette pixels more than `TOLERANCE_PX` from the drawn hand (a part of
+//!   the hand the fit put elsewhere);
+//! - *spurious*: drawn pixels more than `TOLERANCE_PX` outside the silhouette (a part where
+//!   there is no hand).
+//! And per chain: how much of it some view sees outside the rest of the hand's drawing (a
+//! finger in front of or behind the palm in every view leaves no trace in any silhouette: the
+//! silhouettes cannot say where it is), and how much of it is spurious.
+
+use crate::context::FitContext;
+use crate::silhouette::{Silhouettes, View};
+use handclay_geometry::hand::volume::link_chain;
+use handclay_geometry::hand::HandPose;
+use handclay_geometry::raster::{scan_triangle, signed_area};
+
+/// A fit disagrees with the silhouettes when, in some view, more than this share of the
+/// silhouette is unexplained by the drawn hand, or of the drawn hand lies outside the
+/// silhouette (both beyond `TOLERANCE_PX`). Measured with `eval random` (README): fits within
+/// 3 mm stay under 0.3 %, fits over 8 mm are above 1.3 % or 6 %.
+pub const MISMATCH_UNEXPLAINED: f64 = 0.02;
+pub const MISMATCH_SPURIOUS: f64 = 0.02;
+/// Pixels of disagreement forgiven (segmentation noise, rounding).
+pub const TOLERANCE_PX: i32 = 2;
+/// A chain is observed when some view sees at least this share of its drawn pixels, and at
+/// least `VISIBLE_MIN_PX` of them, outside the rest of the hand.
+pub const VISIBLE_SHARE: f64 = 0.15;
+pub const VISIBLE_MIN_PX: usize = 60;
+
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ViewAgreement {
+    /// Share of the silhouette's pixels unexplained, and of the drawn pixels spurious.
+    pub unexplained: f64,
+    pub spurious: f64,
+}
+
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ChainAgreement {
+    /// Largest share over the views of the chain's drawn pixels seen outside the rest.
+    pub visible: f64,
+    /// Pixels of it so seen in that view.
+    pub visible_px: usize,
+    /// Share of the chain's drawn pixels (all views) that are spurious.
+    pub spurious: f64,
+}
+
+impl ChainAgreement {
+    pub fn observed(&self) -> bool {
+        self.visible >= VISIBLE_SHARE && self.visible_px >= VISIBLE_MIN_PX
+    }
+}
+
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Agreement {
+    pub views: Vec<ViewAgreement>,
+    /// Thumb, index, middle, ring, little.
+    pub chains: [ChainAgreement; 5],
+}
+
+impl Agreement {
+    pub fn worst_unexplained(&self) -> f64 {
+        self.views.iter().map(|v| v.unexplained).fold(0.0, f64::max)
+    }
+    pub fn worst_spurious(&self) -> f64 {
+        self.views.iter().map(|v| v.spurious).fold(0.0, f64::max)
+    }
+
+    /// Whether the fit disagrees with the silhouettes (see `MISMATCH_UNEXPLAINED`).
+    pub fn mismatch(&self) -> bool {
+        self.worst_unexplained() > MISMATCH_UNEXPLAINED || self.worst_spurious() > MISMATCH_SPURIOUS
+    }
+}
+
+/// Whether any pixel within `r` (a square) of (x, y) is set in the 0/1 image.
+#[inline]
+fn near(img: &[u8], w: usize, h: usize, x: usize, y: usize, r: usize) -> bool {
+    let (x0, x1) = (x.saturating_sub(r), (x + r).min(w - 1));
+    for yy in y.saturating_sub(r)..=(y + r).min(h - 1) {
+        if img[yy * w + x0..=yy * w + x1].iter().any(|&v| v != 0) {
+            return true;
+        }
+    }
+    false
+}
+
+/// Draws the posed skin into the view's ROI grown by a margin: per pixel, bit 0 the palm,
+/// bit 1 + c chain c. Returns the labels, the box (x0, y0, w, h) and the drawn pixels that fell
+/// outside the box (inside the image).
+fn draw(
+    view: &View,
+    points: &[[f64; 3]],
+    tris: &[([u32; 3], u8)],
+) -> (Vec<u8>, (i32, i32, i32, i32), usize) {
+    let m = crate::silhouette::MARGIN_PX;
+    let r = view.roi;
+    let (x0, y0) = ((r.x0 - m).max(0), (r.y0 - m).max(0));
+    let x1 = (r.x0 + r.w + m).min(view.width as i32);
+    let y1 = (r.y0 + r.h + m).min(view.height as i32);
+    let (w, h) = ((x1 - x0).max(0), (y1 - y0).max(0));
+    let mut lab = vec![0u8; (w * h) as usize];
+    let mut beyond = 0usize;
+    for (t, bit) in tris {
+        let q = |k: usize| {
+            let a = points[t[k] as usize];
+            [a[0], a[1], a[2]]
+        };
+        let tri = [q(0), q(1), q(2)];
+        if tri.iter().any(|p| p[2] <= 1.0) || signed_area(&tri) >= 0.0 {
+            continue;
+        }
+        // Pixels beyond the box: count them from the whole image's raster of this triangle.
+        let shifted = tri.map(|p| [p[0] - x0 as f64, p[1] - y0 as f64, p[2]]);
+        let (lw, lab_ref) = (w as usize, &mut lab);
+        scan_triangle(shifted, w as u32, h as u32, |j, i0, i1| {
+            let row = j as usize * lw;
+            for v in &mut lab_ref[row + i0 as usize..=row + i1 as usize] {
+                *v |= bit;
+            }
+        });
+        let lx = tri.iter().map(|p| p[0]).fold(f64::MAX, f64::min);
+        let hx = tri.iter().map(|p| p[0]).fold(f64::MIN, f64::max);
+        let ly = tri.iter().map(|p| p[1]).fold(f64::MAX, f64::min);
+        let hy = tri.iter().map(|p| p[1]).fold(f64::MIN, f64::max);
+        if lx < x0 as f64 || ly < y0 as f64 || hx >= x1 as f64 || hy >= y1 as f64 {
+            scan_triangle(tri, view.width, view.height, |j, i0, i1| {
+                let (j, i0, i1) = (j as i32, i0 as i32, i1 as i32);
+                if j < y0 || j >= y1 {
+                    beyond += (i1 - i0 + 1) as usize;
+                } else {
+                    beyond += ((x0 - i0).max(0) + (i1 - x1 + 1).max(0)).min(i1 - i0 + 1) as usize;
+                }
+            });
+        }
+    }
+    (lab, (x0, y0, w, h), beyond)
+}
+
+/// The agreement of `pose` with the silhouettes. The skin is drawn at level 1 (its polygons
+/// lie within a pixel of the renderer's level-2 ones, well inside the tolerance).
+pub fn agreement(ctx: &FitContext, sil: &Silhouettes, pose: &HandPose) -> Agreement {
+    let model = ctx.model;
+    let level = 1;
+    let posed = model.pose(pose, level);
+    let links = &model.point_link[level];
+    let tris: Vec<([u32; 3], u8)> = ctx.surfaces[level]
+        .triangles
+        .iter()
+        .map(|t| {
+            // The chain most of the triangle's corners belong to.
+            let c = |k: usize| link_chain(links[t[k] as usize] as usize).map_or(0, |c| c + 1);
+            let (a, b, d) = (c(0), c(1), c(2));
+            let bit = if a == b || a == d {
+                a
+            } else if b == d {
+                b
+            } else {
+                a
+            };
+            (*t, 1u8 << bit)
+        })
+        .collect();
+    let mut out = Agreement::default();
+    let mut chain_px = [0usize; 5];
+    let mut chain_spurious = [0usize; 5];
+    let tol = TOLERANCE_PX as usize;
+    for view in &sil.views {
+        let pts: Vec<[f64; 3]> = posed
+            .surface
+            .iter()
+            .map(|x| {
+                let h = view.p * x.push(1.0);
+                [h.x / h.z, h.y / h.z, h.z]
+            })
+            .collect();
+        let (lab, (bx, by, w, h), beyond) = draw(view, &pts, &tris);
+        let (wu, hu) = (w as usize, h as usize);
+        // The silhouette over the drawing's box (the view's ROI lies inside it).
+        let mut obs = vec![0u8; wu * hu];
+        let r = view.roi;
+        for y in 0..r.h.max(0) {
+            let (dy, dx) = ((r.y0 - by + y) as usize, (r.x0 - bx) as usize);
+            let src = &view.inside[(y * r.w) as usize..((y + 1) * r.w) as usize];
+            obs[dy * wu + dx..dy * wu + dx + r.w as usize].copy_from_slice(src);
+        }
+        let (mut unexplained, mut spurious, mut n_drawn) = (0usize, beyond, beyond);
+        let mut visible = [0usize; 5];
+        let mut total = [0usize; 5];
+        for y in 0..hu {
+            let mut x = 0;
+            while x < wu {
+                let i = y * wu + x;
+                // Background in both, eight pixels at a time.
+                if x + 8 <= wu {
+                    let a = u64::from_ne_bytes(lab[i..i + 8].try_into().expect("8 bytes"));
+                    let b = u64::from_ne_bytes(obs[i..i + 8].try_into().expect("8 bytes"));
+                    if a | b == 0 {
+                        x += 8;
+                        continue;
+                    }
+                }
+                x += 1;
+                let x = x - 1;
+                let l = lab[i];
+                let o = obs[i] != 0;
+                if l == 0 {
+                    // Silhouette the drawing misses, by more than the tolerance?
+                    if o && !near(&lab, wu, hu, x, y, tol) {
+                        unexplained += 1;
+                    }
+                    continue;
+                }
+                n_drawn += 1;
+                let bad = !o && !near(&obs, wu, hu, x, y, tol);
+                if bad {
+                    spurious += 1;
+                }
+                for c in 0..5 {
+                    let bit = 1u8 << (c + 1);
+                    if l & bit != 0 {
+                        total[c] += 1;
+                        if bad {
+                            chain_spurious[c] += 1;
+                        }
+                        // Seen only if nothing else covers the pixel and it is in the silhouette.
+                        if l == bit && o {
+                            visible[c] += 1;
+                        }
+                    }
+                }
+            }
+        }
+        out.views.push(ViewAgreement {
+            unexplained: unexplained as f64 / view.area.max(1) as f64,
+            spurious: spurious as f64 / n_drawn.max(1) as f64,
+        });
+        for c in 0..5 {
+            chain_px[c] += total[c];
+            let share = visible[c] as f64 / total[c].max(1) as f64;
+            if share > out.chains[c].visible {
+                out.chains[c].visible = share;
+                out.chains[c].visible_px = visible[c];
+            }
+        }
+    }
+    for c in 0..5 {
+        out.chains[c].spurious = chain_spurious[c] as f64 / chain_px[c].max(1) as f64;
+    }
+    out
+}
