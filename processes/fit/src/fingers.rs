@@ -90,11 +90,15 @@ pub fn chain_grid(chain: usize, coarse: bool) -> Vec<(usize, Vec<f64>)> {
             (4, vec![0.0, 35.0, 70.0]),
         ]
     } else {
+        // Finer where the finger is long and straight: there a few degrees move the tip most.
         let f = chain - 1;
         vec![
-            (finger_dof(f, 1), vec![-15.0, -5.0, 5.0, 15.0]),
-            (finger_dof(f, 2), vec![-10.0, 10.0, 30.0, 50.0, 70.0, 90.0]),
-            (finger_dof(f, 3), vec![0.0, 25.0, 50.0, 75.0, 100.0]),
+            (finger_dof(f, 1), vec![-15.0, -7.0, 0.0, 7.0, 15.0]),
+            (
+                finger_dof(f, 2),
+                vec![-10.0, 0.0, 10.0, 25.0, 40.0, 55.0, 70.0, 90.0],
+            ),
+            (finger_dof(f, 3), vec![0.0, 20.0, 40.0, 65.0, 90.0, 110.0]),
         ]
     }
 }
@@ -433,7 +437,8 @@ impl<'a> FingerSearch<'a> {
     }
 
     /// The admissible configurations of `chain` with the wrist (and other chains) of `pose`,
-    /// best first by the samples they add to `palm`'s; at most `keep`.
+    /// best first by the samples they add to `palm`'s (less their outside penalty); at most
+    /// `keep`.
     pub fn candidates(
         &self,
         pose: &HandPose,
@@ -492,14 +497,21 @@ impl<'a> FingerSearch<'a> {
             let sb = b.gain as f64 - OUTSIDE_WEIGHT * b.outside;
             sb.total_cmp(&sa)
         });
-        // Keep distinct explanations: a candidate explaining nearly what a better one does is
-        // redundant (several grid points hidden in the palm, say).
-        let mut kept: Vec<Candidate> = Vec::new();
-        for c in out {
+        out.truncate(keep);
+        out
+    }
+
+    /// The first `keep` of `all` (best first) that explain distinct samples: a candidate
+    /// explaining nearly what a better one does is redundant (several grid points hidden in
+    /// the palm, say). Returns their indices in `all`.
+    fn distinct(all: &[Candidate], keep: usize) -> Vec<usize> {
+        let mut kept: Vec<usize> = Vec::new();
+        for (i, c) in all.iter().enumerate() {
             if kept.len() >= keep {
                 break;
             }
-            let similar = kept.iter().any(|k| {
+            let similar = kept.iter().any(|&k| {
+                let k = &all[k];
                 let both = k
                     .bits
                     .0
@@ -511,13 +523,17 @@ impl<'a> FingerSearch<'a> {
                 both as f64 / either as f64 > 0.9
             });
             if !similar {
-                kept.push(c);
+                kept.push(i);
             }
         }
         kept
     }
 
-    /// The best combinations of one candidate per chain for the wrist of `pose`, best first.
+    /// The best combinations of one candidate per chain for the wrist of `pose`, best first:
+    /// an exhaustive search over `per_chain` distinct candidates of each chain, then each
+    /// result improved chain by chain over all admissible candidates (the grid point nearest
+    /// a finger's truth can rank low alone: it sticks out a little where a neighbour's
+    /// configuration lying on that neighbour's pixels does not).
     pub fn choose(&self, pose: &HandPose, per_chain: usize, keep: usize) -> Vec<Choice> {
         let wrist = wrist_frame(
             pose.dof[25],
@@ -526,82 +542,25 @@ impl<'a> FingerSearch<'a> {
             [pose.dof[28], pose.dof[29], pose.dof[30]],
         );
         let (palm, palm_out) = self.palm(&wrist);
-        let cands: Vec<Vec<Candidate>> = (0..5)
-            .map(|c| self.candidates(pose, c, &palm, per_chain))
+        let all: Vec<Vec<Candidate>> = (0..5)
+            .map(|c| self.candidates(pose, c, &palm, usize::MAX))
             .collect();
-        // Collision penalty between candidates of two chains.
-        let collide = |a: &Candidate, b: &Candidate| -> f64 {
-            let mut pen = 0.0;
-            for (p1, q1, r1) in &a.bones {
-                for (p2, q2, r2) in &b.bones {
-                    let (x, y) = closest_between_segments(p1, q1, p2, q2);
-                    pen += (r1 + r2 - (x - y).norm()).max(0.0);
-                }
-            }
-            pen
-        };
+        let tops: Vec<Vec<usize>> = all.iter().map(|a| Self::distinct(a, per_chain)).collect();
+        let cands: Vec<Vec<&Candidate>> = (0..5)
+            .map(|c| tops[c].iter().map(|&i| &all[c][i]).collect())
+            .collect();
         let mut pair_pen: Vec<Vec<Vec<Vec<f64>>>> = vec![vec![Vec::new(); 5]; 5];
         for i in 0..5 {
             for j in i + 1..5 {
                 pair_pen[i][j] = cands[i]
                     .iter()
-                    .map(|a| cands[j].iter().map(|b| collide(a, b)).collect())
+                    .map(|a| cands[j].iter().map(|b| collision(a, b)).collect())
                     .collect();
             }
         }
-        // Exhaustive depth-first search with running unions.
-        let mut best: Vec<(f64, Vec<usize>, u32)> = Vec::new();
+        let mut best: Vec<(f64, Vec<usize>)> = Vec::new();
         let mut stack_bits: Vec<Bits> = vec![palm.clone(); 6];
         let mut choice = vec![usize::MAX; 5];
-        #[allow(clippy::too_many_arguments)]
-        fn dfs(
-            depth: usize,
-            cands: &[Vec<Candidate>],
-            pair_pen: &[Vec<Vec<Vec<f64>>>],
-            stack: &mut [Bits],
-            choice: &mut [usize],
-            penalty: f64,
-            best: &mut Vec<(f64, Vec<usize>, u32)>,
-            keep: usize,
-        ) {
-            if depth == cands.len() {
-                let n = stack[depth].count();
-                let score = n as f64 - penalty;
-                best.push((score, choice.to_vec(), n));
-                best.sort_by(|a, b| b.0.total_cmp(&a.0));
-                best.truncate(keep);
-                return;
-            }
-            if cands[depth].is_empty() {
-                // No admissible configuration: keep the chain as it is.
-                let (a, b) = stack.split_at_mut(depth + 1);
-                b[0].0.copy_from_slice(&a[depth].0);
-                choice[depth] = usize::MAX;
-                dfs(
-                    depth + 1,
-                    cands,
-                    pair_pen,
-                    stack,
-                    choice,
-                    penalty + OUTSIDE_WEIGHT * 0.5,
-                    best,
-                    keep,
-                );
-                return;
-            }
-            for (k, c) in cands[depth].iter().enumerate() {
-                let mut pen = penalty + OUTSIDE_WEIGHT * c.outside;
-                for (prev, &pk) in choice.iter().enumerate().take(depth) {
-                    if pk != usize::MAX {
-                        pen += COLLISION_WEIGHT * pair_pen[prev][depth][pk][k];
-                    }
-                }
-                let (a, b) = stack.split_at_mut(depth + 1);
-                a[depth].or_into(&c.bits, &mut b[0]);
-                choice[depth] = k;
-                dfs(depth + 1, cands, pair_pen, stack, choice, pen, best, keep);
-            }
-        }
         dfs(
             0,
             &cands,
@@ -612,12 +571,29 @@ impl<'a> FingerSearch<'a> {
             &mut best,
             keep,
         );
-        best.into_iter()
-            .map(|(score, ch, n)| {
+        // Map to indices in the full lists and improve chain by chain.
+        let mut out: Vec<(f64, Vec<usize>, u32)> = Vec::new();
+        for (_, ch) in best {
+            let mut sel: Vec<usize> = (0..5)
+                .map(|c| {
+                    ch[c]
+                        .checked_sub(0)
+                        .filter(|&k| k != usize::MAX)
+                        .map_or(usize::MAX, |k| tops[c][k])
+                })
+                .collect();
+            let (score, n) = self.ascend(&all, &palm, palm_out, &mut sel);
+            if !out.iter().any(|o| o.1 == sel) {
+                out.push((score, sel, n));
+            }
+        }
+        out.sort_by(|a, b| b.0.total_cmp(&a.0));
+        out.into_iter()
+            .map(|(score, sel, n)| {
                 let mut p = *pose;
-                for (chain, &k) in ch.iter().enumerate() {
+                for (chain, &k) in sel.iter().enumerate() {
                     if k != usize::MAX {
-                        for &(d, v) in &cands[chain][k].angles {
+                        for &(d, v) in &all[chain][k].angles {
                             p.dof[d] = v;
                         }
                     }
@@ -632,5 +608,205 @@ impl<'a> FingerSearch<'a> {
                 }
             })
             .collect()
+    }
+
+    /// Coordinate ascent: each chain in turn takes the candidate that scores best with the
+    /// others held, until none changes. Returns the score and the samples explained.
+    fn ascend(
+        &self,
+        all: &[Vec<Candidate>],
+        palm: &Bits,
+        palm_out: f64,
+        sel: &mut [usize],
+    ) -> (f64, u32) {
+        let score_of = |sel: &[usize]| -> (f64, u32) {
+            let mut u = palm.clone();
+            let mut pen = OUTSIDE_WEIGHT * palm_out;
+            for (c, &k) in sel.iter().enumerate() {
+                if k == usize::MAX {
+                    pen += OUTSIDE_WEIGHT * 0.5;
+                    continue;
+                }
+                let cand = &all[c][k];
+                let mut next = Bits::zeros(self.samples);
+                u.or_into(&cand.bits, &mut next);
+                u = next;
+                pen += OUTSIDE_WEIGHT * cand.outside;
+                for (d, &j) in sel.iter().enumerate().skip(c + 1) {
+                    if j != usize::MAX {
+                        pen += COLLISION_WEIGHT * collision(cand, &all[d][j]);
+                    }
+                }
+            }
+            let n = u.count();
+            (n as f64 - pen, n)
+        };
+        let mut cur = score_of(sel);
+        for _ in 0..4 {
+            let mut changed = self.swap_pairs(all, palm, sel, &score_of, &mut cur);
+            for c in 0..5 {
+                // The union of everything but chain c.
+                let mut others = palm.clone();
+                for (d, &k) in sel.iter().enumerate() {
+                    if d != c && k != usize::MAX {
+                        let mut next = Bits::zeros(self.samples);
+                        others.or_into(&all[d][k].bits, &mut next);
+                        others = next;
+                    }
+                }
+                let base = others.count() as f64;
+                let mut best = (f64::NEG_INFINITY, sel[c]);
+                for (k, cand) in all[c].iter().enumerate() {
+                    let mut s =
+                        others.count_or(&cand.bits) as f64 - base - OUTSIDE_WEIGHT * cand.outside;
+                    for (d, &j) in sel.iter().enumerate() {
+                        if d != c && j != usize::MAX {
+                            s -= COLLISION_WEIGHT * collision(cand, &all[d][j]);
+                        }
+                    }
+                    if s > best.0 {
+                        best = (s, k);
+                    }
+                }
+                if best.1 != sel[c] {
+                    let old = sel[c];
+                    sel[c] = best.1;
+                    let next = score_of(sel);
+                    if next.0 > cur.0 + 1e-9 {
+                        cur = next;
+                        changed = true;
+                    } else {
+                        sel[c] = old;
+                    }
+                }
+            }
+            if !changed {
+                break;
+            }
+        }
+        cur
+    }
+}
+
+impl FingerSearch<'_> {
+    /// Neighbouring chains re-chosen together over their best candidates (two fingers lying
+    /// on each other's pixels cannot be undone one at a time). Returns whether anything
+    /// changed.
+    fn swap_pairs(
+        &self,
+        all: &[Vec<Candidate>],
+        palm: &Bits,
+        sel: &mut [usize],
+        score_of: &dyn Fn(&[usize]) -> (f64, u32),
+        cur: &mut (f64, u32),
+    ) -> bool {
+        let mut changed = false;
+        for (a, b) in [(0, 1), (1, 2), (2, 3), (3, 4)] {
+            let mut others = palm.clone();
+            for (d, &k) in sel.iter().enumerate() {
+                if d != a && d != b && k != usize::MAX {
+                    let mut next = Bits::zeros(self.samples);
+                    others.or_into(&all[d][k].bits, &mut next);
+                    others = next;
+                }
+            }
+            let mut best = (f64::NEG_INFINITY, sel[a], sel[b]);
+            let (na, nb) = (
+                all[a].len().min(PAIR_CANDIDATES),
+                all[b].len().min(PAIR_CANDIDATES),
+            );
+            let mut u = Bits::zeros(self.samples);
+            for i in 0..na {
+                others.or_into(&all[a][i].bits, &mut u);
+                for j in 0..nb {
+                    let s = u.count_or(&all[b][j].bits) as f64
+                        - OUTSIDE_WEIGHT * (all[a][i].outside + all[b][j].outside)
+                        - COLLISION_WEIGHT * collision(&all[a][i], &all[b][j]);
+                    if s > best.0 {
+                        best = (s, i, j);
+                    }
+                }
+            }
+            if (best.1, best.2) != (sel[a], sel[b]) && best.0 > f64::NEG_INFINITY {
+                let old = (sel[a], sel[b]);
+                sel[a] = best.1;
+                sel[b] = best.2;
+                let next = score_of(sel);
+                if next.0 > cur.0 + 1e-9 {
+                    *cur = next;
+                    changed = true;
+                } else {
+                    sel[a] = old.0;
+                    sel[b] = old.1;
+                }
+            }
+        }
+        changed
+    }
+}
+
+/// Candidates of each chain tried together with a neighbour's.
+const PAIR_CANDIDATES: usize = 24;
+
+/// Collision penalty between two chains' candidates: the summed overlap of their bones' cores.
+fn collision(a: &Candidate, b: &Candidate) -> f64 {
+    let mut pen = 0.0;
+    for (p1, q1, r1) in &a.bones {
+        for (p2, q2, r2) in &b.bones {
+            let (x, y) = closest_between_segments(p1, q1, p2, q2);
+            pen += (r1 + r2 - (x - y).norm()).max(0.0);
+        }
+    }
+    pen
+}
+
+/// Exhaustive depth-first search over one candidate per chain with running unions; keeps the
+/// best `keep` (score, choice per chain; usize::MAX = none admissible).
+#[allow(clippy::too_many_arguments)]
+fn dfs(
+    depth: usize,
+    cands: &[Vec<&Candidate>],
+    pair_pen: &[Vec<Vec<Vec<f64>>>],
+    stack: &mut [Bits],
+    choice: &mut [usize],
+    penalty: f64,
+    best: &mut Vec<(f64, Vec<usize>)>,
+    keep: usize,
+) {
+    if depth == cands.len() {
+        let score = stack[depth].count() as f64 - penalty;
+        best.push((score, choice.to_vec()));
+        best.sort_by(|a, b| b.0.total_cmp(&a.0));
+        best.truncate(keep);
+        return;
+    }
+    if cands[depth].is_empty() {
+        // No admissible configuration: keep the chain as it is.
+        let (a, b) = stack.split_at_mut(depth + 1);
+        b[0].0.copy_from_slice(&a[depth].0);
+        choice[depth] = usize::MAX;
+        dfs(
+            depth + 1,
+            cands,
+            pair_pen,
+            stack,
+            choice,
+            penalty + OUTSIDE_WEIGHT * 0.5,
+            best,
+            keep,
+        );
+        return;
+    }
+    for (k, c) in cands[depth].iter().enumerate() {
+        let mut pen = penalty + OUTSIDE_WEIGHT * c.outside;
+        for (prev, &pk) in choice.iter().enumerate().take(depth) {
+            if pk != usize::MAX {
+                pen += COLLISION_WEIGHT * pair_pen[prev][depth][pk][k];
+            }
+        }
+        let (a, b) = stack.split_at_mut(depth + 1);
+        a[depth].or_into(&c.bits, &mut b[0]);
+        choice[depth] = k;
+        dfs(depth + 1, cands, pair_pen, stack, choice, pen, best, keep);
     }
 }

@@ -48,6 +48,12 @@ impl<'m> Fitter<'m> {
                 thesis::fit(&self.ctx, obs, &self.options, start)
             }
             Method::Lm => match obs.silhouettes {
+                // Multistart: the wrist is the start's, the fingers are searched.
+                Some(sil) if self.options.multistart => {
+                    let f =
+                        crate::search::finalist(&self.ctx, sil, start, self.options.max_iterations);
+                    (f.pose, f.iterations)
+                }
                 Some(sil) => self.fit_silhouettes(sil, start, start),
                 None => voxel_cost::fit(&self.ctx, obs.field, &self.options, start),
             },

@@ -139,9 +139,26 @@ pub struct FitOptions {
     pub fine_level: usize,
     /// lm-voxels only: also pull the model towards inner-model samples it leaves unexplained.
     pub coverage: bool,
-    /// lm-voxels only: restart each finger bent further after the first fit and keep the best
-    /// (for initialisation far from the answer; tracking leaves it off).
+    /// Search the fingers rather than start them where the start has them (for a start far
+    /// from the answer; tracking leaves it off): lm runs the finger search with the start's
+    /// wrist, lm-voxels restarts each finger bent further and keeps the best.
     pub multistart: bool,
+}
+
+impl FitOptions {
+    /// The options of tracking with `method`: each frame starts from a prediction, so no
+    /// search, no held-wrist stage, and few LM steps (a loss still triggers the searches:
+    /// `Tracker::step`).
+    pub fn tracking(method: Method) -> Self {
+        FitOptions {
+            method,
+            multistart: false,
+            hold_wrist_first: false,
+            coarse_iterations: TRACKING_COARSE_ITERATIONS,
+            fine_iterations: TRACKING_FINE_ITERATIONS,
+            ..FitOptions::default()
+        }
+    }
 }
 
 impl Default for FitOptions {

@@ -335,7 +335,7 @@ impl RigConfig {
             return bad(
                 "fit.method",
                 format!(
-                    "'{}': expected lm, lm-fine, thesis or thesis-fine",
+                    "'{}': expected lm, lm-voxels, lm-voxels-fine, thesis or thesis-fine",
                     self.fit.method
                 ),
             );

@@ -28,15 +28,7 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
     let model = HandModel::default_adult();
     let method = Method::parse(&cfg.fit.method)
         .ok_or_else(|| anyhow::anyhow!("fit.method '{}'", cfg.fit.method))?;
-    let fitter = Fitter::new(
-        &model,
-        FitOptions {
-            method,
-            // Tracking: each frame starts from the last; multistart is for cold starts.
-            multistart: false,
-            ..FitOptions::default()
-        },
-    )?;
+    let fitter = Fitter::new(&model, FitOptions::tracking(method))?;
     let mut tracker = Tracker::new(fitter);
     let cams = cfg.cameras()?;
     let node = ctx.node(Stage::Fit)?;

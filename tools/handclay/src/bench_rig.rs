@@ -213,14 +213,7 @@ fn run_baseline(rig: &str, level: u8, time: Duration) -> Result<Baseline> {
             ..CarveConfig::default()
         },
     )?;
-    let fitter = Fitter::new(
-        &model,
-        FitOptions {
-            method: Method::Lm,
-            multistart: false,
-            ..FitOptions::default()
-        },
-    )?;
+    let fitter = Fitter::new(&model, FitOptions::tracking(Method::Lm))?;
     let mut tracker = Tracker::new(fitter);
     let mut voxels = VoxelModel::default();
     let mut masks: Vec<Mask> = Vec::new();

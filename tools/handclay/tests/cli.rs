@@ -208,3 +208,68 @@ fn eval_poses_json_has_the_documented_fields() {
     assert!(r["mean_joint_error_mm"].as_f64().unwrap() < 4.0, "{r}");
     assert!(d.join("bent.png").exists());
 }
+
+#[test]
+fn eval_random_reports_kinds_confidence_and_cases_and_refuses_bad_arguments() {
+    let o = handclay(&[
+        "eval",
+        "random",
+        "--seed",
+        "5",
+        "--count",
+        "1",
+        "--kinds",
+        "small,grasp",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(j["cases"].as_array().unwrap().len(), 2);
+    for k in ["small", "grasp"] {
+        let r = &j["per_kind"][k];
+        assert_eq!(r["n"], 1, "{k}: {r}");
+        assert!(r["median_mm"].as_f64().unwrap() < 3.0, "{k}: {r}");
+    }
+    let c = &j["confidence"];
+    let total = ["good", "middle", "wrong"]
+        .iter()
+        .map(|k| c[k].as_u64().unwrap())
+        .sum::<u64>();
+    assert_eq!(total, 2, "{c}");
+    for case in j["cases"].as_array().unwrap() {
+        for k in [
+            "mean_joint_error_mm",
+            "state",
+            "fit_ms",
+            "truth_dof",
+            "fitted_dof",
+            "observed",
+        ] {
+            assert!(!case[k].is_null(), "{k}: {case}");
+        }
+    }
+    for bad in [
+        vec!["eval", "random", "--kinds", "fist"],
+        vec!["eval", "random", "--count", "0"],
+        vec!["eval", "random", "--random-rigs", "2", "--cameras", "9-3"],
+        vec!["eval", "random", "--calibration-px", "nan"],
+    ] {
+        let o = handclay(&bad);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{bad:?} accepted");
+        assert!(err.contains("error"), "{bad:?}: {err}");
+        assert!(!err.contains("panicked"), "{bad:?}: {err}");
+    }
+}
+
+#[test]
+fn eval_track_plays_a_random_motion() {
+    let o = handclay(&[
+        "eval", "track", "--random", "3", "--keys", "2", "--step", "40", "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(j["frames"].as_u64().unwrap() >= 2, "{j}");
+    assert_eq!(j["lost_frames"], 0, "{}", j["per_frame"]);
+    assert!(j["mean_joint_error_mm"]["median"].as_f64().unwrap() < 2.0);
+}

@@ -14,15 +14,14 @@ use std::time::{Duration, Instant};
 static SERIAL: Mutex<()> = Mutex::new(());
 
 /// Median of the mean keypoint error over tracked poses. What this checks is the pipeline —
-/// that every pose is fitted to its own frame and compared with that frame's truth (a pose
-/// paired with the wrong frame, or a carve of mismatched views, is off by 10–20 mm) — not the
-/// fit's accuracy, which handclay-fit's tests bound. Measured on the embedded default
-/// (thesis4, level 8, voxels only): p50 2.6–5.6 mm over many runs; the floor of 4 cameras at
-/// level 8 (`handclay eval poses --start truth`) is ≈ 4.4 mm; 8 mm leaves room for the hand
-/// moving at 30 frames/s of motion while the fit runs at 15–40 Hz on a loaded machine.
-const MEDIAN_ERROR_BOUND_MM: f64 = 8.0;
-/// Worst tracked poses (p99): a frame where a finger hides in another's voxels is ~12 mm off.
-const P99_ERROR_BOUND_MM: f64 = 20.0;
+/// that every pose is fitted to its own frame's silhouettes and compared with that frame's
+/// truth (a pose paired with the wrong frame, or silhouettes of another frame, is off by
+/// 3–20 mm) — as well as the fit. Measured on the embedded default (thesis4, level 8): p50
+/// 0.4 mm, p99 0.7–0.9 mm; the previous voxel fit gave p50 2.6–5.6 mm. 2 mm leaves room for
+/// a loaded machine (the hand moves on while a frame waits).
+const MEDIAN_ERROR_BOUND_MM: f64 = 2.0;
+/// Worst tracked poses (p99).
+const P99_ERROR_BOUND_MM: f64 = 5.0;
 
 fn handclay() -> PathBuf {
     let exe = PathBuf::from(env!("CARGO_BIN_EXE_handclay"));

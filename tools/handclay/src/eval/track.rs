@@ -103,13 +103,14 @@ pub fn run(a: TrackArgs) -> Result<()> {
             .with_context(|| format!("keyframe '{n}'"))?;
     }
     let frames = motion.frames(a.step, a.step / 4.0);
-    let mut opts = a.fit.options()?;
-    // Tracking: each frame starts from the last, so no search and no held-wrist stage (a loss
-    // still triggers the search: see Tracker::step).
-    opts.multistart = false;
-    opts.hold_wrist_first = false;
-    opts.coarse_iterations = handclay_fit::TRACKING_COARSE_ITERATIONS;
-    opts.fine_iterations = handclay_fit::TRACKING_FINE_ITERATIONS;
+    let opts = a.fit.options()?;
+    // Tracking: each frame starts from the last (a loss still triggers the searches: see
+    // Tracker::step).
+    let opts = handclay_fit::FitOptions {
+        method: opts.method,
+        fit_wrist: opts.fit_wrist,
+        ..handclay_fit::FitOptions::tracking(opts.method)
+    };
     let fitter = Fitter::new(&model, opts.clone())?;
     let mut tracker = Tracker::new(fitter);
     if a.init == "known" {
