@@ -165,14 +165,8 @@ impl<'m> PoseSampler<'m> {
     /// Moves and turns the hand to a random place in the workspace (about the hand's centre).
     pub fn place(&self, p: &mut HandPose, rng: &mut Rng) {
         let w = &self.workspace;
-        let mut r = [0.0; 3];
-        for k in 0..3 {
-            r[k] = rng.range(-w.rotation_deg[k], w.rotation_deg[k]);
-        }
-        let mut d = [0.0; 3];
-        for k in 0..3 {
-            d[k] = rng.range(-w.translation_mm[k], w.translation_mm[k]);
-        }
+        let r = w.rotation_deg.map(|h| rng.range(-h, h));
+        let d = w.translation_mm.map(|h| rng.range(-h, h));
         self.set_wrist(p, r, d);
     }
 
@@ -223,7 +217,8 @@ impl<'m> PoseSampler<'m> {
                 let g = rng.range(0.25, 1.0);
                 let precision = rng.chance(0.35);
                 for f in 0..4 {
-                    let gf = if precision && f >= 1 + rng.below(2) {
+                    // Precision grips close the index, and perhaps the middle finger too.
+                    let gf = if precision && f > rng.below(2) {
                         rng.range(0.0, 1.0)
                     } else {
                         g

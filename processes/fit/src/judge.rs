@@ -6,6 +6,7 @@
 //!   the hand the fit put elsewhere);
 //! - *spurious*: drawn pixels more than `TOLERANCE_PX` outside the silhouette (a part where
 //!   there is no hand).
+//!
 //! And per chain: how much of it some view sees outside the rest of the hand's drawing (a
 //! finger in front of or behind the palm in every view leaves no trace in any silhouette: the
 //! silhouettes cannot say where it is), and how much of it is spurious.
