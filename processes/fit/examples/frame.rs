@@ -72,6 +72,23 @@ fn main() {
     time("agreement", &mut || {
         let _ = handclay_fit::judge::agreement(&fitter.ctx, &sil, &truth);
     });
+    {
+        use handclay_fit::silhouette_cost::{Settings, SilhouetteCost};
+        for off in [2.0, 4.0, 8.0, 15.0] {
+            let mut st = truth;
+            for d in 0..25 {
+                st.dof[d] += off;
+            }
+            st.dof[28] += off / 4.0;
+            st.clamp(&model.ranges);
+            let mut c = SilhouetteCost::new(&fitter.ctx, &sil, Settings::FINE, &st);
+            let (p, it) = handclay_fit::solver::solve(&fitter.ctx, &mut c, &st, true, 6);
+            let kt = model.skeleton.pose(&truth.dof).keypoints;
+            let kp = model.skeleton.pose(&p.dof).keypoints;
+            let e: f64 = kt.iter().zip(kp.iter()).map(|(a, b)| (a - b).norm()).sum::<f64>() / 25.0;
+            println!("from {off}° off: {it} steps, {} evaluations, error {e:.2} mm", c.evaluations);
+        }
+    }
     if let Ok(w) = std::env::var("WHAT") {
         let t = Instant::now();
         while t.elapsed().as_secs_f64() < 5.0 {
@@ -91,3 +108,5 @@ fn main() {
 }
 #[allow(dead_code)]
 fn x() {}
+
+pub fn evals_probe() {}

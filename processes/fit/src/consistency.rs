@@ -177,6 +177,7 @@ impl EdgeGrid {
 
 /// The front-facing triangles of the projected skin, bucketed over a view's ROI: is a pixel
 /// centre covered by the skin's projection? (The renderer's rule: inside or on a triangle.)
+/// Only buckets holding outline pixels get triangles: only outline pixels ask.
 #[derive(Default)]
 struct TriangleGrid {
     x0: f64,
@@ -186,8 +187,13 @@ struct TriangleGrid {
     start: Vec<u32>,
     items: Vec<u32>,
     counts: Vec<u32>,
-    /// Per bucketed triangle, its three edge functions (a, b, c): a·x + b·y + c ≤ 0 inside.
+    /// Per bucketed triangle: its index in the surface, its three edge functions (a, b, c)
+    /// with a·x + b·y + c ≤ 0 inside, and its bucket span.
+    tri: Vec<u32>,
     edges: Vec<[[f64; 3]; 3]>,
+    spans: Vec<(i32, i32, i32, i32)>,
+    /// Bucket coordinates of every projected vertex (once per vertex, not per triangle).
+    vb: Vec<(i32, i32)>,
 }
 
 /// ⌊x⌋ for the finite values of image coordinates, without a libm call.
@@ -205,6 +211,24 @@ pub fn floor_i32(x: f64) -> i32 {
 /// pixels will ask about them.
 const TRI_BUCKET: f64 = crate::silhouette::BUCKET_PX as f64;
 
+/// The edge functions of a screen triangle: e(p) = (p1 − p0) × (p − p0) = a·x + b·y + c.
+#[inline]
+fn edge_functions(a: &[f64; 3], b: &[f64; 3], c: &[f64; 3]) -> [[f64; 3]; 3] {
+    let e = |p0: &[f64; 3], p1: &[f64; 3]| {
+        let (dx, dy) = (p1[0] - p0[0], p1[1] - p0[1]);
+        [-dy, dx, dy * p0[0] - dx * p0[1]]
+    };
+    [e(a, b), e(b, c), e(c, a)]
+}
+
+/// Whether p lies in (or on) the front-facing triangle with edge functions `e` (front-facing
+/// triangles have negative signed area: every edge function ≤ 0 inside; branch-free).
+#[inline]
+fn in_triangle(e: &[[f64; 3]; 3], p: &Vector2<f64>) -> bool {
+    let f = |k: usize| e[k][0] * p.x + e[k][1] * p.y + e[k][2];
+    f(0).max(f(1)).max(f(2)) <= 0.0
+}
+
 impl TriangleGrid {
     fn build(&mut self, tris: &[[u32; 3]], front: &[bool], proj: &[[f64; 3]], view: &View) {
         let roi = &view.roi;
@@ -215,52 +239,55 @@ impl TriangleGrid {
         let n = (self.nx * self.ny) as usize;
         self.counts.clear();
         self.counts.resize(n + 1, 0);
-        let span = |g: &TriangleGrid, t: &[u32; 3]| -> Option<(i32, i32, i32, i32)> {
-            let (a, b, c) = (
-                proj[t[0] as usize],
-                proj[t[1] as usize],
-                proj[t[2] as usize],
-            );
-            let (lx, hx) = (a[0].min(b[0]).min(c[0]), a[0].max(b[0]).max(c[0]));
-            let (ly, hy) = (a[1].min(b[1]).min(c[1]), a[1].max(b[1]).max(c[1]));
-            let bx0 = floor_i32((lx - g.x0) / TRI_BUCKET);
-            let bx1 = floor_i32((hx - g.x0) / TRI_BUCKET);
-            let by0 = floor_i32((ly - g.y0) / TRI_BUCKET);
-            let by1 = floor_i32((hy - g.y0) / TRI_BUCKET);
-            if bx1 < 0 || by1 < 0 || bx0 >= g.nx || by0 >= g.ny {
-                return None;
-            }
-            Some((bx0.max(0), bx1.min(g.nx - 1), by0.max(0), by1.min(g.ny - 1)))
-        };
+        self.tri.clear();
         self.edges.clear();
-        let mut kept: Vec<(u32, (i32, i32, i32, i32))> = Vec::new();
-        for (t, _) in tris.iter().zip(front).filter(|(_, &f)| f) {
-            if let Some(sp) = span(self, t) {
-                let (x0, x1, y0, y1) = sp;
-                let mut any = false;
-                for y in y0..=y1 {
-                    for x in x0..=x1 {
-                        if view.bucket_has_outline(x, y) {
-                            self.counts[(y * self.nx + x) as usize + 1] += 1;
+        self.spans.clear();
+        let rows = &view.outline_rows;
+        let (x0, y0) = (self.x0, self.y0);
+        self.vb.clear();
+        self.vb.extend(proj.iter().map(|p| {
+            (
+                floor_i32((p[0] - x0) * (1.0 / TRI_BUCKET)),
+                floor_i32((p[1] - y0) * (1.0 / TRI_BUCKET)),
+            )
+        }));
+        for (ti, (t, _)) in tris.iter().zip(front).enumerate().filter(|(_, (_, &f))| f) {
+            let (va, vb, vc) = (self.vb[t[0] as usize], self.vb[t[1] as usize], self.vb[t[2] as usize]);
+            let bx0 = va.0.min(vb.0).min(vc.0).max(0);
+            let bx1 = va.0.max(vb.0).max(vc.0).min(self.nx - 1);
+            let by0 = va.1.min(vb.1).min(vc.1).max(0);
+            let by1 = va.1.max(vb.1).max(vc.1).min(self.ny - 1);
+            if bx0 > bx1 || by0 > by1 {
+                continue;
+            }
+            let (a, b, c) = (&proj[t[0] as usize], &proj[t[1] as usize], &proj[t[2] as usize]);
+            let mut any = false;
+            if !rows.is_empty() {
+                // The span's bits in each row: one AND per row instead of a test per bucket.
+                let span = (u64::MAX >> (63 - (bx1 - bx0) as u32)) << bx0;
+                for by in by0..=by1 {
+                    let mut m = rows[by as usize] & span;
+                    any |= m != 0;
+                    while m != 0 {
+                        let bx = m.trailing_zeros() as i32;
+                        m &= m - 1;
+                        self.counts[(by * self.nx + bx) as usize + 1] += 1;
+                    }
+                }
+            } else {
+                for by in by0..=by1 {
+                    for bx in bx0..=bx1 {
+                        if view.bucket_has_outline(bx, by) {
+                            self.counts[(by * self.nx + bx) as usize + 1] += 1;
                             any = true;
                         }
                     }
                 }
-                if !any {
-                    continue;
-                }
-                let (a, b, c) = (
-                    proj[t[0] as usize],
-                    proj[t[1] as usize],
-                    proj[t[2] as usize],
-                );
-                // e(p) = (p1 − p0) × (p − p0) = a·x + b·y + c.
-                let e = |p0: [f64; 3], p1: [f64; 3]| {
-                    let (dx, dy) = (p1[0] - p0[0], p1[1] - p0[1]);
-                    [-dy, dx, dy * p0[0] - dx * p0[1]]
-                };
-                kept.push((self.edges.len() as u32, sp));
-                self.edges.push([e(a, b), e(b, c), e(c, a)]);
+            }
+            if any {
+                self.tri.push(ti as u32);
+                self.edges.push(edge_functions(a, b, c));
+                self.spans.push((bx0, bx1, by0, by1));
             }
         }
         self.start.clear();
@@ -271,38 +298,45 @@ impl TriangleGrid {
         }
         self.items.clear();
         self.items.resize(acc as usize, 0);
-        let mut fill: Vec<u32> = self.start[..n].to_vec();
-        for (i, (x0, x1, y0, y1)) in kept {
-            for y in y0..=y1 {
-                for x in x0..=x1 {
-                    if !view.bucket_has_outline(x, y) {
-                        continue;
+        // `counts` becomes each bucket's fill position.
+        self.counts.copy_from_slice(&self.start);
+        for (i, &(bx0, bx1, by0, by1)) in self.spans.iter().enumerate() {
+            for by in by0..=by1 {
+                if !rows.is_empty() {
+                    let span = (u64::MAX >> (63 - (bx1 - bx0) as u32)) << bx0;
+                    let mut m = rows[by as usize] & span;
+                    while m != 0 {
+                        let bx = m.trailing_zeros() as i32;
+                        m &= m - 1;
+                        let b = (by * self.nx + bx) as usize;
+                        self.items[self.counts[b] as usize] = i as u32;
+                        self.counts[b] += 1;
                     }
-                    let b = (y * self.nx + x) as usize;
-                    self.items[fill[b] as usize] = i;
-                    fill[b] += 1;
+                } else {
+                    for bx in bx0..=bx1 {
+                        if view.bucket_has_outline(bx, by) {
+                            let b = (by * self.nx + bx) as usize;
+                            self.items[self.counts[b] as usize] = i as u32;
+                            self.counts[b] += 1;
+                        }
+                    }
                 }
             }
         }
     }
 
-    /// Whether image point `p` lies in (or on) a front-facing triangle.
-    fn covered(&self, p: &Vector2<f64>) -> bool {
+    /// The triangle (index in the surface) covering image point `p`, if any.
+    fn covering(&self, p: &Vector2<f64>) -> Option<u32> {
         let bx = floor_i32((p.x - self.x0) / TRI_BUCKET);
         let by = floor_i32((p.y - self.y0) / TRI_BUCKET);
         if bx < 0 || by < 0 || bx >= self.nx || by >= self.ny {
-            return false;
+            return None;
         }
         let b = (by * self.nx + bx) as usize;
-        // Front-facing triangles have negative signed area: every edge function ≤ 0 inside.
         self.items[self.start[b] as usize..self.start[b + 1] as usize]
             .iter()
-            .any(|&t| {
-                // Branch-free: the largest edge function decides.
-                let e = &self.edges[t as usize];
-                let f = |k: usize| e[k][0] * p.x + e[k][1] * p.y + e[k][2];
-                f(0).max(f(1)).max(f(2)) <= 0.0
-            })
+            .find(|&&t| in_triangle(&self.edges[t as usize], p))
+            .map(|&t| self.tri[t as usize])
     }
 }
 
@@ -315,6 +349,12 @@ pub struct ViewScratch {
     proj: Vec<[f64; 3]>,
     front: Vec<bool>,
     triangles: TriangleGrid,
+    /// Per outline sample (of the spacing last used), the triangle that covered it at the
+    /// last evaluation: LM steps are small, so it usually still does.
+    hints: Vec<u32>,
+    hint_spacing: usize,
+    /// Whether `triangles` holds this evaluation's triangles (built on the first miss).
+    triangles_ready: bool,
     segs: Vec<[u32; 2]>,
     grid: EdgeGrid,
     outline_ready: bool,
@@ -431,11 +471,36 @@ pub fn accumulate(
         }
         // Cover: outline pixels outside the skin's projection.
         let samples = &view.outline[w.outline];
+        if vs.hint_spacing != w.outline || vs.hints.len() != samples.len() {
+            vs.hints.clear();
+            vs.hints.resize(samples.len(), u32::MAX);
+            vs.hint_spacing = w.outline;
+        }
         let mut unc: Vec<usize> = Vec::new();
         for (k, c) in samples.iter().enumerate() {
             st.outline += 1;
-            if !vs.triangles.covered(c) {
-                unc.push(k);
+            let h = vs.hints[k];
+            if h != u32::MAX && vs.front[h as usize] {
+                let t = surf.triangles[h as usize];
+                let e = edge_functions(
+                    &vs.proj[t[0] as usize],
+                    &vs.proj[t[1] as usize],
+                    &vs.proj[t[2] as usize],
+                );
+                if in_triangle(&e, c) {
+                    continue;
+                }
+            }
+            if !vs.triangles_ready {
+                vs.triangles.build(&surf.triangles, &vs.front, &vs.proj, view);
+                vs.triangles_ready = true;
+            }
+            match vs.triangles.covering(c) {
+                Some(t) => vs.hints[k] = t,
+                None => {
+                    vs.hints[k] = u32::MAX;
+                    unc.push(k);
+                }
             }
         }
         let stride = unc.len().div_ceil(w.max_rows.max(1)).max(1);

@@ -6,7 +6,7 @@ use crate::context::FitContext;
 use crate::init::initial_pose;
 use crate::silhouette::Silhouettes;
 use crate::silhouette_cost::{self, Settings, SilhouetteCost};
-use crate::solver::{solve, Normal, Objective};
+use crate::solver::{solve, solve_with_objective, Normal, Objective};
 use crate::{
     thesis, voxel_cost, FitError, FitOptions, FitResult, Lost, Method, Observation, VoxelField,
 };
@@ -54,7 +54,11 @@ impl<'m> Fitter<'m> {
                         crate::search::finalist(&self.ctx, sil, start, self.options.max_iterations);
                     (f.pose, f.iterations)
                 }
-                Some(sil) => self.fit_silhouettes(sil, start, start),
+                Some(sil) => {
+                    // The solver's last objective is the result's: no second evaluation.
+                    let (q, n, obj) = self.fit_silhouettes_with_objective(sil, start, start);
+                    return Ok(self.finish_with(obs, start, q, n, Some(obj)));
+                }
                 None => voxel_cost::fit(&self.ctx, obs.field, &self.options, start),
             },
             Method::LmVoxels | Method::LmVoxelsFine if self.options.multistart => {
@@ -75,6 +79,17 @@ impl<'m> Fitter<'m> {
         from: &HandPose,
         reference: &HandPose,
     ) -> (HandPose, usize) {
+        let (q, n, _) = self.fit_silhouettes_with_objective(sil, from, reference);
+        (q, n)
+    }
+
+    /// As [`Fitter::fit_silhouettes`], also returning the exact objective at the result.
+    fn fit_silhouettes_with_objective(
+        &self,
+        sil: &Silhouettes,
+        from: &HandPose,
+        reference: &HandPose,
+    ) -> (HandPose, usize, Normal) {
         let fit_wrist = self.options.fit_wrist;
         let (ci, fi) = (self.options.coarse_iterations, self.options.fine_iterations);
         let (p, a) = if ci > 0 {
@@ -84,8 +99,8 @@ impl<'m> Fitter<'m> {
             (*from, 0)
         };
         let mut fine = SilhouetteCost::new(&self.ctx, sil, Settings::FINE, reference);
-        let (q, b) = solve(&self.ctx, &mut fine, &p, fit_wrist, fi);
-        (q, a + b)
+        let (q, b, n) = solve_with_objective(&self.ctx, &mut fine, &p, fit_wrist, fi);
+        (q, a + b, n)
     }
 
     fn check_start(&self, start: &HandPose) -> Result<(), FitError> {
@@ -119,6 +134,18 @@ impl<'m> Fitter<'m> {
         pose: HandPose,
         iterations: usize,
     ) -> FitResult {
+        self.finish_with(obs, start, pose, iterations, None)
+    }
+
+    /// As `finish`, with the exact silhouette objective at `pose` when already known.
+    fn finish_with(
+        &self,
+        obs: &Observation,
+        start: &HandPose,
+        pose: HandPose,
+        iterations: usize,
+        known: Option<Normal>,
+    ) -> FitResult {
         let mut r = self.judge(obs.field, pose, iterations);
         if let (Method::Lm, Some(sil), true) = (
             self.options.method,
@@ -134,7 +161,10 @@ impl<'m> Fitter<'m> {
             });
             r.agreement = Some(a);
         }
-        let (names, n) = self.objective(obs, start, &r.pose);
+        let (names, n) = match known {
+            Some(n) => (&silhouette_cost::TERMS[..], n),
+            None => self.objective(obs, start, &r.pose),
+        };
         r.cost = n.cost;
         r.terms = names.iter().copied().zip(n.terms).collect();
         r

@@ -86,35 +86,36 @@ fn near(img: &[u8], w: usize, h: usize, x: usize, y: usize, r: usize) -> bool {
     false
 }
 
-/// Draws the posed skin into the view's ROI grown by a margin: per pixel, bit 0 the palm,
-/// bit 1 + c chain c. Returns the labels, the box (x0, y0, w, h) and the drawn pixels that fell
-/// outside the box (inside the image).
-fn draw(
-    view: &View,
-    points: &[[f64; 3]],
-    tris: &[([u32; 3], u8)],
-) -> (Vec<u8>, (i32, i32, i32, i32), usize) {
+/// Pixels per cell side of the comparison grid: the drawing and the silhouette are compared
+/// at the centres of every `CELL`-th pixel in each axis (the same pixels in both).
+const CELL: i32 = 2;
+
+/// Draws the posed skin over the view's ROI grown by a margin, on the grid of `CELL`: per cell,
+/// bit 0 the palm, bit 1 + c chain c. Returns the labels, the box (x0, y0, w, h) in cells (x0,
+/// y0 in pixels) and the drawn cells that fell outside the box (inside the image).
+fn draw(view: &View, points: &[[f64; 3]], tris: &[([u32; 3], u8)]) -> (Vec<u8>, (i32, i32, i32, i32), usize) {
     let m = crate::silhouette::MARGIN_PX;
     let r = view.roi;
     let (x0, y0) = ((r.x0 - m).max(0), (r.y0 - m).max(0));
     let x1 = (r.x0 + r.w + m).min(view.width as i32);
     let y1 = (r.y0 + r.h + m).min(view.height as i32);
-    let (w, h) = ((x1 - x0).max(0), (y1 - y0).max(0));
+    let (w, h) = (((x1 - x0).max(0) + CELL - 1) / CELL, ((y1 - y0).max(0) + CELL - 1) / CELL);
+    let (iw, ih) = (
+        (view.width as i32 + CELL - 1) / CELL,
+        (view.height as i32 + CELL - 1) / CELL,
+    );
     let mut lab = vec![0u8; (w * h) as usize];
     let mut beyond = 0usize;
+    let c = CELL as f64;
     for (t, bit) in tris {
-        let q = |k: usize| {
-            let a = points[t[k] as usize];
-            [a[0], a[1], a[2]]
-        };
-        let tri = [q(0), q(1), q(2)];
+        let tri = [points[t[0] as usize], points[t[1] as usize], points[t[2] as usize]];
         if tri.iter().any(|p| p[2] <= 1.0) || signed_area(&tri) >= 0.0 {
             continue;
         }
-        // Pixels beyond the box: count them from the whole image's raster of this triangle.
-        let shifted = tri.map(|p| [p[0] - x0 as f64, p[1] - y0 as f64, p[2]]);
+        // Cell (i, j) stands for pixel (x0 + CELL·i, y0 + CELL·j): its centre maps to i + ½.
+        let to_cells = |ox: f64, oy: f64| tri.map(|p| [(p[0] - ox - 0.5) / c + 0.5, (p[1] - oy - 0.5) / c + 0.5, p[2]]);
         let (lw, lab_ref) = (w as usize, &mut lab);
-        scan_triangle(shifted, w as u32, h as u32, |j, i0, i1| {
+        scan_triangle(to_cells(x0 as f64, y0 as f64), w as u32, h as u32, |j, i0, i1| {
             let row = j as usize * lw;
             for v in &mut lab_ref[row + i0 as usize..=row + i1 as usize] {
                 *v |= bit;
@@ -125,12 +126,15 @@ fn draw(
         let ly = tri.iter().map(|p| p[1]).fold(f64::MAX, f64::min);
         let hy = tri.iter().map(|p| p[1]).fold(f64::MIN, f64::max);
         if lx < x0 as f64 || ly < y0 as f64 || hx >= x1 as f64 || hy >= y1 as f64 {
-            scan_triangle(tri, view.width, view.height, |j, i0, i1| {
+            // Cells beyond the box: the whole image's grid (origin 0, 0) of this triangle.
+            let (bx0, by0) = (x0 / CELL, y0 / CELL);
+            scan_triangle(to_cells(0.0, 0.0), iw as u32, ih as u32, |j, i0, i1| {
                 let (j, i0, i1) = (j as i32, i0 as i32, i1 as i32);
-                if j < y0 || j >= y1 {
+                if j < by0 || j >= by0 + h {
                     beyond += (i1 - i0 + 1) as usize;
                 } else {
-                    beyond += ((x0 - i0).max(0) + (i1 - x1 + 1).max(0)).min(i1 - i0 + 1) as usize;
+                    let inside = (i1.min(bx0 + w - 1) - i0.max(bx0) + 1).max(0);
+                    beyond += (i1 - i0 + 1 - inside) as usize;
                 }
             });
         }
@@ -139,7 +143,8 @@ fn draw(
 }
 
 /// The agreement of `pose` with the silhouettes. The skin is drawn at level 1 (its polygons
-/// lie within a pixel of the renderer's level-2 ones, well inside the tolerance).
+/// lie within a pixel of the renderer's level-2 ones, well inside the tolerance), on the grid
+/// of `CELL`.
 pub fn agreement(ctx: &FitContext, sil: &Silhouettes, pose: &HandPose) -> Agreement {
     let model = ctx.model;
     let level = 1;
@@ -165,7 +170,7 @@ pub fn agreement(ctx: &FitContext, sil: &Silhouettes, pose: &HandPose) -> Agreem
     let mut out = Agreement::default();
     let mut chain_px = [0usize; 5];
     let mut chain_spurious = [0usize; 5];
-    let tol = TOLERANCE_PX as usize;
+    let tol = (TOLERANCE_PX / CELL) as usize;
     for view in &sil.views {
         let pts: Vec<[f64; 3]> = posed
             .surface
@@ -177,13 +182,16 @@ pub fn agreement(ctx: &FitContext, sil: &Silhouettes, pose: &HandPose) -> Agreem
             .collect();
         let (lab, (bx, by, w, h), beyond) = draw(view, &pts, &tris);
         let (wu, hu) = (w as usize, h as usize);
-        // The silhouette over the drawing's box (the view's ROI lies inside it).
+        // The silhouette on the same cells (the view's ROI lies inside the box).
         let mut obs = vec![0u8; wu * hu];
-        let r = view.roi;
-        for y in 0..r.h.max(0) {
-            let (dy, dx) = ((r.y0 - by + y) as usize, (r.x0 - bx) as usize);
-            let src = &view.inside[(y * r.w) as usize..((y + 1) * r.w) as usize];
-            obs[dy * wu + dx..dy * wu + dx + r.w as usize].copy_from_slice(src);
+        let mut area = 0usize;
+        for j in 0..hu {
+            let y = by + CELL * j as i32;
+            for i in 0..wu {
+                let v = view.inside_px(bx + CELL * i as i32, y) as u8;
+                obs[j * wu + i] = v;
+                area += v as usize;
+            }
         }
         let (mut unexplained, mut spurious, mut n_drawn) = (0usize, beyond, beyond);
         let mut visible = [0usize; 5];
@@ -233,7 +241,7 @@ pub fn agreement(ctx: &FitContext, sil: &Silhouettes, pose: &HandPose) -> Agreem
             }
         }
         out.views.push(ViewAgreement {
-            unexplained: unexplained as f64 / view.area.max(1) as f64,
+            unexplained: unexplained as f64 / area.max(1) as f64,
             spurious: spurious as f64 / n_drawn.max(1) as f64,
         });
         for c in 0..5 {
@@ -241,7 +249,7 @@ pub fn agreement(ctx: &FitContext, sil: &Silhouettes, pose: &HandPose) -> Agreem
             let share = visible[c] as f64 / total[c].max(1) as f64;
             if share > out.chains[c].visible {
                 out.chains[c].visible = share;
-                out.chains[c].visible_px = visible[c];
+                out.chains[c].visible_px = visible[c] * (CELL * CELL) as usize;
             }
         }
     }

@@ -64,7 +64,8 @@ pub struct View {
     pub grid_index: Vec<u32>,
     /// Per grid cell, the distance (pixels) from its centre to the nearest cell in the
     /// silhouette: a coarse distance map for searches.
-    grid_far: Vec<f32>,
+    /// Built on first use (only searches ask).
+    grid_far: std::sync::OnceLock<Vec<f32>>,
     /// Buckets of `BUCKET_PX` over the ROI: outline pixels (indices into `outline[0]`) in CSR.
     nbx: i32,
     nby: i32,
@@ -72,6 +73,9 @@ pub struct View {
     bucket_items: Vec<u32>,
     /// Per bucket, the distance (pixels) from its centre to the nearest bucket holding outline.
     bucket_far: Vec<f32>,
+    /// Per bucket row, bit bx set when bucket (bx, by) holds outline pixels (rows of at most
+    /// 64 buckets; empty when the ROI is wider).
+    pub outline_rows: Vec<u64>,
 }
 
 #[derive(Clone, Debug, Default)]
@@ -185,14 +189,17 @@ impl<'a> Crop<'a> {
         }
     }
 
-    /// Whether image pixel (x, y) — inside the bounds — is in the silhouette.
+    /// The pixels of row y (inside the bounds) from the bounds' x0 to x1.
     #[inline]
-    fn at(&self, x: u32, y: u32, whole: bool) -> bool {
-        if whole {
-            return self.pixels[(y * self.width + x) as usize] != 0;
-        }
-        let (x0, y0, x1, _) = self.bounds.expect("pixels only within bounds");
-        self.pixels[((y - y0) * (x1 - x0 + 1) + (x - x0)) as usize] != 0
+    fn row(&self, y: u32, whole: bool) -> &[u8] {
+        let (x0, y0, x1, _) = self.bounds.expect("rows only within bounds");
+        let bw = (x1 - x0 + 1) as usize;
+        let start = if whole {
+            (y * self.width + x0) as usize
+        } else {
+            (y - y0) as usize * bw
+        };
+        &self.pixels[start..start + bw]
     }
 
     /// Whether the crop holds the whole image (a mask) rather than the box.
@@ -238,12 +245,13 @@ impl View {
         let mut inside = vec![0u8; rw * rh];
         let mut area = 0usize;
         if let Some((x0, y0, x1, y1)) = bounds {
+            let bw = (x1 - x0 + 1) as usize;
             for y in y0..=y1 {
-                let row = (y as i32 - roi.y0) as usize * rw;
-                for x in x0..=x1 {
-                    let v = crop.at(x, y, whole) as u8;
-                    inside[row + (x as i32 - roi.x0) as usize] = v;
-                    area += v as usize;
+                let row = (y as i32 - roi.y0) as usize * rw + (x0 as i32 - roi.x0) as usize;
+                let src = crop.row(y, whole);
+                for (d, &s) in inside[row..row + bw].iter_mut().zip(src) {
+                    *d = (s != 0) as u8;
+                    area += *d as usize;
                 }
             }
         }
@@ -307,12 +315,6 @@ impl View {
                 }
             }
         }
-        let occupied: Vec<u8> = grid_index.iter().map(|&k| (k != u32::MAX) as u8).collect();
-        let grid_far =
-            squared_distance(&occupied, grid_w.max(0) as usize, grid_h.max(0) as usize, 1)
-                .into_iter()
-                .map(|d| d.min(1e12).sqrt() * GRID_STEP as f32)
-                .collect();
         // Outline pixels by bucket.
         let (nbx, nby) = (
             (roi.w + BUCKET_PX - 1) / BUCKET_PX,
@@ -348,6 +350,18 @@ impl View {
             .into_iter()
             .map(|d| d.sqrt() * BUCKET_PX as f32)
             .collect();
+        let outline_rows = if nbx <= 64 {
+            (0..nby.max(0))
+                .map(|by| {
+                    (0..nbx).fold(0u64, |m, bx| {
+                        let b = (by * nbx + bx) as usize;
+                        m | ((bucket_start[b + 1] > bucket_start[b]) as u64) << bx
+                    })
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
         View {
             p,
             focal,
@@ -361,12 +375,13 @@ impl View {
             grid_w,
             grid_h,
             grid_index,
-            grid_far,
+            grid_far: std::sync::OnceLock::new(),
             nbx,
             nby,
             bucket_start,
             bucket_items,
             bucket_far,
+            outline_rows,
         }
     }
 
@@ -439,7 +454,14 @@ impl View {
         let (ix, iy) = (cx as i32, cy as i32);
         let (jx, jy) = ((ix + 1).min(self.grid_w - 1), (iy + 1).min(self.grid_h - 1));
         let (tx, ty) = (cx - ix as f64, cy - iy as f64);
-        let at = |i: i32, j: i32| self.grid_far[(j * self.grid_w + i) as usize] as f64;
+        let far = self.grid_far.get_or_init(|| {
+            let occupied: Vec<u8> = self.grid_index.iter().map(|&k| (k != u32::MAX) as u8).collect();
+            squared_distance(&occupied, self.grid_w as usize, self.grid_h as usize, 1)
+                .into_iter()
+                .map(|d| d.min(1e12).sqrt() * GRID_STEP as f32)
+                .collect()
+        });
+        let at = |i: i32, j: i32| far[(j * self.grid_w + i) as usize] as f64;
         let val = (at(ix, iy) * (1.0 - tx) + at(jx, iy) * tx) * (1.0 - ty)
             + (at(ix, jy) * (1.0 - tx) + at(jx, jy) * tx) * ty;
         let beyond = ((fx - cx).powi(2) + (fy - cy).powi(2)).sqrt() * s;

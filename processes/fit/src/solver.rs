@@ -102,6 +102,18 @@ pub fn solve(
     fit_wrist: bool,
     max_iterations: usize,
 ) -> (HandPose, usize) {
+    let (p, n, _) = solve_with_objective(ctx, obj, from, fit_wrist, max_iterations);
+    (p, n)
+}
+
+/// As [`solve`], also returning the objective at the result.
+pub fn solve_with_objective(
+    ctx: &FitContext,
+    obj: &mut dyn Objective,
+    from: &HandPose,
+    fit_wrist: bool,
+    max_iterations: usize,
+) -> (HandPose, usize, Normal) {
     let n = ctx.params.n_cols();
     let ranges = &ctx.model.ranges;
     let mut pose = *from;
@@ -190,5 +202,5 @@ pub fn solve(
             break;
         }
     }
-    (pose, accepted)
+    (pose, accepted, cur)
 }
