@@ -39,8 +39,8 @@ impl Default for SearchBudget {
     fn default() -> Self {
         SearchBudget {
             hypotheses: 24,
-            finalists: 3,
-            final_iterations: 40,
+            finalists: 2,
+            final_iterations: 20,
             retries: 2,
         }
     }
