@@ -165,14 +165,21 @@ pub enum TrackingState {
 pub mod lost_reason {
     pub const NONE: u32 = 0;
     pub const EMPTY_MODEL: u32 = 1;
+    /// The voxel methods' judgement: the model lies outside the voxels, or leaves them
+    /// unexplained.
     pub const POOR_FIT: u32 = 2;
     pub const NOT_FINITE: u32 = 3;
+    /// The fitted hand disagrees with the silhouettes (`unexplained`, `spurious`).
+    pub const MISMATCH: u32 = 4;
 }
+
+/// Chains in `observed` bit order: bit c is chain c.
+pub const CHAINS: [&str; 5] = ["thumb", "index", "middle", "ring", "little"];
 
 /// The fitted hand of one frame, with the stamps of every stage for latency per stage.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("handclay.HandPoseMsg.v1")]
+#[type_name("handclay.HandPoseMsg.v2")]
 pub struct HandPoseMsg {
     pub sequence: u64,
     /// Stage stamps, CLOCK_MONOTONIC ns: capture took the images / sent them; carve took them /
@@ -205,8 +212,16 @@ pub struct HandPoseMsg {
     pub lost_reason: u32,
     pub iterations: u32,
     pub truth_valid: u32,
+    /// Bit c set: chain c (`CHAINS`) is seen by some camera. A clear bit means no silhouette
+    /// says where that finger is: its angles are the prediction's, not measured.
+    pub observed: u32,
+    pub _reserved: u32,
+    /// Worst view's share of silhouette pixels the fitted hand leaves unexplained, and of the
+    /// drawn hand's pixels outside the silhouette (the confidence; 0 without silhouettes).
+    pub unexplained: f64,
+    pub spurious: f64,
 }
-const _: () = assert!(core::mem::size_of::<HandPoseMsg>() == 1304);
+const _: () = assert!(core::mem::size_of::<HandPoseMsg>() == 1328);
 
 impl HandPoseMsg {
     pub fn zeroed() -> Self {
@@ -232,7 +247,16 @@ impl HandPoseMsg {
             lost_reason: lost_reason::NONE,
             iterations: 0,
             truth_valid: 0,
+            observed: 0,
+            _reserved: 0,
+            unexplained: 0.0,
+            spurious: 0.0,
         }
+    }
+
+    /// Whether chain c (`CHAINS`) is seen by some camera.
+    pub fn chain_observed(&self, c: usize) -> bool {
+        c < 5 && self.observed & (1 << c) != 0
     }
 
     pub fn is_tracking(&self) -> bool {
@@ -438,7 +462,8 @@ mod tests {
             ]
         };
         for n in names {
-            assert!(n.starts_with("handclay.") && n.ends_with(".v1"), "{n}");
+            let version = n.rsplit_once(".v").map(|(_, v)| v.parse::<u32>().is_ok());
+            assert!(n.starts_with("handclay.") && version == Some(true), "{n}");
         }
         let mut sorted = names.to_vec();
         sorted.sort();

@@ -69,6 +69,19 @@ fn main() {
     time("lm only", &mut || {
         let _ = fitter.fit_silhouettes(&sil, &start, &start);
     });
+    let vf = Fitter::new(
+        &model,
+        FitOptions {
+            method: handclay_fit::Method::Lm,
+            coarse_iterations: 0,
+            fine_iterations: 0,
+            ..FitOptions::default()
+        },
+    )
+    .unwrap();
+    time("fit with 0 iterations (judge + finish)", &mut || {
+        let _ = vf.fit(&obs, &truth).unwrap();
+    });
     time("agreement", &mut || {
         let _ = handclay_fit::judge::agreement(&fitter.ctx, &sil, &truth);
     });
@@ -85,8 +98,16 @@ fn main() {
             let (p, it) = handclay_fit::solver::solve(&fitter.ctx, &mut c, &st, true, 6);
             let kt = model.skeleton.pose(&truth.dof).keypoints;
             let kp = model.skeleton.pose(&p.dof).keypoints;
-            let e: f64 = kt.iter().zip(kp.iter()).map(|(a, b)| (a - b).norm()).sum::<f64>() / 25.0;
-            println!("from {off}° off: {it} steps, {} evaluations, error {e:.2} mm", c.evaluations);
+            let e: f64 = kt
+                .iter()
+                .zip(kp.iter())
+                .map(|(a, b)| (a - b).norm())
+                .sum::<f64>()
+                / 25.0;
+            println!(
+                "from {off}° off: {it} steps, {} evaluations, error {e:.2} mm",
+                c.evaluations
+            );
         }
     }
     if let Ok(w) = std::env::var("WHAT") {
@@ -110,3 +131,4 @@ fn main() {
 fn x() {}
 
 pub fn evals_probe() {}
+pub fn _x() {}

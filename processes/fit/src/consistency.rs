@@ -252,7 +252,11 @@ impl TriangleGrid {
             )
         }));
         for (ti, (t, _)) in tris.iter().zip(front).enumerate().filter(|(_, (_, &f))| f) {
-            let (va, vb, vc) = (self.vb[t[0] as usize], self.vb[t[1] as usize], self.vb[t[2] as usize]);
+            let (va, vb, vc) = (
+                self.vb[t[0] as usize],
+                self.vb[t[1] as usize],
+                self.vb[t[2] as usize],
+            );
             let bx0 = va.0.min(vb.0).min(vc.0).max(0);
             let bx1 = va.0.max(vb.0).max(vc.0).min(self.nx - 1);
             let by0 = va.1.min(vb.1).min(vc.1).max(0);
@@ -260,7 +264,11 @@ impl TriangleGrid {
             if bx0 > bx1 || by0 > by1 {
                 continue;
             }
-            let (a, b, c) = (&proj[t[0] as usize], &proj[t[1] as usize], &proj[t[2] as usize]);
+            let (a, b, c) = (
+                &proj[t[0] as usize],
+                &proj[t[1] as usize],
+                &proj[t[2] as usize],
+            );
             let mut any = false;
             if !rows.is_empty() {
                 // The span's bits in each row: one AND per row instead of a test per bucket.
@@ -492,7 +500,8 @@ pub fn accumulate(
                 }
             }
             if !vs.triangles_ready {
-                vs.triangles.build(&surf.triangles, &vs.front, &vs.proj, view);
+                vs.triangles
+                    .build(&surf.triangles, &vs.front, &vs.proj, view);
                 vs.triangles_ready = true;
             }
             match vs.triangles.covering(c) {

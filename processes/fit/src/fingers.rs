@@ -10,7 +10,8 @@
 //! search over a few candidates per chain, cheap because it only ORs bitsets.
 
 use crate::context::{FitContext, Points};
-use crate::silhouette::{Silhouettes, View};
+use crate::samples::{convex_hull, cover_capsule, cover_convex, Bits};
+use crate::silhouette::Silhouettes;
 use handclay_geometry::hand::skeleton::{wrist_frame, Frame, Skeleton};
 use handclay_geometry::hand::skeleton::{FINGER_LINK_FRAMES, THUMB_LINK_FRAMES};
 use handclay_geometry::hand::volume::closest_between_segments;
@@ -19,34 +20,6 @@ use handclay_geometry::hand::{finger_dof, HandPose};
 use handclay_geometry::sparse::Csr;
 use handclay_geometry::Point;
 use nalgebra::Vector2;
-
-/// Silhouette samples as bits: view v's sample k is bit `offset[v] + k`.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Bits(pub Vec<u64>);
-
-impl Bits {
-    fn zeros(n: usize) -> Self {
-        Bits(vec![0; n.div_ceil(64)])
-    }
-    fn set(&mut self, i: usize) {
-        self.0[i / 64] |= 1 << (i % 64);
-    }
-    pub fn count(&self) -> u32 {
-        self.0.iter().map(|w| w.count_ones()).sum()
-    }
-    fn count_or(&self, other: &Bits) -> u32 {
-        self.0
-            .iter()
-            .zip(&other.0)
-            .map(|(a, b)| (a | b).count_ones())
-            .sum()
-    }
-    fn or_into(&self, other: &Bits, out: &mut Bits) {
-        for ((o, a), b) in out.0.iter_mut().zip(&self.0).zip(&other.0) {
-            *o = a | b;
-        }
-    }
-}
 
 /// One chain's configuration on the grid.
 #[derive(Clone, Debug)]
@@ -101,89 +74,6 @@ pub fn chain_grid(chain: usize, coarse: bool) -> Vec<(usize, Vec<f64>)> {
             (finger_dof(f, 3), vec![0.0, 20.0, 40.0, 65.0, 90.0, 110.0]),
         ]
     }
-}
-
-/// Sets the bits of view `v`'s grid samples within `radius` of the projected segment a–b.
-fn cover_capsule(view: &View, offset: usize, a: &Point, b: &Point, radius: f64, bits: &mut Bits) {
-    let project = |p: &Point| {
-        let h = view.p * p.push(1.0);
-        (h.z > 1.0).then(|| (Vector2::new(h.x / h.z, h.y / h.z), h.z))
-    };
-    let (Some((pa, za)), Some((pb, zb))) = (project(a), project(b)) else {
-        return;
-    };
-    let r = radius * view.focal / (0.5 * (za + zb));
-    let (lx, hx) = (pa.x.min(pb.x) - r, pa.x.max(pb.x) + r);
-    let (ly, hy) = (pa.y.min(pb.y) - r, pa.y.max(pb.y) + r);
-    let Some((gx0, gx1, gy0, gy1)) = view.grid_cells(lx, ly, hx, hy) else {
-        return;
-    };
-    let ab = pb - pa;
-    let l2 = ab.norm_squared().max(1e-12);
-    for gy in gy0..=gy1 {
-        for gx in gx0..=gx1 {
-            let k = view.grid_index[(gy * view.grid_w + gx) as usize];
-            if k == u32::MAX {
-                continue;
-            }
-            let s = view.grid[k as usize];
-            let t = ((s - pa).dot(&ab) / l2).clamp(0.0, 1.0);
-            if (s - (pa + ab * t)).norm_squared() <= r * r {
-                bits.set(offset + k as usize);
-            }
-        }
-    }
-}
-
-/// Whether point p lies in the convex polygon `hull` (counter-clockwise or clockwise).
-fn in_convex(p: &Vector2<f64>, hull: &[Vector2<f64>]) -> bool {
-    let n = hull.len();
-    if n < 3 {
-        return false;
-    }
-    let mut sign = 0.0;
-    for i in 0..n {
-        let (a, b) = (hull[i], hull[(i + 1) % n]);
-        let c = (b - a).perp(&(p - a));
-        if c != 0.0 {
-            if sign == 0.0 {
-                sign = c.signum();
-            } else if c.signum() != sign {
-                return false;
-            }
-        }
-    }
-    true
-}
-
-/// Convex hull (Andrew's monotone chain).
-fn convex_hull(mut pts: Vec<Vector2<f64>>) -> Vec<Vector2<f64>> {
-    pts.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
-    if pts.len() < 3 {
-        return pts;
-    }
-    let mut h: Vec<Vector2<f64>> = Vec::new();
-    for pass in 0..2 {
-        let start = h.len();
-        let iter: Box<dyn Iterator<Item = &Vector2<f64>>> = if pass == 0 {
-            Box::new(pts.iter())
-        } else {
-            Box::new(pts.iter().rev())
-        };
-        for p in iter {
-            while h.len() >= start + 2 {
-                let (a, b) = (h[h.len() - 2], h[h.len() - 1]);
-                if (b - a).perp(&(p - a)) <= 0.0 {
-                    h.pop();
-                } else {
-                    break;
-                }
-            }
-            h.push(*p);
-        }
-        h.pop();
-    }
-    h
 }
 
 pub struct FingerSearch<'a> {
@@ -294,23 +184,7 @@ impl<'a> FingerSearch<'a> {
                 })
                 .collect();
             let hull = convex_hull(proj);
-            let (mut lx, mut ly, mut hx, mut hy) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
-            for q in &hull {
-                lx = lx.min(q.x);
-                ly = ly.min(q.y);
-                hx = hx.max(q.x);
-                hy = hy.max(q.y);
-            }
-            if let Some((gx0, gx1, gy0, gy1)) = view.grid_cells(lx, ly, hx, hy) {
-                for gy in gy0..=gy1 {
-                    for gx in gx0..=gx1 {
-                        let k = view.grid_index[(gy * view.grid_w + gx) as usize];
-                        if k != u32::MAX && in_convex(&view.grid[k as usize], &hull) {
-                            bits.set(self.offsets[v] + k as usize);
-                        }
-                    }
-                }
-            }
+            cover_convex(view, self.offsets[v], &hull, &mut bits);
             for p in &inner {
                 let h = view.p * p.push(1.0);
                 if h.z <= 1.0 {

@@ -93,13 +93,20 @@ const CELL: i32 = 2;
 /// Draws the posed skin over the view's ROI grown by a margin, on the grid of `CELL`: per cell,
 /// bit 0 the palm, bit 1 + c chain c. Returns the labels, the box (x0, y0, w, h) in cells (x0,
 /// y0 in pixels) and the drawn cells that fell outside the box (inside the image).
-fn draw(view: &View, points: &[[f64; 3]], tris: &[([u32; 3], u8)]) -> (Vec<u8>, (i32, i32, i32, i32), usize) {
+fn draw(
+    view: &View,
+    points: &[[f64; 3]],
+    tris: &[([u32; 3], u8)],
+) -> (Vec<u8>, (i32, i32, i32, i32), usize) {
     let m = crate::silhouette::MARGIN_PX;
     let r = view.roi;
     let (x0, y0) = ((r.x0 - m).max(0), (r.y0 - m).max(0));
     let x1 = (r.x0 + r.w + m).min(view.width as i32);
     let y1 = (r.y0 + r.h + m).min(view.height as i32);
-    let (w, h) = (((x1 - x0).max(0) + CELL - 1) / CELL, ((y1 - y0).max(0) + CELL - 1) / CELL);
+    let (w, h) = (
+        ((x1 - x0).max(0) + CELL - 1) / CELL,
+        ((y1 - y0).max(0) + CELL - 1) / CELL,
+    );
     let (iw, ih) = (
         (view.width as i32 + CELL - 1) / CELL,
         (view.height as i32 + CELL - 1) / CELL,
@@ -108,19 +115,36 @@ fn draw(view: &View, points: &[[f64; 3]], tris: &[([u32; 3], u8)]) -> (Vec<u8>, 
     let mut beyond = 0usize;
     let c = CELL as f64;
     for (t, bit) in tris {
-        let tri = [points[t[0] as usize], points[t[1] as usize], points[t[2] as usize]];
+        let tri = [
+            points[t[0] as usize],
+            points[t[1] as usize],
+            points[t[2] as usize],
+        ];
         if tri.iter().any(|p| p[2] <= 1.0) || signed_area(&tri) >= 0.0 {
             continue;
         }
         // Cell (i, j) stands for pixel (x0 + CELL·i, y0 + CELL·j): its centre maps to i + ½.
-        let to_cells = |ox: f64, oy: f64| tri.map(|p| [(p[0] - ox - 0.5) / c + 0.5, (p[1] - oy - 0.5) / c + 0.5, p[2]]);
+        let to_cells = |ox: f64, oy: f64| {
+            tri.map(|p| {
+                [
+                    (p[0] - ox - 0.5) / c + 0.5,
+                    (p[1] - oy - 0.5) / c + 0.5,
+                    p[2],
+                ]
+            })
+        };
         let (lw, lab_ref) = (w as usize, &mut lab);
-        scan_triangle(to_cells(x0 as f64, y0 as f64), w as u32, h as u32, |j, i0, i1| {
-            let row = j as usize * lw;
-            for v in &mut lab_ref[row + i0 as usize..=row + i1 as usize] {
-                *v |= bit;
-            }
-        });
+        scan_triangle(
+            to_cells(x0 as f64, y0 as f64),
+            w as u32,
+            h as u32,
+            |j, i0, i1| {
+                let row = j as usize * lw;
+                for v in &mut lab_ref[row + i0 as usize..=row + i1 as usize] {
+                    *v |= bit;
+                }
+            },
+        );
         let lx = tri.iter().map(|p| p[0]).fold(f64::MAX, f64::min);
         let hx = tri.iter().map(|p| p[0]).fold(f64::MIN, f64::max);
         let ly = tri.iter().map(|p| p[1]).fold(f64::MAX, f64::min);

@@ -29,6 +29,7 @@ pub mod init;
 pub mod judge;
 pub mod kinematics;
 pub mod prior;
+pub mod samples;
 pub mod search;
 pub mod silhouette;
 pub mod silhouette_cost;

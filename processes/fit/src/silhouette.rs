@@ -455,7 +455,11 @@ impl View {
         let (jx, jy) = ((ix + 1).min(self.grid_w - 1), (iy + 1).min(self.grid_h - 1));
         let (tx, ty) = (cx - ix as f64, cy - iy as f64);
         let far = self.grid_far.get_or_init(|| {
-            let occupied: Vec<u8> = self.grid_index.iter().map(|&k| (k != u32::MAX) as u8).collect();
+            let occupied: Vec<u8> = self
+                .grid_index
+                .iter()
+                .map(|&k| (k != u32::MAX) as u8)
+                .collect();
             squared_distance(&occupied, self.grid_w as usize, self.grid_h as usize, 1)
                 .into_iter()
                 .map(|d| d.min(1e12).sqrt() * GRID_STEP as f32)
@@ -466,6 +470,45 @@ impl View {
             + (at(ix, jy) * (1.0 - tx) + at(jx, jy) * tx) * ty;
         let beyond = ((fx - cx).powi(2) + (fy - cy).powi(2)).sqrt() * s;
         Some(val + beyond)
+    }
+
+    /// The grid's first sample centre (relative to the image) and its step, in pixels.
+    #[inline]
+    pub fn grid_geometry(&self) -> ((f64, f64), f64) {
+        let off = (GRID_STEP / 2) as f64 + 0.5;
+        (
+            (self.roi.x0 as f64 + off, self.roi.y0 as f64 + off),
+            GRID_STEP as f64,
+        )
+    }
+
+    /// Sets `bits[offset + k]` for the samples k of grid row gy whose centres lie in
+    /// [lo, hi] (limited to cells gx0..=gx1).
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    pub fn set_row_bits(
+        &self,
+        gy: i32,
+        lo: f64,
+        hi: f64,
+        gx0: i32,
+        gx1: i32,
+        offset: usize,
+        bits: &mut crate::samples::Bits,
+    ) {
+        if lo > hi {
+            return;
+        }
+        let (off, step) = self.grid_geometry();
+        let a = (((lo - off.0) / step).ceil() as i32).max(gx0);
+        let b = (((hi - off.0) / step).floor() as i32).min(gx1);
+        let row = &self.grid_index[(gy * self.grid_w) as usize..((gy + 1) * self.grid_w) as usize];
+        for gx in a..=b {
+            let k = row[gx as usize];
+            if k != u32::MAX {
+                bits.set(offset + k as usize);
+            }
+        }
     }
 
     /// The grid cells (gx0..=gx1, gy0..=gy1) whose samples may lie in the image box

@@ -268,14 +268,18 @@ fn pose_message(
         m.wrist_translation[i] = sk.wrist.t[i];
     }
     m.convergence = r.convergence;
+    m.observed = (0..5).filter(|&c| r.observed[c]).fold(0, |b, c| b | 1 << c);
+    if let Some(a) = &r.agreement {
+        m.unexplained = a.worst_unexplained();
+        m.spurious = a.worst_spurious();
+    }
     m.outside_fraction = r.outside_fraction;
     m.iterations = r.iterations as u32;
     m.lost_reason = match r.lost {
         None => lost_reason::NONE,
         Some(Lost::EmptyModel) => lost_reason::EMPTY_MODEL,
-        Some(Lost::PoorFit { .. })
-        | Some(Lost::Unexplained { .. })
-        | Some(Lost::Mismatch { .. }) => lost_reason::POOR_FIT,
+        Some(Lost::PoorFit { .. }) | Some(Lost::Unexplained { .. }) => lost_reason::POOR_FIT,
+        Some(Lost::Mismatch { .. }) => lost_reason::MISMATCH,
         Some(Lost::NotFinite) => lost_reason::NOT_FINITE,
     };
     m.tracking_state = if r.lost.is_none() && tracker.last.is_some() {

@@ -1,7 +1,14 @@
-//! `handclay bench fit`: one tracking fit (from the previous frame's true pose, 15° away) per
-//! octree level, ours against the thesis's method in the same run, one thread.
+//! `handclay bench fit`: what one fit costs, each method on the same frames in the same run.
+//!
+//! - Tracking: each frame of a random motion fitted from the previous frame's true pose (a
+//!   step of `--step` degrees), one thread: ours (`lm`, the tracking options), the previous
+//!   voxel fit (`lm-voxels`) and the thesis's method, with the per-frame preparation each needs
+//!   (silhouettes for ours; carving and the distance field for the voxel methods).
+//! - From scratch: random poses fitted with no start, on both cores and on one (a rayon pool
+//!   of one thread) — the ratio is what the second core buys.
 
-use crate::eval::pipeline::Pipeline;
+use crate::eval::pipeline::{errors, Pipeline};
+use crate::eval::random::{draw_in_view, random_motion};
 use crate::inputs::{load_rig, HandArgs};
 use crate::timing::{median, percentile};
 use anyhow::Result;
@@ -9,129 +16,182 @@ use handclay_fit::fitter::Fitter;
 use handclay_fit::silhouette::Silhouettes;
 use handclay_fit::voxels::CarvedField;
 use handclay_fit::{FitOptions, Method, Observation};
-use handclay_geometry::hand::motion::Motion;
-use serde_json::json;
+use handclay_geometry::hand::random::{PoseKind, PoseSampler, Workspace};
+use handclay_geometry::rng::Rng;
+use serde_json::{json, Value};
 use std::time::Instant;
 
 #[derive(clap::Args)]
 #[command(
-    after_help = "JSON (--json): {\"rig\", \"step_deg\", \"frames\", \"levels\": [{\"level\", \"lm_ms\" {median, p90}, \
-\"thesis_ms\" {median, p90}, \"speedup\", \"lm_error_mm\", \"thesis_error_mm\", \"carve_ms\", \"field_ms\"}]}"
+    after_help = "JSON (--json): {\"rig\", \"level\", \"step_deg\", \"frames\", \"tracking\": [{\"method\", \
+\"fit_ms\" {median, p90}, \"prep_ms\" {median}, \"error_mm\" {median, p90}, \"ratio_to_lm\"}], \"scratch\": \
+{\"poses\", \"two_threads_ms\" {median, p90}, \"one_thread_ms\" {median, p90}, \"speedup\", \"error_mm\" {median, p90}}}"
 )]
 pub struct Args {
     #[arg(long, default_value = "thesis4")]
     pub rig: String,
-    #[arg(long, value_delimiter = ',', default_values_t = [6u8, 7, 8, 9])]
-    pub levels: Vec<u8>,
+    /// Octree level (the voxel methods fit it; ours uses it only to place its search).
+    #[arg(long, default_value_t = 8)]
+    pub level: u8,
     /// Joint change between the start and the frame fitted (degrees).
     #[arg(long, default_value_t = 15.0)]
     pub step: f64,
+    /// Seed of the random motion and poses.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Random poses fitted from scratch (0: skip that part).
+    #[arg(long, default_value_t = 12)]
+    pub scratch: usize,
     #[command(flatten)]
     pub hand: HandArgs,
     #[arg(long)]
     pub json: bool,
 }
 
+fn stats(mut v: Vec<f64>) -> Value {
+    v.sort_by(|a, b| a.total_cmp(b));
+    json!({"median": median(&v), "p90": percentile(&v, 0.9)})
+}
+
 pub fn run(a: Args) -> Result<()> {
     let model = a.hand.model()?;
-    let frames = Motion::manipulation(&model).frames(a.step, a.step / 4.0);
     let (rig, cams) = load_rig(&a.rig)?;
-    let mut rows = Vec::new();
-    for &level in &a.levels {
-        let mut pipe = Pipeline::new(&model, cams.clone(), level, false)?;
-        // The tracking configuration of `eval track`: no search, no held-wrist stage.
-        let ours = Fitter::new(
-            &model,
-            FitOptions {
-                hold_wrist_first: false,
-                ..FitOptions::default()
-            },
-        )?;
-        let thesis = Fitter::new(
-            &model,
-            FitOptions {
-                method: Method::Thesis,
-                ..FitOptions::default()
-            },
-        )?;
-        let (mut t_lm, mut t_th, mut e_lm, mut e_th, mut carve, mut field_ms) =
-            (vec![], vec![], vec![], vec![], vec![], vec![]);
-        for w in frames.windows(2) {
-            let (start, truth) = (&w[0].0, &w[1].0);
-            let (_, c, f) = pipe.observe(&model, truth)?;
-            carve.push(c);
+    let mut pipe = Pipeline::new(&model, cams.clone(), a.level, false)?;
+    let sampler = PoseSampler::new(&model, Workspace::default());
+    let kinds = PoseKind::DEFAULT;
+    let (motion, _) = random_motion(&sampler, &mut pipe, &kinds, 5, a.seed, a.step)?;
+    let frames = motion.frames(a.step, a.step / 4.0);
+    let methods = [Method::Lm, Method::LmVoxels, Method::Thesis];
+    let fitters = methods
+        .iter()
+        .map(|&m| {
+            Fitter::new(
+                &model,
+                FitOptions {
+                    fit_wrist: true,
+                    ..FitOptions::tracking(m)
+                },
+            )
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let n = methods.len();
+    let (mut times, mut errs) = (vec![Vec::new(); n], vec![Vec::new(); n]);
+    let (mut sil_ms, mut voxel_ms) = (Vec::new(), Vec::new());
+    // One thread for the tracking fits, as the rig's fit process has.
+    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
+    for w in frames.windows(2) {
+        let (start, truth) = (&w[0].0, &w[1].0);
+        let (_, carve, field) = pipe.observe(&model, truth)?;
+        voxel_ms.push(carve + field);
+        let t = Instant::now();
+        let sil = Silhouettes::new(&pipe.fit_cameras, &pipe.masks);
+        sil_ms.push(t.elapsed().as_secs_f64() * 1e3);
+        let field = CarvedField::new(&pipe.voxels);
+        let obs = Observation {
+            field: &field,
+            silhouettes: Some(&sil),
+        };
+        for (k, f) in fitters.iter().enumerate() {
             let t = Instant::now();
+            let r = one.install(|| f.fit(&obs, start))?;
+            times[k].push(t.elapsed().as_secs_f64() * 1e3);
+            errs[k].push(errors(&model, &r.pose, truth).mean_mm);
+        }
+    }
+    let lm_median = {
+        let mut v = times[0].clone();
+        v.sort_by(|a, b| a.total_cmp(b));
+        median(&v)
+    };
+    let tracking: Vec<Value> = methods
+        .iter()
+        .enumerate()
+        .map(|(k, m)| {
+            let fit = stats(times[k].clone());
+            let prep = if *m == Method::Lm {
+                stats(sil_ms.clone())
+            } else {
+                stats(voxel_ms.clone())
+            };
+            json!({
+                "method": m.name(),
+                "fit_ms": fit,
+                "prep_ms": prep,
+                "error_mm": stats(errs[k].clone()),
+                "ratio_to_lm": fit["median"].as_f64().unwrap() / lm_median,
+            })
+        })
+        .collect();
+    // From scratch: the same poses on both cores and on one.
+    let scratch = if a.scratch > 0 {
+        let fitter = Fitter::new(&model, FitOptions::default())?;
+        let (mut two, mut single, mut e) = (Vec::new(), Vec::new(), Vec::new());
+        for i in 0..a.scratch {
+            let kind = kinds[i % kinds.len()];
+            let mut rng = Rng::fork(a.seed ^ 0x5343, i as u64);
+            let (d, _) = draw_in_view(&sampler, &mut pipe, kind, &mut rng)?;
+            pipe.observe(&model, &d.pose)?;
+            let sil = Silhouettes::new(&pipe.fit_cameras, &pipe.masks);
             let field = CarvedField::new(&pipe.voxels);
-            let sil = Silhouettes::new(&cams, &pipe.masks);
-            let prep = t.elapsed().as_secs_f64() * 1e3;
-            field_ms.push(f + prep);
             let obs = Observation {
                 field: &field,
                 silhouettes: Some(&sil),
             };
-            for (fitter, times, errs) in [
-                (&ours, &mut t_lm, &mut e_lm),
-                (&thesis, &mut t_th, &mut e_th),
-            ] {
-                let t = Instant::now();
-                let r = fitter.fit(&obs, start)?;
-                times.push(t.elapsed().as_secs_f64() * 1e3);
-                errs.push(crate::eval::pipeline::errors(&model, &r.pose, truth).mean_mm);
-            }
+            let t = Instant::now();
+            let r = fitter.fit_from_scratch(&obs)?;
+            two.push(t.elapsed().as_secs_f64() * 1e3);
+            e.push(errors(&model, &r.pose, &d.pose).mean_mm);
+            let t = Instant::now();
+            one.install(|| fitter.fit_from_scratch(&obs))?;
+            single.push(t.elapsed().as_secs_f64() * 1e3);
         }
-        let st = |v: &mut Vec<f64>| {
-            v.sort_by(|a, b| a.total_cmp(b));
-            json!({"median": median(v), "p90": percentile(v, 0.9)})
-        };
-        let (lm, th) = (st(&mut t_lm), st(&mut t_th));
-        let speedup = th["median"].as_f64().unwrap() / lm["median"].as_f64().unwrap();
-        rows.push(json!({
-            "level": level,
-            "lm_ms": lm,
-            "thesis_ms": th,
-            "speedup": speedup,
-            "lm_error_mm": st(&mut e_lm)["median"],
-            "thesis_error_mm": st(&mut e_th)["median"],
-            "carve_ms": st(&mut carve)["median"],
-            "field_ms": st(&mut field_ms)["median"],
-        }));
-    }
-    let doc =
-        json!({"rig": rig.name, "step_deg": a.step, "frames": frames.len() - 1, "levels": rows});
+        let (t2, t1) = (stats(two), stats(single));
+        let speedup = t1["median"].as_f64().unwrap() / t2["median"].as_f64().unwrap();
+        json!({"poses": a.scratch, "two_threads_ms": t2, "one_thread_ms": t1, "speedup": speedup,
+               "error_mm": stats(e)})
+    } else {
+        Value::Null
+    };
+    let doc = json!({
+        "rig": rig.name, "level": a.level, "step_deg": a.step, "frames": frames.len() - 1,
+        "tracking": tracking, "scratch": scratch,
+    });
     if a.json {
         println!("{}", serde_json::to_string_pretty(&doc)?);
         return Ok(());
     }
     println!(
-        "one tracking fit from the previous frame ({}° away), {} frames of the scripted motion, rig {}, one thread, medians",
-        a.step,
-        frames.len() - 1,
-        rig.name
+        "tracking fit from the previous frame's pose ({}° away), {} frames of a random motion (seed {}), rig {}, level {}, one thread, medians",
+        a.step, frames.len() - 1, a.seed, rig.name, a.level
     );
     println!(
-        "{:>5} {:>10} {:>10} {:>12} {:>10} {:>11} {:>13} {:>9} {:>13}",
-        "level",
-        "lm ms",
-        "lm p90",
-        "thesis ms",
-        "ratio",
-        "lm err mm",
-        "thesis err mm",
-        "carve ms",
-        "field+prep ms"
+        "{:>10} {:>9} {:>9} {:>9} {:>11} {:>11} {:>9}",
+        "method", "fit ms", "fit p90", "× ours", "error mm", "error p90", "prep ms"
     );
-    for r in doc["levels"].as_array().unwrap() {
+    for r in &tracking {
         println!(
-            "{:>5} {:>10.2} {:>10.2} {:>12.2} {:>9.2}x {:>11.2} {:>13.2} {:>9.2} {:>13.2}",
-            r["level"],
-            r["lm_ms"]["median"].as_f64().unwrap(),
-            r["lm_ms"]["p90"].as_f64().unwrap(),
-            r["thesis_ms"]["median"].as_f64().unwrap(),
-            r["speedup"].as_f64().unwrap(),
-            r["lm_error_mm"].as_f64().unwrap(),
-            r["thesis_error_mm"].as_f64().unwrap(),
-            r["carve_ms"].as_f64().unwrap(),
-            r["field_ms"].as_f64().unwrap()
+            "{:>10} {:>9.2} {:>9.2} {:>8.1}x {:>11.2} {:>11.2} {:>9.2}",
+            r["method"].as_str().unwrap_or(""),
+            r["fit_ms"]["median"].as_f64().unwrap_or(f64::NAN),
+            r["fit_ms"]["p90"].as_f64().unwrap_or(f64::NAN),
+            r["ratio_to_lm"].as_f64().unwrap_or(f64::NAN),
+            r["error_mm"]["median"].as_f64().unwrap_or(f64::NAN),
+            r["error_mm"]["p90"].as_f64().unwrap_or(f64::NAN),
+            r["prep_ms"]["median"].as_f64().unwrap_or(f64::NAN),
+        );
+    }
+    println!("  prep: silhouettes for lm; carve + distance field for the voxel methods");
+    if !scratch.is_null() {
+        let s = &scratch;
+        println!(
+            "from scratch, {} random poses: two threads {:.1} ms (p90 {:.1}), one thread {:.1} ms → {:.2}x; error median {:.2} mm, p90 {:.2} mm",
+            s["poses"],
+            s["two_threads_ms"]["median"].as_f64().unwrap(),
+            s["two_threads_ms"]["p90"].as_f64().unwrap(),
+            s["one_thread_ms"]["median"].as_f64().unwrap(),
+            s["speedup"].as_f64().unwrap(),
+            s["error_mm"]["median"].as_f64().unwrap(),
+            s["error_mm"]["p90"].as_f64().unwrap(),
         );
     }
     println!("thesis (2003, level 7, 4 cameras): fitting 160 ms, voxel model 50 ms per frame (Table 3.5)");

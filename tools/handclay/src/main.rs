@@ -65,7 +65,7 @@ enum BenchCmd {
     Clay(clay::BenchArgs),
     /// Carving: the thesis's Table 3.4 (four variants, levels 6-9), map, table and field costs.
     Carve(bench_carve::Args),
-    /// One tracking fit per octree level: ours against the thesis's method in the same run.
+    /// One tracking fit, ours against the voxel fit and the thesis's method; fits from scratch on two cores and one.
     Fit(bench_fit::Args),
     /// Posing (sparse mat-vec vs rebuilding the subdivision) and silhouette rendering speed.
     Geometry(bench_geometry::Args),
