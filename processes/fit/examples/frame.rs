@@ -55,6 +55,14 @@ fn main() {
             t.elapsed().as_secs_f64() * 1e3 / n as f64
         );
     };
+    if std::env::var("LOOPS").is_ok() {
+        let sil = Silhouettes::new(&cams, &masks);
+        let loops: usize = std::env::var("LOOPS").unwrap().parse().unwrap();
+        for _ in 0..loops {
+            let _ = fitter.fit_silhouettes(&sil, &start, &start);
+        }
+        return;
+    }
     time("silhouettes", &mut || {
         let _ = Silhouettes::new(&cams, &masks);
     });
@@ -112,7 +120,10 @@ fn main() {
     }
     if let Ok(w) = std::env::var("WHAT") {
         let t = Instant::now();
-        while t.elapsed().as_secs_f64() < 5.0 {
+        let loops: usize = std::env::var("LOOPS").ok().and_then(|v| v.parse().ok()).unwrap_or(usize::MAX);
+        let mut done = 0;
+        while t.elapsed().as_secs_f64() < 5.0 && done < loops {
+            done += 1;
             match w.as_str() {
                 "agreement" => {
                     let _ = handclay_fit::judge::agreement(&fitter.ctx, &sil, &truth);

@@ -72,7 +72,7 @@ impl EdgeGrid {
             }
         }
         let ext = (hi_x - lo_x).max(hi_y - lo_y).max(1.0);
-        self.cell = (ext / 48.0).max(6.0);
+        self.cell = (ext / 32.0).max(8.0);
         self.x0 = lo_x;
         self.y0 = lo_y;
         self.nx = floor_i32((hi_x - lo_x) / self.cell) + 1;
@@ -400,8 +400,7 @@ fn prepare(view: &View, surf: &Surface, s: &Scratch, vs: &mut ViewScratch) {
         ];
         tri.iter().all(|q| q[2] > 1.0) && signed_area(&tri) < 0.0
     }));
-    vs.triangles
-        .build(&surf.triangles, &vs.front, &vs.proj, view);
+    vs.triangles_ready = false;
     vs.segs.clear();
     vs.outline_ready = false;
 }
