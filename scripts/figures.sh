@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Reruns every figure quoted in README.md and the issue notes, writing tables, JSON, CSV and
-# pictures to out/figures/. Takes several minutes on 2 cores (the sweep is the longest part).
+# pictures to out/figures/. Takes about ten minutes on 2 cores. The random benchmark's seeds
+# 1001, 2002, 3003 were not used while developing the fit (development used 1-21 and 101).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
@@ -9,16 +10,41 @@ hc=./target/release/handclay
 out=out/figures
 mkdir -p "$out"
 run() { local name=$1; shift; echo "== handclay $*" | tee "$out/$name.txt"; "$hc" "$@" | tee -a "$out/$name.txt"; }
+json() { local name=$1; shift; echo "== handclay $* --json > $out/$name.json"; "$hc" "$@" --json > "$out/$name.json"; }
+
+# Accuracy on poses drawn at random, from scratch and from the truth (the objective's floor).
+for s in 1001 2002 3003; do
+  run random-thesis4-$s eval random --seed $s --count 10 --csv "$out/random-thesis4-$s.csv"
+done
+run random-thesis4-truth eval random --seed 1001 --count 10 --start truth
+run random-thesis4-flat eval random --seed 1001 --count 20 --kinds flat
+run random-poly12-l9 eval random --seed 1001 --count 6 --rig poly12 --level 9
+run random-poly12-l9-2002 eval random --seed 2002 --count 6 --rig poly12 --level 9
+run random-poly12-l9-truth eval random --seed 1001 --count 6 --rig poly12 --level 9 --start truth
+run random-rigs eval random --seed 1001 --count 8 --random-rigs 8 --cameras 4-12
+run random-rigs-truth eval random --seed 1001 --count 8 --random-rigs 8 --cameras 6-12 --start truth
+run random-noise eval random --seed 1001 --count 10 --noise-px 1
+run random-calibration eval random --seed 1001 --count 10 --calibration-px 0.5
+json random-thesis4-1001 eval random --seed 1001 --count 10 --png "$out/random-1001"
+# Tracking random motion (the wrist moving through the workspace too) and the scripted one.
+for s in 1001 2002; do
+  for step in 15 40; do
+    run track-random-$s-$step eval track --random $s --keys 10 --step $step
+  done
+done
+run track-random-poly12-40 eval track --random 1001 --keys 10 --step 40 --rig poly12
+run eval-track-15 eval track --step 15 --png "$out/track15" --csv "$out/track15.csv"
+run eval-track-40 eval track --step 40 --csv "$out/track40.csv"
+# The thesis's reference cases: Pose-A…H from the open hand, ours and the thesis's method.
+run eval-poses eval poses --png "$out/poses" --csv "$out/poses.csv"
+run eval-poses-thesis eval poses --method thesis --csv "$out/poses-thesis.csv"
+run eval-poses-voxels eval poses --method lm-voxels
+run eval-poses-poly12-l9 eval poses --rig poly12 --level 9
+run eval-sweep eval sweep --out "$out/sweep"
+# Speed: each against its baseline in the same run.
 run bench-geometry bench geometry
 run bench-carve bench carve --repeat 31
 run bench-fit bench fit
 run bench-clay bench clay
-run eval-poses eval poses --png "$out/poses" --csv "$out/poses.csv"
-run eval-poses-thesis eval poses --method thesis --csv "$out/poses-thesis.csv"
-run eval-poses-poly12-l9 eval poses --rig poly12 --level 9
-run eval-track-15 eval track --step 15 --png "$out/track15" --csv "$out/track15.csv"
-run eval-track-40 eval track --step 40 --csv "$out/track40.csv"
-run eval-track-40-poly12 eval track --step 40 --rig poly12
-run eval-sweep eval sweep --out "$out/sweep"
 run bench-rig bench rig
 echo "figures in $out"

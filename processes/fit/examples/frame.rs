@@ -120,7 +120,10 @@ fn main() {
     }
     if let Ok(w) = std::env::var("WHAT") {
         let t = Instant::now();
-        let loops: usize = std::env::var("LOOPS").ok().and_then(|v| v.parse().ok()).unwrap_or(usize::MAX);
+        let loops: usize = std::env::var("LOOPS")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(usize::MAX);
         let mut done = 0;
         while t.elapsed().as_secs_f64() < 5.0 && done < loops {
             done += 1;

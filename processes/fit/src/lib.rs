@@ -1,5 +1,14 @@
-//! Fitting the skeletal hand to a voxel model (SEED-NOTES §4, §5): every joint angle and the
-//! wrist's pose from the inner and outer voxel models.
+//! Fitting the skeletal hand (SEED-NOTES §4, §5): every joint angle and the wrist's pose from the
+//! cameras' silhouettes (and the voxel model carved from them).
+//!
+//! The default method, `Lm`, fits the silhouettes themselves (silhouette.rs, consistency.rs): every
+//! skin point must project into every silhouette and every silhouette's outline must be covered
+//! by the skin's projection, so the objective's minimum is the true pose however much phantom
+//! volume the visual hull has; fingers may not pass through each other (collision.rs). With no
+//! start, a search (search.rs) tries wrist hypotheses, completes each with a discrete finger
+//! search (fingers.rs) and refines the best by LM (solver.rs). Every result is judged against the
+//! silhouettes (judge.rs): a fit that disagrees is lost, a finger no camera sees is unobserved.
+//! Tracking (tracking.rs) fits each frame from a prediction and searches harder on a loss.
 //!
 //! Methods, side by side:
 //! - `Thesis`: the thesis's own — forces on surface points outside the outer model,

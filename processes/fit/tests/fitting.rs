@@ -148,7 +148,11 @@ fn random_poses_are_found_with_no_start() {
 #[test]
 fn the_objective_is_minimal_at_the_truth() {
     let model = HandModel::default_adult();
-    let fitter = Fitter::new(&model, FitOptions::default()).unwrap();
+    let exact_only = FitOptions {
+        coarse_iterations: 0,
+        ..FitOptions::default()
+    };
+    let fitter = Fitter::new(&model, exact_only).unwrap();
     let random8 = handclay_geometry::rigs::random_hemisphere(8, 25.0, &mut Rng::new(SEED));
     for (label, rig) in [
         ("poly12", RigFile::load_or_named("poly12").unwrap()),

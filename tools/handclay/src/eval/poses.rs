@@ -70,7 +70,12 @@ pub fn run(a: PosesArgs) -> Result<()> {
         None => PoseFile::thesis(),
     };
     let (rig, cams) = load_rig(&a.rig)?;
-    let opts = a.fit.options()?;
+    let mut opts = a.fit.options()?;
+    if a.start == "truth" {
+        // The objective's floor: a local fit from the truth (no finger search, no coarse stage).
+        opts.multistart = false;
+        opts.coarse_iterations = 0;
+    }
     let fitter = Fitter::new(&model, opts.clone())?;
     let mut pipe = Pipeline::new(&model, cams, a.fit.level, a.fit.unknown_outside)?;
     let start = model.flat_pose();

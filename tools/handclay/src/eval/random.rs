@@ -345,21 +345,29 @@ pub fn print_summary(per_kind: &BTreeMap<String, Value>, all: &Value, confidence
             .map(|x| format!("{:.0} %", 100.0 * x))
             .unwrap_or_else(|| "—".into())
     };
+    let n = |k: &str| c[k].as_u64().unwrap_or(0);
+    println!("confidence (mean joint error against the state given):");
+    println!("{:>14} {:>8} {:>8}", "", "trusted", "flagged");
+    let (g, m) = (GOOD_MM, WRONG_MM);
     println!(
-        "confidence: within {} mm {} fits, {} flagged ({}); {}–{} mm {} fits, {} flagged; \
-         over {} mm {} fits, {} flagged ({})",
-        c["good_mm"],
-        c["good"],
-        c["good_flagged"],
-        pct(&c["good_flagged_share"]),
-        c["good_mm"],
-        c["wrong_mm"],
-        c["middle"],
-        c["middle_flagged"],
-        c["wrong_mm"],
-        c["wrong"],
-        c["wrong_flagged"],
-        pct(&c["wrong_flagged_share"]),
+        "{:>14} {:>8} {:>8}   {} of good fits flagged",
+        format!("≤ {g} mm"),
+        n("good") - n("good_flagged"),
+        n("good_flagged"),
+        pct(&c["good_flagged_share"])
+    );
+    println!(
+        "{:>14} {:>8} {:>8}",
+        format!("{g}–{m} mm"),
+        n("middle") - n("middle_flagged"),
+        n("middle_flagged")
+    );
+    println!(
+        "{:>14} {:>8} {:>8}   {} of wrong fits flagged",
+        format!("> {m} mm"),
+        n("wrong") - n("wrong_flagged"),
+        n("wrong_flagged"),
+        pct(&c["wrong_flagged_share"])
     );
 }
 
@@ -418,7 +426,13 @@ pub fn run(a: RandomArgs) -> Result<()> {
     };
     let sampler = PoseSampler::new(&model, ws);
     let rigs = rigs(a.seed, &a.rig, a.random_rigs, &a.cameras)?;
-    let opts = a.fit.options()?;
+    let mut opts = a.fit.options()?;
+    if a.start == "truth" {
+        // The floor of the exact objective: a local fit from the truth (no finger search, no
+        // coarse stage — its coarser skin and slack are for far starts).
+        opts.multistart = false;
+        opts.coarse_iterations = 0;
+    }
     let fitter = Fitter::new(&model, opts.clone())?;
     let mut corrupt = Rng::new(a.seed ^ 0xC0DE);
     let mut pipes = rigs
