@@ -26,6 +26,11 @@ run random-rigs-truth eval random --seed 1001 --count 8 --random-rigs 8 --camera
 run random-noise eval random --seed 1001 --count 10 --noise-px 1
 run random-calibration eval random --seed 1001 --count 10 --calibration-px 0.5
 json random-thesis4-1001 eval random --seed 1001 --count 10 --png "$out/random-1001"
+# The confidence on a population with many wrong fits: local fits from the open hand, no search.
+run random-open-1001 eval random --seed 1001 --count 10 --start open
+run random-open-2002 eval random --seed 2002 --count 10 --start open
+run random-open-noise eval random --seed 3003 --count 10 --start open --noise-px 1
+run random-open-rigs eval random --seed 1001 --count 8 --start open --random-rigs 8
 # Tracking random motion (the wrist moving through the workspace too) and the scripted one.
 for s in 1001 2002; do
   for step in 15 40; do

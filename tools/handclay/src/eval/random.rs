@@ -57,8 +57,11 @@ pub struct RandomArgs {
     /// Cameras per random rig: a number, or a range LO-HI drawn per rig.
     #[arg(long, default_value = "4-12")]
     pub cameras: String,
-    /// Start of each fit: `scratch` (nothing known) or `truth` (the error floor of the cost).
-    #[arg(long, default_value = "scratch", value_parser = ["scratch", "truth"])]
+    /// Start of each fit: `scratch` (nothing known, the search), `truth` (a local fit from the
+    /// true pose: the floor of the objective), or `open` (a local fit from the open hand at home,
+    /// no search: the thesis's protocol, which fails often — a population to test the
+    /// confidence on).
+    #[arg(long, default_value = "scratch", value_parser = ["scratch", "truth", "open"])]
     pub start: String,
     /// Silhouette noise: passes of one-pixel erosion/dilation in random patches along the
     /// boundary.
@@ -432,6 +435,8 @@ pub fn run(a: RandomArgs) -> Result<()> {
         // coarse stage — its coarser skin and slack are for far starts).
         opts.multistart = false;
         opts.coarse_iterations = 0;
+    } else if a.start == "open" {
+        opts.multistart = false;
     }
     let fitter = Fitter::new(&model, opts.clone())?;
     let mut corrupt = Rng::new(a.seed ^ 0xC0DE);
@@ -470,10 +475,10 @@ pub fn run(a: RandomArgs) -> Result<()> {
                 field: &field,
                 silhouettes: Some(&sil),
             };
-            let r = if a.start == "truth" {
-                fitter.fit(&obs, &truth)?
-            } else {
-                fitter.fit_from_scratch(&obs)?
+            let r = match a.start.as_str() {
+                "truth" => fitter.fit(&obs, &truth)?,
+                "open" => fitter.fit(&obs, &model.flat_pose())?,
+                _ => fitter.fit_from_scratch(&obs)?,
             };
             let fit_ms = t.elapsed().as_secs_f64() * 1e3;
             let e = errors(&model, &r.pose, &truth);
@@ -561,7 +566,11 @@ pub fn run(a: RandomArgs) -> Result<()> {
         if rigs.len() == 1 { format!("{} cameras", rigs[0].cameras.len()) } else { a.cameras.clone() + " cameras" },
         a.fit.level,
         opts.method.name(),
-        if a.start == "truth" { "the true pose (floor)" } else { "scratch" },
+        match a.start.as_str() {
+            "truth" => "the true pose (floor)",
+            "open" => "the open hand at home (no search)",
+            _ => "scratch",
+        },
         if a.noise_px > 0 { format!(", silhouette noise {} px", a.noise_px) } else { String::new() },
         if a.calibration_px > 0.0 { format!(", calibration error {} px", a.calibration_px) } else { String::new() },
         a.workspace_mm,
