@@ -231,7 +231,10 @@ fn eval_random_reports_kinds_confidence_and_cases_and_refuses_bad_arguments() {
     // The confidence's contract, case by case: a fit more than 8 mm off is flagged.
     for case in j["cases"].as_array().unwrap() {
         let e = case["mean_joint_error_mm"].as_f64().unwrap();
-        assert!(e < 8.0 || case["flagged"] == true, "{e:.1} mm off, trusted: {case}");
+        assert!(
+            e < 8.0 || case["flagged"] == true,
+            "{e:.1} mm off, trusted: {case}"
+        );
     }
     let c = &j["confidence"];
     let total = ["good", "middle", "wrong"]
