@@ -10,7 +10,7 @@ use crate::solver::{solve, solve_with_objective, Normal, Objective};
 use crate::{
     thesis, voxel_cost, FitError, FitOptions, FitResult, Lost, Method, Observation, VoxelField,
 };
-use handclay_geometry::hand::{HandModel, HandPose};
+use handclay_geometry::hand::{HandModel, HandPose, N_DOF, WRIST_DOF};
 
 /// A fit is lost when more than this fraction of its surface lies outside the outer model…
 pub const LOST_OUTSIDE_FRACTION: f64 = 0.12;
@@ -146,21 +146,13 @@ impl<'m> Fitter<'m> {
         iterations: usize,
         known: Option<Normal>,
     ) -> FitResult {
-        let mut r = self.judge(obs.field, pose, iterations);
-        if let (Method::Lm, Some(sil), true) = (
-            self.options.method,
-            obs.silhouettes,
-            r.pose.dof.iter().all(|v| v.is_finite()),
-        ) {
-            let a = crate::judge::agreement(&self.ctx, sil, &r.pose);
-            r.observed = std::array::from_fn(|c| a.chains[c].observed());
-            // The silhouettes are the evidence: the voxel model's judgement is not used.
-            r.lost = a.mismatch().then(|| Lost::Mismatch {
-                unexplained: a.worst_unexplained(),
-                spurious: a.worst_spurious(),
-            });
-            r.agreement = Some(a);
-        }
+        let finite = pose.dof.iter().all(|v| v.is_finite());
+        let mut r = match (self.options.method, obs.silhouettes) {
+            // The silhouettes are the evidence: the voxel model is not consulted (it need not
+            // even have its distance field).
+            (Method::Lm, Some(sil)) if finite => self.judge_silhouettes(sil, pose, iterations),
+            _ => self.judge(obs.field, pose, iterations),
+        };
         let (names, n) = match known {
             Some(n) => (&silhouette_cost::TERMS[..], n),
             None => self.objective(obs, start, &r.pose),
@@ -375,6 +367,44 @@ impl<'m> Fitter<'m> {
             agreement: None,
             observed: [true; 5],
             lost,
+        }
+    }
+
+    /// The silhouette method's judgement: agreement per view and per chain, and the thesis's
+    /// convergence ratios measured on the silhouettes.
+    fn judge_silhouettes(&self, sil: &Silhouettes, pose: HandPose, iterations: usize) -> FitResult {
+        let a = crate::judge::agreement(&self.ctx, sil, &pose);
+        let mut convergence = [100.0; N_DOF];
+        for (d, slot) in convergence.iter_mut().enumerate() {
+            let col = if d < WRIST_DOF {
+                match self.ctx.params.joint[d] {
+                    Some((c, _)) => c,
+                    None => continue,
+                }
+            } else {
+                self.ctx.params.n_joint + (d - WRIST_DOF)
+            };
+            let links = &self.ctx.column_links[col];
+            if !links.is_empty() {
+                *slot = 100.0 * links.iter().map(|&l| a.link_inside[l]).sum::<f64>()
+                    / links.len() as f64;
+            }
+        }
+        FitResult {
+            pose,
+            cost: f64::NAN,
+            terms: Vec::new(),
+            iterations,
+            convergence,
+            outside_fraction: a.outside,
+            mean_outside_mm: a.mean_outside_mm,
+            unexplained_fraction: a.worst_unexplained(),
+            observed: std::array::from_fn(|c| a.chains[c].observed()),
+            lost: a.mismatch().then(|| Lost::Mismatch {
+                unexplained: a.worst_unexplained(),
+                spurious: a.worst_spurious(),
+            }),
+            agreement: Some(a),
         }
     }
 

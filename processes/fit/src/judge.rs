@@ -14,7 +14,7 @@
 use crate::context::FitContext;
 use crate::silhouette::{Silhouettes, View};
 use handclay_geometry::hand::volume::link_chain;
-use handclay_geometry::hand::HandPose;
+use handclay_geometry::hand::{HandPose, N_LINKS};
 use handclay_geometry::raster::{scan_triangle, signed_area};
 
 /// A fit disagrees with the silhouettes when, in some view, more than this share of the
@@ -58,6 +58,13 @@ pub struct Agreement {
     pub views: Vec<ViewAgreement>,
     /// Thumb, index, middle, ring, little.
     pub chains: [ChainAgreement; 5],
+    /// Per link, the share of its skin points (level 1) inside every silhouette (within a
+    /// pixel): the thesis's convergence ratio, measured on the silhouettes.
+    pub link_inside: [f64; N_LINKS],
+    /// Share of all skin points outside some silhouette, and their mean distance outside (mm
+    /// at their depth).
+    pub outside: f64,
+    pub mean_outside_mm: f64,
 }
 
 impl Agreement {
@@ -192,6 +199,8 @@ pub fn agreement(ctx: &FitContext, sil: &Silhouettes, pose: &HandPose) -> Agreem
         })
         .collect();
     let mut out = Agreement::default();
+    // Skin points inside every silhouette, per link.
+    let mut worst_out = vec![0.0f64; posed.surface.len()];
     let mut chain_px = [0usize; 5];
     let mut chain_spurious = [0usize; 5];
     let tol = (TOLERANCE_PX / CELL) as usize;
@@ -204,6 +213,12 @@ pub fn agreement(ctx: &FitContext, sil: &Silhouettes, pose: &HandPose) -> Agreem
                 [h.x / h.z, h.y / h.z, h.z]
             })
             .collect();
+        for (k, q) in pts.iter().enumerate() {
+            if let Some((d, _)) = view.distance(q[0], q[1]) {
+                let mm = (d - 1.0).max(0.0) * q[2] / view.focal;
+                worst_out[k] = worst_out[k].max(mm);
+            }
+        }
         let (lab, (bx, by, w, h), beyond) = draw(view, &pts, &tris);
         let (wu, hu) = (w as usize, h as usize);
         // The silhouette on the same cells (the view's ROI lies inside the box).
@@ -280,5 +295,30 @@ pub fn agreement(ctx: &FitContext, sil: &Silhouettes, pose: &HandPose) -> Agreem
     for c in 0..5 {
         out.chains[c].spurious = chain_spurious[c] as f64 / chain_px[c].max(1) as f64;
     }
+    let (mut inside, mut total) = ([0usize; N_LINKS], [0usize; N_LINKS]);
+    let (mut n_out, mut sum_out) = (0usize, 0.0);
+    for (k, &d) in worst_out.iter().enumerate() {
+        let l = links[k] as usize;
+        total[l] += 1;
+        if d <= 0.0 {
+            inside[l] += 1;
+        } else {
+            n_out += 1;
+            sum_out += d;
+        }
+    }
+    for l in 0..N_LINKS {
+        out.link_inside[l] = if total[l] > 0 {
+            inside[l] as f64 / total[l] as f64
+        } else {
+            1.0
+        };
+    }
+    out.outside = n_out as f64 / worst_out.len().max(1) as f64;
+    out.mean_outside_mm = if n_out > 0 {
+        sum_out / n_out as f64
+    } else {
+        0.0
+    };
     out
 }

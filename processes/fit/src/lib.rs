@@ -206,6 +206,37 @@ pub enum Lost {
     Mismatch { unexplained: f64, spurious: f64 },
 }
 
+impl std::fmt::Display for Lost {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Lost::EmptyModel => write!(f, "lost: nothing seen"),
+            Lost::PoorFit {
+                outside_fraction,
+                mean_outside_mm,
+            } => write!(
+                f,
+                "lost: {:.0} % of the skin outside the voxels ({mean_outside_mm:.1} mm)",
+                100.0 * outside_fraction
+            ),
+            Lost::Unexplained { fraction } => write!(
+                f,
+                "lost: {:.0} % of the voxels unexplained",
+                100.0 * fraction
+            ),
+            Lost::NotFinite => write!(f, "lost: not a number"),
+            Lost::Mismatch {
+                unexplained,
+                spurious,
+            } => write!(
+                f,
+                "lost: disagrees with the silhouettes ({:.1} % unexplained, {:.1} % spurious)",
+                100.0 * unexplained,
+                100.0 * spurious
+            ),
+        }
+    }
+}
+
 #[derive(Clone, Debug)]
 pub struct FitResult {
     pub pose: HandPose,
@@ -216,12 +247,15 @@ pub struct FitResult {
     pub terms: Vec<(&'static str, f64)>,
     pub iterations: usize,
     /// Per DOF (DOF_NAMES order): percentage of the surface points of the links it moves that lie
-    /// inside the outer model (the thesis's convergence ratio); wrist DOF cover the whole hand.
+    /// inside the outer model (lm: inside every silhouette) — the thesis's convergence ratio;
+    /// wrist DOF cover the whole hand.
     pub convergence: [f64; 31],
-    /// Fraction of the fine-level surface points outside the outer model, and their mean distance.
+    /// Fraction of the fine-level surface points outside the outer model (lm: outside some
+    /// silhouette), and their mean distance.
     pub outside_fraction: f64,
     pub mean_outside_mm: f64,
-    /// Fraction of inner-model samples more than `tracking::UNEXPLAINED_MM` from the hand.
+    /// Voxel methods: fraction of inner-model samples more than `fitter::UNEXPLAINED_MM` from
+    /// the hand. lm: the worst view's share of silhouette pixels the hand leaves unexplained.
     pub unexplained_fraction: f64,
     /// How the fitted hand agrees with the silhouettes, per view and per chain (None without
     /// silhouettes).

@@ -157,7 +157,11 @@ pub fn fit_octree(
     silhouettes: Option<&Silhouettes>,
 ) -> Result<FitResult> {
     voxels.update(octree, DEFAULT_MAX_GRID_CELLS)?;
-    voxels.build_field(FIELD_BAND);
+    // The silhouette fit reads only the voxel model's samples and moments (to place its
+    // search): the distance field is for the voxel methods.
+    if silhouettes.is_none() || tracker.fitter.options.method.voxels() {
+        voxels.build_field(FIELD_BAND);
+    }
     let field = CarvedField::new(voxels);
     let obs = Observation {
         field: &field,

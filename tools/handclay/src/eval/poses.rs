@@ -123,7 +123,7 @@ pub fn run(a: PosesArgs) -> Result<()> {
                 .zip(r.fit.pose.dof)
                 .map(|(n, v)| (n.to_string(), json!(v)))
                 .collect::<serde_json::Map<_, _>>(),
-            "lost": r.fit.lost.as_ref().map(|l| format!("{l:?}")),
+            "lost": r.fit.lost.as_ref().map(|l| l.to_string()),
         }));
     }
     let med = |k: &str| {

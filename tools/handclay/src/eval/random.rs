@@ -497,7 +497,7 @@ pub fn run(a: RandomArgs) -> Result<()> {
                 "max_angle_error_deg": e.max_angle_deg,
                 "state": state_name(&r),
                 "flagged": flagged(&r),
-                "lost": r.lost.as_ref().map(|l| format!("{l:?}")),
+                "lost": r.lost.as_ref().map(|l| l.to_string()),
                 "fit_ms": fit_ms,
                 "carve_ms": carve_ms,
                 "field_ms": field_ms,

@@ -145,7 +145,7 @@ pub fn run(a: TrackArgs) -> Result<()> {
             "mean_joint_error_mm": e.mean_mm,
             "max_joint_error_mm": e.max_mm,
             "max_angle_error_deg": e.max_angle_deg,
-            "lost": r.lost.as_ref().map(|l| format!("{l:?}")),
+            "lost": r.lost.as_ref().map(|l| l.to_string()),
             "fit_ms": fit_ms,
             "carve_ms": carve_ms,
             "field_ms": field_ms,
