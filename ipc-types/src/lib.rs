@@ -171,6 +171,21 @@ pub mod lost_reason {
     pub const NOT_FINITE: u32 = 3;
     /// The fitted hand disagrees with the silhouettes (`unexplained`, `spurious`).
     pub const MISMATCH: u32 = 4;
+    /// No trusted pose yet: a search for the hand is running (the pose fields are stale).
+    pub const SEARCHING: u32 = 5;
+
+    /// A short name for logs and reports ("unknown" for a value this build does not know).
+    pub fn name(reason: u32) -> &'static str {
+        match reason {
+            NONE => "none",
+            EMPTY_MODEL => "empty_model",
+            POOR_FIT => "poor_fit",
+            NOT_FINITE => "not_finite",
+            MISMATCH => "mismatch",
+            SEARCHING => "searching",
+            _ => "unknown",
+        }
+    }
 }
 
 /// Chains in `observed` bit order: bit c is chain c.

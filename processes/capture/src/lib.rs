@@ -52,6 +52,8 @@ pub struct SimSource {
     sim: SimRig,
     frames: Vec<HandPose>,
     next: usize,
+    /// Losses: every `period` frames of motion time, the hand is out of sight for `length`.
+    dropouts: Option<(usize, usize)>,
 }
 
 impl SimSource {
@@ -78,7 +80,16 @@ impl SimSource {
             sim,
             frames,
             next: 0,
+            dropouts: None,
         })
+    }
+
+    /// Every `period` frames of motion time the hand vanishes from every view for `length`
+    /// frames (empty silhouettes, no truth) and comes back where the motion has gone on: the
+    /// tracker loses it and must find it again. `period` 0 turns this off.
+    pub fn with_dropouts(mut self, period: usize, length: usize) -> Self {
+        self.dropouts = (period > 0 && length > 0).then_some((period, length.min(period)));
+        self
     }
 
     pub fn model(&self) -> &HandModel {
@@ -88,9 +99,21 @@ impl SimSource {
 
 impl FrameSource for SimSource {
     fn next_frame(&mut self, masks: &mut Vec<Mask>) -> Result<FrameInfo, CaptureError> {
-        let index = self.next;
+        // `next` counts frames of motion time without wrapping, so dropouts keep their
+        // period across the motion's loops.
+        let time = self.next;
+        let index = time % self.frames.len();
         let pose = self.frames[index];
-        self.next = (self.next + 1) % self.frames.len();
+        self.next = time + 1;
+        if let Some((period, length)) = self.dropouts {
+            if time % period >= period - length {
+                masks.resize_with(self.sim.cameras.len(), || Mask::new(0, 0));
+                for (m, c) in masks.iter_mut().zip(&self.sim.cameras) {
+                    *m = Mask::new(c.width, c.height);
+                }
+                return Ok(FrameInfo { index, truth: None });
+            }
+        }
         self.sim.render(&self.model, &pose, masks);
         Ok(FrameInfo {
             index,
@@ -103,7 +126,7 @@ impl FrameSource for SimSource {
     }
 
     fn seek(&mut self, index: usize) {
-        self.next = index % self.frames.len();
+        self.next = index;
     }
 }
 
@@ -244,6 +267,24 @@ mod tests {
         assert_eq!(again.truth.unwrap().dof, first.truth.unwrap().dof);
         s.seek(n + 3);
         assert_eq!(s.next_frame(&mut masks).unwrap().index, 3);
+    }
+
+    #[test]
+    fn dropouts_hide_the_hand_without_truth() {
+        let mut s = SimSource::new(HandModel::default_adult(), cameras(), 3.0, 4.0)
+            .unwrap()
+            .with_dropouts(20, 5);
+        eprintln!("motion of {} frames at 3°/4 mm", s.len());
+        let mut masks = Vec::new();
+        let n = s.len();
+        for i in 0..2 * n {
+            let f = s.next_frame(&mut masks).unwrap();
+            assert_eq!(f.index, i % n);
+            let hidden = i % 20 >= 15;
+            assert_eq!(f.truth.is_none(), hidden, "frame {i}");
+            assert_eq!(masks.iter().all(|m| m.count() == 0), hidden, "frame {i}");
+            assert_eq!(masks.len(), 4);
+        }
     }
 
     #[test]

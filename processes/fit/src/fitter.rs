@@ -71,6 +71,27 @@ impl<'m> Fitter<'m> {
         Ok(self.finish(obs, start, pose, iterations))
     }
 
+    /// A local fit from `start` with its own LM budget (coarse, then exact steps): the tracker
+    /// catching up from an older pose. Silhouette method only; the others fit as `fit` does.
+    pub fn fit_local(
+        &self,
+        obs: &Observation,
+        start: &HandPose,
+        coarse_iterations: usize,
+        fine_iterations: usize,
+    ) -> Result<FitResult, FitError> {
+        let (Method::Lm, Some(sil)) = (self.options.method, obs.silhouettes) else {
+            return self.fit(obs, start);
+        };
+        self.check_start(start)?;
+        if let Some(lost) = self.empty(obs) {
+            return Ok(self.lost_result(*start, lost));
+        }
+        let (q, n, obj) =
+            self.fit_silhouettes_budget(sil, start, start, coarse_iterations, fine_iterations);
+        Ok(self.finish_with(obs, start, q, n, Some(obj)))
+    }
+
     /// A local silhouette fit from `from` with the prior towards `reference`: the coarse
     /// objective first (a wider basin, cheaper), then the exact one.
     pub fn fit_silhouettes(
@@ -90,8 +111,19 @@ impl<'m> Fitter<'m> {
         from: &HandPose,
         reference: &HandPose,
     ) -> (HandPose, usize, Normal) {
-        let fit_wrist = self.options.fit_wrist;
         let (ci, fi) = (self.options.coarse_iterations, self.options.fine_iterations);
+        self.fit_silhouettes_budget(sil, from, reference, ci, fi)
+    }
+
+    fn fit_silhouettes_budget(
+        &self,
+        sil: &Silhouettes,
+        from: &HandPose,
+        reference: &HandPose,
+        ci: usize,
+        fi: usize,
+    ) -> (HandPose, usize, Normal) {
+        let fit_wrist = self.options.fit_wrist;
         let (p, a) = if ci > 0 {
             let mut coarse = SilhouetteCost::new(&self.ctx, sil, Settings::COARSE, reference);
             solve(&self.ctx, &mut coarse, from, fit_wrist, ci)
@@ -115,7 +147,7 @@ impl<'m> Fitter<'m> {
     }
 
     /// Why there is nothing to fit, if so.
-    fn empty(&self, obs: &Observation) -> Option<Lost> {
+    pub fn empty(&self, obs: &Observation) -> Option<Lost> {
         let no_voxels = obs.field.inner_centroid().is_none()
             && obs
                 .field

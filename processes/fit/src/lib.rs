@@ -204,6 +204,8 @@ pub enum Lost {
     /// The fitted hand does not match the silhouettes: worst view's share of silhouette pixels
     /// it leaves unexplained, and of its own pixels outside the silhouette.
     Mismatch { unexplained: f64, spurious: f64 },
+    /// No trusted pose: the hand is being searched for (bounded tracking, `Tracker::step_local`).
+    Searching,
 }
 
 impl std::fmt::Display for Lost {
@@ -224,6 +226,7 @@ impl std::fmt::Display for Lost {
                 100.0 * fraction
             ),
             Lost::NotFinite => write!(f, "lost: not a number"),
+            Lost::Searching => write!(f, "lost: searching"),
             Lost::Mismatch {
                 unexplained,
                 spurious,

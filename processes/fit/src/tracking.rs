@@ -32,7 +32,14 @@ pub struct Tracker<'m> {
     pub recoveries: usize,
     /// Which stage produced the last result (1–4 as in the module's doc; 0 none).
     pub last_stage: u8,
+    /// The last pose came from a search on an older frame: the next fit catches up with a
+    /// larger budget (`CATCH_UP_ITERATIONS`).
+    catch_up: bool,
 }
+
+/// LM budget (coarse, exact) of the first fit after a pose found on an older frame: the hand
+/// has moved on by several frames meanwhile.
+pub const CATCH_UP_ITERATIONS: (usize, usize) = (12, 12);
 
 impl<'m> Tracker<'m> {
     pub fn new(fitter: Fitter<'m>) -> Self {
@@ -44,6 +51,7 @@ impl<'m> Tracker<'m> {
             losses: 0,
             recoveries: 0,
             last_stage: 0,
+            catch_up: false,
         }
     }
 
@@ -74,10 +82,47 @@ impl<'m> Tracker<'m> {
     /// One frame. Returns the result; `lost` set means the pose must not be used.
     pub fn step(&mut self, obs: &Observation) -> Result<FitResult, FitError> {
         let r = if matches!(self.fitter.options.method, Method::Lm) && obs.silhouettes.is_some() {
-            self.step_silhouettes(obs)?
+            self.step_silhouettes(obs, true)?
         } else {
             self.step_voxels(obs)?
         };
+        self.update(&r);
+        Ok(r)
+    }
+
+    /// One frame with bounded work: only the local fits (from the prediction, then from the
+    /// last pose). When they are not trusted — or there is no last pose — the result is lost
+    /// and the caller runs the search elsewhere (`Fitter::fit_from_scratch`, e.g. on a worker)
+    /// and hands its pose back with [`Tracker::found`]. The rig's fit stage uses this, so no
+    /// frame waits for a search.
+    pub fn step_local(&mut self, obs: &Observation) -> Result<FitResult, FitError> {
+        let r = if self.last.is_none() {
+            self.last_stage = 0;
+            // An empty scene is reported as such: there is nothing to search for.
+            let why = self.fitter.empty(obs).unwrap_or(Lost::Searching);
+            self.fitter
+                .lost_result(self.fitter.ctx.model.flat_pose(), why)
+        } else if matches!(self.fitter.options.method, Method::Lm) && obs.silhouettes.is_some() {
+            self.step_silhouettes(obs, false)?
+        } else {
+            self.step_voxels(obs)?
+        };
+        self.update(&r);
+        Ok(r)
+    }
+
+    /// A trusted pose found by a search (of an earlier frame): tracking resumes from it.
+    pub fn found(&mut self, pose: HandPose) {
+        if self.state == TrackState::Searching && self.losses > 0 {
+            self.recoveries += 1;
+        }
+        self.last = Some(pose);
+        self.previous = None;
+        self.state = TrackState::Tracking;
+        self.catch_up = true;
+    }
+
+    fn update(&mut self, r: &FitResult) {
         let was = self.state.clone();
         if r.lost.is_some() {
             if was == TrackState::Tracking {
@@ -94,10 +139,10 @@ impl<'m> Tracker<'m> {
             self.previous = self.last;
             self.last = Some(r.pose);
         }
-        Ok(r)
     }
 
-    fn step_silhouettes(&mut self, obs: &Observation) -> Result<FitResult, FitError> {
+    /// Stages 1–2, and with `search` 3–4 (module doc).
+    fn step_silhouettes(&mut self, obs: &Observation, search: bool) -> Result<FitResult, FitError> {
         let f = &self.fitter;
         let mut best: Option<FitResult> = None;
         let better = |a: &FitResult, b: &Option<FitResult>| match b {
@@ -108,7 +153,12 @@ impl<'m> Tracker<'m> {
             }
         };
         if let (Some(last), Some(pred)) = (self.last, self.prediction()) {
-            let r = f.fit(obs, &pred)?;
+            let r = if std::mem::take(&mut self.catch_up) {
+                let (c, e) = CATCH_UP_ITERATIONS;
+                f.fit_local(obs, &pred, c, e)?
+            } else {
+                f.fit(obs, &pred)?
+            };
             self.last_stage = 1;
             if r.lost.is_none() {
                 return Ok(r);
@@ -123,6 +173,9 @@ impl<'m> Tracker<'m> {
                 if better(&r, &best) {
                     best = Some(r);
                 }
+            }
+            if !search {
+                return Ok(best.expect("stage 1 ran"));
             }
             let r = f.fit_at_wrist(obs, &last)?;
             if r.lost.is_none() {

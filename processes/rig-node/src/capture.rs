@@ -25,12 +25,15 @@ const CREDIT_TIMEOUT_NS: u64 = 200_000_000;
 pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
     let cams = cfg.cameras()?;
     let mut source: Box<dyn FrameSource> = match cfg.capture.source {
-        SourceKind::Sim => Box::new(SimSource::new(
-            HandModel::default_adult(),
-            cams.clone(),
-            cfg.capture.motion_step_deg,
-            cfg.capture.motion_step_mm,
-        )?),
+        SourceKind::Sim => Box::new(
+            SimSource::new(
+                HandModel::default_adult(),
+                cams.clone(),
+                cfg.capture.motion_step_deg,
+                cfg.capture.motion_step_mm,
+            )?
+            .with_dropouts(cfg.capture.dropout_period, cfg.capture.dropout_frames),
+        ),
         SourceKind::Png => Box::new(PngFolderSource::open(
             cfg.capture.folder.as_deref().context("capture.folder")?,
             &cams.iter().map(|c| c.name.as_str()).collect::<Vec<_>>(),

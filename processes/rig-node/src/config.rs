@@ -103,6 +103,11 @@ pub struct CaptureSection {
     /// The source's frames per second of real time: the hand moves at the same speed whatever
     /// `rate_hz` is (a faster capture repeats frames, a slower one skips them).
     pub playback_fps: f64,
+    /// `source = "sim"`: every `dropout_period` frames of the motion the hand vanishes for
+    /// `dropout_frames` (losses to recover from); 0 = never. Default: 12 of every 150 (0.4 s
+    /// every 5 s at 30 frames a second).
+    pub dropout_period: usize,
+    pub dropout_frames: usize,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub cpu: Option<usize>,
     pub restart: RestartPolicy,
@@ -117,6 +122,8 @@ impl Default for CaptureSection {
             motion_step_deg: 3.0,
             motion_step_mm: 4.0,
             playback_fps: 30.0,
+            dropout_period: 150,
+            dropout_frames: 12,
             cpu: None,
             restart: RestartPolicy::default(),
         }
@@ -310,6 +317,15 @@ impl RigConfig {
                 return bad(key, format!("{v}: expected a positive number"));
             }
         }
+        if cap.dropout_period > 0 && cap.dropout_frames >= cap.dropout_period {
+            return bad(
+                "capture.dropout_frames",
+                format!(
+                    "{}: must be less than dropout_period ({}), or the hand is never in sight",
+                    cap.dropout_frames, cap.dropout_period
+                ),
+            );
+        }
         match (cap.source, &cap.folder) {
             (SourceKind::Png, None) => {
                 return bad(
@@ -418,6 +434,23 @@ mod tests {
         assert!(
             e.contains("rig.cameras") && e.contains("no such file"),
             "{e}"
+        );
+        let e = RigConfig::parse(
+            "[capture]\ndropout_period = 10\ndropout_frames = 10\n",
+            "x.toml",
+            None,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("capture.dropout_frames"), "{e}");
+        // The embedded default's losses are also a user file's default.
+        let (a, b) = (
+            RigConfig::parse("", "empty.toml", None).unwrap().capture,
+            RigConfig::embedded_default().capture,
+        );
+        assert_eq!(
+            (a.dropout_period, a.dropout_frames),
+            (b.dropout_period, b.dropout_frames)
         );
         let e = RigConfig::parse("[capture]\nsource = \"png\"\n", "x.toml", None)
             .unwrap_err()

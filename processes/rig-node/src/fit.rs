@@ -4,6 +4,7 @@
 
 use crate::config::RigConfig;
 use crate::ports;
+use crate::recovery::{Job, Recovery};
 use crate::runtime::{event_loop, NodeContext, StatsPublisher};
 use anyhow::Result;
 use handclay_carve::{Leaf, Octree, VoxelModel, DEFAULT_MAX_GRID_CELLS};
@@ -30,6 +31,11 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
         .ok_or_else(|| anyhow::anyhow!("fit.method '{}'", cfg.fit.method))?;
     let fitter = Fitter::new(&model, FitOptions::tracking(method))?;
     let mut tracker = Tracker::new(fitter);
+    // Searches run beside the tracker: a loss never stalls the pose stream.
+    let mut recovery = Recovery::start(FitOptions {
+        method,
+        ..FitOptions::default()
+    })?;
     let cams = cfg.cameras()?;
     let node = ctx.node(Stage::Fit)?;
     let silhouettes_sub = ports::silhouettes(&node, &ctx.run_id)?
@@ -123,9 +129,40 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                         "no silhouettes for this octree: voxels only"
                     );
                 }
-                let r = fit_octree(&mut tracker, &mut voxels, octree, sil.as_ref())?;
+                // A search finished: tracking resumes from what it found.
+                if let Some(f) = recovery.poll()? {
+                    tracing::debug!(
+                        sequence = f.sequence,
+                        ms = f.ms,
+                        found = f.result.lost.is_none(),
+                        "search done"
+                    );
+                    if f.result.lost.is_none() {
+                        tracker.found(f.result.pose);
+                    }
+                }
+                let r = fit_octree(&mut tracker, &mut voxels, octree, sil.as_ref(), true)?;
+                if r.lost.is_some()
+                    && tracker.last.is_none()
+                    && !recovery.busy
+                    && sil.as_ref().is_none_or(|s| !s.is_empty())
+                    && !voxels.is_empty()
+                {
+                    recovery.submit(Job {
+                        sequence: hdr.sequence,
+                        voxels: voxels.clone(),
+                        silhouettes: sil.clone(),
+                    });
+                }
                 let fit_done_ns = clock.now_ns();
                 let mut msg = pose_message(&model, &hdr, &r, t0, fit_done_ns, &tracker);
+                tracing::trace!(
+                    sequence = hdr.sequence,
+                    trusted = r.lost.is_none(),
+                    stage = tracker.last_stage,
+                    error_mm = msg.truth_mean_error_mm,
+                    "pose"
+                );
                 msg.octree_handover_ns = handover;
                 publisher
                     .send_copy(msg)
@@ -149,12 +186,14 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
 }
 
 /// Voxel model, distance field and one tracking step: the fit stage's work, shared with the
-/// single-process baseline of `handclay bench rig`.
+/// single-process baseline of `handclay bench rig`. `bounded`: only the local fits (the
+/// caller searches elsewhere on a loss); otherwise the tracker searches within the frame.
 pub fn fit_octree(
     tracker: &mut Tracker<'_>,
     voxels: &mut VoxelModel,
     octree: Octree,
     silhouettes: Option<&Silhouettes>,
+    bounded: bool,
 ) -> Result<FitResult> {
     voxels.update(octree, DEFAULT_MAX_GRID_CELLS)?;
     // The silhouette fit reads only the voxel model's samples and moments (to place its
@@ -167,7 +206,11 @@ pub fn fit_octree(
         field: &field,
         silhouettes,
     };
-    Ok(tracker.step(&obs)?)
+    Ok(if bounded {
+        tracker.step_local(&obs)?
+    } else {
+        tracker.step(&obs)?
+    })
 }
 
 /// The silhouettes of a received set, checked against the rig's cameras (None when they do
@@ -284,6 +327,7 @@ fn pose_message(
         Some(Lost::EmptyModel) => lost_reason::EMPTY_MODEL,
         Some(Lost::PoorFit { .. }) | Some(Lost::Unexplained { .. }) => lost_reason::POOR_FIT,
         Some(Lost::Mismatch { .. }) => lost_reason::MISMATCH,
+        Some(Lost::Searching) => lost_reason::SEARCHING,
         Some(Lost::NotFinite) => lost_reason::NOT_FINITE,
     };
     m.tracking_state = if r.lost.is_none() && tracker.last.is_some() {

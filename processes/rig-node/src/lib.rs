@@ -11,6 +11,7 @@ pub mod clay;
 pub mod config;
 pub mod fit;
 pub mod ports;
+pub mod recovery;
 pub mod runtime;
 
 use anyhow::{Context, Result};

@@ -150,6 +150,8 @@ fn run_scenario(cfg: &RigConfig, measure: Duration) -> Result<GroupReport> {
         frames: None,
         warmup: Duration::from_millis(500),
         live: false,
+        keep_logs: false,
+        window: Duration::from_secs(60),
     };
     // Time starts at the first pose: startup (model set-up in every process) is not measured.
     let stop = AtomicBool::new(false);
@@ -231,7 +233,8 @@ fn run_baseline(rig: &str, level: u8, time: Duration) -> Result<Baseline> {
         carver.carve_into(&mut octree)?;
         let t2 = Instant::now();
         let sil = cfg.fit.silhouettes.then(|| Silhouettes::new(&cams, &masks));
-        fit_octree(&mut tracker, &mut voxels, octree, sil.as_ref()).context("baseline fit")?;
+        fit_octree(&mut tracker, &mut voxels, octree, sil.as_ref(), false)
+            .context("baseline fit")?;
         let t3 = Instant::now();
         let ms = |a: Instant, b: Instant| (b - a).as_secs_f64() * 1e3;
         // The same warm-up as the group's: the first 0.5 s are left out.

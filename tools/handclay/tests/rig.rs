@@ -174,6 +174,46 @@ fn embedded_default_tracks_the_simulated_hand() {
     std::fs::remove_file(&clay).unwrap();
 }
 
+/// The hand leaves every view for 6 frames of every 45 and comes back where the motion has
+/// gone on: each return is a loss the fit must recover from. The search runs beside the
+/// tracker, so poses keep coming while it runs (marked searching, not trusted) — a search
+/// inside the pose path would give one late pose per loss instead — and every pose marked
+/// trusted after a recovery is as accurate as tracking elsewhere.
+#[test]
+fn losses_are_recovered_while_poses_keep_coming() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let id = run_id("loss");
+    let cfg = std::env::temp_dir().join(format!("{id}.toml"));
+    std::fs::write(&cfg, "[capture]\ndropout_period = 45\ndropout_frames = 6\n").unwrap();
+    let child = spawn_rig(&id, &["--duration", "9", cfg.to_str().unwrap()]);
+    let d = json_of(child);
+    let l = &d["losses"];
+    eprintln!("losses {l}");
+    let episodes = l["episodes"].as_u64().unwrap();
+    let recovered = l["recovered"].as_u64().unwrap();
+    // ~8 s after warm-up at 30 frames a second: 5 returns of the hand.
+    assert!(episodes >= 3, "{episodes} losses in sight: {l}");
+    assert!(
+        recovered + 1 >= episodes,
+        "{recovered} of {episodes} recovered"
+    );
+    assert!(
+        l["by_reason"]["searching"].as_u64().unwrap_or(0) >= episodes,
+        "no pose was published while a search ran: {l}"
+    );
+    assert!(
+        l["by_reason"]["empty_model"].as_u64().unwrap_or(0) >= 3 * 6,
+        "the empty scenes were not reported as such: {l}"
+    );
+    // One second at the most to find the hand again (searches take ~0.1 s here).
+    assert!(l["longest_poses"].as_u64().unwrap() <= 30, "{l}");
+    let p99 = d["truth_error_mm"]["p99"].as_f64().unwrap();
+    assert!(p99 <= P99_ERROR_BOUND_MM, "error p99 {p99} mm");
+    assert!(run_files(&id).is_empty(), "{:?}", run_files(&id));
+    let _ = std::fs::remove_file(&cfg);
+    cleanup(&id);
+}
+
 #[test]
 fn killed_carve_is_restarted_and_poses_resume() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());

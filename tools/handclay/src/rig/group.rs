@@ -26,6 +26,39 @@ pub struct GroupOptions {
     pub warmup: Duration,
     /// Print the live status line (stderr).
     pub live: bool,
+    /// Keep the processes' logs after a clean stop too.
+    pub keep_logs: bool,
+    /// Length of the report's windows (rate, latency and memory per window, for soaks).
+    pub window: Duration,
+}
+
+/// One window of the run (from the first pose on): is the rig as fast, and as big, as at the
+/// start?
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct WindowReport {
+    pub start_s: f64,
+    pub end_s: f64,
+    pub poses: u64,
+    pub rate_hz: f64,
+    pub end_to_end_ms: metrics::Quantiles,
+    pub tracking_fraction: f64,
+    /// Memory of the supervisor and every stage at the window's end.
+    pub rss_mb: f64,
+    pub pss_mb: f64,
+    pub rss_mb_by_process: BTreeMap<&'static str, f64>,
+    /// Shorter than the others (the run ended in it).
+    pub partial: bool,
+}
+
+/// How far the full windows strayed from the first (percent; memory in MB).
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Drift {
+    pub windows: usize,
+    pub rate_pct: f64,
+    pub p99_pct: f64,
+    pub rss_mb_first: f64,
+    pub rss_mb_last: f64,
+    pub rss_mb_max: f64,
 }
 
 static RUN_COUNTER: AtomicU64 = AtomicU64::new(0);
@@ -60,6 +93,9 @@ pub struct GroupReport {
     pub tracking_fraction: f64,
     pub truth_error_mm: metrics::Quantiles,
     pub max_pose_gap_ms: f64,
+    pub losses: metrics::Losses,
+    pub windows: Vec<WindowReport>,
+    pub drift: Drift,
     pub drops: u64,
     pub stages: BTreeMap<&'static str, StageTotals>,
     pub clay_step_ms: metrics::Quantiles,
@@ -156,6 +192,8 @@ pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Res
     let mut failure: Option<String> = None;
     let stopped_by;
     let status_period = Duration::from_millis(cfg.supervisor.status_ms.max(100));
+    let mut windows: Vec<WindowReport> = Vec::new();
+    let mut window_from = 0usize;
     loop {
         let _ = waitset.wait_and_process_once(|_| {
             let _ = pose_ready.try_wait(|_| {});
@@ -204,6 +242,20 @@ pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Res
                 p.spawn(&opts.run_id, &config_path)?;
             }
         }
+        if let Some(f) = first_pose {
+            let end = f + opts.window * (windows.len() as u32 + 1);
+            if Instant::now() >= end {
+                windows.push(window_report(
+                    &poses[window_from..],
+                    f,
+                    windows.len(),
+                    opts.window,
+                    &procs,
+                    false,
+                ));
+                window_from = poses.len();
+            }
+        }
         if opts.live && last_status.elapsed() >= status_period {
             let window = &poses[status_from.min(poses.len())..];
             print_status(
@@ -236,6 +288,19 @@ pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Res
         }
     }
     let elapsed = t0.elapsed();
+    if let Some(f) = first_pose {
+        if window_from < poses.len() {
+            windows.push(window_report(
+                &poses[window_from..],
+                f,
+                windows.len(),
+                opts.window,
+                &procs,
+                true,
+            ));
+        }
+    }
+    let drift = drift(&windows);
     // Per-process figures while they are still alive.
     let mut proc_reports = BTreeMap::new();
     let (mut rss, mut pss) = processes::memory_mb(std::process::id());
@@ -314,6 +379,9 @@ pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Res
                 .filter_map(|p| p.truth_mean_mm),
         ),
         max_pose_gap_ms: metrics::max_gap_ms(&poses),
+        losses: metrics::losses(measured),
+        windows,
+        drift,
         drops,
         stages: stage_totals,
         clay_step_ms: metrics::quantiles(clay_steps.iter().copied()),
@@ -330,10 +398,79 @@ pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Res
         || procs
             .iter()
             .any(|p| p.exits.iter().any(|e| e != "exit code 0") || p.restarts > 0);
-    if !failed {
+    if !failed && !opts.keep_logs {
         let _ = std::fs::remove_dir_all(&run_dir);
     }
     Ok(report)
+}
+
+fn window_report(
+    poses: &[PoseRecord],
+    first_pose: Instant,
+    index: usize,
+    window: Duration,
+    procs: &[Supervised],
+    partial: bool,
+) -> WindowReport {
+    let start = (window * index as u32).as_secs_f64();
+    let end = if partial {
+        first_pose.elapsed().as_secs_f64()
+    } else {
+        start + window.as_secs_f64()
+    };
+    let (mut rss, mut pss) = processes::memory_mb(std::process::id());
+    let mut by_process = BTreeMap::new();
+    by_process.insert("supervisor", rss);
+    for p in procs {
+        if let Some(pid) = p.pid() {
+            let (r, s) = processes::memory_mb(pid);
+            rss += r;
+            pss += s;
+            by_process.insert(p.stage.name(), r);
+        }
+    }
+    WindowReport {
+        start_s: start,
+        end_s: end,
+        poses: poses.len() as u64,
+        rate_hz: poses.len() as f64 / (end - start).max(1e-3),
+        end_to_end_ms: metrics::quantiles(poses.iter().map(|p| p.e2e_ms)),
+        tracking_fraction: poses.iter().filter(|p| p.tracking).count() as f64
+            / poses.len().max(1) as f64,
+        rss_mb: rss,
+        pss_mb: pss,
+        rss_mb_by_process: by_process,
+        partial,
+    }
+}
+
+/// Drift of the full windows from the first one.
+fn drift(windows: &[WindowReport]) -> Drift {
+    let full: Vec<&WindowReport> = windows.iter().filter(|w| !w.partial).collect();
+    let Some(first) = full.first() else {
+        return Drift::default();
+    };
+    let pct = |a: f64, b: f64| {
+        if b > 0.0 {
+            (a - b).abs() / b * 100.0
+        } else {
+            0.0
+        }
+    };
+    Drift {
+        windows: full.len(),
+        rate_pct: full
+            .iter()
+            .map(|w| pct(w.rate_hz, first.rate_hz))
+            .fold(0.0, f64::max),
+        p99_pct: full
+            .iter()
+            .map(|w| pct(w.end_to_end_ms.p99, first.end_to_end_ms.p99))
+            .fold(0.0, f64::max),
+        rss_mb_first: first.rss_mb,
+        rss_mb_last: full.last().map_or(0.0, |w| w.rss_mb),
+        rss_mb_max: full.iter().map(|w| w.rss_mb).fold(0.0, f64::max),
+    }
 }
 
 /// Files of the run in /dev/shm and /tmp/iceoryx2 (by the run's iceoryx2 file prefix). Only the

@@ -1,7 +1,7 @@
 //! What the supervisor measures from the poses and the stages' stats: rates, latency per stage
 //! and end to end, drops, ground-truth error, clay step time.
 
-use handclay_ipc_types::{HandPoseMsg, NodeStats, Stage, STAGES};
+use handclay_ipc_types::{lost_reason, HandPoseMsg, NodeStats, Stage, STAGES};
 use serde::Serialize;
 use std::collections::BTreeMap;
 
@@ -11,6 +11,10 @@ pub struct PoseRecord {
     pub received_ns: u64,
     pub sequence: u64,
     pub tracking: bool,
+    pub lost_reason: u32,
+    /// The frame carried the simulator's truth (the hand was in sight).
+    pub truth_valid: bool,
+    pub capture_ns: u64,
     pub truth_mean_mm: Option<f64>,
     /// capture stamp → pose published.
     pub e2e_ms: f64,
@@ -36,6 +40,9 @@ impl PoseRecord {
             received_ns,
             sequence: m.sequence,
             tracking: m.is_tracking(),
+            lost_reason: m.lost_reason,
+            truth_valid: m.truth_valid != 0,
+            capture_ns: m.capture_ns,
             truth_mean_mm: (m.truth_valid != 0).then_some(m.truth_mean_error_mm),
             e2e_ms: ms(m.capture_ns, m.fit_done_ns),
             fill_ms: ms(m.capture_ns, m.frame_published_ns),
@@ -164,6 +171,60 @@ pub fn ipc_fraction(poses: &[PoseRecord]) -> f64 {
     }
 }
 
+/// Untrusted poses, and how quickly tracking came back.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Losses {
+    /// Poses not trusted, by reason (`lost_reason` names).
+    pub by_reason: BTreeMap<&'static str, u64>,
+    /// Runs of untrusted poses while the hand was in sight (simulated source: the frame
+    /// carried its truth); an empty scene is not a loss.
+    pub episodes: u64,
+    /// Episodes that ended with a trusted pose before the run did.
+    pub recovered: u64,
+    /// Longest episode: poses, and capture time from its first pose to the trusted one after
+    /// it (ms; to the last pose for an episode the run ended in).
+    pub longest_poses: u64,
+    pub longest_ms: f64,
+    /// Episode lengths (ms, as `longest_ms`).
+    pub recovery_ms: Quantiles,
+}
+
+pub fn losses(poses: &[PoseRecord]) -> Losses {
+    let mut l = Losses::default();
+    let mut spans = Vec::new();
+    // (first pose's capture stamp, poses) of the episode under way.
+    let mut open: Option<(u64, u64)> = None;
+    for p in poses {
+        if !p.tracking {
+            *l.by_reason
+                .entry(lost_reason::name(p.lost_reason))
+                .or_default() += 1;
+        }
+        if p.tracking {
+            if let Some((t0, n)) = open.take() {
+                l.recovered += 1;
+                l.longest_poses = l.longest_poses.max(n);
+                spans.push(p.capture_ns.saturating_sub(t0) as f64 / 1e6);
+            }
+        } else if p.truth_valid {
+            match &mut open {
+                Some((_, n)) => *n += 1,
+                None => {
+                    l.episodes += 1;
+                    open = Some((p.capture_ns, 1));
+                }
+            }
+        }
+    }
+    if let (Some((t0, n)), Some(last)) = (open, poses.last()) {
+        l.longest_poses = l.longest_poses.max(n);
+        spans.push(last.capture_ns.saturating_sub(t0) as f64 / 1e6);
+    }
+    l.longest_ms = spans.iter().copied().fold(0.0, f64::max);
+    l.recovery_ms = quantiles(spans);
+    l
+}
+
 /// Longest time between consecutive poses (ms), e.g. across a restart.
 pub fn max_gap_ms(poses: &[PoseRecord]) -> f64 {
     poses
@@ -175,6 +236,47 @@ pub fn max_gap_ms(poses: &[PoseRecord]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn losses_count_episodes_in_sight_only() {
+        // T = tracking, S = searching with the hand in sight, E = empty scene (no truth).
+        let seq = "TTEEESSTTSSSS";
+        let poses: Vec<PoseRecord> = seq
+            .chars()
+            .enumerate()
+            .map(|(i, c)| PoseRecord {
+                received_ns: 0,
+                sequence: i as u64,
+                tracking: c == 'T',
+                lost_reason: match c {
+                    'E' => lost_reason::EMPTY_MODEL,
+                    'S' => lost_reason::SEARCHING,
+                    _ => lost_reason::NONE,
+                },
+                truth_valid: c != 'E',
+                capture_ns: i as u64 * 10_000_000,
+                truth_mean_mm: None,
+                e2e_ms: 0.0,
+                fill_ms: 0.0,
+                frames_ipc_ms: 0.0,
+                carve_ms: 0.0,
+                octree_ipc_ms: 0.0,
+                fit_ms: 0.0,
+                pose_ipc_ms: 0.0,
+                frames_handover_ms: 0.0,
+                octree_handover_ms: 0.0,
+            })
+            .collect();
+        let l = losses(&poses);
+        assert_eq!(l.episodes, 2);
+        assert_eq!(l.recovered, 1);
+        assert_eq!(l.longest_poses, 4);
+        assert_eq!(l.by_reason["empty_model"], 3);
+        assert_eq!(l.by_reason["searching"], 6);
+        // SS from pose 5 to the trusted pose 7: 20 ms; the open SSSS from 9 to 12: 30 ms.
+        assert_eq!(l.recovery_ms.mean, 25.0);
+        assert_eq!(l.longest_ms, 30.0);
+    }
 
     #[test]
     fn quantiles_of_a_ramp() {

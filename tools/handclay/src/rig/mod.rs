@@ -36,6 +36,14 @@ pub struct RigArgs {
     /// Export the clay here instead of the config's clay.export.
     #[arg(long)]
     pub export: Option<PathBuf>,
+    /// Keep the processes' logs (in $TMPDIR/handclay-RUN/) after a clean stop too; their
+    /// detail follows RUST_LOG (e.g. `RUST_LOG=handclay_rig_node=trace`: every pose).
+    #[arg(long)]
+    pub keep_logs: bool,
+    /// Report rate, latency and memory per window of this many seconds (from the first pose),
+    /// and how far each strays from the first: for soaks (`--duration 600`).
+    #[arg(long, default_value_t = 60.0)]
+    pub window: f64,
 }
 
 /// Set by SIGINT/SIGTERM/SIGHUP: the supervisor then runs its stop ladder.
@@ -85,6 +93,8 @@ pub fn run(a: RigArgs) -> Result<()> {
         frames: a.frames,
         warmup: Duration::from_millis(500),
         live: true,
+        keep_logs: a.keep_logs,
+        window: Duration::from_secs_f64(a.window.max(1.0)),
     };
     eprintln!(
         "rig {}: {} cameras ({}), level {}, capture {} at {}, clay {} (Ctrl-C stops)",
@@ -157,6 +167,33 @@ fn print_summary(r: &GroupReport, cfg: &RigConfig) {
         println!(
             "  {name:<8} cpu {:5.1} %  rss {:6.1} MB  restarts {}  exits {:?}",
             p.cpu_percent, p.rss_mb, p.restarts, p.exits
+        );
+    }
+    let ls = &r.losses;
+    println!(
+        "losses: {} episodes with the hand in sight, {} recovered, longest {} poses / {:.0} ms (p50 {:.0} ms); untrusted poses by reason {:?}",
+        ls.episodes, ls.recovered, ls.longest_poses, ls.longest_ms, ls.recovery_ms.p50, ls.by_reason
+    );
+    if r.windows.len() > 1 {
+        println!("window           poses    Hz   e2e p50   p99 ms  tracking  RSS MB");
+        for w in &r.windows {
+            println!(
+                "{:6.0}-{:<6.0}s {:7} {:6.1} {:8.2} {:8.2} {:8.0} % {:7.1}{}",
+                w.start_s,
+                w.end_s,
+                w.poses,
+                w.rate_hz,
+                w.end_to_end_ms.p50,
+                w.end_to_end_ms.p99,
+                w.tracking_fraction * 100.0,
+                w.rss_mb,
+                if w.partial { "  (partial)" } else { "" }
+            );
+        }
+        let d = &r.drift;
+        println!(
+            "drift over {} full windows from the first: rate {:.1} %, p99 {:.1} %, RSS {:.1} → {:.1} MB (max {:.1})",
+            d.windows, d.rate_pct, d.p99_pct, d.rss_mb_first, d.rss_mb_last, d.rss_mb_max
         );
     }
     if let (true, Some(p)) = (cfg.clay.enabled, &cfg.clay.export) {
