@@ -1,7 +1,7 @@
 //! The carver: octree traversal with per-view "inside" inheritance, the four Table 3.4 variants,
 //! and the unknown-outside option (§6.4.1).
 
-use crate::halfmap::{HalfMap, GRAY, IN, IN_PART, OUT, UNSEEN};
+use crate::halfmap::{HalfMap, Prep, GRAY, IN, IN_PART, OUT, UNSEEN};
 use crate::octree::{Color, Leaf, Octree};
 use crate::projection::{Projector, Rect};
 use crate::table::ProjectionTable;
@@ -12,7 +12,8 @@ use handclay_geometry::image::Mask;
 /// Views per rig (per-view state is kept in u64 bit masks).
 pub const MAX_VIEWS: usize = 64;
 
-/// The four variants of the thesis's Table 3.4. All give identical octrees.
+/// The four variants of the thesis's Table 3.4, and two of ours that test with a summed-area
+/// table instead of the half distance maps. All give identical octrees.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Variant {
     /// Rectangles projected on the fly, tested by scanning their pixels.
@@ -23,20 +24,42 @@ pub enum Variant {
     Tables,
     /// Table and maps.
     MapsTables,
+    /// Projected on the fly, tested in four look-ups in a summed-area table (ours; the rig's).
+    Sums,
+    /// Table and summed-area table.
+    SumsTables,
 }
 
 impl Variant {
-    pub const ALL: [Variant; 4] = [
+    pub const ALL: [Variant; 6] = [
         Variant::Plain,
         Variant::Maps,
         Variant::Tables,
         Variant::MapsTables,
+        Variant::Sums,
+        Variant::SumsTables,
     ];
+    /// What the silhouettes are prepared into.
+    pub fn prep(self) -> Prep {
+        match self {
+            Variant::Plain | Variant::Tables => Prep::Pixels,
+            Variant::Maps | Variant::MapsTables => Prep::Map,
+            Variant::Sums | Variant::SumsTables => Prep::Sums,
+        }
+    }
+    /// Tested in O(1) (maps or summed areas) rather than by scanning pixels.
     pub fn uses_maps(self) -> bool {
-        matches!(self, Variant::Maps | Variant::MapsTables)
+        self.prep() != Prep::Pixels
     }
     pub fn uses_tables(self) -> bool {
-        matches!(self, Variant::Tables | Variant::MapsTables)
+        matches!(
+            self,
+            Variant::Tables | Variant::MapsTables | Variant::SumsTables
+        )
+    }
+    /// One of the thesis's four (Table 3.4).
+    pub fn is_thesis(self) -> bool {
+        !matches!(self, Variant::Sums | Variant::SumsTables)
     }
     pub fn name(self) -> &'static str {
         match self {
@@ -44,6 +67,8 @@ impl Variant {
             Variant::Maps => "maps only",
             Variant::Tables => "tables only",
             Variant::MapsTables => "maps + tables",
+            Variant::Sums => "summed areas",
+            Variant::SumsTables => "sums + tables",
         }
     }
 }
@@ -72,7 +97,7 @@ impl Default for CarveConfig {
             centre: [0.0; 3],
             side: 512.0,
             level: 8,
-            variant: Variant::Maps,
+            variant: Variant::Sums,
             unknown_outside: false,
             table_budget_bytes: 256 << 20,
         }
@@ -193,8 +218,8 @@ impl Carver {
     }
 
     /// Checks the masks against the rig and prepares them: bounding boxes, and the half
-    /// distance maps (map variants) or the box pixels (scan variants). This is the "map
-    /// building" part of a carve.
+    /// distance maps, summed-area tables or box pixels the variant tests with. This is the
+    /// "map building" part of a carve.
     pub fn set_silhouettes(&mut self, masks: &[Mask]) -> Result<(), CarveError> {
         if masks.len() != self.cameras.len() {
             return Err(CarveError::MaskCount {
@@ -213,20 +238,36 @@ impl Carver {
                     want_h: c.height,
                 });
             }
-            let want = m.width as usize * m.height as usize;
-            if m.data.len() != want {
+        }
+        let views: Vec<&[u8]> = masks.iter().map(|m| m.data.as_slice()).collect();
+        self.set_silhouette_views(&views)
+    }
+
+    /// As [`Carver::set_silhouettes`] from borrowed pixels, one slice per camera of its image's
+    /// width × height bytes (non-zero inside) — e.g. straight from a frame set in shared
+    /// memory, with no copy.
+    pub fn set_silhouette_views(&mut self, views: &[&[u8]]) -> Result<(), CarveError> {
+        if views.len() != self.cameras.len() {
+            return Err(CarveError::MaskCount {
+                expected: self.cameras.len(),
+                got: views.len(),
+            });
+        }
+        for (index, (v, c)) in views.iter().zip(&self.cameras).enumerate() {
+            let want = c.width as usize * c.height as usize;
+            if v.len() != want {
                 return Err(CarveError::MaskData {
                     index,
-                    width: m.width,
-                    height: m.height,
-                    got: m.data.len(),
+                    width: c.width,
+                    height: c.height,
+                    got: v.len(),
                     want,
                 });
             }
         }
-        let maps = self.cfg.variant.uses_maps();
-        for (h, m) in self.views.iter_mut().zip(masks) {
-            h.rebuild(m, maps, !maps);
+        let prep = self.cfg.variant.prep();
+        for ((h, v), c) in self.views.iter_mut().zip(views).zip(&self.cameras) {
+            h.rebuild(c.width, c.height, v, prep);
         }
         self.has_silhouettes = true;
         Ok(())
@@ -295,11 +336,11 @@ impl Carver {
         let mut todo = all & !(inm | unm);
         let (mut gray, mut part) = (false, false);
         let unknown = self.cfg.unknown_outside;
-        let maps = self.cfg.variant.uses_maps();
+        let prep = self.cfg.variant.prep();
         while todo != 0 {
             let v = todo.trailing_zeros() as usize;
             todo &= todo - 1;
-            match self.views[v].classify(rects[v], unknown, maps) {
+            match self.views[v].classify(rects[v], unknown, prep) {
                 OUT => return (Color::White, inm, unm),
                 GRAY => gray = true,
                 IN => inm |= 1 << v,

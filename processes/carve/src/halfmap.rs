@@ -1,5 +1,12 @@
-//! A view's silhouette prepared for rectangle tests: its bounding box, and either the pixels
-//! (for scanning) or a signed half distance map (thesis Fig. 3.8) for O(1) tests.
+//! A view's silhouette prepared for rectangle tests: its bounding box, and one of the pixels
+//! (for scanning), a signed half distance map (thesis Fig. 3.8) or a summed-area table (both
+//! for O(1) tests).
+//!
+//! Summed-area table: u32 counts of silhouette pixels above and left of each pixel of the box,
+//! with a zero row and column in front, so a rectangle's count is four look-ups and a test is
+//! count == 0 (background) or count == area (inside). It is built with one add per pixel and
+//! no comparisons, about a tenth of the map's cost, and tests any rectangle in four loads where
+//! the map walks squares along elongated ones.
 //!
 //! Half distance map, one signed i16 per pixel of the silhouette's bounding box: +s at a
 //! silhouette pixel where s is the side of the largest square with that pixel as its
@@ -31,6 +38,17 @@ const R_MIXED: u8 = 2;
 /// Map value standing for "background extending beyond the box".
 const BIG: i16 = 16383;
 
+/// What a view's silhouette is prepared into (besides its bounding box).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Prep {
+    /// The box's pixels, for scanning.
+    Pixels,
+    /// The signed half distance map.
+    Map,
+    /// The summed-area table.
+    Sums,
+}
+
 /// A silhouette prepared for rectangle tests.
 #[derive(Clone, Debug, Default)]
 pub struct HalfMap {
@@ -47,6 +65,8 @@ pub struct HalfMap {
     map: Vec<i16>,
     /// The box's pixels, 1 inside (empty unless built).
     pix: Vec<u8>,
+    /// Summed-area table, (rw + 1) × (rh + 1), row stride rw + 1 (empty unless built).
+    sums: Vec<u32>,
 }
 
 impl HalfMap {
@@ -54,23 +74,32 @@ impl HalfMap {
     /// if `with_pixels`.
     pub fn build(mask: &Mask, with_map: bool, with_pixels: bool) -> HalfMap {
         let mut h = HalfMap::default();
-        h.rebuild(mask, with_map, with_pixels);
+        let prep = if with_map { Prep::Map } else { Prep::Pixels };
+        h.rebuild(mask.width, mask.height, &mask.data, prep);
+        if with_map && with_pixels {
+            let mut p = HalfMap::default();
+            p.rebuild(mask.width, mask.height, &mask.data, Prep::Pixels);
+            h.pix = p.pix;
+        }
         h
     }
 
-    /// As [`HalfMap::build`], reusing buffers.
-    pub fn rebuild(&mut self, mask: &Mask, with_map: bool, with_pixels: bool) {
-        let (w, hgt) = (mask.width as usize, mask.height as usize);
+    /// Prepares a `width` × `height` silhouette (row-major, non-zero inside; `data` may be
+    /// borrowed straight from a frame set) into `prep`, reusing buffers.
+    pub fn rebuild(&mut self, width: u32, height: u32, data: &[u8], prep: Prep) {
+        let (w, hgt) = (width as usize, height as usize);
+        debug_assert_eq!(data.len(), w * hgt);
         self.width = w as i32;
         self.height = hgt as i32;
         let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0usize, 0usize);
-        for (j, row) in mask.data.chunks_exact(w.max(1)).take(hgt).enumerate() {
-            // Whole-row skip first: most rows are background.
-            if row.iter().all(|&b| b == 0) {
+        for (j, row) in data.chunks_exact(w.max(1)).take(hgt).enumerate() {
+            // Whole-row skip first (a branch-free OR that vectorises): most rows are
+            // background.
+            if row.iter().fold(0u8, |a, &b| a | b) == 0 {
                 continue;
             }
-            let a = row.iter().position(|&b| b != 0).unwrap_or(0);
-            let b = row.iter().rposition(|&b| b != 0).unwrap_or(0);
+            let a = first_set(row);
+            let b = last_set(row);
             x0 = x0.min(a);
             x1 = x1.max(b);
             y0 = y0.min(j);
@@ -78,6 +107,7 @@ impl HalfMap {
         }
         self.map.clear();
         self.pix.clear();
+        self.sums.clear();
         if x0 == usize::MAX {
             (self.x0, self.y0, self.x1, self.y1, self.rw) = (0, 0, -1, -1, 0);
             return;
@@ -86,16 +116,22 @@ impl HalfMap {
         let rw = x1 - x0 + 1;
         let rh = y1 - y0 + 1;
         self.rw = rw as i32;
-        if with_pixels {
-            self.pix.reserve(rw * rh);
-            for j in y0..=y1 {
-                let row = &mask.data[j * w + x0..=j * w + x1];
-                self.pix.extend(row.iter().map(|&b| (b != 0) as u8));
+        match prep {
+            Prep::Pixels => {
+                self.pix.reserve(rw * rh);
+                for j in y0..=y1 {
+                    let row = &data[j * w + x0..=j * w + x1];
+                    self.pix.extend(row.iter().map(|&b| (b != 0) as u8));
+                }
             }
-        }
-        if with_map {
-            self.map.resize(rw * rh, 0);
-            build_map(mask, x0, y0, rw, rh, &mut self.map);
+            Prep::Map => {
+                self.map.resize(rw * rh, 0);
+                build_map(data, w, x0, y0, rw, rh, &mut self.map);
+            }
+            Prep::Sums => {
+                self.sums.resize((rw + 1) * (rh + 1), 0);
+                build_sums(data, w, x0, y0, rw, rh, &mut self.sums);
+            }
         }
     }
 
@@ -105,7 +141,7 @@ impl HalfMap {
 
     /// Bytes held by the map and pixel copy.
     pub fn heap_bytes(&self) -> usize {
-        self.map.capacity() * 2 + self.pix.capacity()
+        self.map.capacity() * 2 + self.pix.capacity() + self.sums.capacity() * 4
     }
 
     /// Signed map value at image pixel (i, j) inside the box (for tests and inspection).
@@ -116,7 +152,7 @@ impl HalfMap {
     /// Classifies a projected rectangle in this view (`OUT`, `GRAY`, `IN`, and in
     /// unknown-outside mode also `IN_PART`, `UNSEEN`), testing with the map or by scanning.
     #[inline]
-    pub(crate) fn classify(&self, r: Rect, unknown: bool, use_map: bool) -> u8 {
+    pub(crate) fn classify(&self, r: Rect, unknown: bool, prep: Prep) -> u8 {
         if r.i0 == Rect::BEHIND_ALL {
             return if unknown { UNSEEN } else { OUT };
         }
@@ -142,10 +178,10 @@ impl HalfMap {
         if !in_box {
             return out;
         }
-        let t = if use_map {
-            self.test_map(bi0, bj0, bi1, bj1)
-        } else {
-            self.test_scan(bi0, bj0, bi1, bj1)
+        let t = match prep {
+            Prep::Sums => self.test_sums(bi0, bj0, bi1, bj1),
+            Prep::Map => self.test_map(bi0, bj0, bi1, bj1),
+            Prep::Pixels => self.test_scan(bi0, bj0, bi1, bj1),
         };
         match t {
             R_OUT => out,
@@ -205,6 +241,28 @@ impl HalfMap {
         }
     }
 
+    /// The same test from the summed-area table: four look-ups.
+    #[inline]
+    fn test_sums(&self, i0: i32, j0: i32, i1: i32, j1: i32) -> u8 {
+        let stride = (self.rw + 1) as usize;
+        let (x0, x1) = ((i0 - self.x0) as usize, (i1 - self.x0) as usize + 1);
+        let (y0, y1) = ((j0 - self.y0) as usize, (j1 - self.y0) as usize + 1);
+        let s = &self.sums;
+        // Wrapping: the four terms' sum is exact even where a partial difference is not.
+        let count = s[y1 * stride + x1]
+            .wrapping_sub(s[y0 * stride + x1])
+            .wrapping_sub(s[y1 * stride + x0])
+            .wrapping_add(s[y0 * stride + x0]);
+        let area = ((x1 - x0) * (y1 - y0)) as u32;
+        if count == 0 {
+            R_OUT
+        } else if count == area {
+            R_IN
+        } else {
+            R_MIXED
+        }
+    }
+
     /// The same test by looking at every pixel (the "no maps" variants).
     #[inline]
     fn test_scan(&self, i0: i32, j0: i32, i1: i32, j1: i32) -> u8 {
@@ -234,8 +292,7 @@ impl HalfMap {
 /// Largest same-class square at each pixel of the box, bottom-right to top-left:
 /// side = min(run to the right, run downwards, 1 + side at the diagonal neighbour).
 /// Beyond the box is background of unbounded extent (a virtual row and column).
-fn build_map(mask: &Mask, x0: usize, y0: usize, rw: usize, rh: usize, map: &mut [i16]) {
-    let w = mask.width as usize;
+fn build_map(data: &[u8], w: usize, x0: usize, y0: usize, rw: usize, rh: usize, map: &mut [i16]) {
     // Previous (lower) row: classes, downward runs and square sides, with a virtual column.
     let mut prev_c = vec![0u8; rw + 1];
     let mut prev_down = vec![BIG - 1; rw + 1];
@@ -244,7 +301,7 @@ fn build_map(mask: &Mask, x0: usize, y0: usize, rw: usize, rh: usize, map: &mut 
     let mut cur_down = vec![BIG - 1; rw + 1];
     let mut cur_mag = vec![BIG - 1; rw + 1];
     for y in (0..rh).rev() {
-        let row = &mask.data[(y0 + y) * w + x0..(y0 + y) * w + x0 + rw];
+        let row = &data[(y0 + y) * w + x0..(y0 + y) * w + x0 + rw];
         for x in 0..rw {
             cur_c[x] = (row[x] != 0) as u8;
         }
@@ -280,5 +337,126 @@ fn build_map(mask: &Mask, x0: usize, y0: usize, rw: usize, rh: usize, map: &mut 
         std::mem::swap(&mut prev_c, &mut cur_c);
         std::mem::swap(&mut prev_down, &mut cur_down);
         std::mem::swap(&mut prev_mag, &mut cur_mag);
+    }
+}
+
+/// Summed-area table of the box, (rw + 1) × (rh + 1) with a leading zero row and column:
+/// `sums[(y + 1) * stride + x + 1]` counts the silhouette pixels in box rows 0..=y, columns
+/// 0..=x. Each row is a running sum (sequential, one add a pixel) added to the row above
+/// (vectorised).
+fn build_sums(data: &[u8], w: usize, x0: usize, y0: usize, rw: usize, rh: usize, sums: &mut [u32]) {
+    let stride = rw + 1;
+    sums[..stride].fill(0);
+    for y in 0..rh {
+        let row = &data[(y0 + y) * w + x0..(y0 + y) * w + x0 + rw];
+        let (above, below) = sums.split_at_mut((y + 1) * stride);
+        let above = &above[y * stride..];
+        let cur = &mut below[..stride];
+        cur[0] = 0;
+        let mut run = 0u32;
+        for x in 0..rw {
+            run += (row[x] != 0) as u32;
+            cur[x + 1] = run;
+        }
+        for x in 1..stride {
+            cur[x] += above[x];
+        }
+    }
+}
+
+/// Index of the first non-zero byte of a row known to have one, eight bytes at a time.
+fn first_set(row: &[u8]) -> usize {
+    let mut chunks = row.chunks_exact(8);
+    let mut at = 0;
+    for c in chunks.by_ref() {
+        let w = u64::from_le_bytes(c.try_into().expect("8 bytes"));
+        if w != 0 {
+            return at + (w.trailing_zeros() / 8) as usize;
+        }
+        at += 8;
+    }
+    at + chunks.remainder().iter().position(|&b| b != 0).unwrap_or(0)
+}
+
+/// Index of the last non-zero byte of a row known to have one, eight bytes at a time.
+fn last_set(row: &[u8]) -> usize {
+    let mut chunks = row.rchunks_exact(8);
+    let mut end = row.len();
+    for c in chunks.by_ref() {
+        let w = u64::from_le_bytes(c.try_into().expect("8 bytes"));
+        if w != 0 {
+            return end - 1 - (w.leading_zeros() / 8) as usize;
+        }
+        end -= 8;
+    }
+    chunks
+        .remainder()
+        .iter()
+        .rposition(|&b| b != 0)
+        .unwrap_or(0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every way of testing a rectangle agrees with looking at its pixels, on random blobs
+    /// with holes, rows of 1 to 37 pixels (the 8-byte row scans' remainders) and rectangles
+    /// of every shape.
+    #[test]
+    fn sums_and_map_agree_with_scanning() {
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move |n: u32| {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed % n as u64) as i32
+        };
+        for case in 0..60 {
+            let (w, h) = (1 + next(37) as u32, 1 + next(29) as u32);
+            let mut m = Mask::new(w, h);
+            for _ in 0..1 + next(5) {
+                let (cx, cy, r) = (next(w), next(h), 1 + next(9));
+                let hole = next(4) == 0;
+                for y in 0..h as i32 {
+                    for x in 0..w as i32 {
+                        if (x - cx).pow(2) + (y - cy).pow(2) <= r * r {
+                            m.data[(y as u32 * w + x as u32) as usize] = if hole { 0 } else { 255 };
+                        }
+                    }
+                }
+            }
+            let scan = HalfMap::build(&m, false, true);
+            let map = HalfMap::build(&m, true, false);
+            let mut sums = HalfMap::default();
+            sums.rebuild(w, h, &m.data, Prep::Sums);
+            assert_eq!(
+                (scan.x0, scan.y0, scan.x1, scan.y1),
+                (sums.x0, sums.y0, sums.x1, sums.y1)
+            );
+            for _ in 0..200 {
+                let (i0, j0) = (next(w + 6) - 3, next(h + 6) - 3);
+                let (i1, j1) = (i0 + next(w + 2), j0 + next(h + 2));
+                let r = Rect {
+                    i0: i0 as i16,
+                    j0: j0 as i16,
+                    i1: i1 as i16,
+                    j1: j1 as i16,
+                };
+                for unknown in [false, true] {
+                    let want = scan.classify(r, unknown, Prep::Pixels);
+                    assert_eq!(
+                        map.classify(r, unknown, Prep::Map),
+                        want,
+                        "case {case} map {r:?}"
+                    );
+                    assert_eq!(
+                        sums.classify(r, unknown, Prep::Sums),
+                        want,
+                        "case {case} sums {r:?}"
+                    );
+                }
+            }
+        }
     }
 }

@@ -31,7 +31,7 @@ pub use boundary::{boundary_mesh, mesh_centre};
 pub use carver::{CarveConfig, CarveStats, Carver, Variant};
 pub use field::{DistanceField, Nearest, Site, SiteQuery};
 pub use grid::{VoxelModel, DEFAULT_MAX_GRID_CELLS};
-pub use halfmap::HalfMap;
+pub use halfmap::{HalfMap, Prep};
 pub use octree::{Color, Leaf, Octree, OCTREE_MAGIC};
 pub use projection::{Projector, Rect};
 pub use table::ProjectionTable;

@@ -122,9 +122,10 @@ fn poly8_camera_inside_root_cube() {
     check_against_dense("poly8", "Pose-B", 6, [0.0; 3]);
 }
 
-/// The four Table 3.4 variants give identical octrees.
+/// All six variants (the four of Table 3.4, and the two with summed-area tables) give identical
+/// octrees.
 #[test]
-fn four_variants_identical() {
+fn all_variants_identical() {
     for (rig, pose, levels, unknown) in [
         ("thesis4", "Pose-H", &[6u8, 7, 8][..], false),
         ("thesis4", "Pose-D", &[8][..], true),

@@ -11,7 +11,6 @@ use crate::ports;
 use crate::runtime::{event_loop, NodeContext, StatsPublisher};
 use anyhow::Result;
 use handclay_carve::{CarveConfig, Carver, Leaf, Octree};
-use handclay_geometry::image::Mask;
 use handclay_ipc_types::{
     service, LeafRecord, OctreeHeader, PixelFormat, SilhouetteSetHeader, Stage, EVENT_FRAME_WANTED,
     EVENT_OCTREE_TAKEN, EVENT_SAMPLE_SENT, MAX_CAMERAS,
@@ -88,7 +87,6 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
     let mut ready_ns = 0u64;
     let _ = wanted.notify_with_custom_event_id(EventId::new(EVENT_FRAME_WANTED));
     let clock = ctx.clock.clone();
-    let mut masks: Vec<Mask> = cams.iter().map(|c| Mask::new(c.width, c.height)).collect();
     let mut octree = Octree::default();
     let mut last_stats_ns = 0u64;
     let mut last_done_ns = 0u64;
@@ -127,12 +125,12 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                 let hdr = *frame.user_header();
                 let handover = t0.saturating_sub(hdr.published_ns.max(last_done_ns).max(ready_ns));
                 let (w, h) = (hdr.width as usize, hdr.height as usize);
-                if hdr.cameras as usize != masks.len()
+                if hdr.cameras as usize != cams.len()
                     || PixelFormat::from_u32(hdr.pixel_format) != Some(PixelFormat::Mask8)
-                    || masks
+                    || cams
                         .iter()
-                        .any(|m| (m.width as usize, m.height as usize) != (w, h))
-                    || frame.payload().len() != masks.len() * w * h
+                        .any(|c| (c.width as usize, c.height as usize) != (w, h))
+                    || frame.payload().len() != cams.len() * w * h
                 {
                     tracing::warn!(
                         "frame {}: {} cameras {w}x{h} format {} does not match the rig; skipped",
@@ -143,18 +141,18 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                     stats.stats.dropped += 1;
                     return Ok(true);
                 }
-                for (i, m) in masks.iter_mut().enumerate() {
-                    m.data
-                        .copy_from_slice(&frame.payload()[i * w * h..(i + 1) * w * h]);
-                }
-                // Release the shared-memory sample before the long part.
-                drop(frame);
-                carver.set_silhouettes(&masks)?;
+                // The maps are built from the images where they lie in shared memory (no
+                // copy); only the boxes fit reads are copied out.
+                let views: Vec<&[u8]> = frame.payload().chunks_exact(w * h).collect();
+                carver.set_silhouette_views(&views)?;
                 if send_silhouettes {
                     // The silhouettes' boxes (the maps just found them), sent before the
                     // octree so that fit has them when the octree arrives.
-                    send_boxes(&silhouettes, &carver, &masks, hdr.sequence)?;
+                    send_boxes(&silhouettes, &carver, &views, hdr.sequence)?;
                 }
+                drop(views);
+                // Release the shared-memory sample before the long part.
+                drop(frame);
                 carver.carve_into(&mut octree)?;
                 let carve_done_ns = clock.now_ns();
                 let n = octree.leaves.len();
@@ -214,14 +212,15 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
 fn send_boxes(
     publisher: &iceoryx2::port::publisher::Publisher<ports::Srv, [u8], SilhouetteSetHeader>,
     carver: &Carver,
-    masks: &[Mask],
+    views: &[&[u8]],
     sequence: u64,
 ) -> Result<()> {
+    let cams = carver.cameras();
     let mut hdr = SilhouetteSetHeader {
         sequence,
-        cameras: masks.len() as u32,
-        width: masks[0].width,
-        height: masks[0].height,
+        cameras: views.len() as u32,
+        width: cams[0].width,
+        height: cams[0].height,
         ..SilhouetteSetHeader::default()
     };
     for (c, m) in carver.half_maps().iter().enumerate() {
@@ -237,14 +236,14 @@ fn send_boxes(
         .map_err(|e| anyhow::anyhow!("loan silhouettes ({len} bytes): {e:?}"))?;
     let out = sample.payload_mut();
     let mut at = 0;
-    for (c, m) in masks.iter().enumerate() {
+    for (c, data) in views.iter().enumerate() {
         let [x0, y0, x1, y1] = hdr.boxes[c];
         if hdr.box_len(c) == 0 {
             continue;
         }
-        let (bw, w) = ((x1 - x0 + 1) as usize, m.width as usize);
+        let (bw, w) = ((x1 - x0 + 1) as usize, cams[c].width as usize);
         for y in y0 as usize..=y1 as usize {
-            let src = &m.data[y * w + x0 as usize..y * w + x0 as usize + bw];
+            let src = &data[y * w + x0 as usize..y * w + x0 as usize + bw];
             for (d, s) in out[at..at + bw].iter_mut().zip(src) {
                 d.write(*s);
             }

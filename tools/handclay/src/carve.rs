@@ -17,6 +17,10 @@ pub enum VariantArg {
     Maps,
     Tables,
     Both,
+    /// Summed-area tables (ours; the default).
+    Sums,
+    /// Summed-area tables and the projection table.
+    SumsTables,
 }
 
 impl From<VariantArg> for Variant {
@@ -26,6 +30,8 @@ impl From<VariantArg> for Variant {
             VariantArg::Maps => Variant::Maps,
             VariantArg::Tables => Variant::Tables,
             VariantArg::Both => Variant::MapsTables,
+            VariantArg::Sums => Variant::Sums,
+            VariantArg::SumsTables => Variant::SumsTables,
         }
     }
 }
@@ -78,7 +84,7 @@ pub struct CarveArgs {
     #[arg(long, num_args = 3, value_names = ["X", "Y", "Z"], default_values_t = [0.0, 0.0, 0.0], allow_negative_numbers = true)]
     pub centre: Vec<f64>,
     /// Carving variant (all give the same octree; see `handclay bench carve`).
-    #[arg(long, value_enum, default_value = "maps")]
+    #[arg(long, value_enum, default_value = "sums")]
     pub variant: VariantArg,
 }
 
