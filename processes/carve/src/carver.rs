@@ -8,6 +8,7 @@ use crate::table::ProjectionTable;
 use crate::{CarveError, MAX_LEVEL};
 use handclay_geometry::camera::Camera;
 use handclay_geometry::image::Mask;
+use rayon::prelude::*;
 
 /// Views per rig (per-view state is kept in u64 bit masks).
 pub const MAX_VIEWS: usize = 64;
@@ -275,27 +276,102 @@ impl Carver {
 
     /// Carves the prepared silhouettes into `out` (its buffers are reused).
     pub fn carve_into(&mut self, out: &mut Octree) -> Result<CarveStats, CarveError> {
+        self.carve_split(out, None)
+    }
+
+    /// As [`Carver::carve_into`] on rayon's current pool: the traversal stops at level 3 and
+    /// the GRAY octants there are carved as parallel tasks, their leaves spliced back in the
+    /// sequential order (the octree is identical). Projection-table pages are only read here,
+    /// never built (a sequential carve builds them).
+    pub fn carve_into_parallel(&mut self, out: &mut Octree) -> Result<CarveStats, CarveError> {
+        let split = 3.min(self.cfg.level.saturating_sub(1) as u32).max(1);
+        if self.cfg.level < 2 {
+            return self.carve_into(out);
+        }
+        let mut tasks = Vec::new();
+        self.carve_split(out, Some((split, &mut tasks)))?;
+        let n = self.proj.n_views;
+        let (proj, views, cfg, table) = (&self.proj, &self.views[..], &self.cfg, &self.table);
+        let table = cfg.variant.uses_tables().then_some(table);
+        let parts: Vec<(Vec<Leaf>, CarveStats)> = tasks
+            .par_iter()
+            .map(|t: &Task| {
+                let mut scratch = vec![vec![Rect::default(); 8 * n]; MAX_LEVEL as usize + 1];
+                let mut leaves = Vec::new();
+                let mut w = Walk {
+                    proj,
+                    views,
+                    cfg,
+                    table: table.map_or(TableUse::None, TableUse::Read),
+                    scratch: &mut scratch,
+                    stats: CarveStats::default(),
+                    out: &mut leaves,
+                    split: None,
+                };
+                w.visit(t.level, t.ix, t.iy, t.iz, t.inm, t.unm);
+                let stats = w.stats;
+                (leaves, stats)
+            })
+            .collect();
+        let coarse = std::mem::take(&mut out.leaves);
+        out.leaves
+            .reserve(coarse.len() + parts.iter().map(|p| p.0.len()).sum::<usize>());
+        let mut from = 0;
+        for (t, (leaves, st)) in tasks.iter().zip(parts) {
+            out.leaves.extend_from_slice(&coarse[from..t.at]);
+            from = t.at;
+            out.leaves.extend_from_slice(&leaves);
+            self.stats.tested += st.tested;
+            self.stats.black += st.black;
+            self.stats.gray += st.gray;
+        }
+        out.leaves.extend_from_slice(&coarse[from..]);
+        Ok(self.stats)
+    }
+
+    /// The root's classification and the traversal; with `split`, GRAY octants at that level
+    /// are deferred as tasks instead of visited.
+    fn carve_split(
+        &mut self,
+        out: &mut Octree,
+        split: Option<(u32, &mut Vec<Task>)>,
+    ) -> Result<CarveStats, CarveError> {
         if !self.has_silhouettes {
             return Err(CarveError::NoSilhouettes);
         }
-        self.stats = CarveStats::default();
         out.origin = self.cfg.origin();
         out.side = self.cfg.side;
         out.level = self.cfg.level;
         out.unknown_outside = self.cfg.unknown_outside;
         out.leaves.clear();
         let n = self.proj.n_views;
-        let mut rects = std::mem::take(&mut self.scratch[0]);
+        let table = if self.cfg.variant.uses_tables() {
+            TableUse::Build(&mut self.table)
+        } else {
+            TableUse::None
+        };
+        let mut w = Walk {
+            proj: &self.proj,
+            views: &self.views,
+            cfg: &self.cfg,
+            table,
+            scratch: &mut self.scratch,
+            stats: CarveStats::default(),
+            out: &mut out.leaves,
+            split,
+        };
+        let mut rects = std::mem::take(&mut w.scratch[0]);
         self.root_proj.children(0, 0, 0, 0, &mut rects);
-        let (color, inm, unm) = self.classify(&rects[..n], 0, 0);
-        self.scratch[0] = rects;
-        self.stats.tested = 1;
+        let (color, inm, unm) = w.classify(&rects[..n], 0, 0);
+        w.scratch[0] = rects;
+        w.stats.tested = 1;
         match color {
             Color::White => {}
-            Color::Black => self.leaf(out, 0, 0, 0, 0, Color::Black),
-            Color::Gray if self.cfg.level == 0 => self.leaf(out, 0, 0, 0, 0, Color::Gray),
-            Color::Gray => self.visit(0, 0, 0, 0, inm, unm, out),
+            Color::Black => w.leaf(0, 0, 0, 0, Color::Black),
+            Color::Gray if w.cfg.level == 0 => w.leaf(0, 0, 0, 0, Color::Gray),
+            Color::Gray => w.visit(0, 0, 0, 0, inm, unm),
         }
+        self.stats = w.stats;
         Ok(self.stats)
     }
 
@@ -310,15 +386,49 @@ impl Carver {
     pub fn last_stats(&self) -> CarveStats {
         self.stats
     }
+}
 
+/// A GRAY octant left for a parallel task, and where its leaves go among the coarse ones.
+struct Task {
+    at: usize,
+    level: u32,
+    ix: u32,
+    iy: u32,
+    iz: u32,
+    inm: u64,
+    unm: u64,
+}
+
+/// How a traversal uses the projection table.
+enum TableUse<'a> {
+    None,
+    /// Builds missing pages (sequential carves).
+    Build(&'a mut ProjectionTable),
+    /// Reads existing pages, projects the rest (parallel tasks).
+    Read(&'a ProjectionTable),
+}
+
+/// One traversal: the carver's read-only parts, its scratch, counters and leaf sink.
+struct Walk<'a, 'b> {
+    proj: &'a Projector,
+    views: &'a [HalfMap],
+    cfg: &'a CarveConfig,
+    table: TableUse<'a>,
+    scratch: &'a mut [Vec<Rect>],
+    stats: CarveStats,
+    out: &'a mut Vec<Leaf>,
+    split: Option<(u32, &'b mut Vec<Task>)>,
+}
+
+impl Walk<'_, '_> {
     #[inline]
-    fn leaf(&mut self, out: &mut Octree, level: u32, x: u32, y: u32, z: u32, c: Color) {
+    fn leaf(&mut self, level: u32, x: u32, y: u32, z: u32, c: Color) {
         if c == Color::Black {
             self.stats.black += 1;
         } else {
             self.stats.gray += 1;
         }
-        out.leaves.push(Leaf {
+        self.out.push(Leaf {
             x: x as u16,
             y: y as u16,
             z: z as u16,
@@ -360,30 +470,18 @@ impl Carver {
     }
 
     /// Classifies the 8 children of GRAY octant (`level`; ix, iy, iz) and recurses.
-    #[allow(clippy::too_many_arguments)]
-    fn visit(
-        &mut self,
-        level: u32,
-        ix: u32,
-        iy: u32,
-        iz: u32,
-        inm: u64,
-        unm: u64,
-        out: &mut Octree,
-    ) {
+    fn visit(&mut self, level: u32, ix: u32, iy: u32, iz: u32, inm: u64, unm: u64) {
         let n = self.proj.n_views;
         let l = level as usize;
         let mut rects = std::mem::take(&mut self.scratch[l]);
-        let from_table = self.cfg.variant.uses_tables()
-            && match self.table.children(&self.proj, level, ix, iy, iz) {
-                Some(s) => {
-                    rects.copy_from_slice(s);
-                    true
-                }
-                None => false,
-            };
-        if !from_table {
-            self.proj.children(level, ix, iy, iz, &mut rects);
+        let stored = match &mut self.table {
+            TableUse::None => None,
+            TableUse::Build(t) => t.children(self.proj, level, ix, iy, iz),
+            TableUse::Read(t) => t.lookup(level, ix, iy, iz),
+        };
+        match stored {
+            Some(s) => rects.copy_from_slice(s),
+            None => self.proj.children(level, ix, iy, iz, &mut rects),
         }
         let child_level = level + 1;
         let last = child_level == self.cfg.level as u32;
@@ -393,9 +491,20 @@ impl Carver {
             let r = &rects[k as usize * n..(k as usize + 1) * n];
             match self.classify(r, inm, unm) {
                 (Color::White, ..) => {}
-                (Color::Black, ..) => self.leaf(out, child_level, cx, cy, cz, Color::Black),
-                (Color::Gray, ..) if last => self.leaf(out, child_level, cx, cy, cz, Color::Gray),
-                (Color::Gray, ci, cu) => self.visit(child_level, cx, cy, cz, ci, cu, out),
+                (Color::Black, ..) => self.leaf(child_level, cx, cy, cz, Color::Black),
+                (Color::Gray, ..) if last => self.leaf(child_level, cx, cy, cz, Color::Gray),
+                (Color::Gray, ci, cu) => match &mut self.split {
+                    Some((at, tasks)) if *at == child_level => tasks.push(Task {
+                        at: self.out.len(),
+                        level: child_level,
+                        ix: cx,
+                        iy: cy,
+                        iz: cz,
+                        inm: ci,
+                        unm: cu,
+                    }),
+                    _ => self.visit(child_level, cx, cy, cz, ci, cu),
+                },
             }
         }
         self.scratch[l] = rects;

@@ -10,16 +10,19 @@
 //! (widened by a tiny epsilon so rounding never loses a pixel). The four variants of the
 //! thesis's Table 3.4 ([`Variant`]) differ only in how that rectangle is obtained (projected on
 //! the fly or read from a [`ProjectionTable`]) and how it is tested (pixel scan or O(1) look-ups
-//! in a signed half distance map, [`HalfMap`]); they give identical octrees by construction.
+//! in a signed half distance map, [`HalfMap`]); ours tests it in a summed-area table. All give
+//! identical octrees by construction. [`DenseCarver`] is the dense look-up-table baseline.
 //!
 //! Results are flat, pointer-free buffers: [`Octree`] (leaf records, with a documented byte
 //! layout) and [`VoxelModel`] (dense bit grids of the inner and outer model over their bounding
 //! box at the finest level), with point queries and a [`DistanceField`] for distances and
 //! directions. [`boundary_mesh`] gives the voxels' boundary faces as quads for shaded views.
-//! Pure computation: no IPC, single-threaded unless the `parallel` feature is used.
+//! Pure computation: no IPC; single-threaded, except [`Carver::carve_into_parallel`] on rayon's
+//! current pool.
 
 mod boundary;
 mod carver;
+mod dense;
 mod field;
 mod grid;
 mod halfmap;
@@ -29,6 +32,7 @@ mod table;
 
 pub use boundary::{boundary_mesh, mesh_centre};
 pub use carver::{CarveConfig, CarveStats, Carver, Variant};
+pub use dense::DenseCarver;
 pub use field::{DistanceField, Nearest, Site, SiteQuery};
 pub use grid::{VoxelModel, DEFAULT_MAX_GRID_CELLS};
 pub use halfmap::{HalfMap, Prep};

@@ -123,6 +123,22 @@ impl ProjectionTable {
         Some(&self.pages[page as usize - 1][local * per..(local + 1) * per])
     }
 
+    /// As [`ProjectionTable::children`] for a page already built; None otherwise.
+    #[inline]
+    pub fn lookup(&self, level: u32, ix: u32, iy: u32, iz: u32) -> Option<&[Rect]> {
+        let lp = self.levels.get(level as usize)?;
+        if lp.slot.is_empty() {
+            return None;
+        }
+        let (slot, local) = Self::key(level, ix, iy, iz, lp.blocks);
+        let page = *lp.slot.get(slot)?;
+        if page == 0 {
+            return None;
+        }
+        let per = 8 * self.n_views;
+        Some(&self.pages[page as usize - 1][local * per..(local + 1) * per])
+    }
+
     fn fill(proj: &Projector, level: u32, bx: u32, by: u32, bz: u32, n: usize) -> Box<[Rect]> {
         let per = 8 * n;
         let mut data = vec![Rect::default(); PARENTS_PER_PAGE * per];

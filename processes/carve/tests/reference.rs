@@ -149,6 +149,19 @@ fn all_variants_identical() {
                 let o1 = c.carve(&masks).unwrap();
                 let o2 = c.carve(&masks).unwrap();
                 assert_eq!(o1, o2, "{rig} L{level} {v:?}: second carve differs");
+                // On two threads, split at level 3: the same octree, leaf for leaf, and counts.
+                let stats = c.last_stats();
+                let mut o3 = Octree::default();
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(2)
+                    .build()
+                    .unwrap();
+                let pstats = pool.install(|| c.carve_into_parallel(&mut o3)).unwrap();
+                assert_eq!(o1, o3, "{rig} L{level} {v:?}: the parallel carve differs");
+                assert_eq!(
+                    stats, pstats,
+                    "{rig} L{level} {v:?}: parallel counts differ"
+                );
                 match &first {
                     None => first = Some(o1),
                     Some(f) => assert!(

@@ -279,3 +279,56 @@ fn eval_track_plays_a_random_motion() {
     assert_eq!(j["lost_frames"], 0, "{}", j["per_frame"]);
     assert!(j["mean_joint_error_mm"]["median"].as_f64().unwrap() < 2.0);
 }
+
+#[test]
+fn bench_carve_takes_any_scene_and_carries_the_dense_baseline() {
+    let d = tmp("bench-carve");
+    let o = handclay(&["sim", "--pose", "Pose-C", "--out", d.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = handclay(&[
+        "bench",
+        "carve",
+        "--silhouettes",
+        d.to_str().unwrap(),
+        "--side",
+        "256",
+        "--centre",
+        "-20",
+        "25",
+        "-30",
+        "--level",
+        "6,7",
+        "--repeat",
+        "3",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(j["side_mm"].as_f64(), Some(256.0));
+    // Six variants per level, ours with a two-thread figure; all gave one octree (or it bails).
+    let rows = j["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 12);
+    assert!(rows
+        .iter()
+        .filter(|r| r["variant"] == "summed areas")
+        .all(|r| r["two_threads_ms"].as_f64().is_some()));
+    let dense = j["dense"].as_array().unwrap();
+    assert_eq!(dense.len(), 2);
+    for r in dense {
+        assert_eq!(r["violations"].as_u64(), Some(0), "{r}");
+        assert!(r["inside"].as_u64().unwrap() > 0, "{r}");
+        assert!(r["dense_ms"].as_f64().unwrap() > 0.0);
+    }
+    assert_eq!(dense[1]["cell_mm"].as_f64(), Some(2.0));
+    // A folder without the rig's images: a clear error naming the camera.
+    let o = handclay(&[
+        "bench",
+        "carve",
+        "--silhouettes",
+        "/nonexistent",
+        "--level",
+        "6",
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("camera 'front'"));
+}
