@@ -116,22 +116,51 @@ const _: () = assert!(core::mem::size_of::<OctreeHeader>() == 360);
 
 /// User header of a frame set's silhouettes as fit reads them: per camera the silhouette's
 /// bounding box; the payload holds each box's pixels in turn (row-major, one byte each, 1
-/// inside). A hand's boxes are ~50–100 kB for 4 cameras instead of 1.2 MB of images.
+/// inside). A hand's boxes are ~50–100 kB for 4 cameras instead of 1.2 MB of images. Carve
+/// sends it as soon as the silhouettes are prepared, before carving the octree: fit tracks
+/// from it without waiting for the octree, so it carries the frame's stamps and truth too.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
-#[type_name("handclay.SilhouetteSetHeader.v1")]
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[type_name("handclay.SilhouetteSetHeader.v2")]
 pub struct SilhouetteSetHeader {
-    /// Sequence of the frame set (fit pairs it with the octree of the same sequence).
+    /// Sequence of the frame set (the octree of the same frame has the same sequence).
     pub sequence: u64,
+    /// As in [`OctreeHeader`]; `sent_ns`: carve sent this sample (before carving).
+    pub capture_ns: u64,
+    pub frame_published_ns: u64,
+    pub carve_start_ns: u64,
+    pub sent_ns: u64,
+    pub frames_handover_ns: u64,
     pub cameras: u32,
     /// Image size.
     pub width: u32,
     pub height: u32,
-    pub _reserved: u32,
+    pub truth_valid: u32,
+    pub truth_dof: [f64; N_DOF],
     /// Per camera (x0, y0, x1, y1), inclusive; x1 < x0 when the camera sees nothing.
     pub boxes: [[u32; 4]; MAX_CAMERAS],
 }
-const _: () = assert!(core::mem::size_of::<SilhouetteSetHeader>() == 24 + 16 * MAX_CAMERAS);
+const _: () =
+    assert!(core::mem::size_of::<SilhouetteSetHeader>() == 64 + 8 * N_DOF + 16 * MAX_CAMERAS);
+
+impl Default for SilhouetteSetHeader {
+    fn default() -> Self {
+        SilhouetteSetHeader {
+            sequence: 0,
+            capture_ns: 0,
+            frame_published_ns: 0,
+            carve_start_ns: 0,
+            sent_ns: 0,
+            frames_handover_ns: 0,
+            cameras: 0,
+            width: 0,
+            height: 0,
+            truth_valid: 0,
+            truth_dof: [0.0; N_DOF],
+            boxes: [[0; 4]; MAX_CAMERAS],
+        }
+    }
+}
 
 impl SilhouetteSetHeader {
     /// Bytes of camera c's box in the payload.
@@ -198,7 +227,8 @@ pub const CHAINS: [&str; 5] = ["thumb", "index", "middle", "ring", "little"];
 pub struct HandPoseMsg {
     pub sequence: u64,
     /// Stage stamps, CLOCK_MONOTONIC ns: capture took the images / sent them; carve took them /
-    /// sent the octree; fit took the octree / sent this pose.
+    /// sent what fit fitted (the silhouettes, or the octree when fit ran on voxels); fit took
+    /// that / sent this pose.
     pub capture_ns: u64,
     pub frame_published_ns: u64,
     pub carve_start_ns: u64,
@@ -391,8 +421,11 @@ pub mod control {
 pub const EVENT_SAMPLE_SENT: usize = 1;
 /// Carve is ready for a frame set (paces an unthrottled capture: it renders one on request).
 pub const EVENT_FRAME_WANTED: usize = 2;
-/// Fit took an octree (carve then takes the next frame set: one frame in flight per stage).
+/// Fit took a frame's silhouettes or octree (carve then takes the next frame set: one frame
+/// in flight per stage).
 pub const EVENT_OCTREE_TAKEN: usize = 3;
+/// On the octree's "ready" event: carve sent a frame's silhouettes (its octree follows).
+pub const EVENT_SILHOUETTES_SENT: usize = 4;
 
 /// Service names of one rig run; `prefix` keeps concurrent rigs (tests, bench) apart.
 pub mod service {

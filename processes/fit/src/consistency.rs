@@ -12,9 +12,11 @@
 
 use crate::context::{FitContext, Points, Scratch};
 use crate::silhouette::{Silhouettes, View};
+use crate::solver::Accumulator;
 use crate::surface::Surface;
 use handclay_geometry::raster::signed_area;
 use nalgebra::{Vector2, Vector3};
+use rayon::prelude::*;
 
 /// Term indices these residuals are reported under (see `objective::TERMS`).
 pub const TERM_INSIDE: usize = 0;
@@ -367,6 +369,9 @@ pub struct ViewScratch {
     grid: EdgeGrid,
     outline_ready: bool,
     pub stats: ViewStats,
+    /// This view's residuals of the last evaluation, and its derivative-row scratch.
+    pub acc: Accumulator,
+    row: Vec<f64>,
 }
 
 /// ∂(u, v)/∂x of a projection at a world point with homogeneous image h = P·x.
@@ -428,10 +433,11 @@ fn prepare_outline(view: &View, surf: &Surface, vs: &mut ViewScratch) {
     vs.outline_ready = true;
 }
 
-/// Adds the consistency residuals of every view through `add(term, r, row)`; `row` is scratch
-/// of the fitted columns' length. The inside term tests the points `s.inside` (set `inside`),
-/// the cover term the projection of the surface `s.cover` (set `cover`). Per-view statistics
-/// are left in `vs[v].stats`.
+/// Adds the consistency residuals of every view into that view's `vs[v].acc` (reset here;
+/// the caller merges them in view order, so the sum is the same whatever the thread count).
+/// The inside term tests the points `s.inside` (set `inside`), the cover term the projection
+/// of the surface `s.cover` (set `cover`). Per-view statistics are left in `vs[v].stats`. The
+/// views are evaluated in parallel on rayon's current pool when it has more than one thread.
 #[allow(clippy::too_many_arguments)]
 pub fn accumulate(
     ctx: &FitContext,
@@ -442,13 +448,41 @@ pub fn accumulate(
     vs: &mut Vec<ViewScratch>,
     w: &Weights,
     jacobian: bool,
-    row: &mut [f64],
-    mut add: impl FnMut(usize, f64, &[f64]),
+    n_terms: usize,
 ) {
     vs.resize_with(sil.views.len(), ViewScratch::default);
+    let n = ctx.params.n_cols();
+    let body = |(view, vs): (&View, &mut ViewScratch)| {
+        vs.acc.reset(n, n_terms, jacobian);
+        vs.row.resize(n, 0.0);
+        accumulate_view(ctx, inside, cover, s, view, vs, w, jacobian);
+    };
+    if sil.views.len() > 1 && rayon::current_num_threads() > 1 {
+        sil.views.par_iter().zip(vs.par_iter_mut()).for_each(body);
+    } else {
+        sil.views.iter().zip(vs.iter_mut()).for_each(body);
+    }
+}
+
+/// One view's residuals (see [`accumulate`]).
+#[allow(clippy::too_many_arguments)]
+fn accumulate_view(
+    ctx: &FitContext,
+    inside: Points,
+    cover: Points,
+    s: &Scratch,
+    view: &View,
+    vs: &mut ViewScratch,
+    w: &Weights,
+    jacobian: bool,
+) {
     let surf = &ctx.surfaces[cover.topology()];
     let sk = &s.posed.skeleton;
-    for (view, vs) in sil.views.iter().zip(vs.iter_mut()) {
+    let mut row_buf = std::mem::take(&mut vs.row);
+    let mut acc = std::mem::take(&mut vs.acc);
+    let row = &mut row_buf[..];
+    let mut add = |term: usize, r: f64, row: &[f64]| acc.add(term, r, row);
+    {
         prepare(view, surf, s, vs);
         let mut st = ViewStats::default();
         // Inside: skin points outside the silhouette.
@@ -548,4 +582,6 @@ pub fn accumulate(
         }
         vs.stats = st;
     }
+    vs.row = row_buf;
+    vs.acc = acc;
 }

@@ -146,16 +146,23 @@ impl<'m> Fitter<'m> {
         Ok(())
     }
 
-    /// Why there is nothing to fit, if so.
+    /// Why there is nothing to fit, if so. With silhouettes they alone decide (no view sees
+    /// anything), as they alone judge a fit: the voxel model is not read, so a local fit on
+    /// silhouettes may be given the last one carved (the rig fits before this frame's octree
+    /// is carved). Without them, an empty voxel model is nothing to fit.
     pub fn empty(&self, obs: &Observation) -> Option<Lost> {
-        let no_voxels = obs.field.inner_centroid().is_none()
-            && obs
-                .field
-                .outer(&handclay_geometry::Point::zeros())
-                .0
-                .is_infinite();
-        let no_silhouettes = obs.silhouettes.is_some_and(|s| s.is_empty());
-        (no_voxels || no_silhouettes).then_some(Lost::EmptyModel)
+        let none = match obs.silhouettes {
+            Some(s) => s.is_empty(),
+            None => {
+                obs.field.inner_centroid().is_none()
+                    && obs
+                        .field
+                        .outer(&handclay_geometry::Point::zeros())
+                        .0
+                        .is_infinite()
+            }
+        };
+        none.then_some(Lost::EmptyModel)
     }
 
     /// Judges a fitted pose and fills in its objective.

@@ -135,9 +135,11 @@ impl Objective for SilhouetteCost<'_> {
             &mut self.views,
             &st.weights,
             jacobian,
-            &mut self.row,
-            |term, r, row| acc.add(term, r, row),
+            TERMS.len(),
         );
+        for v in &self.views {
+            acc.merge(&v.acc);
+        }
         if st.collision > 0.0 {
             collision::accumulate(
                 ctx,

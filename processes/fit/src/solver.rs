@@ -25,7 +25,39 @@ pub struct Accumulator {
     nz: Vec<usize>,
 }
 
+impl Default for Accumulator {
+    fn default() -> Self {
+        Accumulator::new(0, 0, false)
+    }
+}
+
 impl Accumulator {
+    /// Zeroes it for `n` columns and `n_terms` terms, keeping its buffers.
+    pub fn reset(&mut self, n: usize, n_terms: usize, jacobian: bool) {
+        let m = if jacobian { n } else { 0 };
+        self.jacobian = jacobian;
+        if self.jtj.nrows() != m {
+            self.jtj = DMatrix::zeros(m, m);
+            self.jtr = DVector::zeros(m);
+        } else {
+            self.jtj.fill(0.0);
+            self.jtr.fill(0.0);
+        }
+        self.terms.clear();
+        self.terms.resize(n_terms, 0.0);
+    }
+
+    /// Adds another accumulator's sums (same columns and terms) into this one.
+    pub fn merge(&mut self, other: &Accumulator) {
+        for (a, b) in self.terms.iter_mut().zip(&other.terms) {
+            *a += b;
+        }
+        if self.jacobian && other.jacobian {
+            self.jtj += &other.jtj;
+            self.jtr += &other.jtr;
+        }
+    }
+
     pub fn new(n: usize, n_terms: usize, jacobian: bool) -> Self {
         let m = if jacobian { n } else { 0 };
         Accumulator {

@@ -7,13 +7,14 @@
 //! fit's), and the frame set carve takes is the newest when fit can use it.
 
 use crate::config::RigConfig;
+use crate::pacing::Pacing;
 use crate::ports;
 use crate::runtime::{event_loop, NodeContext, StatsPublisher};
 use anyhow::Result;
 use handclay_carve::{CarveConfig, Carver, Leaf, Octree};
 use handclay_ipc_types::{
     service, LeafRecord, OctreeHeader, PixelFormat, SilhouetteSetHeader, Stage, EVENT_FRAME_WANTED,
-    EVENT_OCTREE_TAKEN, EVENT_SAMPLE_SENT, MAX_CAMERAS,
+    EVENT_OCTREE_TAKEN, EVENT_SAMPLE_SENT, EVENT_SILHOUETTES_SENT, MAX_CAMERAS,
 };
 use iceoryx2::prelude::*;
 use std::time::Duration;
@@ -85,6 +86,20 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
     let mut credit = true;
     // When carve last became ready (fit took its octree): hand-over times start there.
     let mut ready_ns = 0u64;
+    // Unthrottled, capture renders when carve asks: ask just in time for fit (pacing.rs),
+    // learning the delay from the queue the poses report.
+    let unthrottled = cfg.capture.rate_hz == 0.0;
+    let mut pacing = Pacing::default();
+    let poses = if unthrottled && cfg.carve.just_in_time {
+        Some(
+            ports::pose(&node, &ctx.run_id)?
+                .subscriber_builder()
+                .create()
+                .map_err(|e| anyhow::anyhow!("pose subscriber: {e:?}"))?,
+        )
+    } else {
+        None
+    };
     let _ = wanted.notify_with_custom_event_id(EventId::new(EVENT_FRAME_WANTED));
     let clock = ctx.clock.clone();
     let mut octree = Octree::default();
@@ -97,8 +112,22 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
         &[&frames_ready, &octree_taken],
         Duration::from_millis(50),
         |wake| {
+            if let Some(sub) = &poses {
+                while let Some(p) = sub
+                    .receive()
+                    .map_err(|e| anyhow::anyhow!("receive pose: {e:?}"))?
+                {
+                    if p.fit_start_ns != 0 && p.carve_done_ns != 0 {
+                        pacing.observe(p.fit_start_ns as i64 - p.carve_done_ns as i64);
+                    }
+                }
+            }
             if wake.input(1, EVENT_OCTREE_TAKEN) && !credit {
                 credit = true;
+                let delay = pacing.delay_ns();
+                if delay > 0 {
+                    std::thread::sleep(Duration::from_nanos(delay));
+                }
                 ready_ns = clock.now_ns();
                 let _ = wanted.notify_with_custom_event_id(EventId::new(EVENT_FRAME_WANTED));
             }
@@ -147,8 +176,19 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                 carver.set_silhouette_views(&views)?;
                 if send_silhouettes {
                     // The silhouettes' boxes (the maps just found them), sent before the
-                    // octree so that fit has them when the octree arrives.
-                    send_boxes(&silhouettes, &carver, &views, hdr.sequence)?;
+                    // octree: fit tracks from them while the octree is carved.
+                    let set = SilhouetteSetHeader {
+                        sequence: hdr.sequence,
+                        capture_ns: hdr.capture_ns,
+                        frame_published_ns: hdr.published_ns,
+                        carve_start_ns: t0,
+                        frames_handover_ns: handover,
+                        truth_valid: hdr.truth_valid,
+                        truth_dof: hdr.truth_dof,
+                        ..SilhouetteSetHeader::default()
+                    };
+                    send_boxes(&silhouettes, &carver, &views, set, clock.as_ref())?;
+                    let _ = ready.notify_with_custom_event_id(EventId::new(EVENT_SILHOUETTES_SENT));
                 }
                 drop(views);
                 // Release the shared-memory sample before the long part.
@@ -213,16 +253,13 @@ fn send_boxes(
     publisher: &iceoryx2::port::publisher::Publisher<ports::Srv, [u8], SilhouetteSetHeader>,
     carver: &Carver,
     views: &[&[u8]],
-    sequence: u64,
+    mut hdr: SilhouetteSetHeader,
+    clock: &dyn crate::runtime::Clock,
 ) -> Result<()> {
     let cams = carver.cameras();
-    let mut hdr = SilhouetteSetHeader {
-        sequence,
-        cameras: views.len() as u32,
-        width: cams[0].width,
-        height: cams[0].height,
-        ..SilhouetteSetHeader::default()
-    };
+    hdr.cameras = views.len() as u32;
+    hdr.width = cams[0].width;
+    hdr.height = cams[0].height;
     for (c, m) in carver.half_maps().iter().enumerate() {
         hdr.boxes[c] = if m.is_empty() {
             [1, 1, 0, 0]
@@ -253,6 +290,7 @@ fn send_boxes(
     debug_assert_eq!(at, len);
     // SAFETY: the boxes' rows fill the payload exactly (its length is their sum).
     let mut sample = unsafe { sample.assume_init() };
+    hdr.sent_ns = clock.now_ns();
     *sample.user_header_mut() = hdr;
     sample
         .send()

@@ -130,12 +130,25 @@ impl Default for CaptureSection {
     }
 }
 
-#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct CarveSection {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub cpu: Option<usize>,
     pub restart: RestartPolicy,
+    /// Unthrottled rigs: ask capture for each frame set just in time for fit (a delay learned
+    /// from the queue), so frames do not wait for fit; off, as soon as fit takes one.
+    pub just_in_time: bool,
+}
+
+impl Default for CarveSection {
+    fn default() -> Self {
+        CarveSection {
+            cpu: None,
+            restart: RestartPolicy::default(),
+            just_in_time: true,
+        }
+    }
 }
 
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]

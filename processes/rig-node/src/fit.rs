@@ -1,6 +1,12 @@
-//! The fit process: takes the newest octree, builds the voxel model and its distance field,
-//! tracks the hand (handclay-fit's Tracker) and publishes the pose with every stage's stamps.
-//! When the frame carried the simulator's true pose it also measures the keypoint error.
+//! The fit process: tracks the hand (handclay-fit's Tracker) and publishes the pose with every
+//! stage's stamps. When the frame carried the simulator's true pose it also measures the
+//! keypoint error.
+//!
+//! On silhouettes (the default, `fit.silhouettes` with the `lm` method) a frame is fitted as
+//! soon as carve sends its silhouettes — before carve has carved its octree: the local fits
+//! read only the silhouettes, so the octree is off the pose's path. The octrees are kept for
+//! what needs them, the search after a loss (it places the hand on the voxel model) and the
+//! voxel methods; a frame whose silhouettes cannot be used waits for its octree instead.
 
 use crate::config::RigConfig;
 use crate::ports;
@@ -13,7 +19,7 @@ use handclay_fit::silhouette::{Crop, Silhouettes};
 use handclay_fit::tracking::Tracker;
 use handclay_fit::voxels::CarvedField;
 use handclay_fit::{FitOptions, FitResult, Lost, Method, Observation};
-use handclay_geometry::hand::{HandModel, HandPose};
+use handclay_geometry::hand::{HandModel, HandPose, N_DOF};
 use handclay_geometry::image::Mask;
 use handclay_ipc_types::{
     lost_reason, service, HandPoseMsg, OctreeHeader, SilhouetteSetHeader, Stage, TrackingState,
@@ -24,6 +30,47 @@ use std::time::Duration;
 
 /// Cells of band around the outer model in which distances are exact (as `handclay eval`).
 pub const FIELD_BAND: u32 = 16;
+
+/// A frame's stamps and truth, from its silhouettes or its octree (whichever fit fitted).
+#[derive(Clone, Copy, Debug)]
+pub struct FrameStamps {
+    pub sequence: u64,
+    pub capture_ns: u64,
+    pub frame_published_ns: u64,
+    pub carve_start_ns: u64,
+    /// Carve sent what fit fitted.
+    pub carve_done_ns: u64,
+    pub frames_handover_ns: u64,
+    pub truth: Option<[f64; N_DOF]>,
+}
+
+impl From<&OctreeHeader> for FrameStamps {
+    fn from(h: &OctreeHeader) -> Self {
+        FrameStamps {
+            sequence: h.sequence,
+            capture_ns: h.capture_ns,
+            frame_published_ns: h.frame_published_ns,
+            carve_start_ns: h.carve_start_ns,
+            carve_done_ns: h.carve_done_ns,
+            frames_handover_ns: h.frames_handover_ns,
+            truth: (h.truth_valid != 0).then_some(h.truth_dof),
+        }
+    }
+}
+
+impl From<&SilhouetteSetHeader> for FrameStamps {
+    fn from(h: &SilhouetteSetHeader) -> Self {
+        FrameStamps {
+            sequence: h.sequence,
+            capture_ns: h.capture_ns,
+            frame_published_ns: h.frame_published_ns,
+            carve_start_ns: h.carve_start_ns,
+            carve_done_ns: h.sent_ns,
+            frames_handover_ns: h.frames_handover_ns,
+            truth: (h.truth_valid != 0).then_some(h.truth_dof),
+        }
+    }
+}
 
 pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
     let model = HandModel::default_adult();
@@ -36,6 +83,7 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
         method,
         ..FitOptions::default()
     })?;
+    let on_silhouettes = cfg.fit.silhouettes && method == Method::Lm;
     let cams = cfg.cameras()?;
     let node = ctx.node(Stage::Fit)?;
     let silhouettes_sub = ports::silhouettes(&node, &ctx.run_id)?
@@ -43,8 +91,6 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
         .buffer_size(4)
         .create()
         .map_err(|e| anyhow::anyhow!("silhouettes subscriber: {e:?}"))?;
-    // Recent silhouette sets by sequence (a few: carve runs at most one frame ahead).
-    let mut sets: Vec<(SilhouetteSetHeader, Vec<u8>)> = Vec::new();
     let subscriber = ports::octree(&node, &ctx.run_id)?
         .subscriber_builder()
         .create()
@@ -68,6 +114,15 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
     let mut stats = StatsPublisher::new(&node, ctx, Stage::Fit)?;
     let clock = ctx.clock.clone();
     let mut voxels = VoxelModel::default();
+    // The newest octree received (leaves only: its voxel model is built when needed).
+    let mut octree = Octree::default();
+    let mut octree_hdr: Option<OctreeHeader> = None;
+    // Silhouette sets kept for the frames fitted on the voxels (by sequence).
+    let mut sets: Vec<(SilhouetteSetHeader, Vec<u8>)> = Vec::new();
+    // A loss on silhouettes whose search waits for that frame's octree.
+    let mut pending: Option<(u64, Silhouettes)> = None;
+    // A frame whose silhouettes could not be used: fitted on its octree.
+    let mut on_voxels: Option<u64> = None;
     let mut last_stats_ns = 0u64;
     let mut last_done_ns = 0u64;
 
@@ -77,71 +132,155 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
         &[&octree_ready],
         Duration::from_millis(100),
         |_wake| {
-            let mut newest = None;
+            let mut newest_octree = false;
             while let Some(s) = subscriber
                 .receive()
                 .map_err(|e| anyhow::anyhow!("receive octree: {e:?}"))?
             {
-                stats.stats.received += 1;
-                if newest.replace(s).is_some() {
-                    stats.stats.dropped += 1;
+                if !on_silhouettes {
+                    stats.stats.received += 1;
+                    if newest_octree {
+                        stats.stats.dropped += 1;
+                    }
                 }
-            }
-            while let Some(g) = silhouettes_sub
-                .receive()
-                .map_err(|e| anyhow::anyhow!("receive silhouettes: {e:?}"))?
-            {
-                if sets.len() >= 4 {
-                    sets.remove(0);
-                }
-                sets.push((*g.user_header(), g.payload().to_vec()));
-            }
-            let now = clock.now_ns();
-            if let Some(sample) = newest {
-                let t0 = now;
-                // Carve may start the next frame set now: it is carved while this one is fitted.
-                let _ = taken.notify_with_custom_event_id(EventId::new(EVENT_OCTREE_TAKEN));
-                let hdr: OctreeHeader = *sample.user_header();
-                let handover = t0.saturating_sub(hdr.carve_done_ns.max(last_done_ns));
-                // Reuse the voxel model's leaf buffer: no allocation per frame.
-                let mut octree = std::mem::take(&mut voxels.octree);
+                let hdr: OctreeHeader = *s.user_header();
                 octree.origin = hdr.origin;
                 octree.side = hdr.side;
                 octree.level = hdr.level as u8;
                 octree.unknown_outside = hdr.flags & 1 != 0;
                 octree.leaves.clear();
-                octree.leaves.extend(sample.payload().iter().map(|r| Leaf {
+                octree.leaves.extend(s.payload().iter().map(|r| Leaf {
                     x: r.x,
                     y: r.y,
                     z: r.z,
                     level: r.level,
                     color: r.color,
                 }));
-                drop(sample);
+                octree_hdr = Some(hdr);
+                newest_octree = true;
+            }
+            let mut newest_set = None;
+            while let Some(g) = silhouettes_sub
+                .receive()
+                .map_err(|e| anyhow::anyhow!("receive silhouettes: {e:?}"))?
+            {
+                if on_silhouettes {
+                    stats.stats.received += 1;
+                    if newest_set.is_some() {
+                        stats.stats.dropped += 1;
+                    }
+                    newest_set = Some((*g.user_header(), g.payload().to_vec()));
+                } else {
+                    if sets.len() >= 4 {
+                        sets.remove(0);
+                    }
+                    sets.push((*g.user_header(), g.payload().to_vec()));
+                }
+            }
+            // A search finished: tracking resumes from what it found.
+            if let Some(f) = recovery.poll()? {
+                tracing::debug!(
+                    sequence = f.sequence,
+                    ms = f.ms,
+                    found = f.result.lost.is_none(),
+                    "search done"
+                );
+                if f.result.lost.is_none() {
+                    tracker.found(f.result.pose);
+                }
+            }
+            let mut step = |frame: FrameStamps,
+                            handover: u64,
+                            r: FitResult,
+                            tracker: &Tracker<'_>,
+                            t0: u64|
+             -> Result<u64> {
+                let fit_done_ns = clock.now_ns();
+                let mut msg = pose_message(&model, &frame, &r, t0, fit_done_ns, tracker);
+                tracing::trace!(
+                    sequence = frame.sequence,
+                    trusted = r.lost.is_none(),
+                    stage = tracker.last_stage,
+                    error_mm = msg.truth_mean_error_mm,
+                    "pose"
+                );
+                msg.octree_handover_ns = handover;
+                publisher
+                    .send_copy(msg)
+                    .map_err(|e| anyhow::anyhow!("send pose: {e:?}"))?;
+                let _ = ready.notify_with_custom_event_id(EventId::new(EVENT_SAMPLE_SENT));
+                let done = clock.now_ns();
+                stats.stats.sent += 1;
+                stats.stats.last_step_ns = done - t0;
+                stats.stats.busy_ns += done - t0;
+                Ok(done)
+            };
+            if let Some((g, px)) = newest_set {
+                let t0 = clock.now_ns();
+                match silhouettes_from_set(&cams, &g, &px) {
+                    Some(sil) => {
+                        // Carve may take the next frame set: it is prepared while this is fitted.
+                        let _ = taken.notify_with_custom_event_id(EventId::new(EVENT_OCTREE_TAKEN));
+                        let handover = t0.saturating_sub(g.sent_ns.max(last_done_ns));
+                        // The voxel model is not read by a fit on silhouettes (see `Fitter::empty`).
+                        let field = CarvedField::new(&voxels);
+                        let obs = Observation {
+                            field: &field,
+                            silhouettes: Some(&sil),
+                        };
+                        let r = tracker.step_local(&obs)?;
+                        if r.lost.is_some()
+                            && tracker.last.is_none()
+                            && !recovery.busy
+                            && pending.is_none()
+                            && !sil.is_empty()
+                        {
+                            pending = Some((g.sequence, sil));
+                        }
+                        last_done_ns = step(FrameStamps::from(&g), handover, r, &tracker, t0)?;
+                    }
+                    None => {
+                        tracing::debug!(
+                            sequence = g.sequence,
+                            "unusable silhouettes: fitted on the voxels"
+                        );
+                        on_voxels = Some(g.sequence);
+                    }
+                }
+            }
+            // The search of a loss starts once its frame's octree is here (or a newer one).
+            if let (Some((seq, _)), Some(h)) = (&pending, &octree_hdr) {
+                if h.sequence >= *seq {
+                    let (seq, sil) = pending.take().expect("checked");
+                    voxels.update(octree.clone(), DEFAULT_MAX_GRID_CELLS)?;
+                    if !voxels.is_empty() && !recovery.busy {
+                        recovery.submit(Job {
+                            sequence: seq,
+                            voxels: voxels.clone(),
+                            silhouettes: Some(sil),
+                        });
+                    }
+                }
+            }
+            let voxel_frame = newest_octree
+                && octree_hdr.is_some_and(|h| !on_silhouettes || on_voxels == Some(h.sequence));
+            if voxel_frame {
+                let hdr = octree_hdr.expect("checked");
+                let t0 = clock.now_ns();
+                let _ = taken.notify_with_custom_event_id(EventId::new(EVENT_OCTREE_TAKEN));
+                let handover = t0.saturating_sub(hdr.carve_done_ns.max(last_done_ns));
                 let set = sets.iter().find(|(g, _)| g.sequence == hdr.sequence);
                 let sil = match set {
                     Some((g, px)) if cfg.fit.silhouettes => silhouettes_from_set(&cams, g, px),
                     _ => None,
                 };
-                if cfg.fit.silhouettes && sil.is_none() {
-                    tracing::debug!(
-                        sequence = hdr.sequence,
-                        "no silhouettes for this octree: voxels only"
-                    );
-                }
-                // A search finished: tracking resumes from what it found.
-                if let Some(f) = recovery.poll()? {
-                    tracing::debug!(
-                        sequence = f.sequence,
-                        ms = f.ms,
-                        found = f.result.lost.is_none(),
-                        "search done"
-                    );
-                    if f.result.lost.is_none() {
-                        tracker.found(f.result.pose);
-                    }
-                }
-                let r = fit_octree(&mut tracker, &mut voxels, octree, sil.as_ref(), true)?;
+                let r = fit_octree(
+                    &mut tracker,
+                    &mut voxels,
+                    octree.clone(),
+                    sil.as_ref(),
+                    true,
+                )?;
                 if r.lost.is_some()
                     && tracker.last.is_none()
                     && !recovery.busy
@@ -154,26 +293,9 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                         silhouettes: sil.clone(),
                     });
                 }
-                let fit_done_ns = clock.now_ns();
-                let mut msg = pose_message(&model, &hdr, &r, t0, fit_done_ns, &tracker);
-                tracing::trace!(
-                    sequence = hdr.sequence,
-                    trusted = r.lost.is_none(),
-                    stage = tracker.last_stage,
-                    error_mm = msg.truth_mean_error_mm,
-                    "pose"
-                );
-                msg.octree_handover_ns = handover;
-                publisher
-                    .send_copy(msg)
-                    .map_err(|e| anyhow::anyhow!("send pose: {e:?}"))?;
-                let _ = ready.notify_with_custom_event_id(EventId::new(EVENT_SAMPLE_SENT));
-                let done = clock.now_ns();
-                last_done_ns = done;
-                stats.stats.sent += 1;
-                stats.stats.last_step_ns = done - t0;
-                stats.stats.busy_ns += done - t0;
+                last_done_ns = step(FrameStamps::from(&hdr), handover, r, &tracker, t0)?;
             }
+            let now = clock.now_ns();
             if now.saturating_sub(last_stats_ns) > 200_000_000 {
                 stats.publish(now);
                 last_stats_ns = now;
@@ -288,7 +410,7 @@ pub fn keypoint_errors(model: &HandModel, a: &HandPose, b: &HandPose) -> (f64, f
 
 fn pose_message(
     model: &HandModel,
-    hdr: &OctreeHeader,
+    hdr: &FrameStamps,
     r: &FitResult,
     fit_start_ns: u64,
     fit_done_ns: u64,
@@ -335,8 +457,8 @@ fn pose_message(
     } else {
         TrackingState::Searching as u32
     };
-    if hdr.truth_valid != 0 {
-        let (mean, max) = keypoint_errors(model, &r.pose, &HandPose { dof: hdr.truth_dof });
+    if let Some(dof) = hdr.truth {
+        let (mean, max) = keypoint_errors(model, &r.pose, &HandPose { dof });
         m.truth_valid = 1;
         m.truth_mean_error_mm = mean;
         m.truth_max_error_mm = max;

@@ -24,7 +24,7 @@ use std::time::Instant;
 #[derive(clap::Args)]
 #[command(
     after_help = "JSON (--json): {\"rig\", \"level\", \"step_deg\", \"frames\", \"tracking\": [{\"method\", \
-\"fit_ms\" {median, p90}, \"prep_ms\" {median}, \"error_mm\" {median, p90}, \"ratio_to_lm\"}], \"scratch\": \
+\"fit_ms\" {median, p90}, \"prep_ms\" {median}, \"error_mm\" {median, p90}, \"ratio_to_lm\"}], \"tracking_two_threads\": {\"fit_ms\", \"error_mm\", \"speedup\"} (ours, views in parallel), \"scratch\": \
 {\"poses\", \"two_threads_ms\" {median, p90}, \"one_thread_ms\" {median, p90}, \"speedup\", \"error_mm\" {median, p90}}}"
 )]
 pub struct Args {
@@ -79,6 +79,9 @@ pub fn run(a: Args) -> Result<()> {
     let (mut sil_ms, mut voxel_ms) = (Vec::new(), Vec::new());
     // One thread for the tracking fits, as the rig's fit process has.
     let one = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
+    // And ours on two threads (its views evaluated in parallel), as the rig can run it.
+    let two = rayon::ThreadPoolBuilder::new().num_threads(2).build()?;
+    let (mut two_ms, mut two_err) = (Vec::new(), Vec::new());
     for w in frames.windows(2) {
         let (start, truth) = (&w[0].0, &w[1].0);
         let (_, carve, field) = pipe.observe(&model, truth)?;
@@ -96,6 +99,12 @@ pub fn run(a: Args) -> Result<()> {
             let r = one.install(|| f.fit(&obs, start))?;
             times[k].push(t.elapsed().as_secs_f64() * 1e3);
             errs[k].push(errors(&model, &r.pose, truth).mean_mm);
+            if k == 0 {
+                let t = Instant::now();
+                let r = two.install(|| f.fit(&obs, start))?;
+                two_ms.push(t.elapsed().as_secs_f64() * 1e3);
+                two_err.push(errors(&model, &r.pose, truth).mean_mm);
+            }
         }
     }
     let lm_median = {
@@ -155,6 +164,11 @@ pub fn run(a: Args) -> Result<()> {
     let doc = json!({
         "rig": rig.name, "level": a.level, "step_deg": a.step, "frames": frames.len() - 1,
         "tracking": tracking, "scratch": scratch,
+        "tracking_two_threads": {
+            "fit_ms": stats(two_ms.clone()),
+            "error_mm": stats(two_err.clone()),
+            "speedup": lm_median / median(&{ let mut v = two_ms.clone(); v.sort_by(|a, b| a.total_cmp(b)); v }),
+        },
     });
     if a.json {
         println!("{}", serde_json::to_string_pretty(&doc)?);
@@ -181,6 +195,14 @@ pub fn run(a: Args) -> Result<()> {
         );
     }
     println!("  prep: silhouettes for lm; carve + distance field for the voxel methods");
+    let t2 = &doc["tracking_two_threads"];
+    println!(
+        "lm on two threads (views in parallel): {:.2} ms (p90 {:.2}) → {:.2}x one thread; error median {:.2} mm",
+        t2["fit_ms"]["median"].as_f64().unwrap_or(f64::NAN),
+        t2["fit_ms"]["p90"].as_f64().unwrap_or(f64::NAN),
+        t2["speedup"].as_f64().unwrap_or(f64::NAN),
+        t2["error_mm"]["median"].as_f64().unwrap_or(f64::NAN),
+    );
     if !scratch.is_null() {
         let s = &scratch;
         println!(

@@ -214,6 +214,44 @@ fn losses_are_recovered_while_poses_keep_coming() {
     cleanup(&id);
 }
 
+/// Unthrottled (capture renders when carve asks, just in time for fit) the poses are as
+/// accurate as at 30 Hz and come far faster; with the silhouettes off, fit waits for each
+/// frame's octree and tracks on the voxels (the older, coarser fit) — both paths of the fit
+/// stage.
+#[test]
+fn unthrottled_and_voxel_paths_track() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    for (tag, toml, min_hz, p50_bound) in [
+        (
+            "fast",
+            "[capture]\nrate_hz = 0\n",
+            60.0,
+            MEDIAN_ERROR_BOUND_MM,
+        ),
+        ("vox", "[fit]\nsilhouettes = false\n", 10.0, 8.0),
+    ] {
+        let id = run_id(tag);
+        let cfg = std::env::temp_dir().join(format!("{id}.toml"));
+        std::fs::write(&cfg, toml).unwrap();
+        let child = spawn_rig(&id, &["--duration", "4", cfg.to_str().unwrap()]);
+        let d = json_of(child);
+        let hz = d["throughput_hz"].as_f64().unwrap();
+        let p50 = d["truth_error_mm"]["p50"].as_f64().unwrap();
+        let tracking = d["tracking_fraction"].as_f64().unwrap();
+        eprintln!(
+            "{tag}: {hz:.0} Hz, tracking {:.0} %, error p50 {p50:.2} mm, e2e p50 {:.1} ms",
+            tracking * 100.0,
+            d["latency_ms"]["end_to_end"]["p50"].as_f64().unwrap()
+        );
+        assert!(hz >= min_hz, "{tag}: {hz} Hz");
+        assert!(tracking >= 0.7, "{tag}: tracking {tracking}");
+        assert!(p50 > 0.0 && p50 <= p50_bound, "{tag}: error p50 {p50} mm");
+        assert!(run_files(&id).is_empty(), "{:?}", run_files(&id));
+        let _ = std::fs::remove_file(&cfg);
+        cleanup(&id);
+    }
+}
+
 #[test]
 fn killed_carve_is_restarted_and_poses_resume() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
