@@ -271,21 +271,10 @@ impl View {
         for (k, &(s, bw)) in blocks.iter().enumerate() {
             taken[k] = vec![false; (bw * ((roi.h + s - 1) / s)).max(0) as usize];
         }
+        let mut edge = vec![0u8; rw];
         for y in 0..rh {
-            let row = &inside[y * rw..(y + 1) * rw];
-            let up = (y > 0).then(|| &inside[(y - 1) * rw..y * rw]);
-            let down = (y + 1 < rh).then(|| &inside[(y + 1) * rw..(y + 2) * rw]);
-            for x in 0..rw {
-                if row[x] == 0 {
-                    continue;
-                }
-                let out = (x > 0 && row[x - 1] == 0)
-                    || (x + 1 < rw && row[x + 1] == 0)
-                    || up.is_some_and(|u| u[x] == 0)
-                    || down.is_some_and(|d| d[x] == 0);
-                if !out {
-                    continue;
-                }
+            outline_row(&inside, rw, rh, y, &mut edge);
+            for x in set_bytes(&edge) {
                 let (ix, iy) = (x as i32 + roi.x0, y as i32 + roi.y0);
                 let c = Vector2::new(ix as f64 + 0.5, iy as f64 + 0.5);
                 outline[0].push(c);
@@ -636,9 +625,85 @@ impl Silhouettes {
     }
 }
 
+/// Row `y`'s outline pixels of a 0/1 image `inside` (`rw` × `rh`) as 1 in `edge`: inside, with
+/// a 4-neighbour outside; neighbours beyond the image count as inside. Written as whole-row
+/// byte operations so that it vectorises (a hand's ROI is ~100 k pixels a view, a frame).
+fn outline_row(inside: &[u8], rw: usize, rh: usize, y: usize, edge: &mut [u8]) {
+    let row = &inside[y * rw..(y + 1) * rw];
+    // All four neighbours inside: start from up & down.
+    match (y > 0, y + 1 < rh) {
+        (true, true) => {
+            let (u, d) = (
+                &inside[(y - 1) * rw..y * rw],
+                &inside[(y + 1) * rw..(y + 2) * rw],
+            );
+            for x in 0..rw {
+                edge[x] = u[x] & d[x];
+            }
+        }
+        (true, false) => edge.copy_from_slice(&inside[(y - 1) * rw..y * rw]),
+        (false, true) => edge.copy_from_slice(&inside[(y + 1) * rw..(y + 2) * rw]),
+        (false, false) => edge.fill(1),
+    }
+    if rw > 1 {
+        for x in 1..rw - 1 {
+            edge[x] &= row[x - 1] & row[x + 1];
+        }
+        edge[0] &= row[1];
+        edge[rw - 1] &= row[rw - 2];
+    }
+    for x in 0..rw {
+        edge[x] = row[x] & (edge[x] ^ 1);
+    }
+}
+
+/// Indices of the non-zero bytes, skipping zeros eight at a time.
+fn set_bytes(b: &[u8]) -> impl Iterator<Item = usize> + '_ {
+    b.chunks(8).enumerate().flat_map(|(k, c)| {
+        let any = c.iter().fold(0u8, |a, &v| a | v) != 0;
+        c.iter()
+            .enumerate()
+            .filter(move |(_, &v)| any && v != 0)
+            .map(move |(i, _)| k * 8 + i)
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn outline_rows_match_the_definition() {
+        let mut rng = handclay_geometry::rng::Rng::new(11);
+        for (w, h) in [(1, 1), (1, 7), (9, 1), (2, 2), (17, 13), (40, 31), (64, 9)] {
+            for density in [0.1, 0.5, 0.9, 1.0] {
+                let m: Vec<u8> = (0..w * h).map(|_| rng.chance(density) as u8).collect();
+                let mut edge = vec![0u8; w];
+                for y in 0..h {
+                    outline_row(&m, w, h, y, &mut edge);
+                    let got: Vec<usize> = set_bytes(&edge).collect();
+                    let at = |x: i64, y: i64| {
+                        x < 0
+                            || y < 0
+                            || x >= w as i64
+                            || y >= h as i64
+                            || m[y as usize * w + x as usize] != 0
+                    };
+                    let want: Vec<usize> = (0..w)
+                        .filter(|&x| {
+                            let (xi, yi) = (x as i64, y as i64);
+                            m[y * w + x] != 0
+                                && !(at(xi - 1, yi)
+                                    && at(xi + 1, yi)
+                                    && at(xi, yi - 1)
+                                    && at(xi, yi + 1))
+                        })
+                        .collect();
+                    assert_eq!(got, want, "{w}x{h} density {density} row {y}");
+                }
+            }
+        }
+    }
 
     #[test]
     fn squared_distance_is_exact() {

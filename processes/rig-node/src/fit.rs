@@ -114,6 +114,9 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
     let mut stats = StatsPublisher::new(&node, ctx, Stage::Fit)?;
     let clock = ctx.clock.clone();
     let mut voxels = VoxelModel::default();
+    // What a fit on silhouettes is given as its voxel model: it reads none (`Fitter::empty`),
+    // and building a field's moments and samples each frame would cost 0.2 ms for nothing.
+    let no_voxels = VoxelModel::default();
     // The newest octree received (leaves only: its voxel model is built when needed).
     let mut octree = Octree::default();
     let mut octree_hdr: Option<OctreeHeader> = None;
@@ -222,8 +225,7 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                         // Carve may take the next frame set: it is prepared while this is fitted.
                         let _ = taken.notify_with_custom_event_id(EventId::new(EVENT_OCTREE_TAKEN));
                         let handover = t0.saturating_sub(g.sent_ns.max(last_done_ns));
-                        // The voxel model is not read by a fit on silhouettes (see `Fitter::empty`).
-                        let field = CarvedField::new(&voxels);
+                        let field = CarvedField::new(&no_voxels);
                         let obs = Observation {
                             field: &field,
                             silhouettes: Some(&sil),
