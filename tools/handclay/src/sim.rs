@@ -75,6 +75,12 @@ pub fn run(a: SimArgs) -> Result<()> {
         "dof": dof,
         "keypoints": kp,
         "cameras": sim.cameras.iter().map(|c| c.name.clone()).collect::<Vec<_>>(),
+        // Each camera's 3×4 P (row-major) and image size, so other tools can use the scene.
+        "projections": sim.cameras.iter().map(|c| (c.name.clone(), json!({
+            "p": (0..3).map(|i| (0..4).map(|j| c.p[(i, j)]).collect::<Vec<f64>>()).collect::<Vec<_>>(),
+            "width": c.width,
+            "height": c.height,
+        }))).collect::<serde_json::Map<String, serde_json::Value>>(),
         "silhouettes": files,
         "pixel_convention": "pixel (i,j) covers [i,i+1)x[j,j+1); inside when its centre (i+0.5,j+0.5) is in a projected triangle",
     });
