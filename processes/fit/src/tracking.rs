@@ -111,6 +111,13 @@ impl<'m> Tracker<'m> {
         Ok(r)
     }
 
+    /// A trusted pose of the previous frame or so (a search caught up with the newest frame
+    /// elsewhere): tracking resumes from it with the ordinary budget.
+    pub fn resume(&mut self, pose: HandPose) {
+        self.found(pose);
+        self.catch_up = false;
+    }
+
     /// A trusted pose found by a search (of an earlier frame): tracking resumes from it.
     pub fn found(&mut self, pose: HandPose) {
         if self.state == TrackState::Searching && self.losses > 0 {

@@ -188,8 +188,10 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                     found = f.result.lost.is_none(),
                     "search done"
                 );
-                if f.result.lost.is_none() {
-                    tracker.found(f.result.pose);
+                match (f.result.lost.is_none(), f.caught_up) {
+                    (true, true) => tracker.resume(f.result.pose),
+                    (true, false) => tracker.found(f.result.pose),
+                    _ => {}
                 }
             }
             let mut step = |frame: FrameStamps,
@@ -230,6 +232,7 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                             field: &field,
                             silhouettes: Some(&sil),
                         };
+                        recovery.offer(g.sequence, &sil);
                         let r = tracker.step_local(&obs)?;
                         if r.lost.is_some()
                             && tracker.last.is_none()

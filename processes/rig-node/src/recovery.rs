@@ -4,7 +4,10 @@
 //! silhouettes) to this worker and goes on publishing a pose per frame, marked searching. The
 //! worker runs the search from nothing (`Fitter::fit_from_scratch`, 70–90 ms on two cores) on
 //! its own threads — niced, and allowed on every core, so they take what the pipeline leaves
-//! idle — and hands the found pose back; the tracker resumes from it on the next frame.
+//! idle. Meanwhile the stage offers it each new frame's silhouettes; once the hand is found,
+//! the worker catches up with the newest of them (a larger LM budget: the hand has moved on
+//! during the search), so that catch-up is off the pose path too, and hands back the pose of a
+//! frame at most a few frames old; the tracker resumes from it on the next frame.
 
 use anyhow::Result;
 use handclay_carve::VoxelModel;
@@ -14,6 +17,7 @@ use handclay_fit::voxels::CarvedField;
 use handclay_fit::{FitOptions, FitResult, Observation};
 use handclay_geometry::hand::HandModel;
 use std::sync::mpsc::{self, Receiver, SyncSender, TryRecvError};
+use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::Instant;
 
@@ -27,14 +31,27 @@ pub struct Job {
 }
 
 pub struct Found {
-    /// The frame the search ran on.
+    /// The frame the result is of: the search's, or a newer one it caught up with.
     pub sequence: u64,
     pub result: FitResult,
     pub ms: f64,
+    /// The result was caught up with a newer frame than the search's.
+    pub caught_up: bool,
 }
+
+/// LM budget (coarse, exact) of the worker's catch-up from the search's frame to the newest
+/// offered, and of each further step to a frame that came during it.
+pub const CATCH_UP: (usize, usize) = (12, 12);
+pub const FOLLOW_UP: (usize, usize) = (0, 6);
+/// Catch-up passes at most (a frame keeps coming while the worker fits).
+const MAX_PASSES: usize = 3;
+
+/// The newest frame offered to the worker while it is busy.
+type Latest = Arc<Mutex<Option<(u64, Silhouettes)>>>;
 
 pub struct Recovery {
     jobs: Option<SyncSender<Box<Job>>>,
+    latest: Latest,
     done: Receiver<Result<Found, String>>,
     handle: Option<JoinHandle<()>>,
     /// A job is running.
@@ -65,6 +82,8 @@ impl Recovery {
     pub fn start(options: FitOptions) -> Result<Self> {
         let (jobs, rx) = mpsc::sync_channel::<Box<Job>>(1);
         let (tx, done) = mpsc::channel();
+        let latest: Latest = Arc::new(Mutex::new(None));
+        let offered = latest.clone();
         let handle = std::thread::Builder::new()
             .name("fit-recovery".into())
             .spawn(move || {
@@ -101,8 +120,17 @@ impl Recovery {
                         .map(|result| Found {
                             sequence: job.sequence,
                             result,
-                            ms: t.elapsed().as_secs_f64() * 1e3,
-                        });
+                            ms: 0.0,
+                            caught_up: false,
+                        })
+                        .and_then(|f| catch_up(&fitter, &field, &offered, f));
+                    let r = r.map(|f| Found {
+                        ms: t.elapsed().as_secs_f64() * 1e3,
+                        ..f
+                    });
+                    if let Ok(mut l) = offered.lock() {
+                        *l = None;
+                    }
                     if tx.send(r).is_err() {
                         break;
                     }
@@ -110,6 +138,7 @@ impl Recovery {
             })?;
         Ok(Recovery {
             jobs: Some(jobs),
+            latest,
             done,
             handle: Some(handle),
             busy: false,
@@ -133,6 +162,16 @@ impl Recovery {
         }
     }
 
+    /// While a search runs, the stage offers each new frame's silhouettes (the worker catches
+    /// up with the newest once it has found the hand). Cheap when idle: nothing is kept.
+    pub fn offer(&self, sequence: u64, silhouettes: &Silhouettes) {
+        if self.busy {
+            if let Ok(mut l) = self.latest.lock() {
+                *l = Some((sequence, silhouettes.clone()));
+            }
+        }
+    }
+
     /// A finished search, if one is ready (never waits).
     pub fn poll(&mut self) -> Result<Option<Found>> {
         match self.done.try_recv() {
@@ -145,6 +184,44 @@ impl Recovery {
             Err(TryRecvError::Disconnected) => Err(anyhow::anyhow!("the recovery worker ended")),
         }
     }
+}
+
+/// From a trusted search result, local fits to the newest frames offered meanwhile: the
+/// pose handed back is as recent as the worker can make it. An untrusted step keeps the last
+/// trusted result.
+fn catch_up(
+    fitter: &Fitter<'_>,
+    field: &CarvedField<'_>,
+    latest: &Latest,
+    mut found: Found,
+) -> Result<Found, String> {
+    for pass in 0..MAX_PASSES {
+        if found.result.lost.is_some() {
+            break;
+        }
+        let next = latest.lock().ok().and_then(|mut l| l.take());
+        let Some((sequence, sil)) = next.filter(|(s, _)| *s > found.sequence) else {
+            break;
+        };
+        let (c, e) = if pass == 0 { CATCH_UP } else { FOLLOW_UP };
+        let obs = Observation {
+            field,
+            silhouettes: Some(&sil),
+        };
+        let r = fitter
+            .fit_local(&obs, &found.result.pose, c, e)
+            .map_err(|e| e.to_string())?;
+        if r.lost.is_some() {
+            break;
+        }
+        found = Found {
+            sequence,
+            result: r,
+            ms: 0.0,
+            caught_up: true,
+        };
+    }
+    Ok(found)
 }
 
 impl Drop for Recovery {
