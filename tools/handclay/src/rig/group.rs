@@ -4,6 +4,7 @@
 
 use super::metrics::{self, PoseRecord, StageCounters, StageLatency, StageTotals};
 use super::processes::{self, Supervised};
+use super::summary::{Histogram, RunSummary};
 use anyhow::{bail, Context, Result};
 use handclay_ipc_types::{control, service};
 use handclay_rig_node::config::RigConfig;
@@ -181,19 +182,24 @@ pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Res
 
     let t0 = Instant::now();
     let mut first_pose: Option<Instant> = None;
-    let mut poses: Vec<PoseRecord> = Vec::new();
-    let mut measured_from = 0usize;
+    // Bounded memory however long the run: the measured poses go into a summary, the current
+    // window's and status period's into buffers cleared as they end.
+    let mut summary = RunSummary::default();
+    let mut pose_count = 0u64;
+    let mut last_received_ns: Option<u64> = None;
+    let mut max_pose_gap_ms = 0.0f64;
+    let mut window_poses: Vec<PoseRecord> = Vec::new();
+    let mut status_poses: Vec<PoseRecord> = Vec::new();
     let mut counters = StageCounters::default();
     let mut clay_steps: Vec<f64> = Vec::new();
+    let mut clay_summary = Histogram::default();
     let mut pose_gaps = 0u64;
     let mut last_seq: Option<u64> = None;
     let mut last_status = Instant::now();
-    let mut status_from = 0usize;
     let mut failure: Option<String> = None;
     let stopped_by;
     let status_period = Duration::from_millis(cfg.supervisor.status_ms.max(100));
     let mut windows: Vec<WindowReport> = Vec::new();
-    let mut window_from = 0usize;
     loop {
         let _ = waitset.wait_and_process_once(|_| {
             let _ = pose_ready.try_wait(|_| {});
@@ -211,16 +217,28 @@ pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Res
             if first_pose.is_none() {
                 first_pose = Some(Instant::now());
             }
-            if first_pose.is_some_and(|f| f.elapsed() < opts.warmup) {
-                measured_from = poses.len() + 1;
+            if let Some(l) = last_received_ns {
+                max_pose_gap_ms = max_pose_gap_ms.max(r.received_ns.saturating_sub(l) as f64 / 1e6);
             }
-            poses.push(r);
+            last_received_ns = Some(r.received_ns);
+            pose_count += 1;
+            if first_pose.is_some_and(|f| f.elapsed() >= opts.warmup) {
+                summary.add(&r);
+            }
+            window_poses.push(r);
+            if opts.live {
+                status_poses.push(r);
+            }
         }
         while let Ok(Some(s)) = stats_sub.receive() {
             counters.update(*s);
         }
         while let Ok(Some(s)) = surface_sub.receive() {
-            clay_steps.push(s.user_header().step_ns as f64 / 1e6);
+            let ms = s.user_header().step_ns as f64 / 1e6;
+            clay_summary.add(ms);
+            // The status line shows the latest step.
+            clay_steps.clear();
+            clay_steps.push(ms);
         }
         // Crashes: clean the dead node's resources, then restart after the backoff.
         for p in procs.iter_mut() {
@@ -246,28 +264,27 @@ pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Res
             let end = f + opts.window * (windows.len() as u32 + 1);
             if Instant::now() >= end {
                 windows.push(window_report(
-                    &poses[window_from..],
+                    &window_poses,
                     f,
                     windows.len(),
                     opts.window,
                     &procs,
                     false,
                 ));
-                window_from = poses.len();
+                window_poses.clear();
             }
         }
         if opts.live && last_status.elapsed() >= status_period {
-            let window = &poses[status_from.min(poses.len())..];
             print_status(
                 t0,
-                window,
+                &status_poses,
                 &counters,
                 &clay_steps,
                 pose_gaps,
                 last_status.elapsed(),
                 &procs,
             );
-            status_from = poses.len();
+            status_poses.clear();
             last_status = Instant::now();
         }
         if failure.is_some() {
@@ -282,16 +299,16 @@ pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Res
             stopped_by = "duration".to_string();
             break;
         }
-        if opts.frames.is_some_and(|n| poses.len() as u64 >= n) {
+        if opts.frames.is_some_and(|n| pose_count >= n) {
             stopped_by = "frames".to_string();
             break;
         }
     }
     let elapsed = t0.elapsed();
     if let Some(f) = first_pose {
-        if window_from < poses.len() {
+        if !window_poses.is_empty() {
             windows.push(window_report(
-                &poses[window_from..],
+                &window_poses,
                 f,
                 windows.len(),
                 opts.window,
@@ -350,41 +367,26 @@ pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Res
     drop(node);
     let stale_files = remove_run_files(&opts.run_id);
 
-    let measured = &poses[measured_from.min(poses.len())..];
-    let span_s = match (measured.first(), measured.last()) {
-        (Some(a), Some(b)) if measured.len() > 1 => (b.received_ns - a.received_ns) as f64 / 1e9,
-        _ => 0.0,
-    };
     let stage_totals = counters.all();
     // Frames captured that never became a pose (each stage's own skips are in `stages`).
     let drops = pose_gaps;
     let report = GroupReport {
         run_id: opts.run_id.clone(),
         elapsed_s: elapsed.as_secs_f64(),
-        poses: poses.len() as u64,
-        poses_measured: measured.len() as u64,
-        throughput_hz: if span_s > 0.0 {
-            (measured.len() - 1) as f64 / span_s
-        } else {
-            0.0
-        },
-        latency_ms: metrics::stage_latency(measured),
-        ipc_fraction: metrics::ipc_fraction(measured),
-        tracking_fraction: measured.iter().filter(|p| p.tracking).count() as f64
-            / measured.len().max(1) as f64,
-        truth_error_mm: metrics::quantiles(
-            measured
-                .iter()
-                .filter(|p| p.tracking)
-                .filter_map(|p| p.truth_mean_mm),
-        ),
-        max_pose_gap_ms: metrics::max_gap_ms(&poses),
-        losses: metrics::losses(measured),
+        poses: pose_count,
+        poses_measured: summary.poses,
+        throughput_hz: summary.throughput_hz(),
+        latency_ms: summary.stage_latency(),
+        ipc_fraction: summary.ipc_fraction(),
+        tracking_fraction: summary.tracking_fraction(),
+        truth_error_mm: summary.truth_error(),
+        max_pose_gap_ms,
+        losses: summary.losses(),
         windows,
         drift,
         drops,
         stages: stage_totals,
-        clay_step_ms: metrics::quantiles(clay_steps.iter().copied()),
+        clay_step_ms: clay_summary.quantiles(),
         processes: proc_reports,
         rss_mb: rss,
         pss_mb: pss,

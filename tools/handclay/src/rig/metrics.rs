@@ -139,38 +139,6 @@ pub struct StageLatency {
     pub octree_handover: Quantiles,
 }
 
-pub fn stage_latency(poses: &[PoseRecord]) -> StageLatency {
-    let q = |f: fn(&PoseRecord) -> f64| quantiles(poses.iter().map(f));
-    StageLatency {
-        end_to_end: q(|p| p.e2e_ms),
-        fill: q(|p| p.fill_ms),
-        frames_ipc: q(|p| p.frames_ipc_ms),
-        carve: q(|p| p.carve_ms),
-        octree_ipc: q(|p| p.octree_ipc_ms),
-        fit: q(|p| p.fit_ms),
-        pose_ipc: q(|p| p.pose_ipc_ms),
-        frames_handover: q(|p| p.frames_handover_ms),
-        octree_handover: q(|p| p.octree_handover_ms),
-    }
-}
-
-/// Share of the end-to-end time that passing data between processes costs (over all poses):
-/// filling the frame-set sample plus the two hand-overs (wake-up and receive of the frame set
-/// and of the octree). Time a sample waits because the next stage is still busy is queueing,
-/// which one process would have too, and is not counted.
-pub fn ipc_fraction(poses: &[PoseRecord]) -> f64 {
-    let ipc: f64 = poses
-        .iter()
-        .map(|p| p.fill_ms + p.frames_handover_ms + p.octree_handover_ms)
-        .sum();
-    let e2e: f64 = poses.iter().map(|p| p.e2e_ms).sum();
-    if e2e > 0.0 {
-        ipc / e2e
-    } else {
-        0.0
-    }
-}
-
 /// Untrusted poses, and how quickly tracking came back.
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct Losses {
@@ -189,48 +157,64 @@ pub struct Losses {
     pub recovery_ms: Quantiles,
 }
 
+#[cfg(test)]
 pub fn losses(poses: &[PoseRecord]) -> Losses {
-    let mut l = Losses::default();
-    let mut spans = Vec::new();
-    // (first pose's capture stamp, poses) of the episode under way.
-    let mut open: Option<(u64, u64)> = None;
+    let mut t = LossTracker::default();
     for p in poses {
+        t.add(p);
+    }
+    t.report()
+}
+
+/// [`Losses`] followed one pose at a time (memory: one span per episode).
+#[derive(Clone, Debug, Default)]
+pub struct LossTracker {
+    l: Losses,
+    spans: Vec<f64>,
+    /// (first pose's capture stamp, poses) of the episode under way.
+    open: Option<(u64, u64)>,
+    last_capture_ns: u64,
+}
+
+impl LossTracker {
+    pub fn add(&mut self, p: &PoseRecord) {
+        let l = &mut self.l;
+        self.last_capture_ns = p.capture_ns;
         if !p.tracking {
             *l.by_reason
                 .entry(lost_reason::name(p.lost_reason))
                 .or_default() += 1;
         }
         if p.tracking {
-            if let Some((t0, n)) = open.take() {
+            if let Some((t0, n)) = self.open.take() {
                 l.recovered += 1;
                 l.longest_poses = l.longest_poses.max(n);
-                spans.push(p.capture_ns.saturating_sub(t0) as f64 / 1e6);
+                self.spans
+                    .push(p.capture_ns.saturating_sub(t0) as f64 / 1e6);
             }
         } else if p.truth_valid {
-            match &mut open {
+            match &mut self.open {
                 Some((_, n)) => *n += 1,
                 None => {
                     l.episodes += 1;
-                    open = Some((p.capture_ns, 1));
+                    self.open = Some((p.capture_ns, 1));
                 }
             }
         }
     }
-    if let (Some((t0, n)), Some(last)) = (open, poses.last()) {
-        l.longest_poses = l.longest_poses.max(n);
-        spans.push(last.capture_ns.saturating_sub(t0) as f64 / 1e6);
-    }
-    l.longest_ms = spans.iter().copied().fold(0.0, f64::max);
-    l.recovery_ms = quantiles(spans);
-    l
-}
 
-/// Longest time between consecutive poses (ms), e.g. across a restart.
-pub fn max_gap_ms(poses: &[PoseRecord]) -> f64 {
-    poses
-        .windows(2)
-        .map(|w| w[1].received_ns.saturating_sub(w[0].received_ns) as f64 / 1e6)
-        .fold(0.0, f64::max)
+    /// The losses so far; an episode under way counts up to the last pose.
+    pub fn report(&self) -> Losses {
+        let mut l = self.l.clone();
+        let mut spans = self.spans.clone();
+        if let Some((t0, n)) = self.open {
+            l.longest_poses = l.longest_poses.max(n);
+            spans.push(self.last_capture_ns.saturating_sub(t0) as f64 / 1e6);
+        }
+        l.longest_ms = spans.iter().copied().fold(0.0, f64::max);
+        l.recovery_ms = quantiles(spans);
+        l
+    }
 }
 
 #[cfg(test)]

@@ -5,6 +5,7 @@
 pub mod group;
 pub mod metrics;
 pub mod processes;
+pub mod summary;
 
 use anyhow::{Context, Result};
 use clap::Args;
