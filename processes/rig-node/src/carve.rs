@@ -27,7 +27,9 @@ const _: () = assert!(std::mem::align_of::<Leaf>() == std::mem::align_of::<LeafR
 const CREDIT_TIMEOUT_NS: u64 = 200_000_000;
 
 /// Leaves a first octree sample holds; the publisher grows (power of two) when one has more.
-const INITIAL_LEAVES: usize = 1 << 16;
+/// Generous (1 MB): growing maps a new shared-memory segment in carve and in every subscriber,
+/// which made single frames 30–70 ms late in a soak.
+const INITIAL_LEAVES: usize = 1 << 17;
 
 pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
     let cams = cfg.cameras()?;
@@ -65,10 +67,15 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
             cams.len()
         );
     }
-    // A hand's boxes are a fraction of the images; the sample grows when a frame needs more.
+    // Sized for the worst case, the whole images (boxes are a fraction of them): the sample
+    // never grows, so no frame pays for mapping a new segment.
     let silhouettes = ports::silhouettes(&node, &ctx.run_id)?
         .publisher_builder()
-        .initial_max_slice_len(1 << 18)
+        .initial_max_slice_len(
+            cams.iter()
+                .map(|c| (c.width * c.height) as usize)
+                .sum::<usize>(),
+        )
         .allocation_strategy(AllocationStrategy::PowerOfTwo)
         .max_loaned_samples(1)
         .create()
