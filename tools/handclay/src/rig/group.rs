@@ -55,8 +55,11 @@ pub struct WindowReport {
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct Drift {
     pub windows: usize,
+    /// Largest departure either way.
     pub rate_pct: f64,
     pub p99_pct: f64,
+    /// Largest rise of the p99 (a worse window; falls are not counted here).
+    pub p99_rise_pct: f64,
     pub rss_mb_first: f64,
     pub rss_mb_last: f64,
     pub rss_mb_max: f64,
@@ -468,6 +471,11 @@ fn drift(windows: &[WindowReport]) -> Drift {
         p99_pct: full
             .iter()
             .map(|w| pct(w.end_to_end_ms.p99, first.end_to_end_ms.p99))
+            .fold(0.0, f64::max),
+        p99_rise_pct: full
+            .iter()
+            .filter(|w| first.end_to_end_ms.p99 > 0.0)
+            .map(|w| (w.end_to_end_ms.p99 / first.end_to_end_ms.p99 - 1.0) * 100.0)
             .fold(0.0, f64::max),
         rss_mb_first: first.rss_mb,
         rss_mb_last: full.last().map_or(0.0, |w| w.rss_mb),

@@ -193,8 +193,8 @@ fn print_summary(r: &GroupReport, cfg: &RigConfig) {
         }
         let d = &r.drift;
         println!(
-            "drift over {} full windows from the first: rate {:.1} %, p99 {:.1} %, RSS {:.1} → {:.1} MB (max {:.1})",
-            d.windows, d.rate_pct, d.p99_pct, d.rss_mb_first, d.rss_mb_last, d.rss_mb_max
+            "drift over {} full windows from the first: rate {:.1} %, p99 {:.1} % (rise at most {:.1} %), RSS {:.1} → {:.1} MB (max {:.1})",
+            d.windows, d.rate_pct, d.p99_pct, d.p99_rise_pct, d.rss_mb_first, d.rss_mb_last, d.rss_mb_max
         );
     }
     if let (true, Some(p)) = (cfg.clay.enabled, &cfg.clay.export) {
