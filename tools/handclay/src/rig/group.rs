@@ -472,11 +472,13 @@ fn drift(windows: &[WindowReport]) -> Drift {
             .iter()
             .map(|w| pct(w.end_to_end_ms.p99, first.end_to_end_ms.p99))
             .fold(0.0, f64::max),
-        p99_rise_pct: full
-            .iter()
-            .filter(|w| first.end_to_end_ms.p99 > 0.0)
-            .map(|w| (w.end_to_end_ms.p99 / first.end_to_end_ms.p99 - 1.0) * 100.0)
-            .fold(0.0, f64::max),
+        p99_rise_pct: if first.end_to_end_ms.p99 > 0.0 {
+            full.iter()
+                .map(|w| (w.end_to_end_ms.p99 / first.end_to_end_ms.p99 - 1.0) * 100.0)
+                .fold(0.0, f64::max)
+        } else {
+            0.0
+        },
         rss_mb_first: first.rss_mb,
         rss_mb_last: full.last().map_or(0.0, |w| w.rss_mb),
         rss_mb_max: full.iter().map(|w| w.rss_mb).fold(0.0, f64::max),
