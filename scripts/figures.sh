@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Reruns every figure quoted in README.md and the issue notes, writing tables, JSON, CSV and
-# pictures to out/figures/. Takes about ten minutes on 2 cores. The random benchmark's seeds
+# pictures to out/figures/. Takes about half an hour on 2 cores (the soak is ten minutes). The random benchmark's seeds
 # 1001, 2002, 3003 were not used while developing the fit (development used 1-21 and 101).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -49,7 +49,12 @@ run eval-sweep eval sweep --out "$out/sweep"
 # Speed: each against its baseline in the same run.
 run bench-geometry bench geometry
 run bench-carve bench carve --repeat 31
+for r in thesis4 poly12 poly20; do run bench-fit-$r bench fit --rig $r --scratch 0; done
 run bench-fit bench fit
 run bench-clay bench clay
-run bench-rig bench rig
+for k in 1 2 3; do run bench-rig-$k bench rig; done
+# The 1 mm-cell scene against numpy's dense carve (a venv from the registry).
+bash scripts/peers/carve.sh | tee "$out/peers-carve.txt"
+# The soak: ten minutes of the embedded default with its losses, per-minute windows.
+json soak rig --duration 600 --window 60
 echo "figures in $out"
