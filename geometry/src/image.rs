@@ -21,6 +21,57 @@ pub struct Mask {
     pub data: Vec<u8>,
 }
 
+/// Bounding box of the non-zero bytes of a row-major image `width` pixels wide (e.g. borrowed
+/// from a frame set): (x0, y0, x1, y1) inclusive, None when all are zero. Rows are tested with
+/// a branch-free OR (it vectorises; most rows are background), their ends eight bytes at a
+/// time.
+pub fn bounds_of(width: u32, data: &[u8]) -> Option<(u32, u32, u32, u32)> {
+    let w = width as usize;
+    let (mut x0, mut y0, mut x1, mut y1) = (u32::MAX, u32::MAX, 0, 0);
+    for (j, row) in data.chunks_exact(w.max(1)).enumerate() {
+        if row.iter().fold(0u8, |a, &b| a | b) == 0 {
+            continue;
+        }
+        x0 = x0.min(first_set(row) as u32);
+        x1 = x1.max(last_set(row) as u32);
+        y0 = y0.min(j as u32);
+        y1 = j as u32;
+    }
+    (x0 != u32::MAX).then_some((x0, y0, x1, y1))
+}
+
+/// Index of the first non-zero byte of a row known to have one, eight bytes at a time.
+fn first_set(row: &[u8]) -> usize {
+    let mut chunks = row.chunks_exact(8);
+    let mut at = 0;
+    for c in chunks.by_ref() {
+        let w = u64::from_le_bytes(c.try_into().expect("8 bytes"));
+        if w != 0 {
+            return at + (w.trailing_zeros() / 8) as usize;
+        }
+        at += 8;
+    }
+    at + chunks.remainder().iter().position(|&b| b != 0).unwrap_or(0)
+}
+
+/// Index of the last non-zero byte of a row known to have one, eight bytes at a time.
+fn last_set(row: &[u8]) -> usize {
+    let mut chunks = row.rchunks_exact(8);
+    let mut end = row.len();
+    for c in chunks.by_ref() {
+        let w = u64::from_le_bytes(c.try_into().expect("8 bytes"));
+        if w != 0 {
+            return end - 1 - (w.leading_zeros() / 8) as usize;
+        }
+        end -= 8;
+    }
+    chunks
+        .remainder()
+        .iter()
+        .rposition(|&b| b != 0)
+        .unwrap_or(0)
+}
+
 impl Mask {
     pub fn new(width: u32, height: u32) -> Self {
         Mask {
@@ -105,30 +156,7 @@ impl Mask {
 impl Mask {
     /// Bounding box of the inside pixels: (x0, y0, x1, y1) inclusive, None when empty.
     pub fn bounds(&self) -> Option<(u32, u32, u32, u32)> {
-        let w = self.width as usize;
-        let (mut x0, mut y0, mut x1, mut y1) = (u32::MAX, u32::MAX, 0, 0);
-        for (j, row) in self.data.chunks_exact(w.max(1)).enumerate() {
-            // Most rows are background: test them eight bytes at a time.
-            let words = row.chunks_exact(8);
-            let tail = words.remainder();
-            let empty = words
-                .map(|c| u64::from_ne_bytes(c.try_into().expect("8 bytes")))
-                .fold(0u64, |a, v| a | v)
-                == 0
-                && tail.iter().all(|&b| b == 0);
-            if empty {
-                continue;
-            }
-            let Some(a) = row.iter().position(|&b| b != 0) else {
-                continue;
-            };
-            let b = row.iter().rposition(|&b| b != 0).unwrap_or(a);
-            x0 = x0.min(a as u32);
-            x1 = x1.max(b as u32);
-            y0 = y0.min(j as u32);
-            y1 = j as u32;
-        }
-        (x0 != u32::MAX).then_some((x0, y0, x1, y1))
+        bounds_of(self.width, &self.data)
     }
 
     /// Segmentation-like noise on the boundary: `passes` times, boundary pixels are eroded or

@@ -48,10 +48,6 @@ impl Variant {
             Variant::Sums | Variant::SumsTables => Prep::Sums,
         }
     }
-    /// Tested in O(1) (maps or summed areas) rather than by scanning pixels.
-    pub fn uses_maps(self) -> bool {
-        self.prep() != Prep::Pixels
-    }
     pub fn uses_tables(self) -> bool {
         matches!(
             self,

@@ -18,7 +18,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::projection::Rect;
-use handclay_geometry::image::Mask;
+use handclay_geometry::image::{bounds_of, Mask};
 
 /// Class of an octant in one view.
 pub(crate) const OUT: u8 = 0;
@@ -70,17 +70,10 @@ pub struct HalfMap {
 }
 
 impl HalfMap {
-    /// Prepares `mask`: its bounding box always, the signed map if `with_map`, the box's pixels
-    /// if `with_pixels`.
-    pub fn build(mask: &Mask, with_map: bool, with_pixels: bool) -> HalfMap {
+    /// Prepares `mask`: its bounding box, and what `prep` names.
+    pub fn build(mask: &Mask, prep: Prep) -> HalfMap {
         let mut h = HalfMap::default();
-        let prep = if with_map { Prep::Map } else { Prep::Pixels };
         h.rebuild(mask.width, mask.height, &mask.data, prep);
-        if with_map && with_pixels {
-            let mut p = HalfMap::default();
-            p.rebuild(mask.width, mask.height, &mask.data, Prep::Pixels);
-            h.pix = p.pix;
-        }
         h
     }
 
@@ -91,27 +84,14 @@ impl HalfMap {
         debug_assert_eq!(data.len(), w * hgt);
         self.width = w as i32;
         self.height = hgt as i32;
-        let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0usize, 0usize);
-        for (j, row) in data.chunks_exact(w.max(1)).take(hgt).enumerate() {
-            // Whole-row skip first (a branch-free OR that vectorises): most rows are
-            // background.
-            if row.iter().fold(0u8, |a, &b| a | b) == 0 {
-                continue;
-            }
-            let a = first_set(row);
-            let b = last_set(row);
-            x0 = x0.min(a);
-            x1 = x1.max(b);
-            y0 = y0.min(j);
-            y1 = j;
-        }
         self.map.clear();
         self.pix.clear();
         self.sums.clear();
-        if x0 == usize::MAX {
+        let Some((x0, y0, x1, y1)) = bounds_of(width, &data[..w * hgt]) else {
             (self.x0, self.y0, self.x1, self.y1, self.rw) = (0, 0, -1, -1, 0);
             return;
-        }
+        };
+        let (x0, y0, x1, y1) = (x0 as usize, y0 as usize, x1 as usize, y1 as usize);
         (self.x0, self.y0, self.x1, self.y1) = (x0 as i32, y0 as i32, x1 as i32, y1 as i32);
         let rw = x1 - x0 + 1;
         let rh = y1 - y0 + 1;
@@ -364,38 +344,6 @@ fn build_sums(data: &[u8], w: usize, x0: usize, y0: usize, rw: usize, rh: usize,
     }
 }
 
-/// Index of the first non-zero byte of a row known to have one, eight bytes at a time.
-fn first_set(row: &[u8]) -> usize {
-    let mut chunks = row.chunks_exact(8);
-    let mut at = 0;
-    for c in chunks.by_ref() {
-        let w = u64::from_le_bytes(c.try_into().expect("8 bytes"));
-        if w != 0 {
-            return at + (w.trailing_zeros() / 8) as usize;
-        }
-        at += 8;
-    }
-    at + chunks.remainder().iter().position(|&b| b != 0).unwrap_or(0)
-}
-
-/// Index of the last non-zero byte of a row known to have one, eight bytes at a time.
-fn last_set(row: &[u8]) -> usize {
-    let mut chunks = row.rchunks_exact(8);
-    let mut end = row.len();
-    for c in chunks.by_ref() {
-        let w = u64::from_le_bytes(c.try_into().expect("8 bytes"));
-        if w != 0 {
-            return end - 1 - (w.leading_zeros() / 8) as usize;
-        }
-        end -= 8;
-    }
-    chunks
-        .remainder()
-        .iter()
-        .rposition(|&b| b != 0)
-        .unwrap_or(0)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -426,10 +374,9 @@ mod tests {
                     }
                 }
             }
-            let scan = HalfMap::build(&m, false, true);
-            let map = HalfMap::build(&m, true, false);
-            let mut sums = HalfMap::default();
-            sums.rebuild(w, h, &m.data, Prep::Sums);
+            let scan = HalfMap::build(&m, Prep::Pixels);
+            let map = HalfMap::build(&m, Prep::Map);
+            let sums = HalfMap::build(&m, Prep::Sums);
             assert_eq!(
                 (scan.x0, scan.y0, scan.x1, scan.y1),
                 (sums.x0, sums.y0, sums.x1, sums.y1)

@@ -169,10 +169,10 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
             {
                 if on_silhouettes {
                     stats.stats.received += 1;
-                    if newest_set.is_some() {
+                    // Only the newest is copied out; an older one is dropped unread.
+                    if newest_set.replace(g).is_some() {
                         stats.stats.dropped += 1;
                     }
-                    newest_set = Some((*g.user_header(), g.payload().to_vec()));
                 } else {
                     if sets.len() >= 4 {
                         sets.remove(0);
@@ -220,7 +220,9 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                 stats.stats.busy_ns += done - t0;
                 Ok(done)
             };
-            if let Some((g, px)) = newest_set {
+            if let Some(sample) = newest_set {
+                let (g, px) = (*sample.user_header(), sample.payload().to_vec());
+                drop(sample);
                 let t0 = clock.now_ns();
                 match silhouettes_from_set(&cams, &g, &px) {
                     Some(sil) => {
