@@ -17,6 +17,8 @@
 //! Fixed messages: [`HandPoseMsg`] (31 DOF, 25 keypoints, wrist pose, convergence, tracking
 //! state, stage stamps), [`NodeStats`] (per-process counters) and the control event ids.
 
+pub mod ports;
+
 use iceoryx2::prelude::ZeroCopySend;
 
 /// DOF of the hand model (25 finger/thumb joint angles + 6 wrist DOF), degrees and mm.
@@ -220,10 +222,25 @@ pub mod lost_reason {
 /// Chains in `observed` bit order: bit c is chain c.
 pub const CHAINS: [&str; 5] = ["thumb", "index", "middle", "ring", "little"];
 
-/// The fitted hand of one frame, with the stamps of every stage for latency per stage.
+/// Bits of [`HandPoseMsg::start_flags`].
+pub mod start_flags {
+    /// `start_last` holds the tracker's last trusted pose.
+    pub const LAST: u32 = 1;
+    /// `start_previous` holds the one before it (the prediction extrapolates the change).
+    pub const PREVIOUS: u32 = 2;
+    /// The fit caught up with a pose found by a search on an older frame (larger budget).
+    pub const CATCH_UP: u32 = 4;
+    /// The pose was fitted on the frame's octree (voxel path), not its silhouettes alone.
+    pub const ON_VOXELS: u32 = 8;
+}
+
+/// The fitted hand of one frame, with the stamps of every stage for latency per stage, and
+/// the tracker's state the fit started from: with the frame set, all a replay needs to refit
+/// this frame to the same pose (searches run beside the tracker, so the live state cannot be
+/// re-derived from the poses alone).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("handclay.HandPoseMsg.v2")]
+#[type_name("handclay.HandPoseMsg.v3")]
 pub struct HandPoseMsg {
     pub sequence: u64,
     /// Stage stamps, CLOCK_MONOTONIC ns: capture took the images / sent them; carve took them /
@@ -265,8 +282,13 @@ pub struct HandPoseMsg {
     /// drawn hand's pixels outside the silhouette (the confidence; 0 without silhouettes).
     pub unexplained: f64,
     pub spurious: f64,
+    /// The tracker before this fit: [`start_flags`] bits, its last pose and the one before.
+    pub start_flags: u32,
+    pub _reserved2: u32,
+    pub start_last: [f64; N_DOF],
+    pub start_previous: [f64; N_DOF],
 }
-const _: () = assert!(core::mem::size_of::<HandPoseMsg>() == 1328);
+const _: () = assert!(core::mem::size_of::<HandPoseMsg>() == 1336 + 16 * N_DOF);
 
 impl HandPoseMsg {
     pub fn zeroed() -> Self {
@@ -296,6 +318,10 @@ impl HandPoseMsg {
             _reserved: 0,
             unexplained: 0.0,
             spurious: 0.0,
+            start_flags: 0,
+            _reserved2: 0,
+            start_last: [0.0; N_DOF],
+            start_previous: [0.0; N_DOF],
         }
     }
 

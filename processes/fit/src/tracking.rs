@@ -41,7 +41,36 @@ pub struct Tracker<'m> {
 /// has moved on by several frames meanwhile.
 pub const CATCH_UP_ITERATIONS: (usize, usize) = (12, 12);
 
+/// What the next fit starts from (a replay restores it to refit a frame exactly as live).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StartState {
+    pub last: Option<HandPose>,
+    pub previous: Option<HandPose>,
+    pub catch_up: bool,
+}
+
 impl<'m> Tracker<'m> {
+    /// The state the next `step_local` starts from.
+    pub fn start_state(&self) -> StartState {
+        StartState {
+            last: self.last,
+            previous: self.previous,
+            catch_up: self.catch_up,
+        }
+    }
+
+    /// Puts the tracker back in a recorded state (the loss counters are left alone).
+    pub fn restore(&mut self, s: StartState) {
+        self.last = s.last;
+        self.previous = s.previous;
+        self.catch_up = s.catch_up;
+        self.state = if s.last.is_some() {
+            TrackState::Tracking
+        } else {
+            TrackState::Searching
+        };
+    }
+
     pub fn new(fitter: Fitter<'m>) -> Self {
         Tracker {
             fitter,

@@ -13,6 +13,7 @@ use handclay_geometry::hand::{HandModel, HandPose};
 use handclay_ipc_types::{
     service, ClaySurfaceHeader, ClayTopologyHeader, HandPoseMsg, Quad, Stage, Vertex,
 };
+use iceoryx2::port::update_connections::UpdateConnections;
 use std::time::Duration;
 
 const TOPOLOGY_VERSION: u32 = 1;
@@ -132,6 +133,9 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                 }
             }
             if now.saturating_sub(last_stats_ns) > 200_000_000 {
+                // The topology went out once, with history: a subscriber that came later (a
+                // recorder, a viewer) is handed it when the publisher next looks.
+                let _ = topology.update_connections();
                 stats.publish(now);
                 last_stats_ns = now;
             }

@@ -16,14 +16,14 @@ use anyhow::Result;
 use handclay_carve::{Leaf, Octree, VoxelModel, DEFAULT_MAX_GRID_CELLS};
 use handclay_fit::fitter::Fitter;
 use handclay_fit::silhouette::{Crop, Silhouettes};
-use handclay_fit::tracking::Tracker;
+use handclay_fit::tracking::{StartState, Tracker};
 use handclay_fit::voxels::CarvedField;
 use handclay_fit::{FitOptions, FitResult, Lost, Method, Observation};
 use handclay_geometry::hand::{HandModel, HandPose, N_DOF};
 use handclay_geometry::image::Mask;
 use handclay_ipc_types::{
-    lost_reason, service, HandPoseMsg, OctreeHeader, SilhouetteSetHeader, Stage, TrackingState,
-    EVENT_OCTREE_TAKEN, EVENT_SAMPLE_SENT,
+    lost_reason, service, start_flags, HandPoseMsg, OctreeHeader, SilhouetteSetHeader, Stage,
+    TrackingState, EVENT_OCTREE_TAKEN, EVENT_SAMPLE_SENT,
 };
 use iceoryx2::prelude::*;
 use std::time::Duration;
@@ -198,10 +198,12 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                             handover: u64,
                             r: FitResult,
                             tracker: &Tracker<'_>,
+                            start: (StartState, bool),
                             t0: u64|
              -> Result<u64> {
                 let fit_done_ns = clock.now_ns();
                 let mut msg = pose_message(&model, &frame, &r, t0, fit_done_ns, tracker);
+                set_start(&mut msg, &start.0, start.1);
                 tracing::trace!(
                     sequence = frame.sequence,
                     trusted = r.lost.is_none(),
@@ -235,6 +237,7 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                             silhouettes: Some(&sil),
                         };
                         recovery.offer(g.sequence, &sil);
+                        let start = tracker.start_state();
                         let r = tracker.step_local(&obs)?;
                         if r.lost.is_some()
                             && tracker.last.is_none()
@@ -244,7 +247,14 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                         {
                             pending = Some((g.sequence, sil));
                         }
-                        last_done_ns = step(FrameStamps::from(&g), handover, r, &tracker, t0)?;
+                        last_done_ns = step(
+                            FrameStamps::from(&g),
+                            handover,
+                            r,
+                            &tracker,
+                            (start, false),
+                            t0,
+                        )?;
                     }
                     None => {
                         tracing::debug!(
@@ -281,6 +291,7 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                     Some((g, px)) if cfg.fit.silhouettes => silhouettes_from_set(&cams, g, px),
                     _ => None,
                 };
+                let start = tracker.start_state();
                 let r = fit_octree(
                     &mut tracker,
                     &mut voxels,
@@ -300,7 +311,14 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                         silhouettes: sil.clone(),
                     });
                 }
-                last_done_ns = step(FrameStamps::from(&hdr), handover, r, &tracker, t0)?;
+                last_done_ns = step(
+                    FrameStamps::from(&hdr),
+                    handover,
+                    r,
+                    &tracker,
+                    (start, true),
+                    t0,
+                )?;
             }
             let now = clock.now_ns();
             if now.saturating_sub(last_stats_ns) > 200_000_000 {
@@ -402,6 +420,36 @@ pub fn silhouette_set(masks: &[Mask], sequence: u64) -> (SilhouetteSetHeader, Ve
     (hdr, px)
 }
 
+/// Records the tracker's state before a fit in its pose (`on_voxels`: fitted on the octree).
+pub fn set_start(m: &mut HandPoseMsg, s: &StartState, on_voxels: bool) {
+    m.start_flags = 0;
+    if let Some(p) = s.last {
+        m.start_flags |= start_flags::LAST;
+        m.start_last = p.dof;
+    }
+    if let Some(p) = s.previous {
+        m.start_flags |= start_flags::PREVIOUS;
+        m.start_previous = p.dof;
+    }
+    if s.catch_up {
+        m.start_flags |= start_flags::CATCH_UP;
+    }
+    if on_voxels {
+        m.start_flags |= start_flags::ON_VOXELS;
+    }
+}
+
+/// The tracker's state a pose was fitted from (the inverse of [`set_start`]).
+pub fn start_of(m: &HandPoseMsg) -> StartState {
+    StartState {
+        last: (m.start_flags & start_flags::LAST != 0).then_some(HandPose { dof: m.start_last }),
+        previous: (m.start_flags & start_flags::PREVIOUS != 0).then_some(HandPose {
+            dof: m.start_previous,
+        }),
+        catch_up: m.start_flags & start_flags::CATCH_UP != 0,
+    }
+}
+
 /// Mean and max keypoint distance (mm) between two poses.
 pub fn keypoint_errors(model: &HandModel, a: &HandPose, b: &HandPose) -> (f64, f64) {
     let ka = model.skeleton.pose(&a.dof).keypoints;
@@ -415,7 +463,7 @@ pub fn keypoint_errors(model: &HandModel, a: &HandPose, b: &HandPose) -> (f64, f
     (mean, d.iter().cloned().fold(0.0, f64::max))
 }
 
-fn pose_message(
+pub fn pose_message(
     model: &HandModel,
     hdr: &FrameStamps,
     r: &FitResult,

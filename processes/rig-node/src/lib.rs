@@ -11,9 +11,11 @@ pub mod clay;
 pub mod config;
 pub mod fit;
 pub mod pacing;
-pub mod ports;
 pub mod recovery;
 pub mod runtime;
+
+/// The rig's services (in ipc-types, so consumers outside the rig open them the same way).
+pub use handclay_ipc_types::ports;
 
 use anyhow::{Context, Result};
 use config::RigConfig;

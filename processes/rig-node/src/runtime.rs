@@ -80,6 +80,7 @@ impl NodeContext {
             &format!("{}-{}", self.run_id, stage.name()),
             true,
         )
+        .map_err(Into::into)
     }
 }
 

@@ -12,6 +12,8 @@ mod inputs;
 mod meshes;
 mod plot;
 mod preview;
+mod record;
+mod replay;
 mod rig;
 mod sim;
 mod timing;
@@ -54,6 +56,13 @@ enum Cmd {
     /// The rig: capture, carve, fit and clay as separate processes over iceoryx2, supervised
     /// as one group; with no CONFIG the embedded default (simulated thesis4, level 8, clay on).
     Rig(rig::RigArgs),
+    /// Record a running rig to MCAP: its own messages (for replay) and Foxglove's schemas.
+    Record(record::RecordArgs),
+    /// Serve a running rig to Foxglove live (WebSocket on 127.0.0.1).
+    View(record::ViewArgs),
+    /// Feed a recording's frame sets back through carve, fit and clay; every recorded pose
+    /// must come out identical.
+    Replay(replay::ReplayArgs),
     /// Benchmarks.
     #[command(subcommand)]
     Bench(BenchCmd),
@@ -109,6 +118,9 @@ fn run(cmd: Cmd) -> Result<()> {
         Cmd::Bench(BenchCmd::Geometry(a)) => bench_geometry::run(a),
         Cmd::Bench(BenchCmd::Fit(a)) => bench_fit::run(a),
         Cmd::Rig(a) => rig::run(a),
+        Cmd::Record(a) => record::run(a),
+        Cmd::View(a) => record::view(a),
+        Cmd::Replay(a) => replay::run(a),
         Cmd::Bench(BenchCmd::Rig(a)) => bench_rig::run(a),
     }
 }

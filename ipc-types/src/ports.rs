@@ -7,8 +7,7 @@
 //! - Each run has its own iceoryx2 file prefix (`run_id`), so concurrent rigs (tests, bench)
 //!   never meet, and after a stop the supervisor can check that no file of the run is left.
 
-use anyhow::{Context, Result};
-use handclay_ipc_types::{
+use crate::{
     service, ClaySurfaceHeader, ClayTopologyHeader, FrameSetHeader, HandPoseMsg, LeafRecord,
     NodeStats, OctreeHeader, Quad, SilhouetteSetHeader, Vertex,
 };
@@ -36,12 +35,29 @@ const BULK_BUFFER: usize = 2;
 /// Poses and stats are small: buffer enough that the supervisor sees every one.
 const SMALL_BUFFER: usize = 64;
 
+/// A service or port that could not be opened or created (iceoryx2's error, with what was
+/// being opened).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct PortError(pub String);
+
+impl PortError {
+    pub fn new(what: String) -> Self {
+        PortError(what)
+    }
+}
+
+pub type Result<T> = std::result::Result<T, PortError>;
+
 /// The iceoryx2 config of one run: its own file prefix.
 pub fn iox_config(run_id: &str) -> Result<Config> {
     let mut cfg = Config::default();
     let prefix = format!("{run_id}_");
-    cfg.global.prefix = FileName::new(prefix.as_bytes())
-        .map_err(|e| anyhow::anyhow!("run id '{run_id}' is not a valid file prefix: {e:?}"))?;
+    cfg.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| {
+        PortError::new(format!(
+            "run id '{run_id}' is not a valid file prefix: {e:?}"
+        ))
+    })?;
     Ok(cfg)
 }
 
@@ -55,14 +71,14 @@ pub fn node(cfg: &Config, name: &str, signals: bool) -> Result<Node<Srv>> {
     };
     NodeBuilder::new()
         .config(cfg)
-        .name(&NodeName::new(name).map_err(|e| anyhow::anyhow!("node name {name}: {e:?}"))?)
+        .name(&NodeName::new(name).map_err(|e| PortError::new(format!("node name {name}: {e:?}")))?)
         .signal_handling_mode(mode)
         .create::<Srv>()
-        .map_err(|e| anyhow::anyhow!("creating iceoryx2 node {name}: {e:?}"))
+        .map_err(|e| PortError::new(format!("creating iceoryx2 node {name}: {e:?}")))
 }
 
 fn name(s: &str) -> Result<ServiceName> {
-    ServiceName::new(s).map_err(|e| anyhow::anyhow!("service name {s}: {e:?}"))
+    ServiceName::new(s).map_err(|e| PortError::new(format!("service name {s}: {e:?}")))
 }
 
 pub fn frames(node: &Node<Srv>, prefix: &str) -> Result<FramesService> {
@@ -77,7 +93,7 @@ pub fn frames(node: &Node<Srv>, prefix: &str) -> Result<FramesService> {
         .subscriber_max_borrowed_samples(2)
         .history_size(0)
         .open_or_create()
-        .map_err(|e| anyhow::anyhow!("frames service: {e:?}"))
+        .map_err(|e| PortError::new(format!("frames service: {e:?}")))
 }
 
 pub fn octree(node: &Node<Srv>, prefix: &str) -> Result<OctreeService> {
@@ -92,7 +108,7 @@ pub fn octree(node: &Node<Srv>, prefix: &str) -> Result<OctreeService> {
         .subscriber_max_borrowed_samples(2)
         .history_size(0)
         .open_or_create()
-        .map_err(|e| anyhow::anyhow!("octree service: {e:?}"))
+        .map_err(|e| PortError::new(format!("octree service: {e:?}")))
 }
 
 pub fn silhouettes(node: &Node<Srv>, prefix: &str) -> Result<SilhouetteService> {
@@ -108,7 +124,7 @@ pub fn silhouettes(node: &Node<Srv>, prefix: &str) -> Result<SilhouetteService> 
         .subscriber_max_borrowed_samples(2)
         .history_size(0)
         .open_or_create()
-        .map_err(|e| anyhow::anyhow!("silhouettes service: {e:?}"))
+        .map_err(|e| PortError::new(format!("silhouettes service: {e:?}")))
 }
 
 pub fn pose(node: &Node<Srv>, prefix: &str) -> Result<PoseService> {
@@ -123,7 +139,7 @@ pub fn pose(node: &Node<Srv>, prefix: &str) -> Result<PoseService> {
         // A late viewer gets the current pose at once.
         .history_size(1)
         .open_or_create()
-        .map_err(|e| anyhow::anyhow!("pose service: {e:?}"))
+        .map_err(|e| PortError::new(format!("pose service: {e:?}")))
 }
 
 pub fn clay_surface(node: &Node<Srv>, prefix: &str) -> Result<SurfaceService> {
@@ -138,7 +154,7 @@ pub fn clay_surface(node: &Node<Srv>, prefix: &str) -> Result<SurfaceService> {
         .subscriber_max_borrowed_samples(2)
         .history_size(1)
         .open_or_create()
-        .map_err(|e| anyhow::anyhow!("clay surface service: {e:?}"))
+        .map_err(|e| PortError::new(format!("clay surface service: {e:?}")))
 }
 
 pub fn clay_topology(node: &Node<Srv>, prefix: &str) -> Result<TopologyService> {
@@ -154,7 +170,7 @@ pub fn clay_topology(node: &Node<Srv>, prefix: &str) -> Result<TopologyService> 
         // Published once: history is how a subscriber that comes later gets it.
         .history_size(1)
         .open_or_create()
-        .map_err(|e| anyhow::anyhow!("clay topology service: {e:?}"))
+        .map_err(|e| PortError::new(format!("clay topology service: {e:?}")))
 }
 
 pub fn stats(node: &Node<Srv>, prefix: &str) -> Result<StatsService> {
@@ -168,7 +184,7 @@ pub fn stats(node: &Node<Srv>, prefix: &str) -> Result<StatsService> {
         .subscriber_max_borrowed_samples(2)
         .history_size(0)
         .open_or_create()
-        .map_err(|e| anyhow::anyhow!("stats service: {e:?}"))
+        .map_err(|e| PortError::new(format!("stats service: {e:?}")))
 }
 
 pub fn event(node: &Node<Srv>, service_name: &str) -> Result<EventService> {
@@ -179,7 +195,7 @@ pub fn event(node: &Node<Srv>, service_name: &str) -> Result<EventService> {
         .max_nodes(MAX_NODES)
         .event_id_max_value(8)
         .open_or_create()
-        .map_err(|e| anyhow::anyhow!("event service {service_name}: {e:?}"))
+        .map_err(|e| PortError::new(format!("event service {service_name}: {e:?}")))
 }
 
 /// Every service of a run, created up front by the supervisor so that the limits are its own.
@@ -207,7 +223,8 @@ pub fn create_all(node: &Node<Srv>, prefix: &str) -> Result<AllServices> {
     .map(|n| event(node, n))
     .collect::<Result<Vec<_>>>()?;
     Ok(AllServices {
-        frames: frames(node, prefix).context("creating the rig's services")?,
+        frames: frames(node, prefix)
+            .map_err(|e| PortError::new(format!("creating the rig's services: {e}")))?,
         octree: octree(node, prefix)?,
         silhouettes: silhouettes(node, prefix)?,
         pose: pose(node, prefix)?,
