@@ -18,6 +18,7 @@
 //! state, stage stamps), [`NodeStats`] (per-process counters) and the control event ids.
 
 pub mod ports;
+pub mod running;
 
 use iceoryx2::prelude::ZeroCopySend;
 

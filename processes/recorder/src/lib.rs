@@ -13,7 +13,6 @@
 //! recordings back ([`reader`]), damaged ones too.
 
 pub mod channels;
-pub mod finder;
 pub mod native;
 pub mod reader;
 pub mod record;

@@ -446,7 +446,7 @@ fn receive(
             last_alive_check = Instant::now();
             if opts
                 .supervisor_pid
-                .is_some_and(|p| !crate::finder::pid_alive(p))
+                .is_some_and(|p| !handclay_ipc_types::running::pid_alive(p))
             {
                 return Ok("the rig's supervisor is gone".into());
             }

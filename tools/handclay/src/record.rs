@@ -5,7 +5,7 @@
 use crate::rig::{install_signal_handlers, STOP};
 use anyhow::{Context, Result};
 use clap::Args;
-use handclay_recorder::finder;
+use handclay_ipc_types::running as finder;
 use handclay_recorder::record::{self, Compression, RecordOptions, RecordReport};
 use handclay_recorder::topics::TopicSet;
 use std::path::PathBuf;

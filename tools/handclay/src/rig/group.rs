@@ -125,7 +125,7 @@ pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Res
     std::fs::write(&config_path, cfg.to_toml())
         .with_context(|| format!("writing {}", config_path.display()))?;
     // How recorders and viewers find the running rig (finder::running_rigs).
-    let pid_path = run_dir.join(handclay_recorder::finder::PID_FILE);
+    let pid_path = run_dir.join(handclay_ipc_types::running::PID_FILE);
     std::fs::write(&pid_path, std::process::id().to_string())
         .with_context(|| format!("writing {}", pid_path.display()))?;
 
