@@ -10,6 +10,8 @@ import json
 import sys
 
 from mcap.reader import make_reader
+from mcap.records import Channel, Message, Schema
+from mcap.stream_reader import StreamReader
 from mcap_protobuf.decoder import DecoderFactory
 
 
@@ -18,26 +20,43 @@ def layout(schema):
     return int(fields["size"]), int(fields.get("element_size", 0))
 
 
+def stream(f):
+    """Records in file order (chunks decompressed), for a file without its summary or footer."""
+    schemas, channels = {}, {}
+    for r in StreamReader(f, skip_magic=False).records:
+        if isinstance(r, Schema):
+            schemas[r.id] = r
+        elif isinstance(r, Channel):
+            channels[r.id] = r
+        elif isinstance(r, Message):
+            c = channels[r.channel_id]
+            yield schemas.get(c.schema_id), c, r
+
+
 def main():
     path = sys.argv[1]
     lenient = "--lenient" in sys.argv
-    out = {"channels": {}, "errors": [], "first_pose_dof": None, "joints_sequences": []}
+    out = {"channels": {}, "errors": [], "joints": {}, "last_log_time": {}}
     proto = DecoderFactory()
     decoders = {}
     with open(path, "rb") as f:
-        reader = make_reader(f, decoder_factories=[proto])
-        if not lenient:
+        if lenient:
+            messages = stream(f)
+        else:
+            reader = make_reader(f, decoder_factories=[proto])
             summary = reader.get_summary()
             out["summary_channels"] = len(summary.channels) if summary else 0
             out["metadata"] = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+            messages = reader.iter_messages(log_time_order=False)
         try:
-            for schema, channel, message in reader.iter_messages(log_time_order=False):
+            for schema, channel, message in messages:
                 c = out["channels"].setdefault(channel.topic, {
                     "schema": schema.name if schema else None,
                     "schema_encoding": schema.encoding if schema else None,
                     "message_encoding": channel.message_encoding,
                     "count": 0, "bytes": 0})
                 c["count"] += 1
+                out["last_log_time"][channel.topic] = max(message.log_time, out["last_log_time"].get(channel.topic, 0))
                 c["bytes"] += len(message.data)
                 enc = channel.message_encoding
                 if enc == "protobuf":
@@ -51,7 +70,7 @@ def main():
                     j = json.loads(message.data)
                     if len(j.get("dof", {})) != 31 or "observed" not in j or "state" not in j:
                         out["errors"].append(f"{channel.topic}: joints without 31 dof/observed/state")
-                    out["joints_sequences"].append(j["sequence"])
+                    out["joints"][str(j["sequence"])] = j["dof"]
                 elif enc == "handclay.repr-c":
                     size, elem = layout(schema)
                     n = len(message.data)

@@ -5,13 +5,11 @@
 //! The stage binaries must sit next to `handclay` (target/<profile>/): `cargo test --workspace`
 //! builds them (handclay-rig-node's own test needs them too).
 
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
-use std::sync::Mutex;
-use std::time::{Duration, Instant};
+mod harness;
 
-/// The rigs run one at a time: two at once on 2 cores would measure each other.
-static SERIAL: Mutex<()> = Mutex::new(());
+use harness::*;
+use std::process::Command;
+use std::time::{Duration, Instant};
 
 /// Median of the mean keypoint error over tracked poses. What this checks is the pipeline —
 /// that every pose is fitted to its own frame's silhouettes and compared with that frame's
@@ -22,73 +20,6 @@ static SERIAL: Mutex<()> = Mutex::new(());
 const MEDIAN_ERROR_BOUND_MM: f64 = 2.0;
 /// Worst tracked poses (p99).
 const P99_ERROR_BOUND_MM: f64 = 5.0;
-
-fn handclay() -> PathBuf {
-    let exe = PathBuf::from(env!("CARGO_BIN_EXE_handclay"));
-    let dir = exe.parent().unwrap();
-    for b in [
-        "handclay-rig-capture",
-        "handclay-rig-carve",
-        "handclay-rig-fit",
-        "handclay-rig-clay",
-    ] {
-        assert!(
-            dir.join(b).is_file(),
-            "{b} is not built next to {}: run `cargo test --workspace` (or `cargo build -p handclay-rig-node`) first",
-            exe.display()
-        );
-    }
-    exe
-}
-
-fn run_id(tag: &str) -> String {
-    format!("hctest{}{tag}", std::process::id())
-}
-
-/// Every file of a run (by its iceoryx2 prefix) in /dev/shm and /tmp/iceoryx2.
-fn run_files(run_id: &str) -> Vec<PathBuf> {
-    fn walk(dir: &Path, prefix: &str, out: &mut Vec<PathBuf>) {
-        let Ok(rd) = std::fs::read_dir(dir) else {
-            return;
-        };
-        for e in rd.flatten() {
-            let p = e.path();
-            if p.is_dir() {
-                walk(&p, prefix, out);
-            } else if e.file_name().to_string_lossy().starts_with(prefix) {
-                out.push(p);
-            }
-        }
-    }
-    let prefix = format!("{run_id}_");
-    let mut out = Vec::new();
-    walk(Path::new("/dev/shm"), &prefix, &mut out);
-    walk(Path::new("/tmp/iceoryx2"), &prefix, &mut out);
-    out
-}
-
-fn spawn_rig(id: &str, extra: &[&str]) -> Child {
-    // The clay goes to the temp folder unless a test says where (the default is the cwd).
-    let clay = std::env::temp_dir().join(format!("{id}-clay.obj"));
-    Command::new(handclay())
-        .args(["rig", "--json", "--run-id", id, "--export"])
-        .arg(&clay)
-        .args(extra)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
-        .spawn()
-        .expect("starting handclay rig")
-}
-
-fn json_of(child: Child) -> serde_json::Value {
-    let out = child.wait_with_output().unwrap();
-    assert!(
-        out.status.success(),
-        "handclay rig failed: {:?}",
-        out.status
-    );
-    serde_json::from_slice(&out.stdout).expect("the summary is JSON")
-}
 
 /// Direct children of `pid` (all threads), from /proc.
 fn children(pid: u32) -> Vec<u32> {
