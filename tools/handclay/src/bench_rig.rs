@@ -152,6 +152,7 @@ fn run_scenario(cfg: &RigConfig, measure: Duration) -> Result<GroupReport> {
         live: false,
         keep_logs: false,
         window: Duration::from_secs(60),
+        consumers: Vec::new(),
     };
     // Time starts at the first pose: startup (model set-up in every process) is not measured.
     let stop = AtomicBool::new(false);

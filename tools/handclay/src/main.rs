@@ -17,6 +17,7 @@ mod replay;
 mod rig;
 mod sim;
 mod timing;
+mod topics;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -63,6 +64,8 @@ enum Cmd {
     /// Feed a recording's frame sets back through carve, fit and clay; every recorded pose
     /// must come out identical.
     Replay(replay::ReplayArgs),
+    /// The running rig's services: type names, publishers, subscribers, rates.
+    Topics(topics::TopicsArgs),
     /// Benchmarks.
     #[command(subcommand)]
     Bench(BenchCmd),
@@ -121,6 +124,7 @@ fn run(cmd: Cmd) -> Result<()> {
         Cmd::Record(a) => record::run(a),
         Cmd::View(a) => record::view(a),
         Cmd::Replay(a) => replay::run(a),
+        Cmd::Topics(a) => topics::run(a),
         Cmd::Bench(BenchCmd::Rig(a)) => bench_rig::run(a),
     }
 }

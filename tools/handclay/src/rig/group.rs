@@ -31,6 +31,9 @@ pub struct GroupOptions {
     pub keep_logs: bool,
     /// Length of the report's windows (rate, latency and memory per window, for soaks).
     pub window: Duration,
+    /// Consumers to run beside the stages: `handclay` subcommands (e.g. `record --out F`),
+    /// given `--rig-id`; they stop on the rig's stop request and are not restarted.
+    pub consumers: Vec<Vec<String>>,
 }
 
 /// One window of the run (from the first pose on): is the rig as fast, and as big, as at the
@@ -109,6 +112,8 @@ pub struct GroupReport {
     pub stopped_by: String,
     /// Files of this run left in /dev/shm or /tmp/iceoryx2 after the stop (should be none).
     pub stale_files: Vec<String>,
+    /// How each consumer (recorder, viewer) ended.
+    pub consumers: BTreeMap<String, String>,
     pub failure: Option<String>,
     #[serde(skip)]
     pub log_dir: PathBuf,
@@ -186,6 +191,7 @@ pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Res
     for p in procs.iter_mut().rev() {
         p.spawn(&opts.run_id, &config_path)?;
     }
+    let mut consumers = processes::spawn_consumers(&opts.consumers, &opts.run_id, &run_dir)?;
 
     let t0 = Instant::now();
     let mut first_pose: Option<Instant> = None;
@@ -346,6 +352,7 @@ pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Res
 
     // Stop ladder: the stop request first (clean exits export the clay), then signals.
     let _ = control_notifier.notify_with_custom_event_id(EventId::new(control::STOP));
+    let consumer_exits = processes::stop_consumers(&mut consumers, Duration::from_secs(5));
     processes::stop_ladder(
         &mut procs,
         Duration::from_millis(cfg.supervisor.grace_ms),
@@ -399,6 +406,7 @@ pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Res
         pss_mb: pss,
         stopped_by,
         stale_files: stale_files.clone(),
+        consumers: consumer_exits,
         failure,
         log_dir: run_dir.clone(),
     };

@@ -45,6 +45,12 @@ pub struct RigArgs {
     /// and how far each strays from the first: for soaks (`--duration 600`).
     #[arg(long, default_value_t = 60.0)]
     pub window: f64,
+    /// Record the run to this MCAP file (`handclay record` as a process of the group).
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+    /// Serve the run to Foxglove live on 127.0.0.1 at this port (`handclay view`).
+    #[arg(long, num_args = 0..=1, default_missing_value = "8765")]
+    pub view: Option<u16>,
 }
 
 /// Set by SIGINT/SIGTERM/SIGHUP: the supervisor then runs its stop ladder.
@@ -64,6 +70,27 @@ pub fn install_signal_handlers() {
             libc::sigaction(sig, &sa, std::ptr::null_mut());
         }
     }
+}
+
+fn consumers(a: &RigArgs) -> Result<Vec<Vec<String>>> {
+    let mut v = Vec::new();
+    if let Some(f) = &a.record {
+        anyhow::ensure!(
+            !f.exists(),
+            "--record {}: the file exists (name another; nothing is overwritten)",
+            f.display()
+        );
+        let f = std::path::absolute(f).context("--record")?;
+        v.push(vec![
+            "record".into(),
+            "--out".into(),
+            f.display().to_string(),
+        ]);
+    }
+    if let Some(p) = a.view {
+        v.push(vec!["view".into(), "--port".into(), p.to_string()]);
+    }
+    Ok(v)
 }
 
 pub fn load_config(path: Option<&std::path::Path>) -> Result<RigConfig> {
@@ -96,6 +123,7 @@ pub fn run(a: RigArgs) -> Result<()> {
         live: true,
         keep_logs: a.keep_logs,
         window: Duration::from_secs_f64(a.window.max(1.0)),
+        consumers: consumers(&a)?,
     };
     eprintln!(
         "rig {}: {} cameras ({}), level {}, capture {} at {}, clay {} (Ctrl-C stops)",
@@ -199,6 +227,12 @@ fn print_summary(r: &GroupReport, cfg: &RigConfig) {
     }
     if let (true, Some(p)) = (cfg.clay.enabled, &cfg.clay.export) {
         println!("clay exported to {}", p.display());
+    }
+    for (name, how) in &r.consumers {
+        println!(
+            "consumer {name}: {how} (its log: {}/{name}.log)",
+            r.log_dir.display()
+        );
     }
     if r.stale_files.is_empty() {
         println!("shared memory: nothing of the run left in /dev/shm or /tmp/iceoryx2");

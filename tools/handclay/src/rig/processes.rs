@@ -238,3 +238,60 @@ pub fn memory_mb(pid: u32) -> (f64, f64) {
         kb("smaps_rollup", "Pss:") / 1024.0,
     )
 }
+
+/// Starts each consumer (`handclay ARGS… --rig-id RUN`), its output in the run's folder.
+pub fn spawn_consumers(
+    consumers: &[Vec<String>],
+    run_id: &str,
+    run_dir: &Path,
+) -> Result<Vec<(String, Child)>> {
+    let exe = std::env::current_exe().context("locating the handclay executable")?;
+    let mut v = Vec::new();
+    for (i, args) in consumers.iter().enumerate() {
+        let name = format!(
+            "{}{i}",
+            args.first().map(String::as_str).unwrap_or("consumer")
+        );
+        let log_path = run_dir.join(format!("{name}.log"));
+        let log = std::fs::File::create(&log_path)
+            .with_context(|| format!("creating {}", log_path.display()))?;
+        let child = Command::new(&exe)
+            .args(args)
+            .args(["--rig-id", run_id])
+            .stdin(Stdio::null())
+            .stdout(log.try_clone()?)
+            .stderr(log)
+            .spawn()
+            .with_context(|| format!("starting handclay {}", args.join(" ")))?;
+        v.push((name, child));
+    }
+    Ok(v)
+}
+
+/// Consumers stop on the rig's stop request; one still running after `grace` is killed.
+pub fn stop_consumers(
+    consumers: &mut [(String, Child)],
+    grace: Duration,
+) -> std::collections::BTreeMap<String, String> {
+    let t = Instant::now();
+    let mut out = std::collections::BTreeMap::new();
+    for (name, c) in consumers.iter_mut() {
+        let st = loop {
+            match c.try_wait() {
+                Ok(Some(st)) => break Some(st),
+                Ok(None) if t.elapsed() < grace => std::thread::sleep(Duration::from_millis(20)),
+                _ => break None,
+            }
+        };
+        let how = match st {
+            Some(st) => describe(&st),
+            None => {
+                let _ = c.kill();
+                let _ = c.wait();
+                format!("killed after {} s", grace.as_secs())
+            }
+        };
+        out.insert(name.clone(), how);
+    }
+    out
+}
