@@ -229,10 +229,12 @@ fn print_summary(r: &GroupReport, cfg: &RigConfig) {
         println!("clay exported to {}", p.display());
     }
     for (name, how) in &r.consumers {
-        println!(
-            "consumer {name}: {how} (its log: {}/{name}.log)",
-            r.log_dir.display()
-        );
+        if how == "exit code 0" {
+            println!("consumer {name}: {how}");
+        } else {
+            let log = r.log_dir.join(format!("{name}.log"));
+            println!("consumer {name}: {how} (its log: {})", log.display());
+        }
     }
     if r.stale_files.is_empty() {
         println!("shared memory: nothing of the run left in /dev/shm or /tmp/iceoryx2");
