@@ -16,6 +16,7 @@ mod record;
 mod replay;
 mod rig;
 mod sim;
+mod snapshot;
 mod timing;
 mod topics;
 
@@ -64,6 +65,8 @@ enum Cmd {
     /// Feed a recording's frame sets back through carve, fit and clay; every recorded pose
     /// must come out identical.
     Replay(replay::ReplayArgs),
+    /// One recorded frame as a PNG: camera images with the fitted skeleton, voxels, hand, clay.
+    Snapshot(snapshot::SnapshotArgs),
     /// The running rig's services: type names, publishers, subscribers, rates.
     Topics(topics::TopicsArgs),
     /// Benchmarks.
@@ -125,6 +128,7 @@ fn run(cmd: Cmd) -> Result<()> {
         Cmd::View(a) => record::view(a),
         Cmd::Replay(a) => replay::run(a),
         Cmd::Topics(a) => topics::run(a),
+        Cmd::Snapshot(a) => snapshot::run(a),
         Cmd::Bench(BenchCmd::Rig(a)) => bench_rig::run(a),
     }
 }

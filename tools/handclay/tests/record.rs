@@ -295,6 +295,34 @@ fn record_view_bridge_attach_to_a_running_rig_and_the_recording_replays_identica
         );
     }
 
+    // A snapshot of one recorded frame: cameras, voxels, hand and clay in one PNG.
+    let png = dir.join("snap.png");
+    let seq = live.keys().next().unwrap().clone();
+    let out = handclay_cmd(&["snapshot", "--seq", &seq, "--out"])
+        .arg(&png)
+        .arg(&a)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&png).unwrap()));
+    let info = decoder.read_info().unwrap().info().clone();
+    assert!(
+        info.width >= 3 * 640 && info.height >= 2 * 480,
+        "{}x{}",
+        info.width,
+        info.height
+    );
+    let out = handclay_cmd(&["snapshot", "--seq", "999999", "--out"])
+        .arg(&png)
+        .arg(&a)
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no pose 999999"));
+
     // The killed recorder's file: the independent reader reads it to its last chunk, which is
     // less than a second old; replay names where it ends and salvages what is before.
     let got_k = read_back(&k, true);
