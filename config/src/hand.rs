@@ -163,7 +163,9 @@ impl HandSpec {
                 positive(format!("finger.{n}.{k}"), v)?;
             }
             for (k, v) in [("base", f.section.base), ("tip", f.section.tip)] {
-                positive(format!("finger.{n}.section.{k}"), v[0].min(v[1]))?;
+                // Each value on its own: f64::min would pass a NaN beside a number.
+                positive(format!("finger.{n}.section.{k}[0]"), v[0])?;
+                positive(format!("finger.{n}.section.{k}[1]"), v[1])?;
             }
             if f.abduction_sign.abs() != 1.0 {
                 return Err(ConfigError::invalid(
@@ -197,6 +199,26 @@ impl HandSpec {
             ("distal", t.distal),
         ] {
             positive(format!("thumb.{k}"), v)?;
+        }
+        for (k, v) in [("base", t.section.base), ("tip", t.section.tip)] {
+            positive(format!("thumb.section.{k}[0]"), v[0])?;
+            positive(format!("thumb.section.{k}[1]"), v[1])?;
+        }
+        for (k, v) in [("yaw", t.yaw), ("roll", t.roll)] {
+            if !v.is_finite() {
+                return Err(ConfigError::invalid(
+                    origin,
+                    format!("thumb.{k}"),
+                    format!("expected a finite angle in degrees, found {v}"),
+                ));
+            }
+        }
+        if !t.cm.iter().all(|v| v.is_finite()) {
+            return Err(ConfigError::invalid(
+                origin,
+                "thumb.cm",
+                "expected 3 finite numbers (mm)",
+            ));
         }
         let r = &t.range;
         for (k, v) in [

@@ -183,6 +183,26 @@ fn pose_and_hand_files_reject_bad_input() {
     assert!(e.to_string().contains("palm.thickness"), "{e}");
     let e = HandSpec::parse(&format!("{good}\nextra = 1\n"), "h.toml").unwrap_err();
     assert!(e.to_string().contains("extra"), "{e}");
+    // Every value is checked for finiteness (issue 12: `yaw = nan` made `hand info` panic).
+    for (from, to, key) in [
+        ("yaw = 40.0", "yaw = nan", "thumb.yaw"),
+        ("roll = 60.0", "roll = inf", "thumb.roll"),
+        (
+            "base = [22.0, 20.0]",
+            "base = [nan, 20.0]",
+            "thumb.section.base[0]",
+        ),
+        (
+            "base = [18.0, 18.0]",
+            "base = [18.0, nan]",
+            "finger.index.section.base[1]",
+        ),
+    ] {
+        let bad = good.replacen(from, to, 1);
+        assert_ne!(bad, good, "{from}");
+        let e = HandSpec::parse(&bad, "h.toml").unwrap_err();
+        assert!(e.to_string().contains(key), "{key}: {e}");
+    }
 }
 
 #[test]

@@ -91,7 +91,8 @@ impl ClayConfig {
         Ok(c)
     }
 
-    fn validate(&self, origin: &str) -> Result<(), ConfigError> {
+    /// Every bound the config file is held to (a session file's config too).
+    pub fn validate(&self, origin: &str) -> Result<(), ConfigError> {
         let l = &self.lattice;
         let bad = |key: &str, msg: &str| Err(ConfigError::invalid(origin, key, msg));
         if l.shape == LatticeShape::Cube && !(1..=64).contains(&l.per_face) {

@@ -66,6 +66,11 @@ pub fn from_str(text: &str, origin: &str) -> Result<Clay, ClayError> {
             f.format, f.version
         )));
     }
+    // The config inside a session is held to the config file's bounds (a huge `levels` would
+    // allocate without bound).
+    f.config
+        .validate(origin)
+        .map_err(|e| err(format!("its config: {e}")))?;
     let lattice = QuadMesh {
         positions: f.control.iter().map(|c| Point::from(*c)).collect(),
         faces: f.control_faces,

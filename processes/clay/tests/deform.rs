@@ -293,6 +293,13 @@ fn undo_redo_and_session_round_trip() {
     assert!(loaded.redo() && loaded.redo());
     assert_eq!(loaded.surface.data, pressed);
     assert!(session::from_str("{\"format\":1}", "bad.json").is_err());
+    // A session whose config asks for 40 subdivision levels is refused, not allocated.
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v["config"]["lattice"]["levels"] = 40.into();
+    let e = session::from_str(&v.to_string(), "huge.json")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("lattice.levels"), "{e}");
 }
 
 #[test]

@@ -30,6 +30,47 @@ pub struct RigConfig {
     pub clay: ClaySection,
     #[serde(default)]
     pub supervisor: SupervisorSection,
+    #[serde(default)]
+    pub record: RecordSection,
+    #[serde(default)]
+    pub view: ViewSection,
+}
+
+/// A recorder started with the group (`handclay record`); off unless `out` is given.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct RecordSection {
+    /// The MCAP file; `{run}` is replaced by the run id (an existing file is never overwritten).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub out: Option<PathBuf>,
+    /// Topic groups, as `handclay record --topics`.
+    pub topics: String,
+}
+
+impl Default for RecordSection {
+    fn default() -> Self {
+        RecordSection {
+            out: None,
+            topics: "default".into(),
+        }
+    }
+}
+
+/// The live view started with the group (`handclay view`): Foxglove's WebSocket on 127.0.0.1.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ViewSection {
+    pub enabled: bool,
+    pub port: u16,
+}
+
+impl Default for ViewSection {
+    fn default() -> Self {
+        ViewSection {
+            enabled: false,
+            port: 8765,
+        }
+    }
 }
 
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
@@ -269,6 +310,7 @@ impl RigConfig {
         abs(&mut self.capture.folder);
         abs(&mut self.clay.config);
         abs(&mut self.clay.export);
+        abs(&mut self.record.out);
         // A rig given as a relative file path (not a shipped name).
         if handclay_config::embedded::rig(&self.rig.cameras).is_none() {
             let p = Path::new(&self.rig.cameras);

@@ -127,7 +127,7 @@ pub fn run(a: Args) -> Result<()> {
                 "fit_ms": fit,
                 "prep_ms": prep,
                 "error_mm": stats(errs[k].clone()),
-                "ratio_to_lm": fit["median"].as_f64().unwrap() / lm_median,
+                "ratio_to_lm": crate::eval::num(&fit["median"]) / lm_median,
             })
         })
         .collect();
@@ -155,7 +155,7 @@ pub fn run(a: Args) -> Result<()> {
             single.push(t.elapsed().as_secs_f64() * 1e3);
         }
         let (t2, t1) = (stats(two), stats(single));
-        let speedup = t1["median"].as_f64().unwrap() / t2["median"].as_f64().unwrap();
+        let speedup = crate::eval::num(&t1["median"]) / crate::eval::num(&t2["median"]);
         json!({"poses": a.scratch, "two_threads_ms": t2, "one_thread_ms": t1, "speedup": speedup,
                "error_mm": stats(e)})
     } else {
@@ -208,12 +208,12 @@ pub fn run(a: Args) -> Result<()> {
         println!(
             "from scratch, {} random poses: two threads {:.1} ms (p90 {:.1}), one thread {:.1} ms → {:.2}x; error median {:.2} mm, p90 {:.2} mm",
             s["poses"],
-            s["two_threads_ms"]["median"].as_f64().unwrap(),
-            s["two_threads_ms"]["p90"].as_f64().unwrap(),
-            s["one_thread_ms"]["median"].as_f64().unwrap(),
-            s["speedup"].as_f64().unwrap(),
-            s["error_mm"]["median"].as_f64().unwrap(),
-            s["error_mm"]["p90"].as_f64().unwrap(),
+            crate::eval::num(&s["two_threads_ms"]["median"]),
+            crate::eval::num(&s["two_threads_ms"]["p90"]),
+            crate::eval::num(&s["one_thread_ms"]["median"]),
+            crate::eval::num(&s["speedup"]),
+            crate::eval::num(&s["error_mm"]["median"]),
+            crate::eval::num(&s["error_mm"]["p90"]),
         );
     }
     println!("thesis (2003, level 7, 4 cameras): fitting 160 ms, voxel model 50 ms per frame (Table 3.5)");

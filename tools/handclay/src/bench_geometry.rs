@@ -159,9 +159,9 @@ pub fn run(a: Args) -> Result<()> {
             p["level"],
             p["quads"],
             p["points"],
-            p["sparse_ms"].as_f64().unwrap(),
-            p["rebuild_ms"].as_f64().unwrap(),
-            p["speedup"].as_f64().unwrap()
+            crate::eval::num(&p["sparse_ms"]),
+            crate::eval::num(&p["rebuild_ms"]),
+            crate::eval::num(&p["speedup"])
         );
     }
     println!(

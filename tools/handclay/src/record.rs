@@ -93,12 +93,37 @@ fn options(
     ))
 }
 
-/// A recorder shares the machine with the rig: it runs at a lower priority so that the rig's
-/// stages keep their cores when both want them.
+/// A recorder shares the machine with the rig: it runs under SCHED_IDLE, on what the rig's
+/// stages leave (a waking stage preempts it at once), so it never delays a pose; if that is
+/// not enough to keep up it drops and counts. Its threads (started later) inherit the policy.
+/// …and off the core fit is pinned to (the one stage that needs a whole core), when the rig's
+/// config pins it and another core is left.
+fn keep_off_fit(config_text: Option<&str>) {
+    let fit_cpu = config_text
+        .and_then(|t| handclay_rig_node::config::RigConfig::parse(t, "rig", None).ok())
+        .and_then(|c| c.fit.cpu);
+    let n = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if let Some(f) = fit_cpu.filter(|_| n > 1) {
+        // SAFETY: cpu_set_t is plain data; CPU_SET stays within it (cpu < n ≤ CPU_SETSIZE).
+        unsafe {
+            let mut set: libc::cpu_set_t = std::mem::zeroed();
+            for c in (0..n.min(libc::CPU_SETSIZE as usize)).filter(|&c| c != f) {
+                libc::CPU_SET(c, &mut set);
+            }
+            libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set);
+        }
+    }
+}
+
 fn lower_priority() {
-    // SAFETY: setpriority on this process only.
-    unsafe {
-        libc::setpriority(libc::PRIO_PROCESS, 0, 10);
+    let p = libc::sched_param { sched_priority: 0 };
+    // SAFETY: changes this process's own scheduling policy only.
+    if unsafe { libc::sched_setscheduler(0, libc::SCHED_IDLE, &p) } != 0 {
+        // Not allowed here: a high nice value is the next best.
+        // SAFETY: setpriority on this process only.
+        unsafe {
+            libc::setpriority(libc::PRIO_PROCESS, 0, 19);
+        }
     }
 }
 
@@ -123,6 +148,7 @@ pub fn run(a: RecordArgs) -> Result<()> {
     })?;
     install_signal_handlers();
     lower_priority();
+    keep_off_fit(opts.config_text.as_deref());
     let report = record::run(&opts, &STOP, |port| {
         eprintln!(
             "recording rig {run_id} to {} ({}){} — Ctrl-C stops",
@@ -140,6 +166,7 @@ pub fn view(a: ViewArgs) -> Result<()> {
     opts.view_port = Some(a.port);
     install_signal_handlers();
     lower_priority();
+    keep_off_fit(opts.config_text.as_deref());
     let report = record::run(&opts, &STOP, |port| {
         eprintln!(
             "serving rig {run_id} to Foxglove on ws://127.0.0.1:{} — Ctrl-C stops",

@@ -270,6 +270,49 @@ fn sigterm_to_the_supervisor_ends_every_child() {
 }
 
 #[test]
+fn a_killed_supervisors_files_are_cleaned_by_the_next_start_and_a_run_id_is_never_shared() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let id = run_id("dead");
+    let mut child = spawn_rig(&id, &[]);
+    let sup = child.id();
+    let kids = wait_for_children(sup, 4, Duration::from_secs(10));
+    assert_eq!(kids.len(), 4, "children {kids:?}");
+    std::thread::sleep(Duration::from_secs(1));
+    // A second rig under the same run id is refused while the first runs.
+    let out = Command::new(handclay())
+        .args(["rig", "--duration", "1", "--run-id", &id])
+        .output()
+        .unwrap();
+    let msg = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{msg}");
+    assert!(msg.contains("already running"), "{msg}");
+    // SIGKILL the supervisor: the children follow it (PDEATHSIG), its files stay behind.
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let t = Instant::now();
+    while kids.iter().any(|k| alive(*k)) && t.elapsed() < Duration::from_secs(5) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(
+        kids.iter().all(|k| !alive(*k)),
+        "children outlived a killed supervisor"
+    );
+    let left = run_files(&id);
+    assert!(!left.is_empty(), "a killed supervisor leaves its files");
+    // The next start finds the dead run, removes its files and says so.
+    let next = run_id("next");
+    let report = json_of(spawn_rig(&next, &["--duration", "1"]));
+    let cleaned = report["dead_runs_cleaned"].as_array().unwrap();
+    assert!(
+        cleaned.iter().any(|c| c.as_str().unwrap().contains(&id)),
+        "{cleaned:?}"
+    );
+    assert!(run_files(&id).is_empty(), "{:?}", run_files(&id));
+    cleanup(&id);
+    cleanup(&next);
+}
+
+#[test]
 fn config_errors_are_reported_before_anything_starts() {
     let dir = std::env::temp_dir().join(format!("hctest{}cfg", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();

@@ -74,3 +74,9 @@ impl FitArgs {
         })
     }
 }
+
+/// A number of a JSON report (NaN where a fit gave none and the JSON holds null): the text
+/// tables print what the JSON says instead of panicking on it.
+pub fn num(v: &serde_json::Value) -> f64 {
+    v.as_f64().unwrap_or(f64::NAN)
+}

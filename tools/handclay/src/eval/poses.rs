@@ -191,9 +191,9 @@ pub fn run(a: PosesArgs) -> Result<()> {
     }
     println!(
         "median: mean joint error {:.2} mm, carve {:.2} ms, fit {:.2} ms (one thread)",
-        doc["median_mean_joint_error_mm"].as_f64().unwrap(),
-        doc["median_carve_ms"].as_f64().unwrap(),
-        doc["median_fit_ms"].as_f64().unwrap()
+        crate::eval::num(&doc["median_mean_joint_error_mm"]),
+        crate::eval::num(&doc["median_carve_ms"]),
+        crate::eval::num(&doc["median_fit_ms"])
     );
     Ok(())
 }

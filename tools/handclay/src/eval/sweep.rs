@@ -105,10 +105,10 @@ impl Runner<'_> {
             n,
             level,
             opts.method.name(),
-            row["mean_joint_error_mm"].as_f64().unwrap(),
-            row["worst_pose_mean_mm"].as_f64().unwrap(),
-            row["fit_ms"].as_f64().unwrap(),
-            row["carve_ms"].as_f64().unwrap()
+            crate::eval::num(&row["mean_joint_error_mm"]),
+            crate::eval::num(&row["worst_pose_mean_mm"]),
+            crate::eval::num(&row["fit_ms"]),
+            crate::eval::num(&row["carve_ms"])
         );
         Ok(row)
     }
@@ -123,11 +123,11 @@ fn csv(rows: &[Value]) -> String {
             r["cameras"],
             r["level"],
             r["method"].as_str().unwrap(),
-            r["mean_joint_error_mm"].as_f64().unwrap(),
-            r["worst_pose_mean_mm"].as_f64().unwrap(),
-            r["max_joint_error_mm"].as_f64().unwrap(),
-            r["fit_ms"].as_f64().unwrap(),
-            r["carve_ms"].as_f64().unwrap()
+            crate::eval::num(&r["mean_joint_error_mm"]),
+            crate::eval::num(&r["worst_pose_mean_mm"]),
+            crate::eval::num(&r["max_joint_error_mm"]),
+            crate::eval::num(&r["fit_ms"]),
+            crate::eval::num(&r["carve_ms"])
         );
     }
     s
@@ -218,18 +218,18 @@ pub fn run(a: SweepArgs) -> Result<()> {
                     .iter()
                     .enumerate()
                     .map(|(i, r)| match part {
-                        "levels" => r["level"].as_f64().unwrap(),
-                        "cameras" => r["cameras"].as_f64().unwrap(),
+                        "levels" => crate::eval::num(&r["level"]),
+                        "cameras" => crate::eval::num(&r["cameras"]),
                         _ => (i + 1) as f64,
                     })
                     .collect();
                 let y: Vec<f64> = rows
                     .iter()
-                    .map(|r| r["mean_joint_error_mm"].as_f64().unwrap())
+                    .map(|r| crate::eval::num(&r["mean_joint_error_mm"]))
                     .collect();
                 let w: Vec<f64> = rows
                     .iter()
-                    .map(|r| r["worst_pose_mean_mm"].as_f64().unwrap())
+                    .map(|r| crate::eval::num(&r["worst_pose_mean_mm"]))
                     .collect();
                 Plot::new()
                     .series(Series::xy(&x, &y, [40, 90, 200]))
@@ -259,10 +259,10 @@ pub fn run(a: SweepArgs) -> Result<()> {
                 r["cameras"],
                 r["level"],
                 r["method"].as_str().unwrap(),
-                r["mean_joint_error_mm"].as_f64().unwrap(),
-                r["worst_pose_mean_mm"].as_f64().unwrap(),
-                r["fit_ms"].as_f64().unwrap(),
-                r["carve_ms"].as_f64().unwrap()
+                crate::eval::num(&r["mean_joint_error_mm"]),
+                crate::eval::num(&r["worst_pose_mean_mm"]),
+                crate::eval::num(&r["fit_ms"]),
+                crate::eval::num(&r["carve_ms"])
             );
         }
     }

@@ -160,7 +160,7 @@ pub fn run(a: TrackArgs) -> Result<()> {
     let trusted: Vec<f64> = rows
         .iter()
         .filter(|r| r["lost"].is_null())
-        .map(|r| r["mean_joint_error_mm"].as_f64().unwrap())
+        .map(|r| crate::eval::num(&r["mean_joint_error_mm"]))
         .collect();
     let doc = json!({
         "rig": rig.name,
@@ -187,13 +187,13 @@ pub fn run(a: TrackArgs) -> Result<()> {
                 "{},{},{:.3},{:.3},{:.2},{},{:.3},{:.3},{:.3}\n",
                 r["frame"],
                 r["key"].as_str().unwrap(),
-                r["mean_joint_error_mm"].as_f64().unwrap(),
-                r["max_joint_error_mm"].as_f64().unwrap(),
-                r["max_angle_error_deg"].as_f64().unwrap(),
+                crate::eval::num(&r["mean_joint_error_mm"]),
+                crate::eval::num(&r["max_joint_error_mm"]),
+                crate::eval::num(&r["max_angle_error_deg"]),
                 r["lost"].as_str().unwrap_or(""),
-                r["fit_ms"].as_f64().unwrap(),
-                r["carve_ms"].as_f64().unwrap(),
-                r["field_ms"].as_f64().unwrap()
+                crate::eval::num(&r["fit_ms"]),
+                crate::eval::num(&r["carve_ms"]),
+                crate::eval::num(&r["field_ms"])
             );
         }
         std::fs::write(p, s).with_context(|| format!("writing {}", p.display()))?;
@@ -206,7 +206,7 @@ pub fn run(a: TrackArgs) -> Result<()> {
                 if r["lost"].is_null() {
                     f64::NAN
                 } else {
-                    r["mean_joint_error_mm"].as_f64().unwrap()
+                    crate::eval::num(&r["mean_joint_error_mm"])
                 }
             })
             .collect();
@@ -227,19 +227,19 @@ pub fn run(a: TrackArgs) -> Result<()> {
     );
     println!(
         "mean joint error: median {:.2} mm, p90 {:.2} mm, max {:.2} mm; lost frames {}, losses {}, recoveries {}",
-        m["median"].as_f64().unwrap(),
-        m["p90"].as_f64().unwrap(),
-        m["max"].as_f64().unwrap(),
+        crate::eval::num(&m["median"]),
+        crate::eval::num(&m["p90"]),
+        crate::eval::num(&m["max"]),
         doc["lost_frames"],
         doc["losses"],
         doc["recoveries"]
     );
     println!(
         "fit per frame: median {:.2} ms, p90 {:.2} ms; carve median {:.2} ms, field median {:.2} ms (one thread)",
-        f["median"].as_f64().unwrap(),
-        f["p90"].as_f64().unwrap(),
-        doc["carve_ms"]["median"].as_f64().unwrap(),
-        doc["field_ms"]["median"].as_f64().unwrap()
+        crate::eval::num(&f["median"]),
+        crate::eval::num(&f["p90"]),
+        crate::eval::num(&doc["carve_ms"]["median"]),
+        crate::eval::num(&doc["field_ms"]["median"])
     );
     Ok(())
 }

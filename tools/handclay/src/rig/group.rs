@@ -6,7 +6,7 @@ use super::metrics::{self, PoseRecord, StageCounters, StageLatency, StageTotals}
 use super::processes::{self, Supervised};
 use super::summary::{Histogram, RunSummary};
 use anyhow::{bail, Context, Result};
-use handclay_ipc_types::{control, service};
+use handclay_ipc_types::{control, running, service};
 use handclay_rig_node::config::RigConfig;
 use handclay_rig_node::ports::{self, Srv};
 use handclay_rig_node::runtime::monotonic_ns;
@@ -112,6 +112,8 @@ pub struct GroupReport {
     pub stopped_by: String,
     /// Files of this run left in /dev/shm or /tmp/iceoryx2 after the stop (should be none).
     pub stale_files: Vec<String>,
+    /// Dead runs (their supervisor killed) whose files this start found and removed.
+    pub dead_runs_cleaned: Vec<String>,
     /// How each consumer (recorder, viewer) ended.
     pub consumers: BTreeMap<String, String>,
     pub failure: Option<String>,
@@ -125,6 +127,20 @@ pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Res
     let stages = processes::stages(cfg);
     let binaries = processes::locate_binaries(&stages)?;
     let run_dir = std::env::temp_dir().join(format!("handclay-{}", opts.run_id));
+    if let Some(r) = running::running_rigs()
+        .into_iter()
+        .find(|r| r.run_id == opts.run_id)
+    {
+        anyhow::bail!(
+            "a rig with run id '{}' is already running (supervisor pid {}): stop it or choose another --run-id",
+            r.run_id,
+            r.pid
+        );
+    }
+    let dead_runs = clean_dead_runs();
+    for d in &dead_runs {
+        tracing::warn!("{d}");
+    }
     std::fs::create_dir_all(&run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
     let config_path = run_dir.join("rig.toml");
     std::fs::write(&config_path, cfg.to_toml())
@@ -407,6 +423,7 @@ pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Res
         stopped_by,
         stale_files: stale_files.clone(),
         consumers: consumer_exits,
+        dead_runs_cleaned: dead_runs,
         failure,
         log_dir: run_dir.clone(),
     };
@@ -511,6 +528,65 @@ pub fn remove_run_files(run_id: &str) -> Vec<String> {
         }
     }
     left
+}
+
+/// Runs whose supervisor died without cleaning up (SIGKILL, a crash): their shared-memory files
+/// are removed, and what was done is returned for the user. A run is dead when its folder's
+/// `supervisor.pid` names no live process, or — for files without a folder — when the pid in
+/// a default run id (`hcrigPIDxN`) is gone. Live runs are never touched.
+pub fn clean_dead_runs() -> Vec<String> {
+    let mut done = Vec::new();
+    let mut dead: Vec<(String, Option<u32>, Option<PathBuf>)> = Vec::new();
+    if let Ok(rd) = std::fs::read_dir(std::env::temp_dir()) {
+        for e in rd.flatten() {
+            let name = e.file_name().to_string_lossy().to_string();
+            let Some(id) = name.strip_prefix("handclay-") else {
+                continue;
+            };
+            let pid = std::fs::read_to_string(e.path().join(running::PID_FILE))
+                .ok()
+                .and_then(|s| s.trim().parse::<u32>().ok());
+            if let Some(pid) = pid.filter(|p| !running::pid_alive(*p)) {
+                dead.push((id.to_string(), Some(pid), Some(e.path())));
+            }
+        }
+    }
+    // Default run ids carry the supervisor's pid: files of such runs whose folder is gone.
+    for f in run_files("hcrig") {
+        let base = f.rsplit('/').next().unwrap_or("").to_string();
+        let Some((id, _)) = base.split_once('_') else {
+            continue;
+        };
+        let pid = id
+            .strip_prefix("hcrig")
+            .and_then(|s| s.split_once('x'))
+            .and_then(|(p, _)| p.parse::<u32>().ok());
+        if let Some(pid) = pid.filter(|p| !running::pid_alive(*p)) {
+            if !dead.iter().any(|(d, _, _)| d == id) {
+                dead.push((id.to_string(), Some(pid), None));
+            }
+        }
+    }
+    for (id, pid, dir) in dead {
+        let files = run_files(&format!("{id}_"));
+        for f in &files {
+            let _ = std::fs::remove_file(f);
+        }
+        if let Some(d) = &dir {
+            let _ = std::fs::remove_file(d.join(running::PID_FILE));
+        }
+        if files.is_empty() && dir.is_none() {
+            continue;
+        }
+        done.push(format!(
+            "run {id}: its supervisor (pid {}) is gone; removed {} of its files from /dev/shm and /tmp/iceoryx2{}",
+            pid.map(|p| p.to_string()).unwrap_or("?".into()),
+            files.len(),
+            dir.map(|d| format!("; its logs stay in {}", d.display()))
+                .unwrap_or_default()
+        ));
+    }
+    done
 }
 
 /// Every file under /dev/shm and /tmp/iceoryx2 whose name starts with `prefix`.

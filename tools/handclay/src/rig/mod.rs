@@ -72,22 +72,35 @@ pub fn install_signal_handlers() {
     }
 }
 
-fn consumers(a: &RigArgs) -> Result<Vec<Vec<String>>> {
+/// The consumers to start with the group: `--record`/`--view`, else the config's `[record]`
+/// and `[view]`; checked here, before anything starts.
+fn consumers(a: &RigArgs, cfg: &RigConfig, run_id: &str) -> Result<Vec<Vec<String>>> {
     let mut v = Vec::new();
-    if let Some(f) = &a.record {
+    let out = a.record.clone().or_else(|| {
+        cfg.record
+            .out
+            .as_ref()
+            .map(|p| PathBuf::from(p.display().to_string().replace("{run}", run_id)))
+    });
+    if let Some(f) = out {
         anyhow::ensure!(
             !f.exists(),
-            "--record {}: the file exists (name another; nothing is overwritten)",
+            "record: {} exists (name another, or put {{run}} in [record] out; nothing is overwritten)",
             f.display()
         );
-        let f = std::path::absolute(f).context("--record")?;
+        handclay_recorder::topics::TopicSet::parse(&cfg.record.topics)
+            .context("[record] topics")?;
+        let f = std::path::absolute(&f).context("record: the file's path")?;
         v.push(vec![
             "record".into(),
+            "--topics".into(),
+            cfg.record.topics.clone(),
             "--out".into(),
             f.display().to_string(),
         ]);
     }
-    if let Some(p) = a.view {
+    let port = a.view.or(cfg.view.enabled.then_some(cfg.view.port));
+    if let Some(p) = port {
         v.push(vec!["view".into(), "--port".into(), p.to_string()]);
     }
     Ok(v)
@@ -115,15 +128,16 @@ pub fn run(a: RigArgs) -> Result<()> {
     // A missing stage binary is reported before anything starts, too.
     processes::locate_binaries(&processes::stages(&cfg))?;
     install_signal_handlers();
+    let run_id = a.run_id.clone().unwrap_or_else(group::new_run_id);
     let opts = GroupOptions {
-        run_id: a.run_id.clone().unwrap_or_else(group::new_run_id),
+        consumers: consumers(&a, &cfg, &run_id)?,
+        run_id,
         duration: a.duration.map(Duration::from_secs_f64),
         frames: a.frames,
         warmup: Duration::from_millis(500),
         live: true,
         keep_logs: a.keep_logs,
         window: Duration::from_secs_f64(a.window.max(1.0)),
-        consumers: consumers(&a)?,
     };
     eprintln!(
         "rig {}: {} cameras ({}), level {}, capture {} at {}, clay {} (Ctrl-C stops)",
