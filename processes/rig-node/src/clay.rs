@@ -7,9 +7,11 @@ use crate::ports;
 use crate::runtime::{event_loop, NodeContext, StatsPublisher};
 use anyhow::{Context, Result};
 use handclay_clay::export::{self, Format};
-use handclay_clay::tools::{hand_tools, Primitive, ToolKind};
+use handclay_clay::guard;
+use handclay_clay::journal::{apply_step, Journal, Step};
 use handclay_clay::{Clay, ClayConfig};
-use handclay_geometry::hand::{HandModel, HandPose};
+use handclay_geometry::hand::HandModel;
+use handclay_ipc_types::running;
 use handclay_ipc_types::{
     service, ClaySurfaceHeader, ClayTopologyHeader, HandPoseMsg, Quad, Stage, Vertex,
 };
@@ -24,8 +26,32 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
         Some(p) => ClayConfig::load(p)?,
         None => ClayConfig::default(),
     };
-    let tools_cfg = clay_cfg.tools.clone();
     let mut clay = Clay::new(clay_cfg)?;
+    // The clay survives this process: a restarted clay resumes from the run's journal.
+    let dir = running::run_dir(&ctx.run_id).join("clay");
+    let (mut journal, resumed) =
+        Journal::open(&dir, &mut clay, |c, s| apply_step(&model, c, s).map(|_| ()))?;
+    if let Some(at) = resumed.snapshot_step {
+        let line = format!(
+            "clay resumed at step {}: snapshot of step {at} + {} journaled steps{}",
+            journal.steps,
+            resumed.replayed,
+            if resumed.torn_tail {
+                " (a torn last record dropped)"
+            } else {
+                ""
+            }
+        );
+        tracing::info!("{line}");
+        let log = dir.join("resumed.log");
+        let mut f = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&log)
+            .with_context(|| format!("opening {}", log.display()))?;
+        use std::io::Write;
+        writeln!(f, "{line}").with_context(|| format!("writing {}", log.display()))?;
+    }
     let node = ctx.node(Stage::Clay)?;
     let subscriber = ports::pose(&node, &ctx.run_id)?
         .subscriber_builder()
@@ -62,7 +88,8 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
     }
     let mut stats = StatsPublisher::new(&node, ctx, Stage::Clay)?;
     let clock = ctx.clock.clone();
-    let mut prev_tools: Option<Vec<Primitive>> = None;
+    // The last trusted pose: contact sweeps from it to the next one.
+    let mut prev: Option<HandPoseMsg> = None;
     let mut last_stats_ns = 0u64;
 
     event_loop(
@@ -84,21 +111,39 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
             }
             let now = clock.now_ns();
             if let Some(p) = newest {
-                if !p.is_tracking() {
-                    // An untrusted pose never touches the clay; the next trusted one starts anew.
-                    prev_tools = None;
-                } else {
+                let step = match prev.replace(p) {
+                    // An untrusted pose never touches the clay; contact restarts from the
+                    // second trusted pose after it.
+                    _ if !p.is_tracking() => {
+                        prev = None;
+                        None
+                    }
+                    None => None,
+                    Some(q) => {
+                        let dt = p.capture_ns.saturating_sub(q.capture_ns) as f64 * 1e-9;
+                        match guard::jump(&q.keypoints, &p.keypoints, dt) {
+                            // Across a jump no hand could make, nothing is swept.
+                            Some(mm) => {
+                                tracing::debug!(sequence = p.sequence, mm, "jump: no contact");
+                                None
+                            }
+                            None => Some(Step {
+                                prev: q.dof,
+                                cur: p.dof,
+                                observed_prev: q.observed,
+                                observed_cur: p.observed,
+                                kind: 0,
+                            }),
+                        }
+                    }
+                };
+                if let Some(step) = step {
                     let t0 = clock.now_ns();
-                    let cur = hand_tools(
-                        &model,
-                        &HandPose { dof: p.dof },
-                        ToolKind::Fingers,
-                        &tools_cfg,
-                    )?;
-                    let prev = prev_tools.take().unwrap_or_else(|| cur.clone());
-                    let rep = clay.step(&prev, &cur)?;
+                    // Written before it is applied: a kill between the two loses nothing.
+                    journal.record(&step)?;
+                    let rep = apply_step(&model, &mut clay, &step)?;
+                    journal.applied(&clay)?;
                     let step_ns = clock.now_ns() - t0;
-                    prev_tools = Some(cur);
                     let data = &clay.surface.data;
                     let mut s = surface
                         .loan_slice_uninit(data.len())

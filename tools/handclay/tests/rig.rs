@@ -184,45 +184,59 @@ fn unthrottled_and_voxel_paths_track() {
 }
 
 #[test]
-fn killed_carve_is_restarted_and_poses_resume() {
+fn each_killed_process_is_restarted_poses_resume_and_the_clay_resumes_its_journal() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let id = run_id("kill");
-    let child = spawn_rig(&id, &["--duration", "9"]);
+    let child = spawn_rig(&id, &["--duration", "13"]);
     let sup = child.id();
-    let kids = wait_for_children(sup, 4, Duration::from_secs(10));
-    let carve = *kids
-        .iter()
-        .find(|p| comm(**p) == "handclay-rig-carve")
-        .unwrap_or_else(|| panic!("no carve child among {kids:?}"));
-    // Poses are flowing after ~3 s (start-up + tracking acquired).
+    wait_for_children(sup, 4, Duration::from_secs(10));
+    // Poses are flowing after ~3 s (start-up + tracking acquired); then each stage in turn.
     std::thread::sleep(Duration::from_secs(3));
-    // SAFETY: kill on the carve child's pid (it is alive: the supervisor has not reaped it).
-    assert_eq!(unsafe { libc::kill(carve as i32, libc::SIGKILL) }, 0);
-    let t = Instant::now();
-    let new_carve = loop {
-        let k = children(sup);
-        if let Some(p) = k
+    for stage in ["carve", "clay", "fit", "capture"] {
+        let bin = format!("handclay-rig-{stage}");
+        let old = *children(sup)
             .iter()
-            .find(|p| **p != carve && comm(**p) == "handclay-rig-carve" && alive(**p))
-        {
-            break *p;
-        }
-        assert!(t.elapsed() < Duration::from_secs(2), "carve not restarted");
-        std::thread::sleep(Duration::from_millis(20));
-    };
-    eprintln!(
-        "carve {carve} killed, {new_carve} started after {:?}",
-        t.elapsed()
-    );
+            .find(|p| comm(**p) == bin && alive(**p))
+            .unwrap_or_else(|| panic!("no {stage} child"));
+        // SAFETY: kill on the child's pid (alive: the supervisor has not reaped it).
+        assert_eq!(unsafe { libc::kill(old as i32, libc::SIGKILL) }, 0);
+        let t = Instant::now();
+        let new = loop {
+            let k = children(sup);
+            if let Some(p) = k
+                .iter()
+                .find(|p| **p != old && comm(**p) == bin && alive(**p))
+            {
+                break *p;
+            }
+            assert!(
+                t.elapsed() < Duration::from_secs(1),
+                "{stage} not restarted within 1 s"
+            );
+            std::thread::sleep(Duration::from_millis(10));
+        };
+        eprintln!(
+            "{stage} {old} killed, {new} started after {:?}",
+            t.elapsed()
+        );
+        std::thread::sleep(Duration::from_millis(1500));
+    }
     let d = json_of(child);
-    assert_eq!(d["processes"]["carve"]["restarts"], 1, "{}", d["processes"]);
-    assert_eq!(d["processes"]["fit"]["restarts"], 0);
-    assert_eq!(d["processes"]["capture"]["restarts"], 0);
+    for stage in ["carve", "clay", "fit", "capture"] {
+        assert_eq!(d["processes"][stage]["restarts"], 1, "{}", d["processes"]);
+    }
     assert!(d["failure"].is_null());
-    // Poses resumed: no pause of 2 s or more anywhere in the run, and poses after the kill.
+    // The restarted clay resumed from the run's journal (its snapshot and the steps after it).
+    let resumed = d["clay_resumed"].as_array().unwrap();
+    assert_eq!(resumed.len(), 1, "{resumed:?}");
+    assert!(
+        resumed[0].as_str().unwrap().contains("journaled steps"),
+        "{resumed:?}"
+    );
+    // Poses resumed: no pause of 2 s or more anywhere in the run, and poses after the kills.
     let gap = d["max_pose_gap_ms"].as_f64().unwrap();
     assert!(gap < 2000.0, "poses stopped for {gap} ms");
-    assert!(d["poses"].as_u64().unwrap() > 40);
+    assert!(d["poses"].as_u64().unwrap() > 100);
     assert!(d["stale_files"].as_array().unwrap().is_empty());
     assert!(run_files(&id).is_empty(), "{:?}", run_files(&id));
     cleanup(&id);

@@ -112,6 +112,8 @@ pub struct GroupReport {
     pub stopped_by: String,
     /// Files of this run left in /dev/shm or /tmp/iceoryx2 after the stop (should be none).
     pub stale_files: Vec<String>,
+    /// Each time a restarted clay process resumed from the run's journal (none: never).
+    pub clay_resumed: Vec<String>,
     /// Dead runs (their supervisor killed) whose files this start found and removed.
     pub dead_runs_cleaned: Vec<String>,
     /// How each consumer (recorder, viewer) ended.
@@ -424,6 +426,9 @@ pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Res
         stale_files: stale_files.clone(),
         consumers: consumer_exits,
         dead_runs_cleaned: dead_runs,
+        clay_resumed: std::fs::read_to_string(run_dir.join("clay").join("resumed.log"))
+            .map(|s| s.lines().map(str::to_string).collect())
+            .unwrap_or_default(),
         failure,
         log_dir: run_dir.clone(),
     };

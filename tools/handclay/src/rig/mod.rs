@@ -242,6 +242,12 @@ fn print_summary(r: &GroupReport, cfg: &RigConfig) {
     if let (true, Some(p)) = (cfg.clay.enabled, &cfg.clay.export) {
         println!("clay exported to {}", p.display());
     }
+    for line in &r.clay_resumed {
+        println!("{line} (the clay process was restarted; no applied step lost)");
+    }
+    for line in &r.dead_runs_cleaned {
+        println!("cleaned a dead run: {line}");
+    }
     for (name, how) in &r.consumers {
         if how == "exit code 0" {
             println!("consumer {name}: {how}");

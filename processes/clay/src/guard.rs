@@ -1,0 +1,84 @@
+//! What may touch the clay. A sculpt must never be dragged by a glitch, so a step's tools are
+//! kept only when the hand they come from is believable: no contact from an untrusted pose
+//! (the caller does not step on one), from a finger no camera saw, or across a jump larger
+//! than a hand can move between two frames.
+
+use crate::tools::{Primitive, ToolKind};
+
+/// A hand moves at most this fast (mm/s); faster between two poses is a tracking jump.
+pub const MAX_HAND_SPEED_MM_S: f64 = 3000.0;
+/// Allowed on top of the speed limit (mm): fit noise, frame timing.
+pub const JUMP_SLACK_MM: f64 = 15.0;
+
+/// Chain (0 thumb … 4 little) of the finger tools' `i`-th primitive (`hand_tools` order:
+/// the thumb's 2 links, then 3 per finger), None for other kinds.
+pub fn tool_chain(kind: ToolKind, i: usize) -> Option<usize> {
+    match kind {
+        ToolKind::Fingers if i < 2 => Some(0),
+        ToolKind::Fingers if i < 14 => Some(1 + (i - 2) / 3),
+        _ => None,
+    }
+}
+
+/// The largest keypoint displacement between two poses when it is more than the hand could
+/// have moved in `dt_s` seconds (None: a believable move).
+pub fn jump(prev: &[[f64; 3]], cur: &[[f64; 3]], dt_s: f64) -> Option<f64> {
+    let d = prev
+        .iter()
+        .zip(cur)
+        .map(|(a, b)| {
+            ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+        })
+        // A non-finite distance counts as infinite (f64::max would skip a NaN).
+        .map(|d| if d.is_finite() { d } else { f64::INFINITY })
+        .fold(0.0, f64::max);
+    let limit = MAX_HAND_SPEED_MM_S * dt_s.max(0.0) + JUMP_SLACK_MM;
+    (d > limit).then_some(d)
+}
+
+/// The tool pairs whose finger was seen in both poses (`observed`: bit c = chain c).
+pub fn observed_tools(
+    kind: ToolKind,
+    prev: &[Primitive],
+    cur: &[Primitive],
+    observed_prev: u32,
+    observed_cur: u32,
+) -> (Vec<Primitive>, Vec<Primitive>) {
+    let seen = observed_prev & observed_cur;
+    prev.iter()
+        .zip(cur)
+        .enumerate()
+        .filter(|(i, _)| tool_chain(kind, *i).is_none_or(|c| seen & (1 << c) != 0))
+        .map(|(_, (a, b))| (*a, *b))
+        .unzip()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn jumps_and_unseen_fingers_are_kept_off_the_clay() {
+        let a = vec![[0.0, 0.0, 0.0]; 25];
+        let mut b = a.clone();
+        b[9] = [80.0, 0.0, 0.0];
+        // 80 mm in a 30 Hz frame is 2.4 m/s: believable; in 5 ms it is not.
+        assert_eq!(jump(&a, &b, 1.0 / 30.0), None);
+        assert_eq!(jump(&a, &b, 0.005), Some(80.0));
+        b[0] = [f64::NAN, 0.0, 0.0];
+        assert!(jump(&a, &b, 1.0).is_some());
+        assert_eq!(tool_chain(ToolKind::Fingers, 1), Some(0));
+        assert_eq!(tool_chain(ToolKind::Fingers, 2), Some(1));
+        assert_eq!(tool_chain(ToolKind::Fingers, 13), Some(4));
+        assert_eq!(tool_chain(ToolKind::Palm, 0), None);
+        let t: Vec<Primitive> = (0..14)
+            .map(|i| Primitive::Sphere {
+                c: handclay_geometry::mesh::Point::new(i as f64, 0.0, 0.0),
+                r: 1.0,
+            })
+            .collect();
+        // Index (chain 1) unseen in the current pose: its 3 links are left out.
+        let (p, c) = observed_tools(ToolKind::Fingers, &t, &t, 0b11111, 0b11101);
+        assert_eq!((p.len(), c.len()), (11, 11));
+    }
+}

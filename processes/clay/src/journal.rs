@@ -1,0 +1,297 @@
+//! The clay's state on disk, so that a clay process killed mid-sculpt resumes where it was and
+//! no applied step is lost: a snapshot (the session file) now and then, and between snapshots
+//! a journal of the steps — each step's two hand poses and observed fingers, written *before*
+//! the step is applied. Resuming loads the snapshot and replays the journal's later steps
+//! through the same code ([`crate::Clay::step`] is deterministic), so the resumed clay equals
+//! the clay that was never interrupted.
+//!
+//! Records are length-prefixed and checksummed: a record torn by the kill is ignored (its step
+//! was never applied). Each record carries its step number and the snapshot its own, so a kill
+//! between writing a snapshot and starting the next journal never applies a step twice.
+
+use crate::guard::observed_tools;
+use crate::tools::{hand_tools, ToolKind};
+use crate::{session, Clay, ClayError, StepReport};
+use handclay_geometry::hand::{HandModel, HandPose};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+pub const SNAPSHOT: &str = "clay.snapshot";
+pub const JOURNAL: &str = "clay.journal";
+/// Steps between snapshots (a snapshot of the default clay is ~1 MB of JSON, ~10 ms).
+pub const SNAPSHOT_EVERY: u64 = 300;
+
+const N: usize = handclay_geometry::hand::N_DOF;
+/// u64 step, 2 × 31 f64 poses, u32 observed × 2, u8 kind.
+const BODY: usize = 8 + 16 * N + 8 + 1;
+
+/// One journaled step: the two poses the tools came from (DOF order), their fingers seen,
+/// and the tool kind (0 fingers, 1 palm).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Step {
+    pub prev: [f64; N],
+    pub cur: [f64; N],
+    pub observed_prev: u32,
+    pub observed_cur: u32,
+    pub kind: u8,
+}
+
+/// Applies a step: the tools of its two poses, those of fingers unseen in either left out.
+pub fn apply_step(model: &HandModel, clay: &mut Clay, s: &Step) -> Result<StepReport, ClayError> {
+    let kind = if s.kind == 1 {
+        ToolKind::Palm
+    } else {
+        ToolKind::Fingers
+    };
+    let cfg = clay.config.tools.clone();
+    let p = hand_tools(model, &HandPose { dof: s.prev }, kind, &cfg)?;
+    let c = hand_tools(model, &HandPose { dof: s.cur }, kind, &cfg)?;
+    let (p, c) = observed_tools(kind, &p, &c, s.observed_prev, s.observed_cur);
+    clay.step(&p, &c)
+}
+
+pub struct Journal {
+    dir: PathBuf,
+    file: std::fs::File,
+    /// Steps applied so far (the next step's number is this + 1).
+    pub steps: u64,
+    snapshot_step: u64,
+}
+
+/// What opening a journal found.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Resumed {
+    /// Step number of the snapshot loaded (None: none on disk).
+    pub snapshot_step: Option<u64>,
+    /// Journal steps replayed on top of it.
+    pub replayed: u64,
+    /// A torn record at the journal's end was dropped (the kill hit mid-write).
+    pub torn_tail: bool,
+}
+
+fn fnv(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf29ce484222325u64, |h, b| {
+        (h ^ *b as u64).wrapping_mul(0x100000001b3)
+    })
+}
+
+fn encode(step_no: u64, s: &Step) -> Vec<u8> {
+    let mut b = Vec::with_capacity(8 + BODY + 8);
+    b.extend_from_slice(&(BODY as u64).to_le_bytes());
+    b.extend_from_slice(&step_no.to_le_bytes());
+    for v in s.prev.iter().chain(&s.cur) {
+        b.extend_from_slice(&v.to_le_bytes());
+    }
+    b.extend_from_slice(&s.observed_prev.to_le_bytes());
+    b.extend_from_slice(&s.observed_cur.to_le_bytes());
+    b.push(s.kind);
+    let sum = fnv(&b[8..]);
+    b.extend_from_slice(&sum.to_le_bytes());
+    b
+}
+
+/// The journal's whole records in order (stops at the first torn or damaged one).
+fn decode_all(bytes: &[u8]) -> (Vec<(u64, Step)>, bool) {
+    let mut out = Vec::new();
+    let mut at = 0;
+    while at < bytes.len() {
+        let rec = &bytes[at..];
+        if rec.len() < 8 + BODY + 8
+            || u64::from_le_bytes(rec[..8].try_into().unwrap()) != BODY as u64
+        {
+            return (out, true);
+        }
+        let body = &rec[8..8 + BODY];
+        let sum = u64::from_le_bytes(rec[8 + BODY..8 + BODY + 8].try_into().unwrap());
+        if fnv(body) != sum {
+            return (out, true);
+        }
+        let f = |i: usize| f64::from_le_bytes(body[8 + 8 * i..16 + 8 * i].try_into().unwrap());
+        let u = |o: usize| u32::from_le_bytes(body[o..o + 4].try_into().unwrap());
+        let mut s = Step {
+            prev: [0.0; N],
+            cur: [0.0; N],
+            observed_prev: u(8 + 16 * N),
+            observed_cur: u(12 + 16 * N),
+            kind: body[16 + 16 * N],
+        };
+        for i in 0..N {
+            s.prev[i] = f(i);
+            s.cur[i] = f(N + i);
+        }
+        out.push((u64::from_le_bytes(body[..8].try_into().unwrap()), s));
+        at += 8 + BODY + 8;
+    }
+    (out, false)
+}
+
+impl Journal {
+    /// Opens (or starts) the journal in `dir`. With a snapshot or steps on disk, `clay` is
+    /// replaced by the snapshot and `apply` replays each later step on it; otherwise `clay` is
+    /// kept as it is and becomes the first snapshot.
+    pub fn open(
+        dir: &Path,
+        clay: &mut Clay,
+        mut apply: impl FnMut(&mut Clay, &Step) -> Result<(), ClayError>,
+    ) -> Result<(Journal, Resumed), ClayError> {
+        std::fs::create_dir_all(dir).map_err(|e| ClayError::io(dir, e))?;
+        let snap_path = dir.join(SNAPSHOT);
+        let mut resumed = Resumed::default();
+        let mut snapshot_step = 0;
+        if snap_path.is_file() {
+            let text =
+                std::fs::read_to_string(&snap_path).map_err(|e| ClayError::io(&snap_path, e))?;
+            let (head, body) = text.split_once('\n').unwrap_or(("", ""));
+            snapshot_step = head
+                .strip_prefix("step ")
+                .and_then(|s| s.parse().ok())
+                .ok_or_else(|| ClayError::io(&snap_path, "no 'step N' first line"))?;
+            *clay = session::from_str(body, &snap_path.display().to_string())?;
+            resumed.snapshot_step = Some(snapshot_step);
+        }
+        let jpath = dir.join(JOURNAL);
+        let mut steps = snapshot_step;
+        if jpath.is_file() {
+            let bytes = std::fs::read(&jpath).map_err(|e| ClayError::io(&jpath, e))?;
+            let (records, torn) = decode_all(&bytes);
+            resumed.torn_tail = torn;
+            for (no, s) in records {
+                if no <= steps {
+                    continue; // already in the snapshot
+                }
+                apply(clay, &s)?;
+                steps = no;
+                resumed.replayed += 1;
+            }
+        }
+        let mut j = Journal {
+            dir: dir.to_path_buf(),
+            file: std::fs::File::create(dir.join(format!("{JOURNAL}.new")))
+                .map_err(|e| ClayError::io(dir, e))?,
+            steps,
+            snapshot_step,
+        };
+        // A clean start point: the state so far as a snapshot, an empty journal after it.
+        j.snapshot(clay)?;
+        Ok((j, resumed))
+    }
+
+    /// Writes the step to disk before it is applied (call, then apply).
+    pub fn record(&mut self, s: &Step) -> Result<(), ClayError> {
+        self.steps += 1;
+        self.file
+            .write_all(&encode(self.steps, s))
+            .map_err(|e| ClayError::io(&self.dir.join(JOURNAL), e))?;
+        Ok(())
+    }
+
+    /// After a step was applied: a snapshot every [`SNAPSHOT_EVERY`] steps.
+    pub fn applied(&mut self, clay: &Clay) -> Result<(), ClayError> {
+        if self.steps - self.snapshot_step >= SNAPSHOT_EVERY {
+            self.snapshot(clay)?;
+        }
+        Ok(())
+    }
+
+    /// The clay as a snapshot (written aside, then renamed: never half a snapshot on disk),
+    /// then a fresh journal.
+    pub fn snapshot(&mut self, clay: &Clay) -> Result<(), ClayError> {
+        let tmp = self.dir.join(format!("{SNAPSHOT}.tmp"));
+        let text = format!("step {}\n{}", self.steps, session::to_string(clay));
+        std::fs::write(&tmp, text).map_err(|e| ClayError::io(&tmp, e))?;
+        std::fs::rename(&tmp, self.dir.join(SNAPSHOT)).map_err(|e| ClayError::io(&tmp, e))?;
+        let jnew = self.dir.join(format!("{JOURNAL}.new"));
+        self.file = std::fs::File::create(&jnew).map_err(|e| ClayError::io(&jnew, e))?;
+        std::fs::rename(&jnew, self.dir.join(JOURNAL)).map_err(|e| ClayError::io(&jnew, e))?;
+        self.snapshot_step = self.steps;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ClayConfig;
+
+    /// A pose stream that presses into the default clay and strokes across it.
+    fn stream(model: &HandModel, n: usize) -> Vec<Step> {
+        let flat = model.flat_pose().dof;
+        (0..n)
+            .map(|k| {
+                let at = |k: usize| {
+                    let mut d = flat;
+                    // Down into the clay's top (z ≈ −90 mm), then along it (wrist
+                    // translation from the hand file's home, mm).
+                    d[30] = -60.0 - (k.min(40) as f64);
+                    d[28] = -40.0 + 0.9 * k as f64;
+                    d[7] = 20.0 + (k % 10) as f64;
+                    d
+                };
+                Step {
+                    prev: at(k.saturating_sub(1)),
+                    cur: at(k),
+                    observed_prev: 0b11111,
+                    observed_cur: 0b11111,
+                    kind: 0,
+                }
+            })
+            .collect()
+    }
+
+    fn apply(model: &HandModel, clay: &mut Clay, s: &Step) -> Result<(), ClayError> {
+        apply_step(model, clay, s).map(|_| ())
+    }
+
+    #[test]
+    fn a_clay_killed_mid_sculpt_resumes_to_the_uninterrupted_clay() {
+        let model = HandModel::default_adult();
+        let steps = stream(&model, 90);
+        let dir = std::env::temp_dir().join(format!("hcjournal{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        // Uninterrupted.
+        let mut whole = Clay::new(ClayConfig::default()).unwrap();
+        for s in &steps {
+            apply(&model, &mut whole, s).unwrap();
+        }
+        // With a journal, "killed" after 55 steps (the object dropped, nothing finished),
+        // with a torn record after the last whole one; a snapshot lies at step 50.
+        {
+            let mut clay = Clay::new(ClayConfig::default()).unwrap();
+            let (mut j, r) = Journal::open(&dir, &mut clay, |c, s| apply(&model, c, s)).unwrap();
+            assert_eq!(r, Resumed::default());
+            for (k, s) in steps[..55].iter().enumerate() {
+                j.record(s).unwrap();
+                apply(&model, &mut clay, s).unwrap();
+                if k == 49 {
+                    j.snapshot(&clay).unwrap();
+                }
+            }
+            j.file.write_all(&encode(56, &steps[55])[..100]).unwrap();
+        }
+        let mut clay = Clay::new(ClayConfig::default()).unwrap();
+        let (mut j, r) = Journal::open(&dir, &mut clay, |c, s| apply(&model, c, s)).unwrap();
+        assert_eq!(
+            r,
+            Resumed {
+                snapshot_step: Some(50),
+                replayed: 5,
+                torn_tail: true
+            }
+        );
+        assert_eq!(j.steps, 55);
+        for s in &steps[55..] {
+            j.record(s).unwrap();
+            apply(&model, &mut clay, s).unwrap();
+            j.applied(&clay).unwrap();
+        }
+        assert!(
+            whole.surface.data != Clay::new(ClayConfig::default()).unwrap().surface.data,
+            "the stream sculpts"
+        );
+        assert_eq!(
+            clay.surface.data, whole.surface.data,
+            "resumed clay differs from the uninterrupted one"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
