@@ -3,6 +3,7 @@
 //! (the caller does not step on one), from a finger no camera saw, or across a jump larger
 //! than a hand can move between two frames.
 
+use crate::journal::Step;
 use crate::tools::{Primitive, ToolKind};
 
 /// A hand moves at most this fast (mm/s); faster between two poses is a tracking jump.
@@ -53,6 +54,56 @@ pub fn observed_tools(
         .unzip()
 }
 
+/// One pose as the clay sees it.
+#[derive(Clone, Copy, Debug)]
+pub struct PoseIn {
+    pub trusted: bool,
+    pub dof: [f64; handclay_geometry::hand::N_DOF],
+    pub keypoints: [[f64; 3]; 25],
+    /// Bit c: chain c seen by some camera.
+    pub observed: u32,
+    pub capture_ns: u64,
+}
+
+/// Why a pose gave no step.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum NoContact {
+    Untrusted,
+    /// The first trusted pose after a start or a loss: contact sweeps from it to the next.
+    Start,
+    Jump,
+}
+
+/// Turns the pose stream into clay steps: each step sweeps from the last trusted pose to this
+/// one, unless this one is untrusted or jumped.
+#[derive(Default)]
+pub struct Contact {
+    last: Option<PoseIn>,
+}
+
+impl Contact {
+    pub fn next(&mut self, p: &PoseIn) -> Result<Step, NoContact> {
+        if !p.trusted {
+            self.last = None;
+            return Err(NoContact::Untrusted);
+        }
+        let Some(q) = self.last.replace(*p) else {
+            return Err(NoContact::Start);
+        };
+        let dt = p.capture_ns.saturating_sub(q.capture_ns) as f64 * 1e-9;
+        if jump(&q.keypoints, &p.keypoints, dt).is_some() {
+            return Err(NoContact::Jump);
+        }
+        Ok(Step {
+            prev: q.dof,
+            cur: p.dof,
+            observed_prev: q.observed,
+            observed_cur: p.observed,
+            kind: 0,
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -80,5 +131,65 @@ mod tests {
         // Index (chain 1) unseen in the current pose: its 3 links are left out.
         let (p, c) = observed_tools(ToolKind::Fingers, &t, &t, 0b11111, 0b11101);
         assert_eq!((p.len(), c.len()), (11, 11));
+    }
+
+    #[test]
+    fn a_stream_that_jumps_and_loses_the_hand_never_drags_the_clay() {
+        use crate::journal::apply_step;
+        use crate::{Clay, ClayConfig};
+        use handclay_geometry::hand::HandModel;
+        let model = HandModel::default_adult();
+        let flat = model.flat_pose().dof;
+        // Fingers resting in the clay's top (z ≈ −90 mm), pressing 10 mm, at 30 Hz.
+        let pose = |k: u64, x: f64, trusted: bool| {
+            let mut dof = flat;
+            dof[28] = x;
+            dof[30] = -100.0;
+            let sk = model.skeleton.pose(&dof);
+            let mut keypoints = [[0.0; 3]; 25];
+            for (d, k) in keypoints.iter_mut().zip(sk.keypoints.iter()) {
+                *d = [k.x, k.y, k.z];
+            }
+            PoseIn {
+                trusted,
+                dof,
+                keypoints,
+                observed: 0b11111,
+                capture_ns: k * 33_333_333,
+            }
+        };
+        let fresh = Clay::new(ClayConfig::default()).unwrap().surface.data;
+        let mut clay = Clay::new(ClayConfig::default()).unwrap();
+        let mut contact = Contact::default();
+        let mut run = |p: PoseIn, clay: &mut Clay| match contact.next(&p) {
+            Ok(s) => {
+                apply_step(&model, clay, &s).unwrap();
+                None
+            }
+            Err(why) => Some(why),
+        };
+        // A glitch: the hand "jumps" 300 mm sideways into the clay for one frame and back.
+        assert_eq!(
+            run(pose(0, -300.0, true), &mut clay),
+            Some(NoContact::Start)
+        );
+        assert_eq!(run(pose(1, 0.0, true), &mut clay), Some(NoContact::Jump));
+        assert_eq!(run(pose(2, -300.0, true), &mut clay), Some(NoContact::Jump));
+        // Lost inside the clay, found again elsewhere: nothing swept between.
+        assert_eq!(
+            run(pose(3, 0.0, false), &mut clay),
+            Some(NoContact::Untrusted)
+        );
+        assert_eq!(
+            run(pose(4, -300.0, true), &mut clay),
+            Some(NoContact::Start)
+        );
+        assert_eq!(clay.surface.data, fresh, "a glitch touched the clay");
+        // A believable move into the clay does sculpt it.
+        for k in 5..40 {
+            let x = -300.0 + 10.0 * (k - 4) as f64;
+            assert_eq!(run(pose(k, x.min(0.0), true), &mut clay), None);
+        }
+        assert_ne!(clay.surface.data, fresh, "a real stroke sculpts");
     }
 }

@@ -7,8 +7,8 @@ use crate::ports;
 use crate::runtime::{event_loop, NodeContext, StatsPublisher};
 use anyhow::{Context, Result};
 use handclay_clay::export::{self, Format};
-use handclay_clay::guard;
-use handclay_clay::journal::{apply_step, Journal, Step};
+use handclay_clay::guard::{Contact, PoseIn};
+use handclay_clay::journal::{apply_step, Journal};
 use handclay_clay::{Clay, ClayConfig};
 use handclay_geometry::hand::HandModel;
 use handclay_ipc_types::running;
@@ -88,8 +88,8 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
     }
     let mut stats = StatsPublisher::new(&node, ctx, Stage::Clay)?;
     let clock = ctx.clock.clone();
-    // The last trusted pose: contact sweeps from it to the next one.
-    let mut prev: Option<HandPoseMsg> = None;
+    // Contact sweeps from the last trusted pose to the next, guarded (handclay_clay::guard).
+    let mut contact = Contact::default();
     let mut last_stats_ns = 0u64;
 
     event_loop(
@@ -111,30 +111,19 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
             }
             let now = clock.now_ns();
             if let Some(p) = newest {
-                let step = match prev.replace(p) {
-                    // An untrusted pose never touches the clay; contact restarts from the
-                    // second trusted pose after it.
-                    _ if !p.is_tracking() => {
-                        prev = None;
+                let mut pin = PoseIn {
+                    trusted: p.is_tracking(),
+                    dof: p.dof,
+                    keypoints: p.keypoints,
+                    observed: p.observed,
+                    capture_ns: p.capture_ns,
+                };
+                pin.trusted &= pin.dof.iter().all(|v| v.is_finite());
+                let step = match contact.next(&pin) {
+                    Ok(s) => Some(s),
+                    Err(why) => {
+                        tracing::trace!(sequence = p.sequence, ?why, "no contact");
                         None
-                    }
-                    None => None,
-                    Some(q) => {
-                        let dt = p.capture_ns.saturating_sub(q.capture_ns) as f64 * 1e-9;
-                        match guard::jump(&q.keypoints, &p.keypoints, dt) {
-                            // Across a jump no hand could make, nothing is swept.
-                            Some(mm) => {
-                                tracing::debug!(sequence = p.sequence, mm, "jump: no contact");
-                                None
-                            }
-                            None => Some(Step {
-                                prev: q.dof,
-                                cur: p.dof,
-                                observed_prev: q.observed,
-                                observed_cur: p.observed,
-                                kind: 0,
-                            }),
-                        }
                     }
                 };
                 if let Some(step) = step {
