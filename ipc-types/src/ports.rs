@@ -25,10 +25,14 @@ pub type TopologyService = publish_subscribe::PortFactory<Srv, [Quad], ClayTopol
 pub type StatsService = publish_subscribe::PortFactory<Srv, NodeStats, ()>;
 pub type EventService = event::PortFactory<Srv>;
 
-/// Nodes a service admits: 4 stages + supervisor + restarts in flight + bench/test observers.
-const MAX_NODES: usize = 16;
-/// Subscribers of a data service (the next stage, the supervisor, viewers, recorders).
-const MAX_SUBSCRIBERS: usize = 6;
+/// Nodes a service admits: 4 stages + supervisor + restarts in flight + consumers (recorders,
+/// viewers, bridges, `handclay topics`).
+const MAX_NODES: usize = 32;
+/// Subscribers of a bulk service (frames, silhouettes, octree: the next stage, recorders,
+/// viewers). Each admitted subscriber sizes the publisher's pool (1.2 MB a frame set).
+const MAX_SUBSCRIBERS: usize = 8;
+/// Subscribers of a small service (poses, stats, clay): every consumer wants the poses.
+const MAX_SMALL_SUBSCRIBERS: usize = 16;
 /// Subscribers buffer this many frames / octrees: enough for "take the newest" with one in
 /// flight; more would only add latency (and shared memory: 1.2 MB per frame set).
 const BULK_BUFFER: usize = 2;
@@ -132,7 +136,7 @@ pub fn pose(node: &Node<Srv>, prefix: &str) -> Result<PoseService> {
         .publish_subscribe::<HandPoseMsg>()
         .enable_safe_overflow(true)
         .max_publishers(2)
-        .max_subscribers(MAX_SUBSCRIBERS)
+        .max_subscribers(MAX_SMALL_SUBSCRIBERS)
         .max_nodes(MAX_NODES)
         .subscriber_max_buffer_size(SMALL_BUFFER)
         .subscriber_max_borrowed_samples(2)
@@ -148,7 +152,7 @@ pub fn clay_surface(node: &Node<Srv>, prefix: &str) -> Result<SurfaceService> {
         .user_header::<ClaySurfaceHeader>()
         .enable_safe_overflow(true)
         .max_publishers(2)
-        .max_subscribers(MAX_SUBSCRIBERS)
+        .max_subscribers(MAX_SMALL_SUBSCRIBERS)
         .max_nodes(MAX_NODES)
         .subscriber_max_buffer_size(BULK_BUFFER)
         .subscriber_max_borrowed_samples(2)
@@ -163,7 +167,7 @@ pub fn clay_topology(node: &Node<Srv>, prefix: &str) -> Result<TopologyService> 
         .user_header::<ClayTopologyHeader>()
         .enable_safe_overflow(true)
         .max_publishers(2)
-        .max_subscribers(MAX_SUBSCRIBERS)
+        .max_subscribers(MAX_SMALL_SUBSCRIBERS)
         .max_nodes(MAX_NODES)
         .subscriber_max_buffer_size(1)
         .subscriber_max_borrowed_samples(1)
@@ -178,7 +182,7 @@ pub fn stats(node: &Node<Srv>, prefix: &str) -> Result<StatsService> {
         .publish_subscribe::<NodeStats>()
         .enable_safe_overflow(true)
         .max_publishers(8)
-        .max_subscribers(MAX_SUBSCRIBERS)
+        .max_subscribers(MAX_SMALL_SUBSCRIBERS)
         .max_nodes(MAX_NODES)
         .subscriber_max_buffer_size(SMALL_BUFFER)
         .subscriber_max_borrowed_samples(2)
@@ -190,7 +194,7 @@ pub fn stats(node: &Node<Srv>, prefix: &str) -> Result<StatsService> {
 pub fn event(node: &Node<Srv>, service_name: &str) -> Result<EventService> {
     node.service_builder(&name(service_name)?)
         .event()
-        .max_listeners(8)
+        .max_listeners(16)
         .max_notifiers(8)
         .max_nodes(MAX_NODES)
         .event_id_max_value(8)

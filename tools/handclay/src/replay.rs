@@ -6,14 +6,15 @@
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use handclay_carve::{CarveConfig, Carver, Octree, VoxelModel};
-use handclay_clay::tools::{hand_tools, ToolKind};
+use handclay_clay::guard::Contact;
+use handclay_clay::journal::apply_step;
 use handclay_clay::{Clay, ClayConfig};
 use handclay_fit::fitter::Fitter;
 use handclay_fit::silhouette::Silhouettes;
 use handclay_fit::tracking::Tracker;
 use handclay_fit::voxels::CarvedField;
 use handclay_fit::{FitOptions, Method, Observation};
-use handclay_geometry::hand::{HandModel, HandPose};
+use handclay_geometry::hand::HandModel;
 use handclay_geometry::image::Mask;
 use handclay_ipc_types::{start_flags, ClaySurfaceHeader, HandPoseMsg, Vertex};
 use handclay_recorder::channels::Channels;
@@ -154,9 +155,8 @@ pub fn replay(rec: &Recording, out: Option<&PathBuf>, realtime: bool) -> Result<
         Some(p) => ClayConfig::load(p)?,
         None => ClayConfig::default(),
     };
-    let tools_cfg = clay_cfg.tools.clone();
     let mut clay = cfg.clay.enabled.then(|| Clay::new(clay_cfg)).transpose()?;
-    let mut prev_tools = None;
+    let mut contact = Contact::default();
 
     // Frame sets by sequence (the index of their message).
     let mut frames: HashMap<u64, usize> = HashMap::new();
@@ -298,31 +298,16 @@ pub fn replay(rec: &Recording, out: Option<&PathBuf>, realtime: bool) -> Result<
         msg.start_previous = live.start_previous;
         let mut surface = None;
         if let Some(c) = clay.as_mut() {
-            if msg.is_tracking() {
-                let cur = hand_tools(
-                    &model,
-                    &HandPose { dof: msg.dof },
-                    ToolKind::Fingers,
-                    &tools_cfg,
-                )?;
-                let prev = prev_tools.take().unwrap_or_else(|| cur.clone());
-                let step = c.step(&prev, &cur)?;
-                prev_tools = Some(cur);
+            // Guarded as the clay process guards its contact.
+            if let Ok(step) = contact.next(&crate::snapshot::pose_in(&msg)) {
+                let rep = apply_step(&model, c, &step)?;
                 report.clay_steps += 1;
-                surface = Some((
-                    step.moved,
-                    c.surface
-                        .data
-                        .iter()
-                        .map(|q| Vertex {
-                            x: q.x as f32,
-                            y: q.y as f32,
-                            z: q.z as f32,
-                        })
-                        .collect::<Vec<_>>(),
-                ));
-            } else {
-                prev_tools = None;
+                let v = c.surface.data.iter().map(|q| Vertex {
+                    x: q.x as f32,
+                    y: q.y as f32,
+                    z: q.z as f32,
+                });
+                surface = Some((rep.moved, v.collect::<Vec<_>>()));
             }
         }
         if let Some((_, ch)) = writer.as_mut() {

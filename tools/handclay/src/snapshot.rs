@@ -7,7 +7,8 @@ use crate::preview::{centroid, draw_hand, draw_skeleton, view_camera};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use handclay_carve::{CarveConfig, Carver, Octree};
-use handclay_clay::tools::{hand_tools, ToolKind};
+use handclay_clay::guard::{Contact, PoseIn};
+use handclay_clay::journal::apply_step;
 use handclay_clay::{Clay, ClayConfig};
 use handclay_geometry::hand::{HandModel, HandPose};
 use handclay_geometry::image::{Mask, Rgb};
@@ -162,31 +163,32 @@ pub fn run(a: SnapshotArgs) -> Result<()> {
     Ok(())
 }
 
-/// The clay after the recorded trusted poses up to `seq`, stepped as the clay process does.
+/// The clay after the recorded poses up to `seq`, stepped (and guarded) as the clay process
+/// steps them.
 fn clay_at(cfg: &RigConfig, model: &HandModel, poses: &[HandPoseMsg], seq: u64) -> Result<Clay> {
     let clay_cfg = match &cfg.clay.config {
         Some(p) => ClayConfig::load(p)?,
         None => ClayConfig::default(),
     };
-    let tools_cfg = clay_cfg.tools.clone();
     let mut clay = Clay::new(clay_cfg)?;
-    let mut prev = None;
+    let mut contact = Contact::default();
     for p in poses.iter().filter(|p| p.sequence <= seq) {
-        if !p.is_tracking() {
-            prev = None;
-            continue;
+        if let Ok(step) = contact.next(&pose_in(p)) {
+            apply_step(model, &mut clay, &step)?;
         }
-        let cur = hand_tools(
-            model,
-            &HandPose { dof: p.dof },
-            ToolKind::Fingers,
-            &tools_cfg,
-        )?;
-        let before = prev.take().unwrap_or_else(|| cur.clone());
-        clay.step(&before, &cur)?;
-        prev = Some(cur);
     }
     Ok(clay)
+}
+
+/// A recorded pose as the clay's contact guard takes it.
+pub fn pose_in(p: &HandPoseMsg) -> PoseIn {
+    PoseIn {
+        trusted: p.is_tracking() && p.dof.iter().all(|v| v.is_finite()),
+        dof: p.dof,
+        keypoints: p.keypoints,
+        observed: p.observed,
+        capture_ns: p.capture_ns,
+    }
 }
 
 fn leaf_cubes(o: &Octree) -> (Vec<Point>, Vec<[u32; 3]>) {

@@ -183,6 +183,31 @@ fn record_view_bridge_attach_to_a_running_rig_and_the_recording_replays_identica
         }
     }
     assert_eq!(ws["joints"]["dof"].as_object().unwrap().len(), 31, "{ws}");
+    // `handclay topics` lists the rig's services (the bridge's own among them) with their
+    // types, ports and rates.
+    let t = handclay_cmd(&["topics", "--json", "--seconds", "0.5", "--rig-id", &id])
+        .output()
+        .unwrap();
+    assert!(t.status.success(), "{}", String::from_utf8_lossy(&t.stderr));
+    let t: Value = serde_json::from_slice(&t.stdout).unwrap();
+    let topic = |suffix: &str| {
+        t["topics"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|x| x["service"].as_str().unwrap().ends_with(suffix))
+            .cloned()
+            .unwrap_or_else(|| panic!("no service …{suffix} in {t}"))
+    };
+    let pose = topic("/pose");
+    assert_eq!(pose["types"][0], "handclay.HandPoseMsg.v3", "{pose}");
+    assert_eq!(pose["publishers"], 1, "{pose}");
+    assert!(pose["subscribers"].as_u64().unwrap() >= 4, "{pose}"); // clay, supervisor, recorders, bridge
+    assert!(pose["rate_hz"].as_f64().unwrap() > 20.0, "{pose}");
+    assert_eq!(
+        topic("/robot/command")["types"][0],
+        "handclay.RobotCommand.v1"
+    );
     assert!(view.wait().unwrap().success());
 
     // Kill -9 one recorder mid-run: its file is readable to its last chunk.
@@ -397,5 +422,34 @@ fn consumers_without_a_rig_or_with_bad_arguments_say_so() {
         .output()
         .unwrap();
     assert!(String::from_utf8_lossy(&out.stderr).contains("--speed 'warp'"));
+    // The rig's own recorder: checked before anything starts.
+    let out = handclay_cmd(&["rig", "--duration", "1", "--record"])
+        .arg(&f)
+        .output()
+        .unwrap();
+    let msg = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.code() == Some(1) && msg.contains("exists"),
+        "{msg}"
+    );
+    let cfg = dir.join("rig.toml");
+    let rec = dir.join("r-{run}.mcap");
+    std::fs::write(
+        &cfg,
+        format!(
+            "[record]\nout = {:?}\ntopics = \"pose,bogus\"\n",
+            rec.display().to_string()
+        ),
+    )
+    .unwrap();
+    let out = handclay_cmd(&["rig", "--duration", "1"])
+        .arg(&cfg)
+        .output()
+        .unwrap();
+    let msg = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.code() == Some(1) && msg.contains("[record] topics"),
+        "{msg}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
