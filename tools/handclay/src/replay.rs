@@ -16,7 +16,7 @@ use handclay_fit::voxels::CarvedField;
 use handclay_fit::{FitOptions, Method, Observation};
 use handclay_geometry::hand::HandModel;
 use handclay_geometry::image::Mask;
-use handclay_ipc_types::{start_flags, ClaySurfaceHeader, HandPoseMsg, Vertex};
+use handclay_ipc_types::{start_flags, ClaySurfaceHeader, FrameSetHeader, HandPoseMsg, Vertex};
 use handclay_recorder::channels::Channels;
 use handclay_recorder::native;
 use handclay_recorder::reader::{self, Recording};
@@ -113,7 +113,8 @@ pub fn run(a: ReplayArgs) -> Result<()> {
     Ok(())
 }
 
-fn config_of(rec: &Recording) -> Result<(RigConfig, String)> {
+/// The rig config a recording was made with (its metadata), parsed, and its text.
+pub fn config_of(rec: &Recording) -> Result<(RigConfig, String)> {
     let text = rec
         .metadata
         .get(RIG_METADATA)
@@ -143,14 +144,7 @@ pub fn replay(rec: &Recording, out: Option<&PathBuf>, realtime: bool) -> Result<
     let method = Method::parse(&cfg.fit.method).context("fit.method")?;
     let fitter = Fitter::new(&model, FitOptions::tracking(method))?;
     let mut tracker = Tracker::new(fitter);
-    let mut carver = Carver::new(
-        &cams,
-        CarveConfig {
-            level: cfg.rig.level,
-            unknown_outside: cfg.rig.unknown_outside,
-            ..CarveConfig::default()
-        },
-    )?;
+    let mut carver = rig_carver(&cfg, &cams)?;
     let clay_cfg = match &cfg.clay.config {
         Some(p) => ClayConfig::load(p)?,
         None => ClayConfig::default(),
@@ -214,21 +208,7 @@ pub fn replay(rec: &Recording, out: Option<&PathBuf>, realtime: bool) -> Result<
         }
         let (fh, px) = native::frame_set(&fm.data)?;
         let n = fh.width as usize * fh.height as usize;
-        let masks: Vec<Mask> = px
-            .chunks_exact(n)
-            .map(|d| Mask {
-                width: fh.width,
-                height: fh.height,
-                data: d.to_vec(),
-            })
-            .collect();
-        anyhow::ensure!(
-            masks.len() == cams.len(),
-            "frame {}: {} images for {} cameras",
-            fh.sequence,
-            masks.len(),
-            cams.len()
-        );
+        let masks = masks_of(&fh, px, cams.len())?;
         let sil = Silhouettes::new(&cams, &masks);
         tracker.restore(start_of(&live));
         let t0 = Instant::now();
@@ -348,4 +328,37 @@ pub fn replay(rec: &Recording, out: Option<&PathBuf>, realtime: bool) -> Result<
     report.damage = rec.damage.as_ref().map(|d| d.to_string());
     report.seconds = started.elapsed().as_secs_f64();
     Ok(report)
+}
+
+/// A recorded frame set's images as masks, one per camera of the rig.
+pub fn masks_of(fh: &FrameSetHeader, px: &[u8], cameras: usize) -> Result<Vec<Mask>> {
+    let n = fh.width as usize * fh.height as usize;
+    let masks: Vec<Mask> = px
+        .chunks_exact(n.max(1))
+        .map(|d| Mask {
+            width: fh.width,
+            height: fh.height,
+            data: d.to_vec(),
+        })
+        .collect();
+    anyhow::ensure!(
+        masks.len() == cameras,
+        "frame {}: {} images for {} cameras",
+        fh.sequence,
+        masks.len(),
+        cameras
+    );
+    Ok(masks)
+}
+
+/// The carver the rig's carve stage builds from its config.
+pub fn rig_carver(cfg: &RigConfig, cams: &[handclay_geometry::camera::Camera]) -> Result<Carver> {
+    Ok(Carver::new(
+        cams,
+        CarveConfig {
+            level: cfg.rig.level,
+            unknown_outside: cfg.rig.unknown_outside,
+            ..CarveConfig::default()
+        },
+    )?)
 }

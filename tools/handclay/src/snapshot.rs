@@ -6,7 +6,7 @@
 use crate::preview::{centroid, draw_hand, draw_skeleton, view_camera};
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use handclay_carve::{CarveConfig, Carver, Octree};
+use handclay_carve::Octree;
 use handclay_clay::guard::{Contact, PoseIn};
 use handclay_clay::journal::apply_step;
 use handclay_clay::{Clay, ClayConfig};
@@ -17,7 +17,6 @@ use handclay_geometry::Point;
 use handclay_ipc_types::{HandPoseMsg, OctreeHeader};
 use handclay_recorder::native;
 use handclay_recorder::reader;
-use handclay_recorder::record::RIG_METADATA;
 use handclay_recorder::topics;
 use handclay_rig_node::config::RigConfig;
 use std::path::PathBuf;
@@ -48,13 +47,7 @@ pub fn run(a: SnapshotArgs) -> Result<()> {
             a.file.display()
         );
     }
-    let text = rec
-        .metadata
-        .get(RIG_METADATA)
-        .and_then(|m| m.get("config"))
-        .filter(|t| !t.is_empty())
-        .context("the recording has no rig config (was it written by `handclay record`?)")?;
-    let cfg = RigConfig::parse(text, "the recording's rig config", None)?;
+    let (cfg, _) = crate::replay::config_of(&rec)?;
     let cams = cfg.cameras()?;
     let poses: Vec<HandPoseMsg> = rec
         .topic(topics::POSE)
@@ -86,21 +79,7 @@ pub fn run(a: SnapshotArgs) -> Result<()> {
         })?;
     let (fh, px) = native::frame_set(&frame.data)?;
     let n = fh.width as usize * fh.height as usize;
-    let masks: Vec<Mask> = px
-        .chunks_exact(n)
-        .map(|d| Mask {
-            width: fh.width,
-            height: fh.height,
-            data: d.to_vec(),
-        })
-        .collect();
-    if masks.len() != cams.len() {
-        bail!(
-            "frame {seq}: {} images for {} cameras",
-            masks.len(),
-            cams.len()
-        );
-    }
+    let masks = crate::replay::masks_of(&fh, px, cams.len())?;
     let octree = match rec.topic(topics::OCTREE).find_map(|m| {
         native::split::<OctreeHeader>(&m.data, "octree")
             .ok()
@@ -124,14 +103,7 @@ pub fn run(a: SnapshotArgs) -> Result<()> {
                 .collect(),
         },
         None => {
-            let mut carver = Carver::new(
-                &cams,
-                CarveConfig {
-                    level: cfg.rig.level,
-                    unknown_outside: cfg.rig.unknown_outside,
-                    ..CarveConfig::default()
-                },
-            )?;
+            let mut carver = crate::replay::rig_carver(&cfg, &cams)?;
             let views: Vec<&[u8]> = px.chunks_exact(n).collect();
             carver.set_silhouette_views(&views)?;
             let mut o = Octree::default();
