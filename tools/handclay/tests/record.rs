@@ -283,7 +283,14 @@ fn record_view_bridge_attach_to_a_running_rig_and_the_recording_replays_identica
         "{poses} poses in 5 s at 30 Hz"
     );
     assert_eq!(ch["/hand/joints"]["count"].as_u64().unwrap(), poses);
-    assert!(ch["/camera/0"]["count"].as_u64().unwrap() >= poses - 2);
+    // Every frame set the recorder saw has its images; the poses of frames in flight when it
+    // attached (up to 3 with the history sample) and of frame sets it never saw have none.
+    let images = ch["/camera/0"]["count"].as_u64().unwrap();
+    let unseen_frames = report["frames_missed"].as_u64().unwrap();
+    assert!(
+        images + 3 + unseen_frames >= poses,
+        "{images} images, {poses} poses, {unseen_frames} frame sets unseen"
+    );
     assert!(got["metadata"]["handclay.rig"]["config"]
         .as_str()
         .unwrap()
