@@ -222,7 +222,12 @@ fn record_view_bridge_attach_to_a_running_rig_and_the_recording_replays_identica
         .unwrap()
         .lines()
         .count() as u64;
-    assert!(b["commands"].as_u64().unwrap() >= 45, "{b}");
+    // A command per pose it woke for (the newest of those waiting), at most one per pose.
+    let (commands, poses_seen) = (
+        b["commands"].as_u64().unwrap(),
+        b["poses"].as_u64().unwrap(),
+    );
+    assert!(commands >= 20 && commands <= poses_seen, "{b}");
     assert_eq!(b["commands"].as_u64().unwrap(), lines);
 
     let rec = finished(rec);
