@@ -360,7 +360,7 @@ const _: () = assert!(core::mem::size_of::<Quad>() == 16);
 /// User header of the clay surface; payload: `vertices` [`Vertex`] records.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
-#[type_name("handclay.ClaySurfaceHeader.v1")]
+#[type_name("handclay.ClaySurfaceHeader.v2")]
 pub struct ClaySurfaceHeader {
     /// Pose sequence that drove this step.
     pub sequence: u64,
@@ -374,7 +374,9 @@ pub struct ClaySurfaceHeader {
     pub vertices: u32,
     /// Data points the tools moved in this step.
     pub moved: u32,
-    pub _reserved: u32,
+    /// Steps applied to the clay so far, this one included (the journal's count): a restarted
+    /// clay resumes at the step of its last published surface or later — nothing lost.
+    pub step: u32,
     pub volume_mm3: f64,
 }
 const _: () = assert!(core::mem::size_of::<ClaySurfaceHeader>() == 64);

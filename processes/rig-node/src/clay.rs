@@ -9,7 +9,7 @@ use anyhow::{Context, Result};
 use handclay_clay::export::{self, Format};
 use handclay_clay::guard::{Contact, PoseIn};
 use handclay_clay::journal::{apply_step, Journal};
-use handclay_clay::{Clay, ClayConfig};
+use handclay_clay::Clay;
 use handclay_geometry::hand::HandModel;
 use handclay_ipc_types::running;
 use handclay_ipc_types::{
@@ -22,10 +22,7 @@ const TOPOLOGY_VERSION: u32 = 1;
 
 pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
     let model = HandModel::default_adult();
-    let clay_cfg = match &cfg.clay.config {
-        Some(p) => ClayConfig::load(p)?,
-        None => ClayConfig::default(),
-    };
+    let clay_cfg = cfg.clay_config()?;
     let mut clay = Clay::new(clay_cfg)?;
     // The clay survives this process: a restarted clay resumes from the run's journal.
     let dir = running::run_dir(&ctx.run_id).join("clay");
@@ -155,7 +152,7 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                         topology_version: TOPOLOGY_VERSION,
                         vertices: data.len() as u32,
                         moved: rep.moved as u32,
-                        _reserved: 0,
+                        step: journal.steps.min(u32::MAX as u64) as u32,
                         volume_mm3: 0.0,
                     };
                     s.send()

@@ -222,6 +222,10 @@ pub struct ClaySection {
     /// A clay config file; default: the embedded config/clay/default.toml.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub config: Option<PathBuf>,
+    /// Where the clay sits (mm, world frame), instead of its config's `lattice.centre`: the
+    /// rig's default puts it where the scripted motion presses, pinches and strokes.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub centre: Option<[f64; 3]>,
     /// Where the clay is written when the rig stops (.obj, .ply or .stl); none = not written.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub export: Option<PathBuf>,
@@ -235,6 +239,7 @@ impl Default for ClaySection {
         ClaySection {
             enabled: true,
             config: None,
+            centre: None,
             export: None,
             cpu: None,
             restart: RestartPolicy::default(),
@@ -251,6 +256,15 @@ pub struct SupervisorSection {
     pub term_ms: u64,
     /// Live status line period.
     pub status_ms: u64,
+    /// A stage that sends no heartbeat (its stats, at least every ~0.3 s while its loop runs)
+    /// for this long is taken for hung (stopped, deadlocked, spinning in a step): it is killed
+    /// and restarted by its policy. 0 = never. Before its first heartbeat a process gets five
+    /// times as long (start-up: models, journal replay).
+    pub hang_ms: u64,
+    /// The order the stages are started in (every stage once; a disabled clay is skipped), and
+    /// the pause between two starts. Any order works: frames nobody takes yet are dropped.
+    pub start_order: Vec<String>,
+    pub start_stagger_ms: u64,
 }
 
 impl Default for SupervisorSection {
@@ -259,6 +273,12 @@ impl Default for SupervisorSection {
             grace_ms: 3000,
             term_ms: 1000,
             status_ms: 1000,
+            hang_ms: 2000,
+            // Consumers first, so that the first frames find their subscribers.
+            start_order: ["clay", "fit", "carve", "capture"]
+                .map(String::from)
+                .to_vec(),
+            start_stagger_ms: 0,
         }
     }
 }
@@ -326,6 +346,18 @@ impl RigConfig {
         rig_cameras(&rig).map_err(|(i, e)| {
             ConfigError::invalid(&self.rig.cameras, format!("camera[{i}]"), e.to_string())
         })
+    }
+
+    /// The clay's config: its file (or the embedded default) with the rig's `centre`.
+    pub fn clay_config(&self) -> Result<handclay_clay::ClayConfig, ConfigError> {
+        let mut c = match &self.clay.config {
+            Some(p) => handclay_clay::ClayConfig::load(p)?,
+            None => handclay_clay::ClayConfig::default(),
+        };
+        if let Some(centre) = self.clay.centre {
+            c.lattice.centre = centre;
+        }
+        Ok(c)
     }
 
     fn validate(&self, origin: &str) -> Result<(), ConfigError> {
@@ -415,6 +447,16 @@ impl RigConfig {
             handclay_clay::ClayConfig::load(p)
                 .map_err(|e| ConfigError::invalid(origin, "clay.config", e.to_string()))?;
         }
+        if let Some(c) = self
+            .clay
+            .centre
+            .filter(|c| !c.iter().all(|v| v.is_finite()))
+        {
+            return bad(
+                "clay.centre",
+                format!("{c:?}: expected three finite numbers (mm)"),
+            );
+        }
         if let Some(p) = &self.clay.export {
             let ext = p.extension().and_then(|e| e.to_str()).unwrap_or("");
             if handclay_clay::export::Format::parse(ext).is_none() {
@@ -427,6 +469,27 @@ impl RigConfig {
                 if !dir.is_dir() {
                     return bad("clay.export", format!("{}: no such folder", dir.display()));
                 }
+            }
+        }
+        let order = &self.supervisor.start_order;
+        if let Some(s) = order
+            .iter()
+            .find(|s| !["capture", "carve", "fit", "clay"].contains(&s.as_str()))
+        {
+            return bad(
+                "supervisor.start_order",
+                format!("'{s}': expected capture, carve, fit or clay"),
+            );
+        }
+        for name in ["capture", "carve", "fit", "clay"] {
+            let n = order.iter().filter(|s| s.as_str() == name).count();
+            if n != 1 {
+                return bad(
+                    "supervisor.start_order",
+                    format!(
+                        "{order:?}: expected each of capture, carve, fit and clay once ('{name}' {n} times)"
+                    ),
+                );
             }
         }
         let ncpu = online_cpus();

@@ -95,7 +95,13 @@ fn stage_main_inner(stage: Stage) -> Result<()> {
     if let Some(cpu) = stage_cpu(stage, &cfg) {
         runtime::pin_to_cpu(cpu)?;
     }
-    let ctx = NodeContext::new(&run_id)?;
+    let mut ctx = NodeContext::new(&run_id)?;
+    if runtime::fault(stage, "ignore-stop") {
+        tracing::warn!("fault injection: ignoring the stop request and SIGTERM");
+        // SAFETY: setting a signal's disposition to SIG_IGN has no preconditions.
+        unsafe { libc::signal(libc::SIGTERM, libc::SIG_IGN) };
+        ctx.ignore_stop = true;
+    }
     tracing::info!("{} started (pid {})", stage.name(), std::process::id());
     run_stage(stage, &cfg, &ctx)
 }

@@ -62,6 +62,18 @@ pub struct NodeContext {
     pub clock: Arc<dyn Clock>,
     /// Set from outside (tests); the control service's STOP and SIGTERM/SIGINT also stop.
     pub stop: Arc<AtomicBool>,
+    /// Fault injection ([`fault`]): the stop request and SIGTERM are ignored.
+    pub ignore_stop: bool,
+}
+
+/// Deliberate misbehaviour for the supervisor's fault tests, by stage: `HANDCLAY_FAULT=fit:ignore-stop`
+/// (comma-separated `stage:fault`). `ignore-stop`: the stage works normally but ignores the
+/// stop request and SIGTERM, so only the stop ladder's SIGKILL ends it.
+pub const FAULT_ENV: &str = "HANDCLAY_FAULT";
+
+pub fn fault(stage: Stage, kind: &str) -> bool {
+    let want = format!("{}:{kind}", stage.name());
+    std::env::var(FAULT_ENV).is_ok_and(|v| v.split(',').any(|f| f.trim() == want))
 }
 
 impl NodeContext {
@@ -71,6 +83,7 @@ impl NodeContext {
             iox: ports::iox_config(run_id)?,
             clock: Arc::new(MonotonicClock),
             stop: Arc::new(AtomicBool::new(false)),
+            ignore_stop: false,
         })
     }
 
@@ -115,7 +128,11 @@ pub fn event_loop(
         .create()
         .map_err(|e| anyhow::anyhow!("control listener: {e:?}"))?;
     let waitset = WaitSetBuilder::new()
-        .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
+        .signal_handling_mode(if ctx.ignore_stop {
+            SignalHandlingMode::Disabled
+        } else {
+            SignalHandlingMode::HandleTerminationRequests
+        })
         .create::<Srv>()
         .map_err(|e| anyhow::anyhow!("waitset: {e:?}"))?;
     let guards = inputs
@@ -149,7 +166,7 @@ pub fn event_loop(
                 }
                 if id.has_event_from(&control_guard) {
                     let _ = control.try_wait(|e| {
-                        if e.id.as_value() == control::STOP {
+                        if e.id.as_value() == control::STOP && !ctx.ignore_stop {
                             stop = true;
                         }
                     });

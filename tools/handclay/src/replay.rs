@@ -8,7 +8,7 @@ use clap::Args;
 use handclay_carve::{CarveConfig, Carver, Octree, VoxelModel};
 use handclay_clay::guard::Contact;
 use handclay_clay::journal::apply_step;
-use handclay_clay::{Clay, ClayConfig};
+use handclay_clay::Clay;
 use handclay_fit::fitter::Fitter;
 use handclay_fit::silhouette::Silhouettes;
 use handclay_fit::tracking::Tracker;
@@ -145,10 +145,7 @@ pub fn replay(rec: &Recording, out: Option<&PathBuf>, realtime: bool) -> Result<
     let fitter = Fitter::new(&model, FitOptions::tracking(method))?;
     let mut tracker = Tracker::new(fitter);
     let mut carver = rig_carver(&cfg, &cams)?;
-    let clay_cfg = match &cfg.clay.config {
-        Some(p) => ClayConfig::load(p)?,
-        None => ClayConfig::default(),
-    };
+    let clay_cfg = cfg.clay_config()?;
     let mut clay = cfg.clay.enabled.then(|| Clay::new(clay_cfg)).transpose()?;
     let mut contact = Contact::default();
 

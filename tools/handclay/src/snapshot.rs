@@ -9,7 +9,7 @@ use clap::Args;
 use handclay_carve::Octree;
 use handclay_clay::guard::{Contact, PoseIn};
 use handclay_clay::journal::apply_step;
-use handclay_clay::{Clay, ClayConfig};
+use handclay_clay::Clay;
 use handclay_geometry::hand::{HandModel, HandPose};
 use handclay_geometry::image::{Mask, Rgb};
 use handclay_geometry::raster::{quads_to_triangles, ShadedView};
@@ -138,10 +138,7 @@ pub fn run(a: SnapshotArgs) -> Result<()> {
 /// The clay after the recorded poses up to `seq`, stepped (and guarded) as the clay process
 /// steps them.
 fn clay_at(cfg: &RigConfig, model: &HandModel, poses: &[HandPoseMsg], seq: u64) -> Result<Clay> {
-    let clay_cfg = match &cfg.clay.config {
-        Some(p) => ClayConfig::load(p)?,
-        None => ClayConfig::default(),
-    };
+    let clay_cfg = cfg.clay_config()?;
     let mut clay = Clay::new(clay_cfg)?;
     let mut contact = Contact::default();
     for p in poses.iter().filter(|p| p.sequence <= seq) {

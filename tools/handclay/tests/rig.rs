@@ -21,49 +21,6 @@ const MEDIAN_ERROR_BOUND_MM: f64 = 2.0;
 /// Worst tracked poses (p99).
 const P99_ERROR_BOUND_MM: f64 = 5.0;
 
-/// Direct children of `pid` (all threads), from /proc.
-fn children(pid: u32) -> Vec<u32> {
-    let mut v = Vec::new();
-    if let Ok(rd) = std::fs::read_dir(format!("/proc/{pid}/task")) {
-        for t in rd.flatten() {
-            if let Ok(s) = std::fs::read_to_string(t.path().join("children")) {
-                v.extend(s.split_whitespace().filter_map(|x| x.parse::<u32>().ok()));
-            }
-        }
-    }
-    v
-}
-
-/// The executable's file name (argv[0]; /proc/<pid>/comm is cut at 15 characters).
-fn comm(pid: u32) -> String {
-    let cmd = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default();
-    let argv0 = cmd.split(|b| *b == 0).next().unwrap_or(&[]);
-    let s = String::from_utf8_lossy(argv0).to_string();
-    s.rsplit('/').next().unwrap_or("").to_string()
-}
-
-/// Alive = exists and is not a zombie.
-fn alive(pid: u32) -> bool {
-    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
-        Ok(s) => {
-            let state = s.rsplit(')').next().unwrap_or("").split_whitespace().next();
-            state != Some("Z") && state != Some("X")
-        }
-        Err(_) => false,
-    }
-}
-
-fn wait_for_children(sup: u32, n: usize, limit: Duration) -> Vec<u32> {
-    let t = Instant::now();
-    loop {
-        let c = children(sup);
-        if c.len() >= n || t.elapsed() > limit {
-            return c;
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
-}
-
 #[test]
 fn embedded_default_tracks_the_simulated_hand() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
@@ -240,13 +197,6 @@ fn each_killed_process_is_restarted_poses_resume_and_the_clay_resumes_its_journa
     assert!(d["stale_files"].as_array().unwrap().is_empty());
     assert!(run_files(&id).is_empty(), "{:?}", run_files(&id));
     cleanup(&id);
-}
-
-/// The run's clay and the logs the supervisor keeps after a restart.
-fn cleanup(id: &str) {
-    let tmp = std::env::temp_dir();
-    let _ = std::fs::remove_file(tmp.join(format!("{id}-clay.obj")));
-    let _ = std::fs::remove_dir_all(tmp.join(format!("handclay-{id}")));
 }
 
 #[test]

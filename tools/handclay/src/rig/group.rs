@@ -80,6 +80,11 @@ pub fn new_run_id() -> String {
 pub struct ProcessReport {
     pub pid: Option<u32>,
     pub restarts: u32,
+    /// Killed by the hang deadline (no heartbeat for `supervisor.hang_ms`).
+    pub hangs: u32,
+    /// Exit seen → the restarted process back (ms): for capture, carve and fit the first pose
+    /// of a frame captured after the restart, for the clay its first heartbeat.
+    pub recoveries_ms: Vec<f64>,
     pub exits: Vec<String>,
     /// CPU use of the live process over its lifetime (100 = one core).
     pub cpu_percent: f64,
@@ -114,6 +119,11 @@ pub struct GroupReport {
     pub stale_files: Vec<String>,
     /// Each time a restarted clay process resumed from the run's journal (none: never).
     pub clay_resumed: Vec<String>,
+    /// Clay steps a dead clay process had published that its restart did not resume (0: none
+    /// lost).
+    pub clay_steps_lost: u64,
+    /// Every stage's recoveries together.
+    pub recovery: Recovery,
     /// Dead runs (their supervisor killed) whose files this start found and removed.
     pub dead_runs_cleaned: Vec<String>,
     /// How each consumer (recorder, viewer) ended.
@@ -193,22 +203,25 @@ pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Res
     let mut procs: Vec<Supervised> = stages
         .iter()
         .zip(binaries)
-        .map(|(s, b)| Supervised {
-            stage: *s,
-            binary: b,
-            policy: processes::policy(cfg, *s),
-            child: None,
-            started: Instant::now(),
-            restarts: 0,
-            restart_at: None,
-            exits: Vec::new(),
-            log: run_dir.join(format!("{}.log", s.name())),
+        .map(|(s, b)| {
+            let log = run_dir.join(format!("{}.log", s.name()));
+            Supervised::new(*s, b, processes::policy(cfg, *s), log)
         })
         .collect();
-    // Consumers first, so that the first frames find their subscribers.
-    for p in procs.iter_mut().rev() {
+    for (i, name) in cfg.supervisor.start_order.iter().enumerate() {
+        let Some(p) = procs.iter_mut().find(|p| p.stage.name() == name) else {
+            continue; // a disabled clay
+        };
+        if i > 0 && cfg.supervisor.start_stagger_ms > 0 {
+            std::thread::sleep(Duration::from_millis(cfg.supervisor.start_stagger_ms));
+        }
         p.spawn(&opts.run_id, &config_path)?;
     }
+    let hang = Duration::from_millis(cfg.supervisor.hang_ms);
+    let resumed_log = run_dir.join("clay").join("resumed.log");
+    // The clay's step count in its last published surface, and steps a restart did not resume.
+    let mut clay_step_seen = 0u64;
+    let mut clay_steps_lost = 0u64;
     let mut consumers = processes::spawn_consumers(&opts.consumers, &opts.run_id, &run_dir)?;
 
     let t0 = Instant::now();
@@ -237,7 +250,11 @@ pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Res
             CallbackProgression::Continue
         });
         let now_ns = monotonic_ns();
+        let now = Instant::now();
         while let Ok(Some(s)) = poses_sub.receive() {
+            for p in procs.iter_mut() {
+                p.on_pose(s.capture_ns, now);
+            }
             let r = PoseRecord::from_msg(&s, now_ns);
             if let Some(l) = last_seq {
                 if r.sequence > l {
@@ -263,8 +280,18 @@ pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Res
         }
         while let Ok(Some(s)) = stats_sub.receive() {
             counters.update(*s);
+            for p in procs.iter_mut() {
+                if p.on_heartbeat(s.pid, now) {
+                    // The restarted clay is up: it must have resumed at least the steps the
+                    // dead one published.
+                    let at = last_resume_step(&resumed_log);
+                    clay_steps_lost += clay_step_seen.saturating_sub(at);
+                    clay_step_seen = clay_step_seen.min(at);
+                }
+            }
         }
         while let Ok(Some(s)) = surface_sub.receive() {
+            clay_step_seen = clay_step_seen.max(s.user_header().step as u64);
             let ms = s.user_header().step_ns as f64 / 1e6;
             clay_summary.add(ms);
             // The status line shows the latest step.
@@ -273,6 +300,7 @@ pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Res
         }
         // Crashes: clean the dead node's resources, then restart after the backoff.
         for p in procs.iter_mut() {
+            p.check_hang(hang, now);
             if let Some(st) = p.poll_exit() {
                 tracing::warn!("{} exited: {}", p.stage.name(), processes::describe(&st));
                 let cleaned = node.try_cleanup_dead_nodes();
@@ -356,6 +384,8 @@ pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Res
         let mut r = ProcessReport {
             pid: p.pid(),
             restarts: p.restarts,
+            hangs: p.hangs,
+            recoveries_ms: p.recoveries_ms.clone(),
             ..Default::default()
         };
         if let Some(pid) = p.pid() {
@@ -426,7 +456,9 @@ pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Res
         stale_files: stale_files.clone(),
         consumers: consumer_exits,
         dead_runs_cleaned: dead_runs,
-        clay_resumed: std::fs::read_to_string(run_dir.join("clay").join("resumed.log"))
+        clay_steps_lost,
+        recovery: Recovery::of(procs.iter().flat_map(|p| p.recoveries_ms.iter().copied())),
+        clay_resumed: std::fs::read_to_string(&resumed_log)
             .map(|s| s.lines().map(str::to_string).collect())
             .unwrap_or_default(),
         failure,
@@ -441,6 +473,44 @@ pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Res
         let _ = std::fs::remove_dir_all(&run_dir);
     }
     Ok(report)
+}
+
+/// Restarts and how long they took to be back (ms).
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Recovery {
+    pub count: usize,
+    pub mean_ms: f64,
+    pub max_ms: f64,
+}
+
+impl Recovery {
+    fn of(ms: impl Iterator<Item = f64>) -> Self {
+        let v: Vec<f64> = ms.collect();
+        Recovery {
+            count: v.len(),
+            mean_ms: if v.is_empty() {
+                0.0
+            } else {
+                v.iter().sum::<f64>() / v.len() as f64
+            },
+            max_ms: v.iter().copied().fold(0.0, f64::max),
+        }
+    }
+}
+
+/// The step the last restarted clay resumed at (its `resumed.log` line "clay resumed at step
+/// N: …"); 0 when it found nothing to resume.
+fn last_resume_step(log: &std::path::Path) -> u64 {
+    std::fs::read_to_string(log)
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .last()
+                .and_then(|l| l.strip_prefix("clay resumed at step "))
+                .and_then(|l| l.split(':').next())
+                .and_then(|n| n.trim().parse().ok())
+        })
+        .unwrap_or(0)
 }
 
 fn window_report(

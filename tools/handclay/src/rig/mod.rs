@@ -208,8 +208,22 @@ fn print_summary(r: &GroupReport, cfg: &RigConfig) {
     );
     for (name, p) in &r.processes {
         println!(
-            "  {name:<8} cpu {:5.1} %  rss {:6.1} MB  restarts {}  exits {:?}",
-            p.cpu_percent, p.rss_mb, p.restarts, p.exits
+            "  {name:<8} cpu {:5.1} %  rss {:6.1} MB  restarts {}{}  exits {:?}",
+            p.cpu_percent,
+            p.rss_mb,
+            p.restarts,
+            if p.hangs > 0 {
+                format!(" ({} hung)", p.hangs)
+            } else {
+                String::new()
+            },
+            p.exits
+        );
+    }
+    if r.recovery.count > 0 {
+        println!(
+            "restarts: {} back (a pose of a new frame; the clay: its heartbeat) in mean {:.0} ms, max {:.0} ms after the exit",
+            r.recovery.count, r.recovery.mean_ms, r.recovery.max_ms
         );
     }
     let ls = &r.losses;
@@ -243,7 +257,13 @@ fn print_summary(r: &GroupReport, cfg: &RigConfig) {
         println!("clay exported to {}", p.display());
     }
     for line in &r.clay_resumed {
-        println!("{line} (the clay process was restarted; no applied step lost)");
+        println!("{line} (the clay process was restarted)");
+    }
+    if !r.clay_resumed.is_empty() {
+        match r.clay_steps_lost {
+            0 => println!("clay: every published step was resumed, none lost"),
+            n => println!("clay: {n} published steps were NOT resumed after a restart"),
+        }
     }
     for line in &r.dead_runs_cleaned {
         println!("cleaned a dead run: {line}");

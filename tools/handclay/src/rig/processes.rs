@@ -22,6 +22,22 @@ pub struct Supervised {
     /// Exits seen, for the summary.
     pub exits: Vec<String>,
     pub log: PathBuf,
+    /// Last heartbeat (a stats message) of the running child; None before its first.
+    pub heartbeat: Option<Instant>,
+    /// Failures since a process of this stage was last up (sent a heartbeat): the backoff
+    /// doubles with each, so a crash loop slows down, and resets once a restart is up.
+    pub failures_in_row: u32,
+    /// The running child was killed by the hang deadline; how many were.
+    pub hung: bool,
+    pub hangs: u32,
+    /// Since an unexpected exit, until the restarted process is back.
+    pub down_at: Option<Instant>,
+    /// CLOCK_MONOTONIC at the last start: a pose of a frame captured later shows the pipeline
+    /// through this stage back.
+    pub started_ns: u64,
+    /// Exit seen → back (ms), per recovery: for capture, carve and fit the first pose of a frame
+    /// captured after the restart, for the clay its first heartbeat (after its journal replay).
+    pub recoveries_ms: Vec<f64>,
 }
 
 /// The stages a config runs.
@@ -66,6 +82,27 @@ pub fn locate_binaries(stages: &[Stage]) -> Result<Vec<PathBuf>> {
 }
 
 impl Supervised {
+    pub fn new(stage: Stage, binary: PathBuf, policy: RestartPolicy, log: PathBuf) -> Self {
+        Supervised {
+            stage,
+            binary,
+            policy,
+            child: None,
+            started: Instant::now(),
+            restarts: 0,
+            restart_at: None,
+            exits: Vec::new(),
+            log,
+            heartbeat: None,
+            failures_in_row: 0,
+            hung: false,
+            hangs: 0,
+            down_at: None,
+            started_ns: 0,
+            recoveries_ms: Vec::new(),
+        }
+    }
+
     pub fn spawn(&mut self, run_id: &str, config: &Path) -> Result<()> {
         let log = std::fs::OpenOptions::new()
             .create(true)
@@ -101,6 +138,9 @@ impl Supervised {
         tracing::debug!("{} started, pid {}", self.stage.name(), child.id());
         self.child = Some(child);
         self.started = Instant::now();
+        self.started_ns = handclay_rig_node::runtime::monotonic_ns();
+        self.heartbeat = None;
+        self.hung = false;
         self.restart_at = None;
         Ok(())
     }
@@ -115,7 +155,11 @@ impl Supervised {
         match c.try_wait() {
             Ok(Some(st)) => {
                 self.child = None;
-                self.exits.push(describe(&st));
+                self.exits.push(if self.hung {
+                    format!("hung: killed ({})", describe(&st))
+                } else {
+                    describe(&st)
+                });
                 Some(st)
             }
             _ => None,
@@ -147,10 +191,65 @@ impl Supervised {
                 self.policy.max_restarts
             ));
         }
-        let backoff = self.policy.backoff_ms * (1u64 << self.restarts.min(3));
+        let backoff = self.policy.backoff_ms * (1u64 << self.failures_in_row.min(3));
+        self.failures_in_row += 1;
         self.restarts += 1;
         self.restart_at = Some(Instant::now() + Duration::from_millis(backoff));
+        // A second failure before the first restart was back still counts from the first.
+        self.down_at.get_or_insert_with(Instant::now);
         Ok(())
+    }
+
+    /// A stats message from `pid` arrived. True when this was the clay coming back.
+    pub fn on_heartbeat(&mut self, pid: u32, now: Instant) -> bool {
+        if self.pid() != Some(pid) {
+            return false;
+        }
+        if self.heartbeat.is_none() {
+            self.failures_in_row = 0;
+        }
+        self.heartbeat = Some(now);
+        self.stage == Stage::Clay && self.recovered(now)
+    }
+
+    /// A pose of a frame captured at `capture_ns` arrived.
+    pub fn on_pose(&mut self, capture_ns: u64, now: Instant) {
+        if self.stage != Stage::Clay && self.child.is_some() && capture_ns > self.started_ns {
+            self.recovered(now);
+        }
+    }
+
+    fn recovered(&mut self, now: Instant) -> bool {
+        let Some(d) = self.down_at.take() else {
+            return false;
+        };
+        self.recoveries_ms
+            .push(now.duration_since(d).as_secs_f64() * 1e3);
+        true
+    }
+
+    /// The hang deadline: no heartbeat for `hang` (five times that before the first) — the
+    /// process is killed and its exit restarts it. SIGKILL because a stopped process does not
+    /// act on SIGTERM.
+    pub fn check_hang(&mut self, hang: Duration, now: Instant) {
+        if hang.is_zero() || self.hung || self.child.is_none() {
+            return;
+        }
+        let (since, limit) = match self.heartbeat {
+            Some(t) => (t, hang),
+            None => (self.started, hang * 5),
+        };
+        let quiet = now.saturating_duration_since(since);
+        if quiet > limit {
+            tracing::warn!(
+                "{} stopped answering (no heartbeat for {} ms): SIGKILL",
+                self.stage.name(),
+                quiet.as_millis()
+            );
+            self.hung = true;
+            self.hangs += 1;
+            self.signal(libc::SIGKILL);
+        }
     }
 
     pub fn signal(&self, sig: i32) {

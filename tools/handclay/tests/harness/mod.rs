@@ -5,6 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::Mutex;
+use std::time::{Duration, Instant};
 
 /// The rigs run one at a time: two at once on 2 cores would measure each other.
 pub static SERIAL: Mutex<()> = Mutex::new(());
@@ -54,9 +55,15 @@ pub fn run_files(run_id: &str) -> Vec<PathBuf> {
 }
 
 pub fn spawn_rig(id: &str, extra: &[&str]) -> Child {
+    spawn_rig_with(id, extra, &[])
+}
+
+/// With environment variables for the stages too (e.g. `HANDCLAY_FAULT`).
+pub fn spawn_rig_with(id: &str, extra: &[&str], env: &[(&str, &str)]) -> Child {
     // The clay goes to the temp folder unless a test says where (the default is the cwd).
     let clay = std::env::temp_dir().join(format!("{id}-clay.obj"));
     Command::new(handclay())
+        .envs(env.iter().copied())
         .args(["rig", "--json", "--run-id", id, "--export"])
         .arg(&clay)
         .args(extra)
@@ -74,4 +81,62 @@ pub fn json_of(child: Child) -> serde_json::Value {
         out.status
     );
     serde_json::from_slice(&out.stdout).expect("the summary is JSON")
+}
+
+/// Direct children of `pid` (all threads), from /proc.
+pub fn children(pid: u32) -> Vec<u32> {
+    let mut v = Vec::new();
+    if let Ok(rd) = std::fs::read_dir(format!("/proc/{pid}/task")) {
+        for t in rd.flatten() {
+            if let Ok(s) = std::fs::read_to_string(t.path().join("children")) {
+                v.extend(s.split_whitespace().filter_map(|x| x.parse::<u32>().ok()));
+            }
+        }
+    }
+    v
+}
+
+/// The executable's file name (argv[0]; /proc/<pid>/comm is cut at 15 characters).
+pub fn comm(pid: u32) -> String {
+    let cmd = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default();
+    let argv0 = cmd.split(|b| *b == 0).next().unwrap_or(&[]);
+    let s = String::from_utf8_lossy(argv0).to_string();
+    s.rsplit('/').next().unwrap_or("").to_string()
+}
+
+/// Alive = exists and is not a zombie.
+pub fn alive(pid: u32) -> bool {
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        Ok(s) => {
+            let state = s.rsplit(')').next().unwrap_or("").split_whitespace().next();
+            state != Some("Z") && state != Some("X")
+        }
+        Err(_) => false,
+    }
+}
+
+pub fn wait_for_children(sup: u32, n: usize, limit: Duration) -> Vec<u32> {
+    let t = Instant::now();
+    loop {
+        let c = children(sup);
+        if c.len() >= n || t.elapsed() > limit {
+            return c;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// The run's clay and the logs the supervisor keeps after a restart.
+pub fn cleanup(id: &str) {
+    let tmp = std::env::temp_dir();
+    let _ = std::fs::remove_file(tmp.join(format!("{id}-clay.obj")));
+    let _ = std::fs::remove_dir_all(tmp.join(format!("handclay-{id}")));
+}
+
+/// The live process of `stage` under the supervisor `sup`.
+pub fn stage_child(sup: u32, stage: &str) -> Option<u32> {
+    let bin = format!("handclay-rig-{stage}");
+    children(sup)
+        .into_iter()
+        .find(|p| comm(*p) == bin && alive(*p))
 }
