@@ -14,6 +14,7 @@
 
 pub mod channels;
 pub mod native;
+pub mod paced;
 pub mod reader;
 pub mod record;
 pub mod scene;

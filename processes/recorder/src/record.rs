@@ -5,6 +5,7 @@
 //! the rig never waits for a recorder.
 
 use crate::channels::Channels;
+use crate::paced::PacedFile;
 use crate::topics::{Group, TopicSet};
 use anyhow::{Context as _, Result};
 use foxglove::{Context, McapCompression, McapWriteOptions, McapWriter};
@@ -67,6 +68,8 @@ pub struct RecordOptions {
     pub queue: usize,
     /// The supervisor's pid: when it is gone the rig is, and the recorder stops.
     pub supervisor_pid: Option<u32>,
+    /// Disk bandwidth the file may take (MB/s; None: unbounded) — also a stand-in slow disk.
+    pub write_limit_mb_s: Option<f64>,
 }
 
 #[derive(Clone, Debug, Default, serde::Serialize)]
@@ -145,10 +148,12 @@ pub fn run(
                 .chunk_size(Some(4 << 20))
                 .profile("handclay")
                 .library(format!("handclay-recorder {}", env!("CARGO_PKG_VERSION")));
+            let file = std::fs::File::create_new(path)
+                .with_context(|| format!("creating {}", path.display()))?;
             let h = McapWriter::with_options(options)
                 .context(&ctx)
-                .create_new_buffered_file(path)
-                .with_context(|| format!("creating {}", path.display()))?;
+                .create(PacedFile::new(file, opts.write_limit_mb_s))
+                .with_context(|| format!("starting the recording in {}", path.display()))?;
             let mut meta = BTreeMap::new();
             meta.insert("run_id".to_string(), opts.run_id.clone());
             meta.insert(

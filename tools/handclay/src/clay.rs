@@ -22,6 +22,16 @@ pub enum ClayCmd {
     Demo(DemoArgs),
     /// Export a saved clay session's surface.
     Export(ExportArgs),
+    /// A PNG of a clay mesh (an exported OBJ, e.g. the rig's): two shaded views.
+    Render(RenderArgs),
+}
+
+#[derive(clap::Args)]
+pub struct RenderArgs {
+    /// A quad OBJ (`handclay rig --export F.obj`, `clay demo`'s final.obj).
+    mesh: PathBuf,
+    #[arg(long)]
+    out: PathBuf,
 }
 
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -91,6 +101,38 @@ pub fn run(cmd: ClayCmd) -> Result<()> {
                 clay.surface.faces().len(),
                 clay.volume()
             );
+            Ok(())
+        }
+        ClayCmd::Render(a) => {
+            let mesh = handclay_geometry::mesh::QuadMesh::read_obj(&a.mesh)
+                .with_context(|| format!("reading {}", a.mesh.display()))?;
+            if mesh.positions.is_empty() || mesh.faces.is_empty() {
+                bail!("{}: no quads to render", a.mesh.display());
+            }
+            let (lo, hi) = mesh.positions.iter().fold(
+                (
+                    Point::repeat(f64::INFINITY),
+                    Point::repeat(f64::NEG_INFINITY),
+                ),
+                |(lo, hi), p| (lo.inf(p), hi.sup(p)),
+            );
+            let size = (hi - lo).norm();
+            if !size.is_finite() {
+                bail!("{}: a vertex is not finite", a.mesh.display());
+            }
+            let tris = quads_to_triangles(&mesh.faces);
+            let centre = (lo + hi) * 0.5;
+            let tiles: Vec<Rgb> = [(-55.0, 28.0), (-90.0, 70.0)]
+                .iter()
+                .map(|&(az, el)| {
+                    let cam = view_camera(centre, az, el, 2.0 * size.max(1.0));
+                    let mut view = ShadedView::new(&cam, [240, 240, 236]);
+                    view.draw(&cam, &mesh.positions, &tris, |_| CLAY);
+                    view.image
+                })
+                .collect();
+            Rgb::tile(&tiles, 2, 6, [90, 90, 90]).write_png(&a.out)?;
+            eprintln!("{}: {} quads, two views", a.out.display(), mesh.faces.len());
             Ok(())
         }
     }

@@ -43,6 +43,10 @@ pub struct RecordArgs {
     /// Overwrite --out if it exists (default: refuse, so no recording is lost).
     #[arg(long)]
     pub force: bool,
+    /// Disk bandwidth the file may take, MB/s (default: unbounded). What a slow disk does:
+    /// the queue fills, samples are dropped and counted, the rig goes on.
+    #[arg(long)]
+    pub write_limit: Option<f64>,
 }
 
 #[derive(Args, Debug)]
@@ -88,6 +92,7 @@ fn options(
             config_text: Some(config_text),
             queue: 64,
             supervisor_pid: Some(rig.pid),
+            write_limit_mb_s: None,
         },
         rig.run_id,
     ))
@@ -140,6 +145,13 @@ pub fn run(a: RecordArgs) -> Result<()> {
     opts.out = Some(a.out.clone());
     opts.view_port = a.view;
     opts.queue = a.queue.max(1);
+    if let Some(l) = a.write_limit {
+        anyhow::ensure!(
+            l.is_finite() && l > 0.0,
+            "--write-limit must be a positive number of MB/s"
+        );
+    }
+    opts.write_limit_mb_s = a.write_limit;
     opts.compression = Compression::parse(&a.compression).with_context(|| {
         format!(
             "--compression '{}': expected lz4, zstd or none",

@@ -332,3 +332,39 @@ fn bench_carve_takes_any_scene_and_carries_the_dense_baseline() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("camera 'front'"));
 }
+
+#[test]
+fn clay_render_draws_a_mesh_and_refuses_an_empty_one() {
+    let d = tmp("clay-render");
+    let png = d.join("cube.png");
+    let o = handclay(&[
+        "clay",
+        "render",
+        fixture("cube8.obj").to_str().unwrap(),
+        "--out",
+        png.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&png).unwrap()));
+    let mut r = dec.read_info().unwrap();
+    let mut buf = vec![0; r.output_buffer_size()];
+    let info = r.next_frame(&mut buf).unwrap();
+    assert_eq!(info.color_type, png::ColorType::Rgb);
+    // Shaded clay (red above green above blue) covers part of each view, not all of it.
+    let px: Vec<&[u8]> = buf[..info.buffer_size()].chunks(3).collect();
+    let clay = px.iter().filter(|p| p[0] > p[1] && p[1] > p[2]).count();
+    let share = clay as f64 / px.len() as f64;
+    assert!((0.02..0.6).contains(&share), "clay pixels {share}");
+    let empty = d.join("empty.obj");
+    std::fs::write(&empty, "# nothing\n").unwrap();
+    let o = handclay(&[
+        "clay",
+        "render",
+        empty.to_str().unwrap(),
+        "--out",
+        png.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("no quads"), "{err}");
+}
