@@ -46,7 +46,7 @@ run_case hd720 "$(case_cfg hd720 "[rig]
 cameras = \"$work/hd4.toml\"")"
 run_case level9 "$(case_cfg level9 $'[rig]\nlevel = 9')"
 run_case level10 "$(case_cfg level10 $'[rig]\nlevel = 10')"
-run_case sleeper "$(case_cfg sleeper '')" timeout $((dur - 5)) ./target/release/examples/slow_consumer --sleep-ms 1000
+run_case sleeper "$(case_cfg sleeper '')" timeout $((dur - 8)) ./target/release/examples/slow_consumer --sleep-ms 1000
 run_case slowdisk "$(case_cfg slowdisk '')" "$hc" record --out "$work/slow.mcap" --duration $((dur - 5)) --write-limit 1 --json
 python3 - "$work" <<'PY'
 import json, sys, pathlib

@@ -117,6 +117,9 @@ pub struct GroupReport {
     pub stopped_by: String,
     /// Files of this run left in /dev/shm or /tmp/iceoryx2 after the stop (should be none).
     pub stale_files: Vec<String>,
+    /// Nodes of other processes (consumers started by hand) still attached 3 s after the stop
+    /// request: their files are theirs and not counted as stale.
+    pub attached_at_stop: Vec<String>,
     /// Each time a restarted clay process resumed from the run's journal (none: never).
     pub clay_resumed: Vec<String>,
     /// Clay steps a dead clay process had published that its restart did not resume (0: none
@@ -415,6 +418,11 @@ pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Res
         counters.update(*s);
     }
     let _ = node.try_cleanup_dead_nodes();
+    // Consumers attached from outside the group (a recorder or bridge started by hand) were
+    // sent the stop request too: a moment to detach; one still attached is named, and its
+    // files are its own, not stale (they go when it detaches).
+    let supervisor_name = format!("{}-supervisor", opts.run_id);
+    let attached_at_stop = wait_for_detach(&iox, &supervisor_name, Duration::from_secs(3));
     drop(_tick);
     drop(_pose_guard);
     drop(waitset);
@@ -427,7 +435,11 @@ pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Res
     ));
     drop(services);
     drop(node);
-    let stale_files = remove_run_files(&opts.run_id);
+    let stale_files = if attached_at_stop.is_empty() {
+        remove_run_files(&opts.run_id)
+    } else {
+        Vec::new()
+    };
 
     let stage_totals = counters.all();
     // Frames captured that never became a pose (each stage's own skips are in `stages`).
@@ -454,6 +466,7 @@ pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Res
         pss_mb: pss,
         stopped_by,
         stale_files: stale_files.clone(),
+        attached_at_stop,
         consumers: consumer_exits,
         dead_runs_cleaned: dead_runs,
         clay_steps_lost,
@@ -469,10 +482,38 @@ pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Res
         || procs
             .iter()
             .any(|p| p.exits.iter().any(|e| e != "exit code 0") || p.restarts > 0);
-    if !failed && !opts.keep_logs {
+    // A consumer still attached keeps the folder (its pid file): the next start then removes
+    // what the consumer leaves (iceoryx2's management segment) as a dead run's.
+    if !failed && !opts.keep_logs && report.attached_at_stop.is_empty() {
         let _ = std::fs::remove_dir_all(&run_dir);
     }
     Ok(report)
+}
+
+/// Names of the run's live nodes other than `own`, once none is left or after `limit`.
+fn wait_for_detach(iox: &iceoryx2::config::Config, own: &str, limit: Duration) -> Vec<String> {
+    use iceoryx2::node::{NodeState, NodeView};
+    let t = Instant::now();
+    loop {
+        let mut others = Vec::new();
+        let _ = Node::<Srv>::list(iox, |state| {
+            if let NodeState::Alive(v) = state {
+                let name = v
+                    .details()
+                    .as_ref()
+                    .map(|d| d.name().to_string())
+                    .unwrap_or_else(|| "unnamed".into());
+                if name != own {
+                    others.push(name);
+                }
+            }
+            CallbackProgression::Continue
+        });
+        if others.is_empty() || t.elapsed() >= limit {
+            return others;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
 }
 
 /// Restarts and how long they took to be back (ms).

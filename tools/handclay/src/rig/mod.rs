@@ -276,7 +276,12 @@ fn print_summary(r: &GroupReport, cfg: &RigConfig) {
             println!("consumer {name}: {how} (its log: {})", log.display());
         }
     }
-    if r.stale_files.is_empty() {
+    if !r.attached_at_stop.is_empty() {
+        println!(
+            "shared memory: still attached at the stop (consumers started by hand; their files go with them): {:?}",
+            r.attached_at_stop
+        );
+    } else if r.stale_files.is_empty() {
         println!("shared memory: nothing of the run left in /dev/shm or /tmp/iceoryx2");
     } else {
         println!(
