@@ -42,11 +42,30 @@ pub fn parse_toml<T: serde::de::DeserializeOwned>(
     })
 }
 
+/// Largest file [`read_text`] reads: config files are kilobytes, and a path naming a device
+/// (`/dev/zero`) or a recording by mistake must be an error, not all of memory.
+pub const MAX_TEXT_BYTES: u64 = 16 << 20;
+
 pub fn read_text(path: &Path) -> Result<String, ConfigError> {
-    std::fs::read_to_string(path).map_err(|err| ConfigError::Io {
+    use std::io::Read;
+    let io = |err| ConfigError::Io {
         path: path.display().to_string(),
         err,
-    })
+    };
+    let mut text = String::new();
+    std::fs::File::open(path)
+        .and_then(|f| f.take(MAX_TEXT_BYTES + 1).read_to_string(&mut text))
+        .map_err(io)?;
+    if text.len() as u64 > MAX_TEXT_BYTES {
+        return Err(io(std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!(
+                "larger than {} MiB: not a config file",
+                MAX_TEXT_BYTES >> 20
+            ),
+        )));
+    }
+    Ok(text)
 }
 
 /// Shipped data files, embedded at build time (`embedded:NAME` in messages).
@@ -82,4 +101,22 @@ pub mod embedded {
         ("fourth11", include_str!("../rigs/fourth11.toml")),
         ("fourth12", include_str!("../rigs/fourth12.toml")),
     ];
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn endless_files_are_refused_not_read() {
+        // A rig config's `cameras = "/dev/zero"` read until memory ran out (fuzzing's path
+        // replacements). Reading stops one byte past the limit.
+        let e = read_text(Path::new("/dev/zero")).unwrap_err().to_string();
+        assert!(
+            e.contains("/dev/zero") && e.contains("larger than 16 MiB"),
+            "{e}"
+        );
+        assert!(read_text(Path::new("/")).is_err());
+        assert_eq!(read_text(Path::new("/dev/null")).unwrap(), "");
+    }
 }

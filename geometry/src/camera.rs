@@ -34,6 +34,8 @@ pub enum CameraError {
     IllConditioned(f64),
     #[error("the world origin lies on the camera's principal plane, so p34 = 1 cannot hold; move the origin of the calibration points")]
     OriginOnPrincipalPlane,
+    #[error("the camera matrix is not finite: its intrinsics, pose or projection overflow (values too large)")]
+    NotFiniteMatrix,
 }
 
 /// K, R, t with P ∝ K [R | t], K upper triangular with positive diagonal, det R = +1.
@@ -74,11 +76,17 @@ impl Camera {
         let mut rt = Matrix3x4::zeros();
         rt.fixed_view_mut::<3, 3>(0, 0).copy_from(&r);
         rt.set_column(3, &t);
+        let p = kk * rt;
+        // Finite but huge inputs (cx = 1e308, an eye at 1e308) overflow to inf or NaN, and such
+        // a camera projects every point to NaN (found by fuzzing rig files).
+        if !p.iter().all(|v| v.is_finite()) {
+            return Err(CameraError::NotFiniteMatrix);
+        }
         Ok(Camera {
             name: name.to_string(),
             width,
             height,
-            p: kk * rt,
+            p,
         })
     }
 
@@ -86,13 +94,18 @@ impl Camera {
         match (&c.projection, &c.intrinsics, &c.look_at) {
             (Some(p), _, _) => {
                 let m = Matrix3x4::from_fn(|i, j| p[i][j]);
+                if !m.iter().all(|v| v.is_finite()) {
+                    return Err(CameraError::NotFiniteMatrix);
+                }
                 let cam = Camera {
                     name: c.name.clone(),
                     width: c.width,
                     height: c.height,
                     p: m,
                 };
-                if m.fixed_view::<3, 3>(0, 0).determinant().abs() < 1e-12 * m.norm().powi(3) {
+                // Negated so that an all-zero (0 < 0) or overflowing (inf < inf) P is singular too.
+                let det = m.fixed_view::<3, 3>(0, 0).determinant().abs();
+                if !(det >= 1e-12 * m.norm().powi(3) && det > 0.0 && det.is_finite()) {
                     return Err(CameraError::Singular);
                 }
                 Ok(cam)

@@ -1,6 +1,6 @@
 //! Binary masks and RGB images, with PNG reading and writing.
 
-use std::io::BufWriter;
+use std::io::{BufWriter, Read, Seek};
 use std::path::Path;
 
 #[derive(Debug, thiserror::Error)]
@@ -11,6 +11,103 @@ pub enum ImageError {
     Decode { path: String, msg: String },
     #[error("{path}: {msg}")]
     Format { path: String, msg: String },
+    #[error("{path}: the image is {got_w}x{got_h} pixels, expected {want_w}x{want_h}")]
+    Size {
+        path: String,
+        got_w: u32,
+        got_h: u32,
+        want_w: u32,
+        want_h: u32,
+    },
+}
+
+/// Largest image side read (a rig file's cameras are at most this wide and high): a PNG
+/// header may claim any size, and its pixels are allocated before they are decoded.
+pub const MAX_SIDE: u32 = 8192;
+
+const PNG_SIGNATURE: [u8; 8] = [0x89, b'P', b'N', b'G', b'\r', b'\n', 0x1a, b'\n'];
+
+/// What a file that is not a PNG is, from its first bytes (for the error message).
+fn sniff(head: &[u8]) -> Option<&'static str> {
+    Some(match head {
+        [0xff, 0xd8, 0xff, ..] => "JPEG",
+        [b'G', b'I', b'F', b'8', ..] => "GIF",
+        [b'B', b'M', ..] => "BMP",
+        [b'I', b'I', 42, 0, ..] | [b'M', b'M', 0, 42, ..] => "TIFF",
+        [b'R', b'I', b'F', b'F', _, _, _, _, b'W', b'E', b'B', b'P', ..] => "WebP",
+        [b'P', b'1'..=b'6', ..] => "PNM",
+        _ => return None,
+    })
+}
+
+/// Opens a PNG and reads its header: the file's signature checked first so that an empty
+/// file, a JPEG renamed .png or a huge size is named as such rather than as a decoder error.
+fn open_png(path: &Path) -> Result<png::Reader<std::io::BufReader<std::fs::File>>, ImageError> {
+    let p = path.display().to_string();
+    let io = |err| ImageError::Io {
+        path: p.clone(),
+        err,
+    };
+    let format = |msg: String| ImageError::Format {
+        path: p.clone(),
+        msg,
+    };
+    let mut file = std::fs::File::open(path).map_err(io)?;
+    let len = file.metadata().map_err(io)?.len();
+    let mut head = [0u8; 12];
+    let n = file.by_ref().take(12).read(&mut head).map_err(io)?;
+    if len == 0 {
+        return Err(format("empty file (0 bytes), not a PNG".into()));
+    }
+    if n < 8 || head[..8] != PNG_SIGNATURE {
+        return Err(format(match sniff(&head[..n]) {
+            Some(kind) => format!("not a PNG but a {kind} file"),
+            None => "not a PNG: it does not start with the PNG signature".into(),
+        }));
+    }
+    file.rewind().map_err(io)?;
+    let mut dec = png::Decoder::new(std::io::BufReader::new(file));
+    // Palette and low bit depths to 8-bit grey or RGB(A), transparency to alpha, 16 bits to 8.
+    dec.set_transformations(png::Transformations::EXPAND | png::Transformations::STRIP_16);
+    let reader = dec.read_info().map_err(|e| decode_error(path, e))?;
+    let (w, h) = reader.info().size();
+    if w == 0 || h == 0 || w > MAX_SIDE || h > MAX_SIDE {
+        return Err(format(format!(
+            "the image is {w}x{h} pixels: expected 1..={MAX_SIDE} on each side"
+        )));
+    }
+    // png 0.17 takes a PLTE of any length and then panics expanding it (a length that is not
+    // a multiple of 3, or over 256 entries; found by fuzzing): refuse it here.
+    if let (png::ColorType::Indexed, Some(pal)) = (reader.info().color_type, &reader.info().palette)
+    {
+        if pal.is_empty() || pal.len() % 3 != 0 || pal.len() > 3 * 256 {
+            return Err(format(format!(
+                "its palette (PLTE) is {} bytes: expected 1 to 256 RGB entries (3 bytes each)",
+                pal.len()
+            )));
+        }
+    }
+    Ok(reader)
+}
+
+fn decode_error(path: &Path, e: png::DecodingError) -> ImageError {
+    let msg = match &e {
+        png::DecodingError::IoError(io) if io.kind() == std::io::ErrorKind::UnexpectedEof => {
+            let len = std::fs::metadata(path).map_or(0, |m| m.len());
+            format!("truncated: the file ends after {len} bytes, before its image does")
+        }
+        _ => e.to_string(),
+    };
+    ImageError::Decode {
+        path: path.display().to_string(),
+        msg,
+    }
+}
+
+/// The size of the PNG at `path` from its header (its signature and header checked, the
+/// pixels not decoded): a cheap check of many files before any is read.
+pub fn png_size(path: &Path) -> Result<(u32, u32), ImageError> {
+    Ok(open_png(path)?.info().size())
 }
 
 /// A binary image: 0 outside, 255 inside, row-major, row 0 at the top.
@@ -100,54 +197,66 @@ impl Mask {
         )
     }
 
-    /// Reads a PNG of any colour type; a pixel is inside when its luminance is ≥ 128.
+    /// Reads a PNG as a silhouette. Any colour type and bit depth is taken: a pixel is
+    /// inside when its luminance — grey, or 0.3 R + 0.6 G + 0.1 B; palettes looked up; 16-bit
+    /// samples by their high byte; low bit depths scaled to 0..=255 — composited over black
+    /// by its alpha (transparent is outside) is at least 128. Empty files, other formats,
+    /// truncated files and images over `MAX_SIDE` are errors naming the file.
     pub fn read_png(path: &Path) -> Result<Self, ImageError> {
+        Self::read(path, None)
+    }
+
+    /// As [`Mask::read_png`], refusing (before decoding its pixels) an image that is not
+    /// `width` × `height`: a silhouette must be its camera's image.
+    pub fn read_png_sized(path: &Path, width: u32, height: u32) -> Result<Self, ImageError> {
+        Self::read(path, Some((width, height)))
+    }
+
+    fn read(path: &Path, want: Option<(u32, u32)>) -> Result<Self, ImageError> {
         let p = path.display().to_string();
-        let file = std::fs::File::open(path).map_err(|err| ImageError::Io {
-            path: p.clone(),
-            err,
-        })?;
-        let mut dec = png::Decoder::new(std::io::BufReader::new(file));
-        dec.set_transformations(png::Transformations::EXPAND | png::Transformations::STRIP_16);
-        let mut reader = dec.read_info().map_err(|e| ImageError::Decode {
-            path: p.clone(),
-            msg: e.to_string(),
-        })?;
-        let mut buf = vec![0; reader.output_buffer_size()];
-        let info = reader
-            .next_frame(&mut buf)
-            .map_err(|e| ImageError::Decode {
-                path: p.clone(),
-                msg: e.to_string(),
-            })?;
-        let (w, h) = (info.width, info.height);
-        let ch = match info.color_type {
+        let mut reader = open_png(path)?;
+        let (w, h) = reader.info().size();
+        if let Some((want_w, want_h)) = want.filter(|&s| s != (w, h)) {
+            return Err(ImageError::Size {
+                path: p,
+                got_w: w,
+                got_h: h,
+                want_w,
+                want_h,
+            });
+        }
+        let (ct, depth) = reader.output_color_type();
+        let ch = match ct {
             png::ColorType::Grayscale => 1,
             png::ColorType::GrayscaleAlpha => 2,
             png::ColorType::Rgb => 3,
             png::ColorType::Rgba => 4,
-            png::ColorType::Indexed => {
-                return Err(ImageError::Format {
-                    path: p,
-                    msg: "indexed PNG not expanded".into(),
-                })
-            }
+            // EXPAND turns palettes into RGB(A); anything else is a decoder we do not know.
+            png::ColorType::Indexed => 0,
         };
-        if w == 0 || h == 0 {
+        if ch == 0 || depth != png::BitDepth::Eight {
             return Err(ImageError::Format {
                 path: p,
-                msg: "empty image".into(),
+                msg: format!("{ct:?} at {depth:?} bits is not expanded to 8-bit samples"),
             });
         }
+        let mut buf = vec![0; reader.output_buffer_size()];
+        reader
+            .next_frame(&mut buf)
+            .map_err(|e| decode_error(path, e))?;
         let mut m = Mask::new(w, h);
-        for i in 0..(w * h) as usize {
-            let px = &buf[i * ch..i * ch + ch];
+        for (px, out) in buf.chunks_exact(ch).zip(m.data.iter_mut()) {
             let lum = if ch >= 3 {
                 (px[0] as u32 * 3 + px[1] as u32 * 6 + px[2] as u32) / 10
             } else {
                 px[0] as u32
             };
-            m.data[i] = if lum >= 128 { 255 } else { 0 };
+            let lum = if ch % 2 == 0 {
+                lum * px[ch - 1] as u32 / 255
+            } else {
+                lum
+            };
+            *out = if lum >= 128 { 255 } else { 0 };
         }
         Ok(m)
     }
@@ -304,6 +413,41 @@ impl Rgb {
             &self.data,
         )
     }
+
+    /// Reads a PNG as an 8-bit RGB camera image: grey is copied to the three channels, alpha
+    /// composited over black, palettes looked up, 16-bit samples taken by their high byte. The
+    /// same files are refused as by [`Mask::read_png`] (empty, other formats, truncated, huge).
+    pub fn read_png(path: &Path) -> Result<Self, ImageError> {
+        let mut reader = open_png(path)?;
+        let (w, h) = reader.info().size();
+        let (ct, depth) = reader.output_color_type();
+        let ch = match ct {
+            png::ColorType::Grayscale => 1,
+            png::ColorType::GrayscaleAlpha => 2,
+            png::ColorType::Rgb => 3,
+            png::ColorType::Rgba => 4,
+            png::ColorType::Indexed => 0,
+        };
+        if ch == 0 || depth != png::BitDepth::Eight {
+            return Err(ImageError::Format {
+                path: path.display().to_string(),
+                msg: format!("{ct:?} at {depth:?} bits is not expanded to 8-bit samples"),
+            });
+        }
+        let mut buf = vec![0; reader.output_buffer_size()];
+        reader
+            .next_frame(&mut buf)
+            .map_err(|e| decode_error(path, e))?;
+        let mut img = Rgb::new(w, h, [0; 3]);
+        for (px, out) in buf.chunks_exact(ch).zip(img.data.chunks_exact_mut(3)) {
+            let a = if ch % 2 == 0 { px[ch - 1] as u32 } else { 255 };
+            for (c, o) in out.iter_mut().enumerate() {
+                let v = if ch >= 3 { px[c] } else { px[0] } as u32;
+                *o = (v * a / 255) as u8;
+            }
+        }
+        Ok(img)
+    }
 }
 
 fn write_png(
@@ -331,4 +475,211 @@ fn write_png(
         msg: e.to_string(),
     })?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn dir(name: &str) -> std::path::PathBuf {
+        let d = std::env::temp_dir().join(format!("hc-image-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    /// A PNG of `w` × `h` from raw samples, with a palette and transparency when given.
+    fn encode(
+        ct: png::ColorType,
+        depth: png::BitDepth,
+        (w, h): (u32, u32),
+        data: &[u8],
+        palette: Option<&[u8]>,
+        trns: Option<&[u8]>,
+    ) -> Vec<u8> {
+        let mut out = Vec::new();
+        let mut enc = png::Encoder::new(&mut out, w, h);
+        enc.set_color(ct);
+        enc.set_depth(depth);
+        if let Some(p) = palette {
+            enc.set_palette(p.to_vec());
+        }
+        if let Some(t) = trns {
+            enc.set_trns(t.to_vec());
+        }
+        enc.write_header().unwrap().write_image_data(data).unwrap();
+        out
+    }
+
+    /// The 4 × 2 test pattern: inside at (1, 0), (2, 0) and (3, 1).
+    fn pattern() -> Mask {
+        let mut m = Mask::new(4, 2);
+        for i in [1, 2, 7] {
+            m.data[i] = 255;
+        }
+        m
+    }
+
+    #[test]
+    fn every_colour_type_and_depth_reads_as_the_same_silhouette() {
+        use png::{BitDepth as B, ColorType as C};
+        let d = dir("formats");
+        let want = pattern();
+        let on = |i: usize| want.data[i] != 0;
+        let per =
+            |f: &dyn Fn(bool) -> Vec<u8>| -> Vec<u8> { (0..8).flat_map(|i| f(on(i))).collect() };
+        let grey16 = per(&|o| {
+            if o {
+                vec![0x80, 0x00]
+            } else {
+                vec![0x7f, 0xff]
+            }
+        });
+        let rgb = per(&|o| {
+            if o {
+                vec![200, 200, 200]
+            } else {
+                vec![90, 60, 30]
+            }
+        });
+        let rgba = per(&|o| {
+            if o {
+                vec![255, 255, 255, 255]
+            } else {
+                vec![255, 255, 255, 0]
+            }
+        });
+        let ga = per(&|o| if o { vec![255, 200] } else { vec![255, 100] });
+        let rgb16 = per(&|o| if o { vec![0xff; 6] } else { vec![0; 6] });
+        // 1-bit grey, 4 pixels a row: 0b0110_0000, 0b0001_0000.
+        let grey1 = [0b0110_0000u8, 0b0001_0000];
+        let idx: Vec<u8> = (0..8).map(|i| on(i) as u8).collect();
+        let cases: Vec<(&str, Vec<u8>)> = vec![
+            (
+                "grey8",
+                encode(C::Grayscale, B::Eight, (4, 2), &want.data, None, None),
+            ),
+            (
+                "grey16",
+                encode(C::Grayscale, B::Sixteen, (4, 2), &grey16, None, None),
+            ),
+            (
+                "grey1",
+                encode(C::Grayscale, B::One, (4, 2), &grey1, None, None),
+            ),
+            ("rgb8", encode(C::Rgb, B::Eight, (4, 2), &rgb, None, None)),
+            (
+                "rgb16",
+                encode(C::Rgb, B::Sixteen, (4, 2), &rgb16, None, None),
+            ),
+            // White everywhere, the background transparent (as image editors save masks).
+            (
+                "rgba8",
+                encode(C::Rgba, B::Eight, (4, 2), &rgba, None, None),
+            ),
+            (
+                "grey-alpha",
+                encode(C::GrayscaleAlpha, B::Eight, (4, 2), &ga, None, None),
+            ),
+            (
+                "palette",
+                encode(
+                    C::Indexed,
+                    B::Eight,
+                    (4, 2),
+                    &idx,
+                    Some(&[10, 10, 10, 250, 250, 250]),
+                    None,
+                ),
+            ),
+            (
+                "palette-trns",
+                encode(
+                    C::Indexed,
+                    B::Eight,
+                    (4, 2),
+                    &idx,
+                    Some(&[255, 255, 255, 255, 255, 255]),
+                    Some(&[0, 255]),
+                ),
+            ),
+        ];
+        for (name, bytes) in cases {
+            let p = d.join(format!("{name}.png"));
+            std::fs::write(&p, bytes).unwrap();
+            let m = Mask::read_png(&p).unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert_eq!(m, want, "{name}");
+            assert_eq!(Mask::read_png_sized(&p, 4, 2).unwrap(), want, "{name}");
+            assert_eq!(png_size(&p).unwrap(), (4, 2), "{name}");
+        }
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn files_that_are_not_silhouettes_are_named_errors() {
+        let d = dir("bad");
+        let good = d.join("good.png");
+        pattern().write_png(&good).unwrap();
+        let bytes = std::fs::read(&good).unwrap();
+        let err = |name: &str, content: &[u8]| {
+            let p = d.join(name);
+            std::fs::write(&p, content).unwrap();
+            let e = Mask::read_png(&p).unwrap_err().to_string();
+            assert!(e.starts_with(&p.display().to_string()), "{e}");
+            e
+        };
+        let e = err("empty.png", b"");
+        assert!(e.ends_with("empty file (0 bytes), not a PNG"), "{e}");
+        let e = err("photo.png", b"\xff\xd8\xff\xe0\x00\x10JFIF\x00\x01\x01\x00");
+        assert!(e.ends_with("not a PNG but a JPEG file"), "{e}");
+        let e = err("text.png", b"hello");
+        assert!(e.contains("does not start with the PNG signature"), "{e}");
+        let cut = bytes.len() - 20;
+        let e = err("cut.png", &bytes[..cut]);
+        assert!(
+            e.contains(&format!("truncated: the file ends after {cut} bytes")),
+            "{e}"
+        );
+        // Cut inside the header: the size is not known either.
+        let e = err("cut-header.png", &bytes[..20]);
+        assert!(e.contains("truncated"), "{e}");
+        // A header claiming 100000 × 1 pixels is refused before anything is allocated.
+        let mut huge = bytes.clone();
+        huge[16..20].copy_from_slice(&100_000u32.to_be_bytes());
+        let crc = crc32(&huge[12..29]);
+        huge[29..33].copy_from_slice(&crc.to_be_bytes());
+        let e = err("huge.png", &huge);
+        assert!(e.contains("100000x2 pixels: expected 1..=8192"), "{e}");
+        let e = Mask::read_png_sized(&good, 640, 480)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.ends_with("good.png: the image is 4x2 pixels, expected 640x480"),
+            "{e}"
+        );
+        let e = Mask::read_png(&d.join("missing.png"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("missing.png") && e.contains("No such file"),
+            "{e}"
+        );
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    /// CRC-32 of a PNG chunk's type and data (ISO 3309), to forge a header.
+    fn crc32(bytes: &[u8]) -> u32 {
+        let mut c = !0u32;
+        for &b in bytes {
+            c ^= b as u32;
+            for _ in 0..8 {
+                c = if c & 1 != 0 {
+                    0xedb8_8320 ^ (c >> 1)
+                } else {
+                    c >> 1
+                };
+            }
+        }
+        !c
+    }
 }

@@ -3,6 +3,7 @@
 //! Pure computation: no IPC, no threads of its own.
 
 pub mod camera;
+pub mod camera_image;
 pub mod hand;
 pub mod image;
 pub mod mesh;

@@ -27,7 +27,7 @@ pub fn project_all(cam: &Camera, points: &[Point], out: &mut Vec<[f64; 3]>) {
 /// Clips a triangle in homogeneous image coordinates against w ≥ NEAR; calls `emit` with each
 /// resulting screen-space triangle (u, v, w).
 #[inline]
-fn clip_near(tri: [[f64; 3]; 3], mut emit: impl FnMut([[f64; 3]; 3])) {
+pub(crate) fn clip_near(tri: [[f64; 3]; 3], mut emit: impl FnMut([[f64; 3]; 3])) {
     let inside = |h: &[f64; 3]| h[2] >= NEAR;
     let n_in = tri.iter().filter(|h| inside(h)).count();
     let to_screen = |h: [f64; 3]| [h[0] / h[2], h[1] / h[2], h[2]];

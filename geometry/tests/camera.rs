@@ -251,3 +251,58 @@ fn rig_files_reject_bad_input() {
     .unwrap();
     assert!(matches!(rig_cameras(&r), Err((0, CameraError::UpParallel))));
 }
+
+#[test]
+fn cameras_that_overflow_are_refused() {
+    // Found by fuzzing (thesis4.toml with `cx = 1e308`): every value finite, so the rig file
+    // parses, but P = K [R | t] overflows to inf and the camera projected everything to NaN.
+    let ok = handclay_config::embedded::RIG_THESIS4;
+    for (from, to) in [
+        ("cx = 320.0", "cx = 1e308"),
+        ("cy = 240.0", "cy = -1e308"),
+        ("eye = [400.0, 0.0, 0.0]", "eye = [1e308, 0.0, 0.0]"),
+    ] {
+        let r = RigFile::parse(&ok.replacen(from, to, 1), "r.toml").expect(to);
+        // (At 1e308 the eye's distance itself overflows: that one is refused as UpParallel.)
+        let e = rig_cameras(&r).unwrap_err();
+        assert!(
+            e == (0, CameraError::NotFiniteMatrix) || to.starts_with("eye"),
+            "{to}: {e:?}"
+        );
+    }
+    let big = "name = \"p\"\n[[camera]]\nname = \"a\"\nwidth = 64\nheight = 48\n\
+        projection = [[1e308, 0.0, 32.0, 0.0], [0.0, 700.0, 24.0, 0.0], [0.0, 0.0, 1.0, 400.0]]\n";
+    // A projection given outright is refused by the rig file, or else kept finite.
+    if let Ok(r) = RigFile::parse(big, "r.toml") {
+        assert!(rig_cameras(&r).map_or(true, |c| c[0].p.iter().all(|v| v.is_finite())));
+    }
+}
+
+#[test]
+fn a_zero_or_overflowing_projection_is_no_camera() {
+    // Entries made in code skip the rig file's checks: the camera's own must hold alone.
+    let entry = |p: [[f64; 4]; 3]| handclay_config::rig::CameraEntry {
+        name: "c".into(),
+        width: 64,
+        height: 48,
+        intrinsics: None,
+        look_at: None,
+        projection: Some(p),
+    };
+    assert_eq!(
+        Camera::from_entry(&entry([[0.0; 4]; 3])),
+        Err(CameraError::Singular)
+    );
+    let huge = [
+        [1e200, 0.0, 0.0, 0.0],
+        [0.0, 1e200, 0.0, 0.0],
+        [0.0, 0.0, 1e200, 1e202],
+    ];
+    assert_eq!(Camera::from_entry(&entry(huge)), Err(CameraError::Singular));
+    let ok = [
+        [700.0, 0.0, 320.0, 0.0],
+        [0.0, 700.0, 240.0, 0.0],
+        [0.0, 0.0, 1.0, 400.0],
+    ];
+    assert!(Camera::from_entry(&entry(ok)).is_ok());
+}

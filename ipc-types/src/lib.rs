@@ -205,6 +205,13 @@ pub mod lost_reason {
     pub const MISMATCH: u32 = 4;
     /// No trusted pose yet: a search for the hand is running (the pose fields are stale).
     pub const SEARCHING: u32 = 5;
+    /// The hand is too far out of the views to be placed (one camera sees most of it).
+    pub const OUT_OF_VIEW: u32 = 6;
+    /// The fitted hand's centre lies outside the carving cube: it has left the workspace.
+    pub const OUTSIDE_WORKSPACE: u32 = 7;
+    /// A silhouette fills its whole image: no hand can match it (an inverted mask, a
+    /// camera facing a lamp).
+    pub const WHOLE_VIEW: u32 = 8;
 
     /// A short name for logs and reports ("unknown" for a value this build does not know).
     pub fn name(reason: u32) -> &'static str {
@@ -215,6 +222,9 @@ pub mod lost_reason {
             NOT_FINITE => "not_finite",
             MISMATCH => "mismatch",
             SEARCHING => "searching",
+            OUT_OF_VIEW => "out_of_view",
+            OUTSIDE_WORKSPACE => "outside_workspace",
+            WHOLE_VIEW => "whole_view",
             _ => "unknown",
         }
     }

@@ -7,10 +7,12 @@
 //!   (as `handclay sim` names its files), each holding the same number of PNG silhouettes,
 //!   played in file-name order and looping. No ground truth.
 
+pub mod segment;
+
 use handclay_geometry::camera::Camera;
 use handclay_geometry::hand::motion::Motion;
 use handclay_geometry::hand::{HandModel, HandPose};
-use handclay_geometry::image::Mask;
+use handclay_geometry::image::{ImageError, Mask};
 use handclay_geometry::sim::SimRig;
 use std::path::{Path, PathBuf};
 
@@ -18,8 +20,8 @@ use std::path::{Path, PathBuf};
 pub enum CaptureError {
     #[error("{path}: {msg}")]
     Folder { path: String, msg: String },
-    #[error("{path}: {msg}")]
-    Image { path: String, msg: String },
+    #[error("camera '{camera}': {err}")]
+    Image { camera: String, err: ImageError },
     #[error("the scripted motion has no frames")]
     EmptyMotion,
 }
@@ -134,35 +136,42 @@ impl FrameSource for SimSource {
 pub struct PngFolderSource {
     /// Per camera, its files in order.
     files: Vec<Vec<PathBuf>>,
+    /// Per camera, its name and image size.
+    cameras: Vec<(String, u32, u32)>,
     next: usize,
 }
 
 impl PngFolderSource {
-    /// Lists the folder; checks that there is one sub-folder per camera, named after it, and
-    /// that every camera has the same number of frames. Images are read (and their sizes
-    /// checked by the carver) frame by frame.
-    pub fn open(dir: &Path, cameras: &[&str]) -> Result<Self, CaptureError> {
+    /// Lists the folder; checks that there is one sub-folder per camera, named after it, that
+    /// every camera has the same number of frames, and that every file is a PNG of its camera's
+    /// size (from its header: an empty file, another format or a wrong size is refused here,
+    /// before anything runs). The pixels are decoded frame by frame (`next_frame`).
+    pub fn open(dir: &Path, cameras: &[Camera]) -> Result<Self, CaptureError> {
+        let names: Vec<&str> = cameras.iter().map(|c| c.name.as_str()).collect();
         let found = camera_folders(dir)?;
         let folder_err = |msg: String| CaptureError::Folder {
             path: dir.display().to_string(),
             msg,
         };
-        if found.len() != cameras.len() {
+        if names.is_empty() {
+            return Err(folder_err("the rig has no cameras".into()));
+        }
+        if found.len() != names.len() {
             return Err(folder_err(format!(
                 "{} camera folders, but the rig has {} cameras (expected one sub-folder per camera: {})",
                 found.len(),
-                cameras.len(),
-                cameras.join(", ")
+                names.len(),
+                names.join(", ")
             )));
         }
         // Matched by name: a sorted listing would pair images with the wrong cameras.
         let mut views = Vec::new();
-        for name in cameras {
+        for name in &names {
             let v = dir.join(name);
             if !v.is_dir() {
                 return Err(folder_err(format!(
                     "no sub-folder '{name}' for camera '{name}' (expected one per camera: {})",
-                    cameras.join(", ")
+                    names.join(", ")
                 )));
             }
             views.push(v);
@@ -191,7 +200,32 @@ impl PngFolderSource {
                 views[0].display()
             )));
         }
-        Ok(PngFolderSource { files, next: 0 })
+        for (c, list) in cameras.iter().zip(&files) {
+            for f in list {
+                let image = |err| CaptureError::Image {
+                    camera: c.name.clone(),
+                    err,
+                };
+                let (w, h) = handclay_geometry::image::png_size(f).map_err(image)?;
+                if (w, h) != (c.width, c.height) {
+                    return Err(image(ImageError::Size {
+                        path: f.display().to_string(),
+                        got_w: w,
+                        got_h: h,
+                        want_w: c.width,
+                        want_h: c.height,
+                    }));
+                }
+            }
+        }
+        Ok(PngFolderSource {
+            files,
+            cameras: cameras
+                .iter()
+                .map(|c| (c.name.clone(), c.width, c.height))
+                .collect(),
+            next: 0,
+        })
     }
 }
 
@@ -218,12 +252,15 @@ impl FrameSource for PngFolderSource {
         let index = self.next;
         self.next = (self.next + 1) % self.len();
         masks.resize_with(self.files.len(), || Mask::new(0, 0));
-        for (files, mask) in self.files.iter().zip(masks.iter_mut()) {
-            let path = &files[index];
-            *mask = Mask::read_png(path).map_err(|e| CaptureError::Image {
-                path: path.display().to_string(),
-                msg: e.to_string(),
-            })?;
+        for ((files, (name, w, h)), mask) in
+            self.files.iter().zip(&self.cameras).zip(masks.iter_mut())
+        {
+            // Checked at `open`, read again: the file may have changed since (or be truncated).
+            *mask =
+                Mask::read_png_sized(&files[index], *w, *h).map_err(|err| CaptureError::Image {
+                    camera: name.clone(),
+                    err,
+                })?;
         }
         Ok(FrameInfo { index, truth: None })
     }
@@ -287,6 +324,73 @@ mod tests {
         }
     }
 
+    /// Cameras of these names and image size (their projection is not used here).
+    fn sized(names: &[&str], width: u32, height: u32) -> Vec<Camera> {
+        let p = cameras()[0].p;
+        names
+            .iter()
+            .map(|n| Camera {
+                name: n.to_string(),
+                width,
+                height,
+                p,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn png_folder_refuses_files_that_are_not_its_cameras_images() {
+        let dir = std::env::temp_dir().join(format!("hc-capture-bad-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let mut m = Mask::new(8, 6);
+        m.data[10] = 255;
+        for cam in ["a", "b"] {
+            std::fs::create_dir_all(dir.join(cam)).unwrap();
+            for f in 0..3 {
+                m.write_png(&dir.join(cam).join(format!("{f:04}.png")))
+                    .unwrap();
+            }
+        }
+        let cams = sized(&["a", "b"], 8, 6);
+        let open = || {
+            PngFolderSource::open(&dir, &cams)
+                .err()
+                .unwrap()
+                .to_string()
+        };
+        let bad = dir.join("b").join("0001.png");
+        let good = std::fs::read(&bad).unwrap();
+        Mask::new(6, 8).write_png(&bad).unwrap();
+        let e = open();
+        assert!(
+            e.starts_with("camera 'b': ")
+                && e.ends_with("b/0001.png: the image is 6x8 pixels, expected 8x6"),
+            "{e}"
+        );
+        std::fs::write(&bad, b"").unwrap();
+        assert!(open().ends_with("0001.png: empty file (0 bytes), not a PNG"));
+        std::fs::write(&bad, b"\xff\xd8\xff\xe0\x00\x10JFIF\x00").unwrap();
+        assert!(open().ends_with("0001.png: not a PNG but a JPEG file"));
+        // Truncated in its pixels, its header whole: opened, and the frame is an error.
+        std::fs::write(&bad, &good[..good.len() - 16]).unwrap();
+        let mut s = PngFolderSource::open(&dir, &cams).unwrap();
+        let mut masks = Vec::new();
+        s.next_frame(&mut masks).unwrap();
+        let e = s.next_frame(&mut masks).err().unwrap().to_string();
+        assert!(
+            e.starts_with("camera 'b': ") && e.contains("0001.png: not a readable PNG: truncated"),
+            "{e}"
+        );
+        // A file made wrong after the check is refused when it is read.
+        std::fs::write(&bad, &good).unwrap();
+        let mut s = PngFolderSource::open(&dir, &cams).unwrap();
+        Mask::new(6, 8).write_png(&bad).unwrap();
+        s.seek(1);
+        let e = s.next_frame(&mut masks).err().unwrap().to_string();
+        assert!(e.ends_with("the image is 6x8 pixels, expected 8x6"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
     #[test]
     fn png_folder_reads_and_checks_counts() {
         let dir = std::env::temp_dir().join(format!("hc-capture-test-{}", std::process::id()));
@@ -303,7 +407,7 @@ mod tests {
                     .unwrap();
             }
         }
-        let mut s = PngFolderSource::open(&dir, &["b", "a"]).unwrap();
+        let mut s = PngFolderSource::open(&dir, &sized(&["b", "a"], 8, 6)).unwrap();
         assert_eq!(s.len(), 3);
         let mut masks = Vec::new();
         let info = s.next_frame(&mut masks).unwrap();
@@ -311,7 +415,7 @@ mod tests {
         // Camera order, not folder order: "b" first.
         assert_eq!(masks[0].count(), 2);
         assert_eq!(masks[1].count(), 1);
-        let e = PngFolderSource::open(&dir, &["a", "b", "c", "d"])
+        let e = PngFolderSource::open(&dir, &sized(&["a", "b", "c", "d"], 8, 6))
             .err()
             .unwrap()
             .to_string();
@@ -319,13 +423,13 @@ mod tests {
             e.contains("2 camera folders") && e.contains("4 cameras"),
             "{e}"
         );
-        let e = PngFolderSource::open(&dir, &["a", "x"])
+        let e = PngFolderSource::open(&dir, &sized(&["a", "x"], 8, 6))
             .err()
             .unwrap()
             .to_string();
         assert!(e.contains("no sub-folder 'x'"), "{e}");
         std::fs::remove_file(dir.join("b").join("0002.png")).unwrap();
-        let e = PngFolderSource::open(&dir, &["a", "b"])
+        let e = PngFolderSource::open(&dir, &sized(&["a", "b"], 8, 6))
             .err()
             .unwrap()
             .to_string();

@@ -122,6 +122,15 @@ impl Octree {
         let flags = u32_at(12);
         let origin = [f64_at(16), f64_at(24), f64_at(32)];
         let side = f64_at(40);
+        // Cells are origin + coordinates × side / 2^l: a NaN, infinite or non-positive side or
+        // origin gives no cube at all, a subnormal side cells of size 0 (found by fuzzing: they
+        // were read as given).
+        if !origin.iter().all(|v| v.is_finite()) {
+            return Err(bad("origin is not finite"));
+        }
+        if !(side.is_normal() && side > 0.0) {
+            return Err(bad("side of the root cube is not a positive number (mm)"));
+        }
         let n = u64::from_le_bytes(b[48..56].try_into().unwrap());
         if (b.len() as u64 - 56) / 8 != n || !(b.len() - 56).is_multiple_of(8) {
             return Err(bad("length does not match the leaf count"));
@@ -153,5 +162,37 @@ impl Octree {
             unknown_outside: flags & 1 != 0,
             leaves,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn header(origin: [f64; 3], side: f64) -> Vec<u8> {
+        let o = Octree {
+            origin,
+            side,
+            ..Octree::default()
+        };
+        o.to_bytes()
+    }
+
+    #[test]
+    fn the_root_cube_must_be_a_cube() {
+        // Found by fuzzing: a 56-byte header with side 0 (and origin [0, 0, -0]) was accepted.
+        let found = header([0.0, 0.0, -0.0], 0.0);
+        let e = Octree::from_bytes(&found).unwrap_err().to_string();
+        assert!(e.contains("side"), "{e}");
+        for side in [f64::NAN, f64::INFINITY, -1.0, 5e-324] {
+            assert!(
+                Octree::from_bytes(&header([0.0; 3], side)).is_err(),
+                "{side}"
+            );
+        }
+        let e = Octree::from_bytes(&header([f64::NAN, -256.0, -256.0], 512.0)).unwrap_err();
+        assert!(e.to_string().contains("origin"), "{e}");
+        let ok = header([-256.0; 3], 512.0);
+        assert_eq!(Octree::from_bytes(&ok).unwrap().to_bytes(), ok);
     }
 }

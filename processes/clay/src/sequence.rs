@@ -28,6 +28,10 @@ pub const FINGERS: &str = include_str!("../../../config/sequences/clay-fingers.t
 pub const PALM: &str = include_str!("../../../config/sequences/clay-palm.toml");
 pub const WHEEL: &str = include_str!("../../../config/sequences/clay-wheel.toml");
 
+/// Steps a sequence may take as written (the keys' `steps` added up): a clay step takes
+/// milliseconds, and [`Sequence::poses`] holds a pose per step.
+pub const MAX_STEPS: usize = 100_000;
+
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Sequence {
@@ -109,6 +113,20 @@ impl Sequence {
         for k in &s.key {
             check(format!("key '{}'", k.name), &k.values)?;
         }
+        // Bounded, and added up without overflow (found by fuzzing: a key's `steps` near
+        // i64::MAX made `poses` ask for 5.6e18 bytes, a pose per step, and abort).
+        let total = s
+            .key
+            .iter()
+            .skip(1)
+            .try_fold(0usize, |t, k| t.checked_add(k.steps));
+        if total.is_none_or(|t| t > MAX_STEPS) {
+            return Err(ConfigError::invalid(
+                origin,
+                "key.steps",
+                format!("the keys take more than {MAX_STEPS} steps in all"),
+            ));
+        }
         if s.key.iter().skip(1).all(|k| k.steps == 0) && s.key.len() > 1 {
             return Err(ConfigError::invalid(
                 origin,
@@ -178,5 +196,30 @@ impl Sequence {
             out.push(p);
         }
         Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn steps_are_bounded() {
+        let with = |press: &str, lift: &str| {
+            FINGERS
+                .replacen("steps = 8", &format!("steps = {press}"), 1)
+                .replacen("steps = 6", &format!("steps = {lift}"), 1)
+        };
+        assert!(Sequence::parse(&with("8", "6"), "s.toml").is_ok());
+        // The rest of the keys take 40 steps.
+        assert!(Sequence::parse(&with(&(MAX_STEPS - 46).to_string(), "6"), "s.toml").is_ok());
+        for (press, lift) in [
+            ("99961", "6"),
+            ("9223372036854775807", "6"),
+            ("9223372036854775807", "9223372036854775807"),
+        ] {
+            let e = Sequence::parse(&with(press, lift), "s.toml").unwrap_err();
+            assert!(e.to_string().contains("key.steps"), "{press}: {e}");
+        }
     }
 }

@@ -147,12 +147,25 @@ impl<'m> Fitter<'m> {
     }
 
     /// Why there is nothing to fit, if so. With silhouettes they alone decide (no view sees
-    /// anything), as they alone judge a fit: the voxel model is not read, so a local fit on
+    /// anything, too few views see anything to place a hand, or a view is silhouette from edge
+    /// to edge), as they alone judge a fit: the voxel model is not read, so a local fit on
     /// silhouettes may be given the last one carved (the rig fits before this frame's octree
     /// is carved). Without them, an empty voxel model is nothing to fit.
     pub fn empty(&self, obs: &Observation) -> Option<Lost> {
         let none = match obs.silhouettes {
-            Some(s) => s.is_empty(),
+            Some(s) if s.is_empty() => true,
+            Some(s) => {
+                // One view alone cannot place a hand (`judge::OTHER_VIEWS_SHARE`).
+                if s.views.len() > 1 && s.views.iter().filter(|v| v.area > 0).count() < 2 {
+                    return Some(Lost::OutOfView { others: 0.0 });
+                }
+                let whole = |v: &crate::silhouette::View| v.area == (v.width * v.height) as usize;
+                return s
+                    .views
+                    .iter()
+                    .position(whole)
+                    .map(|camera| Lost::WholeView { camera });
+            }
             None => {
                 obs.field.inner_centroid().is_none()
                     && obs
@@ -192,6 +205,11 @@ impl<'m> Fitter<'m> {
             (Method::Lm, Some(sil)) if finite => self.judge_silhouettes(sil, pose, iterations),
             _ => self.judge(obs.field, pose, iterations),
         };
+        if r.lost.is_none() {
+            if let Some(mm) = self.outside_workspace(&r.pose) {
+                r.lost = Some(Lost::OutsideWorkspace { mm });
+            }
+        }
         let (names, n) = match known {
             Some(n) => (&silhouette_cost::TERMS[..], n),
             None => self.objective(obs, start, &r.pose),
@@ -199,6 +217,21 @@ impl<'m> Fitter<'m> {
         r.cost = n.cost;
         r.terms = names.iter().copied().zip(n.terms).collect();
         r
+    }
+
+    /// How far (mm, along the farthest axis) the hand's centre — the mean of its keypoints —
+    /// lies outside the workspace cube; None inside it or with no workspace.
+    pub fn outside_workspace(&self, pose: &HandPose) -> Option<f64> {
+        let (centre, side) = self.options.workspace?;
+        let k = self.ctx.model.skeleton.pose(&pose.dof).keypoints;
+        let mean = k
+            .iter()
+            .fold(handclay_geometry::Point::zeros(), |a, p| a + p)
+            / k.len() as f64;
+        let out = (0..3)
+            .map(|i| (mean[i] - centre[i]).abs() - side / 2.0)
+            .fold(f64::MIN, f64::max);
+        (out > 0.0).then_some(out)
     }
 
     /// The objective of this fitter's method at `pose` (prior towards `start`), with its names.
@@ -439,10 +472,18 @@ impl<'m> Fitter<'m> {
             mean_outside_mm: a.mean_outside_mm,
             unexplained_fraction: a.worst_unexplained(),
             observed: std::array::from_fn(|c| a.chains[c].observed()),
-            lost: a.mismatch().then(|| Lost::Mismatch {
-                unexplained: a.worst_unexplained(),
-                spurious: a.worst_spurious(),
-            }),
+            lost: if a.mismatch() {
+                Some(Lost::Mismatch {
+                    unexplained: a.worst_unexplained(),
+                    spurious: a.worst_spurious(),
+                })
+            } else if a.out_of_view() {
+                Some(Lost::OutOfView {
+                    others: a.other_views(),
+                })
+            } else {
+                None
+            },
             agreement: Some(a),
         }
     }
@@ -461,5 +502,68 @@ impl<'m> Fitter<'m> {
             observed: [false; 5],
             lost: Some(why),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use handclay_geometry::image::Mask;
+
+    fn thesis4() -> Vec<handclay_geometry::camera::Camera> {
+        let rig = handclay_config::rig::RigFile::load_or_named("thesis4").unwrap();
+        handclay_geometry::camera::rig_cameras(&rig).unwrap()
+    }
+
+    #[test]
+    fn silhouettes_with_nothing_to_place_a_hand_in_are_lost_before_any_fit() {
+        let model = HandModel::default_adult();
+        let f = Fitter::new(&model, FitOptions::default()).unwrap();
+        let cams = thesis4();
+        let no_voxels = handclay_carve::VoxelModel::default();
+        let empty = crate::voxels::CarvedField::new(&no_voxels);
+        let blob = |m: &mut Mask| m.data[100_000..100_400].fill(255);
+        let lost = |masks: &[Mask]| {
+            let sil = Silhouettes::new(&cams, masks);
+            let obs = Observation {
+                field: &empty,
+                silhouettes: Some(&sil),
+            };
+            (f.empty(&obs), f.fit_from_scratch(&obs).unwrap().lost)
+        };
+        let mut masks: Vec<Mask> = cams.iter().map(|c| Mask::new(c.width, c.height)).collect();
+        assert_eq!(
+            lost(&masks),
+            (Some(Lost::EmptyModel), Some(Lost::EmptyModel))
+        );
+        blob(&mut masks[1]);
+        let one = Some(Lost::OutOfView { others: 0.0 });
+        assert_eq!(lost(&masks), (one.clone(), one));
+        blob(&mut masks[2]);
+        assert_eq!(lost(&masks).0, None);
+        masks[3].data.fill(255);
+        let whole = Some(Lost::WholeView { camera: 3 });
+        assert_eq!(lost(&masks), (whole.clone(), whole));
+    }
+
+    #[test]
+    fn a_hand_whose_centre_leaves_the_carving_cube_is_outside_the_workspace() {
+        let model = HandModel::default_adult();
+        let f = Fitter::new(&model, FitOptions::default()).unwrap();
+        let mut pose = model.flat_pose();
+        assert_eq!(f.outside_workspace(&pose), None);
+        // The flat hand's centre is ~0 in y: moved 300 mm, it is ~44 mm beyond y = 256.
+        pose.dof[29] += 300.0;
+        let out = f.outside_workspace(&pose).unwrap();
+        assert!((30.0..60.0).contains(&out), "{out}");
+        let anywhere = Fitter::new(
+            &model,
+            FitOptions {
+                workspace: None,
+                ..FitOptions::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(anywhere.outside_workspace(&pose), None);
     }
 }

@@ -29,12 +29,21 @@ pub const TOLERANCE_PX: i32 = 2;
 /// least `VISIBLE_MIN_PX` of them, outside the rest of the hand.
 pub const VISIBLE_SHARE: f64 = 0.15;
 pub const VISIBLE_MIN_PX: usize = 60;
+/// A pose is placed only when the views other than the one that sees most of the fitted hand
+/// see, together, at least this share of it (of its skin points, each view's in its image):
+/// seen by one camera alone, a hand can slide along that camera's rays — one leaving the
+/// workspace was fitted 15–100 mm off, trusted, from the one view that still saw it. Measured
+/// tracking a hand out of thesis4's views in six directions (15 mm a frame): every fit trusted
+/// at 0.6 and above was within 7.2 mm (mean keypoint error); at 0.55 one was 9.4 mm off.
+pub const OTHER_VIEWS_SHARE: f64 = 0.6;
 
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ViewAgreement {
     /// Share of the silhouette's pixels unexplained, and of the drawn pixels spurious.
     pub unexplained: f64,
     pub spurious: f64,
+    /// Share of the skin points in front of the camera and inside its image.
+    pub in_image: f64,
 }
 
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -78,6 +87,19 @@ impl Agreement {
     /// Whether the fit disagrees with the silhouettes (see `MISMATCH_UNEXPLAINED`).
     pub fn mismatch(&self) -> bool {
         self.worst_unexplained() > MISMATCH_UNEXPLAINED || self.worst_spurious() > MISMATCH_SPURIOUS
+    }
+
+    /// The share of the fitted hand that the views other than the one seeing most of it see,
+    /// summed over them (each view's share of the skin points in its image).
+    pub fn other_views(&self) -> f64 {
+        let shares = self.views.iter().map(|v| v.in_image);
+        shares.clone().sum::<f64>() - shares.fold(0.0, f64::max)
+    }
+
+    /// Whether too little of the hand is seen twice to place it (`OTHER_VIEWS_SHARE`; a rig of
+    /// one camera has only the one).
+    pub fn out_of_view(&self) -> bool {
+        self.views.len() > 1 && self.other_views() < OTHER_VIEWS_SHARE
     }
 }
 
@@ -213,6 +235,10 @@ pub fn agreement(ctx: &FitContext, sil: &Silhouettes, pose: &HandPose) -> Agreem
                 [h.x / h.z, h.y / h.z, h.z]
             })
             .collect();
+        let in_image = pts
+            .iter()
+            .filter(|q| q[2] > 0.0 && view.in_image(q[0], q[1]))
+            .count();
         for (k, q) in pts.iter().enumerate() {
             if let Some((d, _)) = view.distance(q[0], q[1]) {
                 let mm = (d - 1.0).max(0.0) * q[2] / view.focal;
@@ -282,6 +308,7 @@ pub fn agreement(ctx: &FitContext, sil: &Silhouettes, pose: &HandPose) -> Agreem
         out.views.push(ViewAgreement {
             unexplained: unexplained as f64 / area.max(1) as f64,
             spurious: spurious as f64 / n_drawn.max(1) as f64,
+            in_image: in_image as f64 / pts.len().max(1) as f64,
         });
         for c in 0..5 {
             chain_px[c] += total[c];
@@ -321,4 +348,35 @@ pub fn agreement(ctx: &FitContext, sil: &Silhouettes, pose: &HandPose) -> Agreem
         0.0
     };
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn seen(shares: &[f64]) -> Agreement {
+        Agreement {
+            views: shares
+                .iter()
+                .map(|&in_image| ViewAgreement {
+                    in_image,
+                    ..ViewAgreement::default()
+                })
+                .collect(),
+            ..Agreement::default()
+        }
+    }
+
+    #[test]
+    fn a_hand_seen_by_one_camera_cannot_be_placed() {
+        assert!(!seen(&[1.0, 1.0, 1.0, 1.0]).out_of_view());
+        // The other views' shares add up: partly out of three views is still seen twice.
+        assert!(!seen(&[1.0, 0.3, 0.2, 0.1]).out_of_view());
+        let one = seen(&[0.0, 1.0, 0.2, 0.1]);
+        assert!(one.out_of_view());
+        assert!((one.other_views() - 0.3).abs() < 1e-12);
+        assert!(seen(&[0.7, 0.5, 0.0, 0.0]).out_of_view());
+        // A rig of one camera has no second view to ask.
+        assert!(!seen(&[1.0]).out_of_view());
+    }
 }

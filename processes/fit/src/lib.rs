@@ -153,6 +153,16 @@ pub struct FitOptions {
     /// from the answer; tracking leaves it off): lm runs the finger search with the start's
     /// wrist, lm-voxels restarts each finger bent further and keeps the best.
     pub multistart: bool,
+    /// The workspace, a cube (centre, side in mm): a pose whose hand has its centre outside it
+    /// is lost (`Lost::OutsideWorkspace`). None: anywhere. Default: [`default_workspace`].
+    pub workspace: Option<([f64; 3], f64)>,
+}
+
+/// The carving cube the rig and `eval` carve (`CarveConfig::default`, 512 mm about the
+/// origin): beyond it no voxels are carved, so no search could find the hand there either.
+pub fn default_workspace() -> ([f64; 3], f64) {
+    let c = handclay_carve::CarveConfig::default();
+    (c.centre, c.side)
 }
 
 impl FitOptions {
@@ -183,6 +193,7 @@ impl Default for FitOptions {
             fine_level: 1,
             coverage: true,
             multistart: false,
+            workspace: Some(default_workspace()),
         }
     }
 }
@@ -206,6 +217,18 @@ pub enum Lost {
     Mismatch { unexplained: f64, spurious: f64 },
     /// No trusted pose: the hand is being searched for (bounded tracking, `Tracker::step_local`).
     Searching,
+    /// The hand is leaving the cameras' views: beside the view that sees most of it, the
+    /// others see only this share of it (below `judge::OTHER_VIEWS_SHARE`). From one view its
+    /// depth is not known, however well the pose matches that view.
+    OutOfView { others: f64 },
+    /// The hand's centre (mean of its keypoints) lies this far (mm) outside the workspace
+    /// (`FitOptions::workspace`): the rig carves nothing there, and views that far off are
+    /// not what its accuracy was measured in.
+    OutsideWorkspace { mm: f64 },
+    /// The silhouette of camera `camera` (its index in the rig) fills its whole image:
+    /// whatever is there, the view cannot tell where a hand is (an inverted or blank-white
+    /// mask, or something on the lens).
+    WholeView { camera: usize },
 }
 
 impl std::fmt::Display for Lost {
@@ -227,6 +250,22 @@ impl std::fmt::Display for Lost {
             ),
             Lost::NotFinite => write!(f, "lost: not a number"),
             Lost::Searching => write!(f, "lost: searching"),
+            Lost::OutOfView { others } => write!(
+                f,
+                "lost: out of view: beside the camera that sees most of the hand, the others see \
+                 {:.0} % of it ({:.0} % needed to place it)",
+                100.0 * others,
+                100.0 * judge::OTHER_VIEWS_SHARE
+            ),
+            Lost::OutsideWorkspace { mm } => write!(
+                f,
+                "lost: the hand has left the workspace (its centre is {mm:.0} mm outside it)"
+            ),
+            Lost::WholeView { camera } => write!(
+                f,
+                "lost: the silhouette of camera {camera} (rig order, from 0) fills its whole \
+                 image: not a hand's"
+            ),
             Lost::Mismatch {
                 unexplained,
                 spurious,

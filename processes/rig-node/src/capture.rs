@@ -36,7 +36,7 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
         ),
         SourceKind::Png => Box::new(PngFolderSource::open(
             cfg.capture.folder.as_deref().context("capture.folder")?,
-            &cams.iter().map(|c| c.name.as_str()).collect::<Vec<_>>(),
+            &cams,
         )?),
     };
     let (w, h) = (cams[0].width as usize, cams[0].height as usize);

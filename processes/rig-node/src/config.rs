@@ -428,8 +428,8 @@ impl RigConfig {
                         format!("{}: no such folder", dir.display()),
                     );
                 }
-                let names: Vec<&str> = cams.iter().map(|c| c.name.as_str()).collect();
-                handclay_capture::PngFolderSource::open(dir, &names)
+                // Every file's header too: a wrong size or format is refused before the start.
+                handclay_capture::PngFolderSource::open(dir, &cams)
                     .map_err(|e| ConfigError::invalid(origin, "capture.folder", e.to_string()))?;
             }
             _ => {}
@@ -469,6 +469,40 @@ impl RigConfig {
                 if !dir.is_dir() {
                     return bad("clay.export", format!("{}: no such folder", dir.display()));
                 }
+            }
+        }
+        // Times are held to an hour (and backoffs to ten minutes): a supervisor adds them to
+        // clocks and doubles the backoff, which must not overflow.
+        let s = &self.supervisor;
+        for (key, ms, max) in [
+            ("supervisor.grace_ms", s.grace_ms, 3_600_000),
+            ("supervisor.term_ms", s.term_ms, 3_600_000),
+            ("supervisor.status_ms", s.status_ms, 3_600_000),
+            ("supervisor.hang_ms", s.hang_ms, 3_600_000),
+            ("supervisor.start_stagger_ms", s.start_stagger_ms, 60_000),
+            (
+                "capture.restart.backoff_ms",
+                self.capture.restart.backoff_ms,
+                600_000,
+            ),
+            (
+                "carve.restart.backoff_ms",
+                self.carve.restart.backoff_ms,
+                600_000,
+            ),
+            (
+                "fit.restart.backoff_ms",
+                self.fit.restart.backoff_ms,
+                600_000,
+            ),
+            (
+                "clay.restart.backoff_ms",
+                self.clay.restart.backoff_ms,
+                600_000,
+            ),
+        ] {
+            if ms > max {
+                return bad(key, format!("{ms}: expected at most {max} ms"));
             }
         }
         let order = &self.supervisor.start_order;
@@ -603,5 +637,39 @@ mod tests {
             "{e}"
         );
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn supervisor_times_and_start_orders_are_checked() {
+        for (text, key) in [
+            (
+                "[supervisor]\nhang_ms = 9000000000000000000\n",
+                "supervisor.hang_ms",
+            ),
+            (
+                "[fit.restart]\nbackoff_ms = 9000000000000000000\n",
+                "fit.restart.backoff_ms",
+            ),
+            (
+                "[supervisor]\nstart_order = [\"fit\", \"fit\", \"carve\", \"capture\"]\n",
+                "start_order",
+            ),
+            (
+                "[supervisor]\nstart_order = [\"fit\", \"clay\", \"carve\", \"captur\"]\n",
+                "'captur'",
+            ),
+        ] {
+            let e = RigConfig::parse(text, "x.toml", None)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(key), "{text}: {e}");
+        }
+        let c = RigConfig::parse(
+            "[supervisor]\nstart_order = [\"capture\", \"carve\", \"fit\", \"clay\"]\n",
+            "x.toml",
+            None,
+        )
+        .unwrap();
+        assert_eq!(c.supervisor.start_order[0], "capture");
     }
 }

@@ -124,6 +124,9 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
     let mut sets: Vec<(SilhouetteSetHeader, Vec<u8>)> = Vec::new();
     // A loss on silhouettes whose search waits for that frame's octree.
     let mut pending: Option<(u64, Silhouettes)> = None;
+    // The last loss's octree was empty (a view sees nothing): no search can place a hand on
+    // it, so until one can, "searching" is published as what it is, an empty model.
+    let mut unsearchable = false;
     // A frame whose silhouettes could not be used: fitted on its octree.
     let mut on_voxels: Option<u64> = None;
     let mut last_stats_ns = 0u64;
@@ -239,14 +242,16 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                         recovery.offer(g.sequence, &sil);
                         let start = tracker.start_state();
                         let r = tracker.step_local(&obs)?;
+                        // Nothing seen, too little or a view all silhouette: nothing to search.
                         if r.lost.is_some()
                             && tracker.last.is_none()
                             && !recovery.busy
                             && pending.is_none()
-                            && !sil.is_empty()
+                            && tracker.fitter.empty(&obs).is_none()
                         {
                             pending = Some((g.sequence, sil));
                         }
+                        let r = say_unsearchable(r, unsearchable);
                         last_done_ns = step(
                             FrameStamps::from(&g),
                             handover,
@@ -270,6 +275,7 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                 if h.sequence >= *seq {
                     let (seq, sil) = pending.take().expect("checked");
                     voxels.update(octree.clone(), DEFAULT_MAX_GRID_CELLS)?;
+                    unsearchable = voxels.is_empty();
                     if !voxels.is_empty() && !recovery.busy {
                         recovery.submit(Job {
                             sequence: seq,
@@ -311,6 +317,7 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                         silhouettes: sil.clone(),
                     });
                 }
+                let r = say_unsearchable(r, voxels.is_empty());
                 last_done_ns = step(
                     FrameStamps::from(&hdr),
                     handover,
@@ -330,6 +337,15 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
     )?;
     stats.publish(clock.now_ns());
     Ok(())
+}
+
+/// A pose lost while "searching" when no search can run (`unsearchable`: its octree was
+/// empty) is published as an empty model.
+fn say_unsearchable(mut r: FitResult, unsearchable: bool) -> FitResult {
+    if unsearchable && r.lost == Some(Lost::Searching) {
+        r.lost = Some(Lost::EmptyModel);
+    }
+    r
 }
 
 /// Voxel model, distance field and one tracking step: the fit stage's work, shared with the
@@ -506,6 +522,9 @@ pub fn pose_message(
         Some(Lost::Mismatch { .. }) => lost_reason::MISMATCH,
         Some(Lost::Searching) => lost_reason::SEARCHING,
         Some(Lost::NotFinite) => lost_reason::NOT_FINITE,
+        Some(Lost::OutOfView { .. }) => lost_reason::OUT_OF_VIEW,
+        Some(Lost::OutsideWorkspace { .. }) => lost_reason::OUTSIDE_WORKSPACE,
+        Some(Lost::WholeView { .. }) => lost_reason::WHOLE_VIEW,
     };
     m.tracking_state = if r.lost.is_none() && tracker.last.is_some() {
         TrackingState::Tracking as u32

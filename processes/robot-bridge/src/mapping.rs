@@ -288,16 +288,22 @@ impl Bridge {
                     c.clamped |= 1 << i;
                 }
                 // The first command goes straight to the hand (there is no "last" to move from).
-                let step = if first {
+                // No rate limit is an infinite step even when no time has passed (inf × 0 is
+                // NaN, and clamping to NaN panicked: found by fuzzing).
+                let step = if first || j.max_rate.is_infinite() {
                     f64::INFINITY
                 } else {
                     j.max_rate * dt
                 };
                 let moved = (target - self.values[i]).clamp(-step, step);
-                if moved != target - self.values[i] {
+                // Reached: the target itself, as `last + (target - last)` may round one ulp
+                // past it and outside [min, max] (found by fuzzing: -90.00000000000001).
+                if moved == target - self.values[i] {
+                    self.values[i] = target;
+                } else {
                     c.rate_limited |= 1 << i;
+                    self.values[i] = (self.values[i] + moved).clamp(j.min, j.max);
                 }
-                self.values[i] += moved;
             }
             c.values.push(self.values[i]);
             c.holds.push(hold);
@@ -365,6 +371,52 @@ mod tests {
         let c = b.step(&pose(0.0, true, 0b11), 100 * ms);
         assert!((c.values[0] - 45.0).abs() < 1e-9);
         assert!(b.due(120 * ms) && !b.due(105 * ms));
+    }
+
+    #[test]
+    fn no_rate_limit_and_no_time_passed_is_no_panic() {
+        // mapping_mutated's minimal input: gripper.toml with `max_rate = inf` (as when it is
+        // left out), a lost pose at u64::MAX ns, then a tracked one at 0 (dt = 0).
+        let text = include_str!("../../../config/robots/gripper.toml")
+            .replace("max_rate = 400.0", "max_rate = inf");
+        for text in [text.clone(), text.replace("max_rate = inf", "")] {
+            let mut b = Bridge::new(Mapping::parse(&text, "gripper.toml").unwrap());
+            b.step(&pose(0.0, false, 0), u64::MAX);
+            let c = b.step(&pose(60.0, true, 0b11), 0);
+            assert_eq!((c.values[0], c.holds[0]), (45.0, Hold::Live));
+            let c = b.step(&pose(30.0, true, 0b11), 0);
+            assert_eq!(c.values[0], 15.0);
+        }
+    }
+
+    #[test]
+    fn commands_never_round_past_the_range() {
+        // mapping_mutated's minimal input, five-finger.toml's wrist roll (min -90, max 90,
+        // 360°/s): a lost pose at 1 ns, then wrist_rz = 27 × -43.938479570951195 (clamped to
+        // -90) at 6258027 ns, 27 × 195.99565046818645 (90) at 141769331 ns and
+        // 27 × -29.09274588428384 (-90) at u64::MAX ns: the last command was
+        // 46.53118008 + (-90 - 46.53118008) = -90.00000000000001.
+        let m = Mapping::parse(
+            include_str!("../../../config/robots/five-finger.toml"),
+            "five-finger.toml",
+        )
+        .unwrap();
+        let roll = m
+            .joints
+            .iter()
+            .position(|j| j.name == "wrist_roll_deg")
+            .unwrap();
+        let mut b = Bridge::new(m);
+        let at = |tracking: bool, step: f64| {
+            let mut p = pose(0.0, tracking, 0);
+            p.dof[27] = 27.0 * step;
+            p
+        };
+        b.step(&at(false, 0.0), 1);
+        b.step(&at(true, -43.938479570951195), 6_258_027);
+        b.step(&at(true, 195.99565046818645), 141_769_331);
+        let c = b.step(&at(true, -29.09274588428384), u64::MAX);
+        assert_eq!((c.values[roll], c.rate_limited & 1 << roll), (-90.0, 0));
     }
 
     #[test]

@@ -4,12 +4,10 @@
 
 use crate::inputs::{load_rig, HandArgs, PoseArgs};
 use crate::timing::{median, time_ms};
-use anyhow::Context;
 use anyhow::{bail, Result};
 use clap::Args as ClapArgs;
 use handclay_carve::DenseCarver;
 use handclay_carve::{CarveConfig, Carver, Octree, ProjectionTable, Variant, VoxelModel};
-use handclay_geometry::image::Mask;
 use handclay_geometry::sim::SimRig;
 use serde_json::json;
 use std::path::PathBuf;
@@ -90,14 +88,10 @@ pub fn run(a: Args) -> Result<()> {
     }
     let (rig, cams) = load_rig(&a.rig)?;
     let (pose_name, masks) = match &a.silhouettes {
-        Some(dir) => {
-            let mut masks = Vec::with_capacity(cams.len());
-            for c in &cams {
-                let p = dir.join(format!("{}.png", c.name));
-                masks.push(Mask::read_png(&p).with_context(|| format!("camera '{}'", c.name))?);
-            }
-            (format!("silhouettes {}", dir.display()), masks)
-        }
+        Some(dir) => (
+            format!("silhouettes {}", dir.display()),
+            crate::carve::read_silhouettes(dir, &rig.name, &cams)?,
+        ),
         None => {
             let model = a.hand.model()?;
             let (pose_name, pose) = a.pose.resolve(&model)?;

@@ -43,6 +43,8 @@ every view, WHITE when outside in any view, GRAY otherwise; GRAY octants are spl
 --level and stay GRAY there. Inner model = BLACK, outer model = BLACK + GRAY. Pixel convention: \
 pixel (i, j) covers [i, i+1) x [j, j+1), row 0 at the top; a silhouette pixel has luminance >= 128.
 
+Silhouettes: <camera>.png per camera, each of its camera's size (else refused, naming the file and both sizes); any PNG colour type and bit depth (luminance 0.3 R + 0.6 G + 0.1 B, composited over black by its alpha; 16-bit samples by their high byte). An all-white silhouette is refused; an all-black one empties the model (\"empty model: camera 'X' sees nothing\" on stdout, exit 0).
+
 --out layout (little-endian): 8 bytes magic \"HCOCTRE1\"; u32 level L; u32 flags (bit 0 = \
 unknown-outside); f64 x3 origin (minimum corner of the root cube, mm); f64 side (mm); u64 n; then n \
 leaves of 8 bytes: u16 x, u16 y, u16 z, u8 level l, u8 color (2 BLACK, 1 GRAY). A leaf covers \
@@ -88,13 +90,44 @@ pub struct CarveArgs {
     pub variant: VariantArg,
 }
 
+/// `<camera>.png` of every camera in `dir`, each refused unless it is its camera's size.
+pub fn read_silhouettes(
+    dir: &std::path::Path,
+    rig: &str,
+    cams: &[handclay_geometry::camera::Camera],
+) -> Result<Vec<Mask>> {
+    cams.iter()
+        .map(|c| {
+            let p = dir.join(format!("{}.png", c.name));
+            Mask::read_png_sized(&p, c.width, c.height)
+                .with_context(|| format!("camera '{}' of rig {rig}", c.name))
+        })
+        .collect()
+}
+
 pub fn run(a: CarveArgs) -> Result<()> {
     let (rig, cams) = load_rig(&a.rig)?;
-    let mut masks = Vec::with_capacity(cams.len());
-    for c in &cams {
-        let p = a.silhouettes.join(format!("{}.png", c.name));
-        masks.push(Mask::read_png(&p).with_context(|| format!("camera '{}'", c.name))?);
+    let masks = read_silhouettes(&a.silhouettes, &rig.name, &cams)?;
+    // A view that is all silhouette constrains nothing: carved, the model would be the
+    // cameras' common field of view, not a hand (an inverted or blank-white mask).
+    if let Some((c, _)) = cams
+        .iter()
+        .zip(&masks)
+        .find(|(_, m)| m.count() == m.data.len())
+    {
+        anyhow::bail!(
+            "camera '{}': {}: every pixel is inside the silhouette (all white), which would carve \
+             the whole view as hand; expected a silhouette (is the mask inverted?)",
+            c.name,
+            a.silhouettes.join(format!("{}.png", c.name)).display()
+        );
     }
+    let blind: Vec<&str> = cams
+        .iter()
+        .zip(&masks)
+        .filter(|(_, m)| m.count() == 0)
+        .map(|(c, _)| c.name.as_str())
+        .collect();
     let cfg = CarveConfig {
         centre: [a.centre[0], a.centre[1], a.centre[2]],
         side: a.side,
@@ -129,7 +162,21 @@ inner {:.1} cm³, outer {:.1} cm³; maps {maps_ms:.2} ms, carve {carve_ms:.2} ms
         a.out.display()
     );
     if octree.leaves.is_empty() {
-        tracing::warn!("the model is empty: no space is inside every silhouette");
+        // Said on stdout: an empty model is this command's "lost", not a failure.
+        if blind.is_empty() {
+            println!("empty model: no space is inside every silhouette");
+        } else {
+            let names: Vec<String> = blind.iter().map(|n| format!("'{n}'")).collect();
+            println!(
+                "empty model: {} {} nothing (all-black silhouette)",
+                if names.len() == 1 {
+                    "camera"
+                } else {
+                    "cameras"
+                },
+                names.join(", ") + if names.len() == 1 { " sees" } else { " see" }
+            );
+        }
     }
     let model = VoxelModel::new(octree)?;
     if let Some(path) = &a.dense {

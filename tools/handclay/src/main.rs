@@ -15,6 +15,7 @@ mod preview;
 mod record;
 mod replay;
 mod rig;
+mod segment;
 mod sim;
 mod snapshot;
 mod timing;
@@ -44,6 +45,9 @@ enum Cmd {
     Calibrate(calibrate::CalibrateArgs),
     /// Render a pose through a simulated rig: silhouettes as PNG and a ground-truth file.
     Sim(sim::SimArgs),
+    /// Silhouettes from colour camera images: a background model of empty frames (shadows
+    /// stay background) or a chroma key, cleaned up; IoU against true silhouettes if given.
+    Segment(segment::SegmentArgs),
     /// Shipped rig files: list them, or write them out.
     #[command(subcommand)]
     Rigs(sim::RigsCmd),
@@ -116,6 +120,7 @@ fn run(cmd: Cmd) -> Result<()> {
         Cmd::Calibrate(a) => calibrate::run(a),
         Cmd::Sim(a) => sim::run(a),
         Cmd::Rigs(c) => sim::rigs(c),
+        Cmd::Segment(a) => segment::run(a),
         Cmd::Eval(c) => eval::run(c),
         Cmd::Carve(a) => carve::run(a),
         Cmd::Bench(BenchCmd::Carve(a)) => bench_carve::run(a),

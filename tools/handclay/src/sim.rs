@@ -5,7 +5,11 @@ use crate::preview::sim_preview;
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
 use handclay_config::pose::DOF_NAMES;
-use handclay_geometry::hand::{KEYPOINT_NAMES, MAX_LEVEL};
+use handclay_geometry::camera_image::{
+    backdrop, compose, render_hand, shadow_map, Backdrop, Shadow,
+};
+use handclay_geometry::hand::{PosedHand, KEYPOINT_NAMES, MAX_LEVEL};
+use handclay_geometry::rng::Rng;
 use handclay_geometry::sim::SimRig;
 use serde_json::json;
 use std::path::PathBuf;
@@ -26,7 +30,7 @@ pub struct SimArgs {
     /// Subdivision level of the rendered surface (2 = 1920 quads).
     #[arg(long, default_value_t = 2)]
     pub level: usize,
-    /// Output folder: <camera>.png per camera, truth.json.
+    /// Output folder: <camera>.png per camera, truth.json (and images/, background/ with --images).
     #[arg(long)]
     pub out: PathBuf,
     /// Also write preview.png: the silhouettes side by side and a shaded view of the hand.
@@ -35,11 +39,41 @@ pub struct SimArgs {
     /// Azimuth and elevation (degrees) of the preview's shaded view.
     #[arg(long, num_args = 2, value_names = ["AZ", "EL"], default_values_t = [35.0, 40.0], allow_negative_numbers = true)]
     pub view: Vec<f64>,
+    /// Also write colour camera images (RGB8): images/<camera>.png, the shaded hand over a
+    /// textured backdrop with its soft shadow and sensor noise, and the empty backdrop
+    /// background/<camera>.png, background/<camera>-1.png, … (for `handclay segment`).
+    #[arg(long)]
+    pub images: bool,
+    /// Sensor noise of the camera images: σ in grey levels per channel.
+    #[arg(long, default_value_t = 3.0)]
+    pub noise: f64,
+    /// Seed of the images' backdrop texture and noise.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Backdrop of the camera images: a textured wall, or a blue board for chroma keying
+    /// (key 40,75,190).
+    #[arg(long, value_enum, default_value_t = BackdropArg::Checker)]
+    pub backdrop: BackdropArg,
+    /// Empty background frames per camera (each a different noise draw).
+    #[arg(long, default_value_t = 3)]
+    pub background_frames: usize,
+}
+
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum BackdropArg {
+    Checker,
+    Blue,
 }
 
 pub fn run(a: SimArgs) -> Result<()> {
     if a.level > MAX_LEVEL {
         bail!("--level {}: at most {MAX_LEVEL}", a.level);
+    }
+    if !(a.noise.is_finite() && a.noise >= 0.0) {
+        bail!("--noise {}: expected a σ ≥ 0 in grey levels", a.noise);
+    }
+    if a.images && a.background_frames == 0 {
+        bail!("--background-frames 0: --images writes at least one empty frame per camera");
     }
     let model = a.hand.model()?;
     let (pose_name, pose) = a.pose.resolve(&model)?;
@@ -88,17 +122,57 @@ pub fn run(a: SimArgs) -> Result<()> {
         a.out.join("truth.json"),
         serde_json::to_string_pretty(&truth)?,
     )?;
+    if a.images {
+        write_camera_images(&a, &sim, &posed)?;
+    }
     if a.preview {
         let img = sim_preview(&model, &posed, &masks, a.view[0], a.view[1]);
         img.write_png(&a.out.join("preview.png"))?;
     }
     println!(
-        "pose {pose_name}, rig {} ({} cameras): silhouettes, truth.json{} in {}",
+        "pose {pose_name}, rig {} ({} cameras): silhouettes, truth.json{}{} in {}",
         rig.name,
         masks.len(),
+        if a.images {
+            ", images/, background/"
+        } else {
+            ""
+        },
         if a.preview { ", preview.png" } else { "" },
         a.out.display()
     );
+    Ok(())
+}
+
+/// images/<camera>.png and background/<camera>[-k].png: deterministic per --seed, each
+/// camera and frame with its own noise stream.
+fn write_camera_images(a: &SimArgs, sim: &SimRig, posed: &PosedHand) -> Result<()> {
+    let (img_dir, bg_dir) = (a.out.join("images"), a.out.join("background"));
+    for d in [&img_dir, &bg_dir] {
+        std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
+    }
+    let kind = match a.backdrop {
+        BackdropArg::Checker => Backdrop::Checker,
+        BackdropArg::Blue => Backdrop::KeyBlue,
+    };
+    for (ci, cam) in sim.cameras.iter().enumerate() {
+        let cam_seed = Rng::fork(a.seed, ci as u64).next_u64();
+        let wall = backdrop(cam.width, cam.height, kind, cam_seed);
+        let hand = render_hand(cam, &posed.surface, sim.triangles(), cam_seed);
+        let shadow = shadow_map(&hand.mask, &Shadow::default());
+        let mut rng = Rng::fork(cam_seed, 0);
+        let (w, h) = (cam.width, cam.height);
+        compose(w, h, &wall, Some(&hand), Some(&shadow), a.noise, &mut rng)
+            .write_png(&img_dir.join(format!("{}.png", cam.name)))?;
+        for k in 0..a.background_frames {
+            let name = match k {
+                0 => format!("{}.png", cam.name),
+                _ => format!("{}-{k}.png", cam.name),
+            };
+            let mut rng = Rng::fork(cam_seed, 1 + k as u64);
+            compose(w, h, &wall, None, None, a.noise, &mut rng).write_png(&bg_dir.join(name))?;
+        }
+    }
     Ok(())
 }
 

@@ -236,3 +236,54 @@ fn the_stages_start_in_any_order() {
         cleanup(&id);
     }
 }
+
+/// `ipc-types/examples/slow_consumer.rs`, built by `cargo test --workspace` beside the binaries.
+fn slow_consumer() -> std::path::PathBuf {
+    let p = handclay()
+        .parent()
+        .unwrap()
+        .join("examples")
+        .join("slow_consumer");
+    assert!(
+        p.is_file(),
+        "{} is not built: run `cargo test --workspace` (or `cargo build --examples -p handclay-ipc-types`)",
+        p.display()
+    );
+    p
+}
+
+#[test]
+fn a_consumer_still_attached_at_the_stop_is_named_and_its_leftovers_cleaned_by_the_next_start() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let id = run_id("attached");
+    let rig = spawn_rig(&id, &["--duration", "5"]);
+    wait_for_children(rig.id(), 4, Duration::from_secs(10));
+    std::thread::sleep(Duration::from_secs(2));
+    // A consumer that ignores the stop request: it holds each sample for a second and leaves
+    // only when the supervisor is gone.
+    let mut consumer = std::process::Command::new(slow_consumer())
+        .args(["--rig-id", &id, "--sleep-ms", "1000"])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let d = json_of(rig);
+    let attached = d["attached_at_stop"].as_array().unwrap();
+    assert_eq!(attached.len(), 1, "{attached:?}");
+    assert!(
+        attached[0].as_str().unwrap().contains("slow"),
+        "{attached:?}"
+    );
+    assert!(d["stale_files"].as_array().unwrap().is_empty());
+    assert!(consumer.wait().unwrap().success());
+    // What the consumer left (iceoryx2's management segment) goes with the next start.
+    let next = run_id("afterattached");
+    let report = json_of(spawn_rig(&next, &["--duration", "1"]));
+    let cleaned = report["dead_runs_cleaned"].as_array().unwrap();
+    assert!(
+        cleaned.iter().any(|c| c.as_str().unwrap().contains(&id)),
+        "{cleaned:?}"
+    );
+    assert!(run_files(&id).is_empty(), "{:?}", run_files(&id));
+    cleanup(&id);
+    cleanup(&next);
+}

@@ -191,7 +191,10 @@ impl Supervised {
                 self.policy.max_restarts
             ));
         }
-        let backoff = self.policy.backoff_ms * (1u64 << self.failures_in_row.min(3));
+        let backoff = self
+            .policy
+            .backoff_ms
+            .saturating_mul(1u64 << self.failures_in_row.min(3));
         self.failures_in_row += 1;
         self.restarts += 1;
         self.restart_at = Some(Instant::now() + Duration::from_millis(backoff));
