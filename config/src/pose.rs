@@ -51,6 +51,11 @@ pub fn dof_index(name: &str) -> Option<usize> {
     DOF_NAMES.iter().position(|n| *n == name)
 }
 
+/// The largest joint angle (°) or wrist translation (mm) a pose may name: far beyond any hand,
+/// and small enough that differences and interpolations between poses stay finite (found by
+/// fuzzing: a sequence key at x = 1.8e308 made the in-between poses inf and NaN).
+pub const MAX_VALUE: f64 = 1e6;
+
 #[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct PoseFile {
@@ -94,11 +99,11 @@ impl PoseFile {
                         format!("unknown joint; expected one of: {}", DOF_NAMES.join(", ")),
                     ));
                 }
-                if !v.is_finite() {
+                if !(v.is_finite() && v.abs() <= MAX_VALUE) {
                     return Err(ConfigError::invalid(
                         origin,
                         format!("pose '{}'.{k}", p.name),
-                        "expected a finite number",
+                        format!("{v}: expected a finite number of at most {MAX_VALUE:e} (mm or °)"),
                     ));
                 }
             }

@@ -99,11 +99,12 @@ impl Sequence {
                         "unknown joint (see `handclay hand joints`) or key",
                     ));
                 }
-                if !v.is_finite() {
+                let max = handclay_config::pose::MAX_VALUE;
+                if !(v.is_finite() && v.abs() <= max) {
                     return Err(ConfigError::invalid(
                         origin,
                         format!("{what}.{k}"),
-                        "expected a finite number",
+                        format!("{v}: expected a finite number of at most {max:e} (mm or °)"),
                     ));
                 }
             }
@@ -202,6 +203,24 @@ impl Sequence {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Found by `scripts/fuzz.sh` (seed 0x6bda9080755a747c): keys at x = 1.8e308 and -2.7e301
+    /// are finite, but the poses between them were not.
+    #[test]
+    fn values_beyond_any_hand_are_refused() {
+        let palm = include_str!("../../../config/sequences/clay-palm.toml");
+        let huge = palm.replacen("wrist_tx = -42.5", "wrist_tx = 1.7976931348623157e308", 1);
+        assert_ne!(huge, palm);
+        let e = Sequence::parse(&huge, "s.toml").unwrap_err().to_string();
+        assert!(e.contains("wrist_tx") && e.contains("at most"), "{e}");
+        let s = Sequence::parse(palm, "s.toml").unwrap();
+        let spec = HandSpec::default_adult();
+        assert!(s
+            .poses(&spec, None)
+            .unwrap()
+            .iter()
+            .all(|p| p.dof.iter().all(|v| v.is_finite())));
+    }
 
     #[test]
     fn steps_are_bounded() {
