@@ -276,14 +276,5 @@ fn a_consumer_still_attached_at_the_stop_is_named_and_its_leftovers_cleaned_by_t
     assert!(d["stale_files"].as_array().unwrap().is_empty());
     assert!(consumer.wait().unwrap().success());
     // What the consumer left (iceoryx2's management segment) goes with the next start.
-    let next = run_id("afterattached");
-    let report = json_of(spawn_rig(&next, &["--duration", "1"]));
-    let cleaned = report["dead_runs_cleaned"].as_array().unwrap();
-    assert!(
-        cleaned.iter().any(|c| c.as_str().unwrap().contains(&id)),
-        "{cleaned:?}"
-    );
-    assert!(run_files(&id).is_empty(), "{:?}", run_files(&id));
-    cleanup(&id);
-    cleanup(&next);
+    assert_next_start_cleans(&id, "afterattached");
 }

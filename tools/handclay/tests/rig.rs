@@ -264,16 +264,7 @@ fn a_killed_supervisors_files_are_cleaned_by_the_next_start_and_a_run_id_is_neve
     let left = run_files(&id);
     assert!(!left.is_empty(), "a killed supervisor leaves its files");
     // The next start finds the dead run, removes its files and says so.
-    let next = run_id("next");
-    let report = json_of(spawn_rig(&next, &["--duration", "1"]));
-    let cleaned = report["dead_runs_cleaned"].as_array().unwrap();
-    assert!(
-        cleaned.iter().any(|c| c.as_str().unwrap().contains(&id)),
-        "{cleaned:?}"
-    );
-    assert!(run_files(&id).is_empty(), "{:?}", run_files(&id));
-    cleanup(&id);
-    cleanup(&next);
+    assert_next_start_cleans(&id, "next");
 }
 
 #[test]

@@ -140,3 +140,18 @@ pub fn stage_child(sup: u32, stage: &str) -> Option<u32> {
         .into_iter()
         .find(|p| comm(*p) == bin && alive(*p))
 }
+
+/// A short rig run under a new id (`tag`) must report the dead run `id` cleaned and leave none
+/// of its files; then both runs' leftovers are removed.
+pub fn assert_next_start_cleans(id: &str, tag: &str) {
+    let next = run_id(tag);
+    let report = json_of(spawn_rig(&next, &["--duration", "1"]));
+    let cleaned = report["dead_runs_cleaned"].as_array().unwrap();
+    assert!(
+        cleaned.iter().any(|c| c.as_str().unwrap().contains(id)),
+        "{cleaned:?}"
+    );
+    assert!(run_files(id).is_empty(), "{:?}", run_files(id));
+    cleanup(id);
+    cleanup(&next);
+}
