@@ -4,6 +4,7 @@
 pub mod hand;
 pub mod pose;
 pub mod rig;
+pub mod target;
 
 use std::path::Path;
 

@@ -261,9 +261,8 @@ pub struct Correspondence {
     pub pixel: (f64, f64),
 }
 
-/// DLT calibration as in the thesis (§3.5.2): p34 = 1, the 11 other entries by least squares
-/// (solved with an SVD, not the normal equations the thesis writes, for stability).
-pub fn calibrate_dlt(points: &[Correspondence]) -> Result<(Matrix3x4<f64>, f64), CameraError> {
+/// The checks every DLT makes first: enough points, all finite, not coplanar.
+fn check_dlt_points(points: &[Correspondence]) -> Result<(), CameraError> {
     let n = points.len();
     if n < 6 {
         return Err(CameraError::TooFewPoints(n));
@@ -292,6 +291,14 @@ pub fn calibrate_dlt(points: &[Correspondence]) -> Result<(Matrix3x4<f64>, f64),
     if spread < 1e-4 {
         return Err(CameraError::Coplanar(spread));
     }
+    Ok(())
+}
+
+/// DLT calibration as in the thesis (§3.5.2): p34 = 1, the 11 other entries by least squares
+/// (solved with an SVD, not the normal equations the thesis writes, for stability).
+pub fn calibrate_dlt(points: &[Correspondence]) -> Result<(Matrix3x4<f64>, f64), CameraError> {
+    check_dlt_points(points)?;
+    let n = points.len();
     // Scale rows and columns so the SVD sees numbers of order one.
     let sw = points
         .iter()
@@ -363,6 +370,163 @@ pub fn calibrate_dlt(points: &[Correspondence]) -> Result<(Matrix3x4<f64>, f64),
     }
     let _ = cam;
     Ok((p, (sq / n as f64).sqrt()))
+}
+
+/// DLT with Hartley's normalisation (world points and pixels moved to their centroids and
+/// scaled to mean distances √3 and √2), solved homogeneously (‖P‖ = 1, smallest singular
+/// vector) so no entry is pinned — unlike p34 = 1, which fails when the world origin lies near
+/// the camera's principal plane. Followed by [`refine_projection`] (Levenberg–Marquardt on the
+/// reprojection error), since the algebraic error DLT minimises weights points unevenly.
+/// Returns P scaled so that its third row gives depth in mm (‖p₃‖ = 1, det > 0) and the RMS
+/// reprojection error in pixels.
+pub fn calibrate_dlt_normalised(
+    points: &[Correspondence],
+) -> Result<(Matrix3x4<f64>, f64), CameraError> {
+    check_dlt_points(points)?;
+    let n = points.len() as f64;
+    let mw = points.iter().map(|c| c.world).sum::<Vector3<f64>>() / n;
+    let dw = points.iter().map(|c| (c.world - mw).norm()).sum::<f64>() / n;
+    let mi = points.iter().fold((0.0, 0.0), |a, c| {
+        (a.0 + c.pixel.0 / n, a.1 + c.pixel.1 / n)
+    });
+    let di = points
+        .iter()
+        .map(|c| ((c.pixel.0 - mi.0).powi(2) + (c.pixel.1 - mi.1).powi(2)).sqrt())
+        .sum::<f64>()
+        / n;
+    if !(dw > 0.0 && di > 0.0) {
+        return Err(CameraError::IllConditioned(f64::INFINITY));
+    }
+    let (sw, si) = (3f64.sqrt() / dw, 2f64.sqrt() / di);
+    let mut a = DMatrix::<f64>::zeros(2 * points.len(), 12);
+    for (i, c) in points.iter().enumerate() {
+        let x = ((c.world - mw) * sw).push(1.0);
+        let (u, v) = ((c.pixel.0 - mi.0) * si, (c.pixel.1 - mi.1) * si);
+        for k in 0..4 {
+            a[(2 * i, k)] = x[k];
+            a[(2 * i, 8 + k)] = -u * x[k];
+            a[(2 * i + 1, 4 + k)] = x[k];
+            a[(2 * i + 1, 8 + k)] = -v * x[k];
+        }
+    }
+    let svd = a.svd(false, true);
+    let v_t = svd.v_t.ok_or(CameraError::IllConditioned(f64::INFINITY))?;
+    let sv = &svd.singular_values;
+    let mut order: Vec<usize> = (0..sv.len()).collect();
+    order.sort_by(|&x, &y| sv[x].total_cmp(&sv[y]));
+    // A second near-zero singular value: a family of solutions, P is not determined.
+    let cond = sv[order[order.len() - 1]] / sv[order[1]].max(1e-300);
+    if !cond.is_finite() || cond > 1e10 {
+        return Err(CameraError::IllConditioned(cond));
+    }
+    let h = v_t.row(order[0]);
+    let pn = Matrix3x4::from_fn(|r, c| h[r * 4 + c]);
+    // Undo the normalisation: P = T_image⁻¹ · P̃ · T_world.
+    let t_img_inv = Matrix3::new(1.0 / si, 0.0, mi.0, 0.0, 1.0 / si, mi.1, 0.0, 0.0, 1.0);
+    let mut t_world = nalgebra::Matrix4::<f64>::identity() * sw;
+    t_world[(3, 3)] = 1.0;
+    t_world.fixed_view_mut::<3, 1>(0, 3).copy_from(&(-mw * sw));
+    let p = depth_scaled(&(t_img_inv * pn * t_world))?;
+    let (p, rms) = refine_projection(&p, points, 50);
+    Ok((depth_scaled(&p)?, rms))
+}
+
+/// P scaled so that its third row's 3×3 part has unit norm and its left 3×3 block a positive
+/// determinant: then (P·(X, 1))₃ is the depth of X in mm.
+fn depth_scaled(p: &Matrix3x4<f64>) -> Result<Matrix3x4<f64>, CameraError> {
+    let m = p.fixed_view::<3, 3>(0, 0);
+    let det = m.determinant();
+    let n3 = m.row(2).norm();
+    if !(det.is_finite() && n3 > 0.0) || det.abs() < 1e-12 * m.norm().powi(3) {
+        return Err(CameraError::Singular);
+    }
+    Ok(p * (det.signum() / n3))
+}
+
+/// Reprojection error of each correspondence in pixels (infinite behind the camera's plane).
+pub fn reprojection_errors(p: &Matrix3x4<f64>, points: &[Correspondence]) -> Vec<f64> {
+    points
+        .iter()
+        .map(|c| {
+            let h = p * c.world.push(1.0);
+            if h.z.abs() < 1e-12 {
+                return f64::INFINITY;
+            }
+            ((h.x / h.z - c.pixel.0).powi(2) + (h.y / h.z - c.pixel.1).powi(2)).sqrt()
+        })
+        .collect()
+}
+
+fn rms_of(errors: &[f64]) -> f64 {
+    (errors.iter().map(|e| e * e).sum::<f64>() / errors.len().max(1) as f64).sqrt()
+}
+
+/// Levenberg–Marquardt on the sum of squared reprojection errors over the 12 entries of P
+/// (the scale freedom is harmless: Marquardt's damping keeps the step off it). At most
+/// `iterations` steps; returns the refined P and its RMS error in pixels, never worse than the
+/// start.
+pub fn refine_projection(
+    p: &Matrix3x4<f64>,
+    points: &[Correspondence],
+    iterations: usize,
+) -> (Matrix3x4<f64>, f64) {
+    let cost = |p: &Matrix3x4<f64>| {
+        let e = reprojection_errors(p, points);
+        e.iter().map(|e| e * e).sum::<f64>()
+    };
+    let mut p = *p / p.norm();
+    let mut c = cost(&p);
+    let mut lambda = 1e-3;
+    for _ in 0..iterations {
+        if !c.is_finite() {
+            break;
+        }
+        let mut jtj = nalgebra::SMatrix::<f64, 12, 12>::zeros();
+        let mut jtr = nalgebra::SVector::<f64, 12>::zeros();
+        for pt in points {
+            let x = pt.world.push(1.0);
+            let h = p * x;
+            let (u, v) = (h.x / h.z, h.y / h.z);
+            let (ru, rv) = (pt.pixel.0 - u, pt.pixel.1 - v);
+            let mut ju = nalgebra::SVector::<f64, 12>::zeros();
+            let mut jv = nalgebra::SVector::<f64, 12>::zeros();
+            for k in 0..4 {
+                ju[k] = x[k] / h.z;
+                ju[8 + k] = -u * x[k] / h.z;
+                jv[4 + k] = x[k] / h.z;
+                jv[8 + k] = -v * x[k] / h.z;
+            }
+            jtj += ju * ju.transpose() + jv * jv.transpose();
+            jtr += ju * ru + jv * rv;
+        }
+        let mut improved = false;
+        for _ in 0..10 {
+            let mut a = jtj;
+            for k in 0..12 {
+                a[(k, k)] += lambda * jtj[(k, k)].max(1e-12);
+            }
+            let Some(step) = a.cholesky().map(|ch| ch.solve(&jtr)) else {
+                lambda *= 10.0;
+                continue;
+            };
+            let q = p + Matrix3x4::from_fn(|r, col| step[r * 4 + col]);
+            let q = q / q.norm();
+            let cq = cost(&q);
+            if cq < c {
+                let done = c - cq <= 1e-12 * c;
+                p = q;
+                c = cq;
+                lambda = (lambda * 0.3).max(1e-12);
+                improved = !done;
+                break;
+            }
+            lambda *= 10.0;
+        }
+        if !improved {
+            break;
+        }
+    }
+    (p, rms_of(&reprojection_errors(&p, points)))
 }
 
 /// All cameras of a rig file.

@@ -2,8 +2,10 @@
 //! subdivision as sparse matrices, the skeletal hand with its skin, and silhouette rendering.
 //! Pure computation: no IPC, no threads of its own.
 
+pub mod calibration;
 pub mod camera;
 pub mod camera_image;
+pub mod forearm;
 pub mod hand;
 pub mod image;
 pub mod mesh;

@@ -1,12 +1,16 @@
-//! Frame-set sources for the rig's capture process. Pure: no IPC, no clock, no threads — the
-//! capture node (processes/rig-node) stamps, paces and publishes what a source renders or reads.
+//! Frame-set sources for the rig's capture process. No IPC, no clock, no threads — the capture
+//! node (processes/rig-node) stamps, paces and publishes what a source renders or reads.
 //!
 //! - [`SimSource`]: the simulated rig rendering the scripted manipulative motion
 //!   (config/sequences/manipulation.toml), looping, with the true pose of every frame.
 //! - [`PngFolderSource`]: a folder with one sub-folder per camera, named after the rig's cameras
 //!   (as `handclay sim` names its files), each holding the same number of PNG silhouettes,
 //!   played in file-name order and looping. No ground truth.
+//! - [`camera`]: colour images — live V4L2 cameras grouped into frame sets by driver timestamp,
+//!   or folders of camera images — segmented into silhouettes ([`segment`]). Device reads are
+//!   the one blocking call in this crate, each bounded by a timeout.
 
+pub mod camera;
 pub mod segment;
 
 use handclay_geometry::camera::Camera;
@@ -24,6 +28,28 @@ pub enum CaptureError {
     Image { camera: String, err: ImageError },
     #[error("the scripted motion has no frames")]
     EmptyMotion,
+    #[error("{0}")]
+    Camera(camera::rig::RigError),
+    #[error("camera '{camera}': {err}")]
+    Segment {
+        camera: String,
+        err: segment::SegmentError,
+    },
+    /// Live cameras: no complete frame set this time (frames missing; counted).
+    #[error("no complete frame set from the cameras this time")]
+    NoSet,
+}
+
+impl CaptureError {
+    /// The next frame may well succeed: a camera stalled past its timeout, or a set was
+    /// incomplete. The capture stage skips the tick instead of failing.
+    pub fn is_transient(&self) -> bool {
+        match self {
+            CaptureError::NoSet => true,
+            CaptureError::Camera(e) => e.is_timeout(),
+            _ => false,
+        }
+    }
 }
 
 /// What a source produced for one frame set (the images are in the caller's masks).
@@ -45,6 +71,18 @@ pub trait FrameSource {
     fn seek(&mut self, index: usize);
     fn is_empty(&self) -> bool {
         self.len() == 0
+    }
+    /// Live cameras: `len` and `seek` mean nothing, frames come when they come.
+    fn is_live(&self) -> bool {
+        false
+    }
+    /// Live cameras: their names and what happened to their frames (drops, duplicates, …).
+    fn camera_counts(&self) -> Option<(Vec<String>, camera::grouping::GroupCounts)> {
+        None
+    }
+    /// Things to report once (a camera unplugged, its first bad frame).
+    fn take_events(&mut self) -> Vec<String> {
+        Vec::new()
     }
 }
 
@@ -147,59 +185,7 @@ impl PngFolderSource {
     /// size (from its header: an empty file, another format or a wrong size is refused here,
     /// before anything runs). The pixels are decoded frame by frame (`next_frame`).
     pub fn open(dir: &Path, cameras: &[Camera]) -> Result<Self, CaptureError> {
-        let names: Vec<&str> = cameras.iter().map(|c| c.name.as_str()).collect();
-        let found = camera_folders(dir)?;
-        let folder_err = |msg: String| CaptureError::Folder {
-            path: dir.display().to_string(),
-            msg,
-        };
-        if names.is_empty() {
-            return Err(folder_err("the rig has no cameras".into()));
-        }
-        if found.len() != names.len() {
-            return Err(folder_err(format!(
-                "{} camera folders, but the rig has {} cameras (expected one sub-folder per camera: {})",
-                found.len(),
-                names.len(),
-                names.join(", ")
-            )));
-        }
-        // Matched by name: a sorted listing would pair images with the wrong cameras.
-        let mut views = Vec::new();
-        for name in &names {
-            let v = dir.join(name);
-            if !v.is_dir() {
-                return Err(folder_err(format!(
-                    "no sub-folder '{name}' for camera '{name}' (expected one per camera: {})",
-                    names.join(", ")
-                )));
-            }
-            views.push(v);
-        }
-        let mut files = Vec::new();
-        for v in &views {
-            let mut list: Vec<PathBuf> = read_dir(v)?
-                .into_iter()
-                .filter(|p| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")))
-                .collect();
-            list.sort();
-            files.push(list);
-        }
-        let n = files[0].len();
-        if n == 0 {
-            return Err(folder_err(format!(
-                "{} has no PNG files",
-                views[0].display()
-            )));
-        }
-        if let Some((i, f)) = files.iter().enumerate().find(|(_, f)| f.len() != n) {
-            return Err(folder_err(format!(
-                "{} has {} PNG files, {} has {n}: every camera needs the same number of frames",
-                views[i].display(),
-                f.len(),
-                views[0].display()
-            )));
-        }
+        let files = camera_files(dir, cameras)?;
         for (c, list) in cameras.iter().zip(&files) {
             for f in list {
                 let image = |err| CaptureError::Image {
@@ -229,6 +215,65 @@ impl PngFolderSource {
     }
 }
 
+/// Per camera (in the rig's order) the PNG files of its sub-folder of `dir`, sorted: one
+/// sub-folder per camera, named after it, the same number of files each.
+pub fn camera_files(dir: &Path, cameras: &[Camera]) -> Result<Vec<Vec<PathBuf>>, CaptureError> {
+    let names: Vec<&str> = cameras.iter().map(|c| c.name.as_str()).collect();
+    let found = camera_folders(dir)?;
+    let folder_err = |msg: String| CaptureError::Folder {
+        path: dir.display().to_string(),
+        msg,
+    };
+    if names.is_empty() {
+        return Err(folder_err("the rig has no cameras".into()));
+    }
+    if found.len() != names.len() {
+        return Err(folder_err(format!(
+            "{} camera folders, but the rig has {} cameras (expected one sub-folder per camera: {})",
+            found.len(),
+            names.len(),
+            names.join(", ")
+        )));
+    }
+    // Matched by name: a sorted listing would pair images with the wrong cameras.
+    let mut views = Vec::new();
+    for name in &names {
+        let v = dir.join(name);
+        if !v.is_dir() {
+            return Err(folder_err(format!(
+                "no sub-folder '{name}' for camera '{name}' (expected one per camera: {})",
+                names.join(", ")
+            )));
+        }
+        views.push(v);
+    }
+    let mut files = Vec::new();
+    for v in &views {
+        let mut list: Vec<PathBuf> = read_dir(v)?
+            .into_iter()
+            .filter(|p| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")))
+            .collect();
+        list.sort();
+        files.push(list);
+    }
+    let n = files[0].len();
+    if n == 0 {
+        return Err(folder_err(format!(
+            "{} has no PNG files",
+            views[0].display()
+        )));
+    }
+    if let Some((i, f)) = files.iter().enumerate().find(|(_, f)| f.len() != n) {
+        return Err(folder_err(format!(
+            "{} has {} PNG files, {} has {n}: every camera needs the same number of frames",
+            views[i].display(),
+            f.len(),
+            views[0].display()
+        )));
+    }
+    Ok(files)
+}
+
 /// The sub-folders of `dir`, sorted by name.
 pub fn camera_folders(dir: &Path) -> Result<Vec<PathBuf>, CaptureError> {
     let mut v: Vec<PathBuf> = read_dir(dir)?.into_iter().filter(|p| p.is_dir()).collect();
@@ -236,7 +281,7 @@ pub fn camera_folders(dir: &Path) -> Result<Vec<PathBuf>, CaptureError> {
     Ok(v)
 }
 
-fn read_dir(dir: &Path) -> Result<Vec<PathBuf>, CaptureError> {
+pub(crate) fn read_dir(dir: &Path) -> Result<Vec<PathBuf>, CaptureError> {
     let err = |e: std::io::Error| CaptureError::Folder {
         path: dir.display().to_string(),
         msg: format!("cannot list: {e}"),

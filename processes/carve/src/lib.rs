@@ -24,6 +24,7 @@ mod boundary;
 mod carver;
 mod dense;
 mod field;
+pub mod forearm;
 mod grid;
 mod halfmap;
 mod octree;

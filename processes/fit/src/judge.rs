@@ -253,9 +253,12 @@ pub fn agreement(ctx: &FitContext, sil: &Silhouettes, pose: &HandPose) -> Agreem
         for j in 0..hu {
             let y = by + CELL * j as i32;
             for i in 0..wu {
-                let v = view.inside_px(bx + CELL * i as i32, y) as u8;
+                // 2: known silhouette, 1: silhouette in an unknown region (`with_unknown`): a
+                // hand may lie there but need not explain it.
+                let (x, known) = (bx + CELL * i as i32, view.known_px(bx + CELL * i as i32, y));
+                let v = if known { 2 } else { view.inside_px(x, y) as u8 };
                 obs[j * wu + i] = v;
-                area += v as usize;
+                area += known as usize;
             }
         }
         let (mut unexplained, mut spurious, mut n_drawn) = (0usize, beyond, beyond);
@@ -280,7 +283,7 @@ pub fn agreement(ctx: &FitContext, sil: &Silhouettes, pose: &HandPose) -> Agreem
                 let o = obs[i] != 0;
                 if l == 0 {
                     // Silhouette the drawing misses, by more than the tolerance?
-                    if o && !near(&lab, wu, hu, x, y, tol) {
+                    if obs[i] == 2 && !near(&lab, wu, hu, x, y, tol) {
                         unexplained += 1;
                     }
                     continue;

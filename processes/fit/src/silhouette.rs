@@ -50,8 +50,10 @@ pub struct View {
     pub roi: Roi,
     /// Silhouette pixels in the ROI (1 inside).
     pub inside: Vec<u8>,
-    /// Inside pixels in the whole image.
+    /// Inside pixels in the whole image (known ones only, see `with_unknown`).
     pub area: usize,
+    /// Per ROI pixel, 1 where inside but unknown (`with_unknown`); empty when all are known.
+    pub unknown: Vec<u8>,
     /// Centres of the outline's pixels (inside, with a 4-neighbour outside in the image),
     /// at each spacing of `OUTLINE_STEPS` (image coordinates).
     pub outline: [Vec<Vector2<f64>>; 3],
@@ -214,6 +216,24 @@ impl View {
     }
 
     pub fn from_crop(cam: &Camera, crop: &Crop) -> Self {
+        Self::build(cam, crop, None)
+    }
+
+    /// A silhouette with a region of unknown pixels (`whole` minus `known`: e.g. what the
+    /// forearm cut removed, arm or hand alike): a hand point may lie anywhere in `whole`, but
+    /// only `known`'s own outline and pixels must be covered — the unknown region is treated
+    /// as an image edge is. `whole` and `known` are the camera's full-size masks.
+    pub fn with_unknown(cam: &Camera, whole: &Mask, known: &Mask) -> Self {
+        Self::build(cam, &Crop::of_mask(whole), Some(known))
+    }
+
+    fn build(cam: &Camera, crop: &Crop, known: Option<&Mask>) -> Self {
+        let is_known = |x: i32, y: i32| {
+            known.is_none_or(|k| {
+                let i = y as usize * k.width as usize + x as usize;
+                k.data.get(i).is_some_and(|&v| v != 0)
+            })
+        };
         let p = cam.depth_p();
         let focal = cam
             .decompose()
@@ -249,10 +269,18 @@ impl View {
             for y in y0..=y1 {
                 let row = (y as i32 - roi.y0) as usize * rw + (x0 as i32 - roi.x0) as usize;
                 let src = crop.row(y, whole);
-                for (d, &s) in inside[row..row + bw].iter_mut().zip(src) {
+                for (i, (d, &s)) in inside[row..row + bw].iter_mut().zip(src).enumerate() {
                     *d = (s != 0) as u8;
-                    area += *d as usize;
+                    area += (*d != 0 && is_known(x0 as i32 + i as i32, y as i32)) as usize;
                 }
+            }
+        }
+        let mut unknown = Vec::new();
+        if known.is_some() {
+            unknown = vec![0u8; rw * rh];
+            for (i, u) in unknown.iter_mut().enumerate() {
+                let (x, y) = ((i % rw) as i32 + roi.x0, (i / rw) as i32 + roi.y0);
+                *u = (inside[i] != 0 && !is_known(x, y)) as u8;
             }
         }
         // Outline pixels: inside, with a 4-neighbour outside. Neighbours beyond the ROI count
@@ -276,6 +304,9 @@ impl View {
             outline_row(&inside, rw, rh, y, &mut edge);
             for x in set_bytes(&edge) {
                 let (ix, iy) = (x as i32 + roi.x0, y as i32 + roi.y0);
+                if !is_known(ix, iy) {
+                    continue;
+                }
                 let c = Vector2::new(ix as f64 + 0.5, iy as f64 + 0.5);
                 outline[0].push(c);
                 for (k, &(s, bw)) in blocks.iter().enumerate() {
@@ -295,7 +326,7 @@ impl View {
         for gy in 0..grid_h {
             for gx in 0..grid_w {
                 let (x, y) = (off + gx * GRID_STEP, off + gy * GRID_STEP);
-                if inside[(y * roi.w + x) as usize] != 0 {
+                if inside[(y * roi.w + x) as usize] != 0 && is_known(x + roi.x0, y + roi.y0) {
                     grid_index[(gy * grid_w + gx) as usize] = grid.len() as u32;
                     grid.push(Vector2::new(
                         (x + roi.x0) as f64 + 0.5,
@@ -359,6 +390,7 @@ impl View {
             roi,
             inside,
             area,
+            unknown,
             outline,
             grid,
             grid_w,
@@ -587,6 +619,15 @@ impl View {
         Some((val + n, g))
     }
 
+    /// Is image pixel (x, y) in the silhouette and known (not in an unknown region)?
+    #[inline]
+    pub fn known_px(&self, x: i32, y: i32) -> bool {
+        let r = &self.roi;
+        self.inside_px(x, y)
+            && (self.unknown.is_empty()
+                || self.unknown[((y - r.y0) * r.w + x - r.x0) as usize] == 0)
+    }
+
     /// Is image pixel (x, y) in the silhouette?
     #[inline]
     pub fn inside_px(&self, x: i32, y: i32) -> bool {
@@ -604,6 +645,17 @@ impl Silhouettes {
                 .iter()
                 .zip(masks)
                 .map(|(c, m)| View::new(c, m))
+                .collect(),
+        }
+    }
+
+    /// Silhouettes with unknown regions (`View::with_unknown`), paired in order.
+    pub fn with_unknown(cameras: &[Camera], whole: &[Mask], known: &[Mask]) -> Self {
+        Silhouettes {
+            views: cameras
+                .iter()
+                .zip(whole.iter().zip(known))
+                .map(|(c, (w, k))| View::with_unknown(c, w, k))
                 .collect(),
         }
     }

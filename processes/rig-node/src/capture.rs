@@ -5,11 +5,19 @@
 //! (unthrottled) renders the next frame set as soon as carve asks for one (its "wanted" event,
 //! sent when fit has taken carve's last octree), so capture never renders frames only to drop
 //! them — on 2 cores that CPU belongs to carve and fit — and the frame carve gets is fresh.
+//!
+//! Colour sources (`v4l` cameras, `images` folders) are segmented into silhouettes here. Live
+//! cameras are read when a frame set is due (each read bounded by `capture.v4l.timeout_ms`): a
+//! stalled camera or an incomplete set skips that tick, counted; an unplugged camera stops the
+//! stage or is left out (`on_unplug`), as the source reports. Their counters (sets dropped,
+//! frames missing, duplicates, …) are logged every few seconds and the dropped sets published
+//! as the stage's `dropped`.
 
 use crate::config::{RigConfig, SourceKind};
 use crate::ports;
 use crate::runtime::{event_loop, NodeContext, StatsPublisher};
 use anyhow::{Context, Result};
+use handclay_capture::camera::settings::{images_source, v4l_source};
 use handclay_capture::{FrameSource, PngFolderSource, SimSource};
 use handclay_geometry::hand::HandModel;
 use handclay_geometry::image::Mask;
@@ -38,6 +46,18 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
             cfg.capture.folder.as_deref().context("capture.folder")?,
             &cams,
         )?),
+        SourceKind::Images => images_source(
+            cfg.capture.folder.as_deref().context("capture.folder")?,
+            &cfg.capture.segment,
+            &cams,
+        )?,
+        SourceKind::V4l => {
+            let (source, notes) = v4l_source(&cfg.capture.v4l, &cfg.capture.segment, &cams)?;
+            for n in notes {
+                tracing::info!("capture: {n}");
+            }
+            source
+        }
     };
     let (w, h) = (cams[0].width as usize, cams[0].height as usize);
     let bytes = cams.len() * w * h;
@@ -72,9 +92,17 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
     let mut last_sent_ns = 0u64;
     let mut last_stats_ns = 0u64;
     let start_ns = clock.now_ns();
+    let names: Vec<String> = cams.iter().map(|c| c.name.clone()).collect();
+    let mut skipped = 0u64;
+    let mut last_counts_ns = start_ns;
+    let mut last_counts = None;
     tracing::info!(
-        "capture: {} frames of {} cameras {w}x{h}, {}",
-        source.len(),
+        "capture: {} of {} cameras {w}x{h}, {}",
+        if source.is_live() {
+            "live frames".to_string()
+        } else {
+            format!("{} frames", source.len())
+        },
         cams.len(),
         if unthrottled {
             "unthrottled".to_string()
@@ -95,9 +123,30 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
         if due {
             let t0 = clock.now_ns();
             // Played in time: the hand moves at playback_fps whatever the capture rate.
-            let played = (t0 - start_ns) as f64 * 1e-9 * cfg.capture.playback_fps;
-            source.seek(played as usize);
-            let info = source.next_frame(&mut masks)?;
+            if !source.is_live() {
+                let played = (t0 - start_ns) as f64 * 1e-9 * cfg.capture.playback_fps;
+                source.seek(played as usize);
+            }
+            let next = source.next_frame(&mut masks);
+            for e in source.take_events() {
+                tracing::warn!("capture: {e}");
+            }
+            if let Some((_, counts)) = source.camera_counts() {
+                stats.stats.dropped = counts.dropped;
+            }
+            let info = match next {
+                Ok(info) => info,
+                Err(e) if e.is_transient() => {
+                    // A stalled camera or a set with a frame missing: skip the tick, counted;
+                    // logged at 1, 2, 4, 8, … so a dead camera does not flood the log.
+                    skipped += 1;
+                    if skipped.is_power_of_two() {
+                        tracing::warn!("capture: frame set skipped ({skipped} so far): {e}");
+                    }
+                    return Ok(true);
+                }
+                Err(e) => return Err(e.into()),
+            };
             // The images "exist" now: a camera would stamp its exposure here.
             let capture_ns = clock.now_ns();
             if masks.len() != cams.len()
@@ -155,12 +204,24 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
             stats.stats.last_step_ns = last_sent_ns - t0;
             stats.stats.busy_ns += last_sent_ns - t0;
         }
+        if now.saturating_sub(last_counts_ns) > 5_000_000_000 {
+            if let Some((_, counts)) = source.camera_counts() {
+                if last_counts.as_ref() != Some(&counts) {
+                    tracing::info!("capture: cameras: {}", counts.summary(&names));
+                    last_counts = Some(counts);
+                }
+            }
+            last_counts_ns = now;
+        }
         if now.saturating_sub(last_stats_ns) > 200_000_000 {
             stats.publish(now);
             last_stats_ns = now;
         }
         Ok(true)
     })?;
+    if let Some((_, counts)) = source.camera_counts() {
+        tracing::info!("capture: cameras at the stop: {}", counts.summary(&names));
+    }
     stats.publish(clock.now_ns());
     Ok(())
 }

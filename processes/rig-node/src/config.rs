@@ -6,6 +6,7 @@
 //! The supervisor hands its children the *resolved* config (paths made absolute) as a file, so
 //! every process reads the same settings.
 
+use handclay_capture::camera::settings::{SegmentSection, V4lSection};
 use handclay_config::rig::RigFile;
 use handclay_config::{parse_toml, read_text, ConfigError};
 use handclay_geometry::camera::{rig_cameras, Camera};
@@ -97,6 +98,10 @@ impl Default for RigSection {
 pub enum SourceKind {
     Sim,
     Png,
+    /// V4L2 cameras (`[capture.v4l]`), segmented (`[capture.segment]`).
+    V4l,
+    /// Folders of colour camera images (`folder`), segmented (`[capture.segment]`).
+    Images,
 }
 
 #[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
@@ -134,7 +139,8 @@ impl Default for RestartPolicy {
 #[serde(deny_unknown_fields, default)]
 pub struct CaptureSection {
     pub source: SourceKind,
-    /// `source = "png"`: one sub-folder per camera.
+    /// `source = "png"`: one sub-folder of silhouettes per camera; `source = "images"`: one
+    /// sub-folder of colour images per camera, or what `handclay sim --images` writes.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub folder: Option<PathBuf>,
     /// Frame sets per second; 0 = unthrottled (paced by carve taking the last one).
@@ -152,6 +158,10 @@ pub struct CaptureSection {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub cpu: Option<usize>,
     pub restart: RestartPolicy,
+    /// `source = "v4l"`: the cameras' devices, format, rate, exposure, grouping, unplug policy.
+    pub v4l: V4lSection,
+    /// `source = "v4l"` and `"images"`: background model or chroma key, and clean-up.
+    pub segment: SegmentSection,
 }
 
 impl Default for CaptureSection {
@@ -167,6 +177,8 @@ impl Default for CaptureSection {
             dropout_frames: 12,
             cpu: None,
             restart: RestartPolicy::default(),
+            v4l: V4lSection::default(),
+            segment: SegmentSection::default(),
         }
     }
 }
@@ -328,6 +340,7 @@ impl RigConfig {
             }
         };
         abs(&mut self.capture.folder);
+        abs(&mut self.capture.segment.background);
         abs(&mut self.clay.config);
         abs(&mut self.clay.export);
         abs(&mut self.record.out);
@@ -432,7 +445,37 @@ impl RigConfig {
                 handclay_capture::PngFolderSource::open(dir, &cams)
                     .map_err(|e| ConfigError::invalid(origin, "capture.folder", e.to_string()))?;
             }
+            (SourceKind::Images, None) => {
+                return bad(
+                    "capture.folder",
+                    "missing: source = \"images\" needs a folder of colour camera images (a sub-folder per camera, or `handclay sim --images` output)".into(),
+                )
+            }
+            (SourceKind::Images, Some(dir)) => {
+                if !dir.is_dir() {
+                    return bad(
+                        "capture.folder",
+                        format!("{}: no such folder", dir.display()),
+                    );
+                }
+                handclay_capture::camera::images::ImageFolderSource::open(dir, &cams)
+                    .map_err(|e| ConfigError::invalid(origin, "capture.folder", e.to_string()))?;
+            }
             _ => {}
+        }
+        // Colour sources: the segmentation, and for cameras every device (probed).
+        let key_error = |e: handclay_capture::camera::settings::KeyError| {
+            ConfigError::invalid(origin, e.key, e.msg)
+        };
+        match cap.source {
+            SourceKind::V4l => {
+                cap.segment.validate("v4l", &cams).map_err(key_error)?;
+                cap.v4l
+                    .validate(&cams, self.supervisor.hang_ms)
+                    .map_err(key_error)?;
+            }
+            SourceKind::Images => cap.segment.validate("images", &cams).map_err(key_error)?,
+            SourceKind::Sim | SourceKind::Png => {}
         }
         if handclay_fit::Method::parse(&self.fit.method).is_none() {
             return bad(
@@ -637,6 +680,56 @@ mod tests {
             "{e}"
         );
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn camera_sources_name_the_key_camera_and_device() {
+        let err = |text: &str| {
+            RigConfig::parse(text, "x.toml", None)
+                .unwrap_err()
+                .to_string()
+        };
+        let key = "[capture]\nsource = \"v4l\"\n[capture.segment]\nchroma_key = [40, 75, 190]\n";
+        let e = err(&format!("{key}[capture.v4l]\ndevices = [\"/dev/null\"]\n"));
+        assert!(
+            e.contains("capture.v4l.devices") && e.contains("1 devices for 4 cameras"),
+            "{e}"
+        );
+        let four =
+            "devices = [\"/dev/null\", \"/dev/zero\", \"/dev/full\", \"/dev/no-such-video\"]";
+        let e = err(&format!("{key}[capture.v4l]\n{four}\n"));
+        assert!(
+            e.contains("capture.v4l.devices")
+                && e.contains("camera 'front': /dev/null: not a V4L2 device"),
+            "{e}"
+        );
+        let e = err(&format!("{key}[capture.v4l]\n{four}\nformat = \"h264\"\n"));
+        assert!(e.contains("h264") && e.contains("mjpeg"), "{e}");
+        let e = err(&format!("{key}[capture.v4l]\n{four}\ntimeout_ms = 5000\n"));
+        assert!(e.contains("capture.v4l.timeout_ms"), "{e}");
+        let e = err("[capture]\nsource = \"v4l\"\n");
+        assert!(
+            e.contains("capture.segment") && e.contains("missing"),
+            "{e}"
+        );
+        let e = err("[capture]\nsource = \"images\"\n");
+        assert!(e.contains("capture.folder") && e.contains("missing"), "{e}");
+        let dir = std::env::temp_dir().join(format!("hc-rigcfg-images-{}", std::process::id()));
+        std::fs::create_dir_all(dir.join("background")).unwrap();
+        let e = err(&format!(
+            "[capture]\nsource = \"images\"\nfolder = \"{}\"\n[capture.segment]\nbackground = \"{}\"\n",
+            dir.display(),
+            dir.join("background").display()
+        ));
+        assert!(e.contains("capture.folder"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
+        // The new tables survive the resolved config handed to the stages.
+        let mut c = RigConfig::embedded_default();
+        c.capture.v4l.devices = vec!["/dev/video0".into()];
+        c.capture.v4l.fps = Some(60.0);
+        c.capture.segment.chroma_key = Some([1, 2, 3]);
+        let again: RigConfig = toml::from_str(&c.to_toml()).unwrap();
+        assert_eq!(again, c);
     }
 
     #[test]

@@ -5,9 +5,11 @@ mod bench_fit;
 mod bench_geometry;
 mod bench_rig;
 mod calibrate;
+mod cameras;
 mod carve;
 mod clay;
 mod eval;
+mod fit;
 mod inputs;
 mod meshes;
 mod plot;
@@ -17,9 +19,11 @@ mod replay;
 mod rig;
 mod segment;
 mod sim;
+mod sim_target;
 mod snapshot;
 mod timing;
 mod topics;
+mod wrist_cut;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -41,8 +45,11 @@ enum Cmd {
     /// The hand model: export a posed surface, list its joints.
     #[command(subcommand)]
     Hand(meshes::HandCmd),
-    /// DLT calibration of one camera from 3-D ↔ 2-D correspondences (CSV: X,Y,Z,u,v).
+    /// DLT calibration: every camera of a rig from images of a marker target (`calibrate
+    /// render` makes such images), or one camera from 3-D ↔ 2-D correspondences (CSV).
     Calibrate(calibrate::CalibrateArgs),
+    /// V4L2 cameras (/dev/video*): driver, card, bus, formats and frame sizes.
+    Cameras(cameras::CamerasArgs),
     /// Render a pose through a simulated rig: silhouettes as PNG and a ground-truth file.
     Sim(sim::SimArgs),
     /// Silhouettes from colour camera images: a background model of empty frames (shadows
@@ -53,6 +60,8 @@ enum Cmd {
     Rigs(sim::RigsCmd),
     /// Octree shape-from-silhouette from PNG silhouettes (thesis §3.3).
     Carve(carve::CarveArgs),
+    /// One frame from files to a pose: silhouettes (or camera images) carved, fitted, judged.
+    Fit(fit::FitArgs),
     /// Evaluations against the simulated rig's ground truth (the thesis's experiments).
     #[command(subcommand)]
     Eval(eval::EvalCmd),
@@ -118,11 +127,13 @@ fn run(cmd: Cmd) -> Result<()> {
         Cmd::Subdivide(a) => meshes::subdivide(a),
         Cmd::Hand(c) => meshes::hand(c),
         Cmd::Calibrate(a) => calibrate::run(a),
+        Cmd::Cameras(a) => cameras::run(a),
         Cmd::Sim(a) => sim::run(a),
         Cmd::Rigs(c) => sim::rigs(c),
         Cmd::Segment(a) => segment::run(a),
         Cmd::Eval(c) => eval::run(c),
         Cmd::Carve(a) => carve::run(a),
+        Cmd::Fit(a) => fit::run(a),
         Cmd::Bench(BenchCmd::Carve(a)) => bench_carve::run(a),
         Cmd::Clay(c) => clay::run(c),
         Cmd::Bench(BenchCmd::Clay(a)) => clay::bench(a),

@@ -42,6 +42,20 @@ pub struct SegmentArgs {
     /// Output folder for the silhouettes.
     #[arg(long)]
     pub out: PathBuf,
+    /// True silhouettes (<camera>.png): report the IoU per camera.
+    #[arg(long)]
+    pub truth: Option<PathBuf>,
+    #[command(flatten)]
+    pub flags: SegmentFlags,
+    /// Print the result as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// How camera images become silhouettes: the flags `segment` and `fit --images` share (same
+/// names, same defaults).
+#[derive(Args, Clone, Debug)]
+pub struct SegmentFlags {
     /// Key the backdrop's colour (R,G,B, e.g. 40,75,190 for `sim --backdrop blue`) instead of a
     /// background model.
     #[arg(long, value_name = "R,G,B", value_parser = parse_rgb)]
@@ -49,9 +63,6 @@ pub struct SegmentArgs {
     /// Chroma key: chromaticity distance still counted as the key.
     #[arg(long, default_value_t = 0.1)]
     pub key_tolerance: f64,
-    /// True silhouettes (<camera>.png): report the IoU per camera.
-    #[arg(long)]
-    pub truth: Option<PathBuf>,
     /// Background model: chromaticity distortion (σ) above which a pixel is foreground.
     #[arg(long, default_value_t = 5.0)]
     pub max_chroma: f64,
@@ -70,9 +81,75 @@ pub struct SegmentArgs {
     /// Components smaller than this (pixels) are removed.
     #[arg(long, default_value_t = 50)]
     pub min_area: usize,
-    /// Print the result as JSON.
-    #[arg(long)]
-    pub json: bool,
+}
+
+/// One camera's foreground test: the chroma key, or the background model of its empty frames.
+pub enum Classifier {
+    Key(ChromaKey),
+    Model(BackgroundModel, BackgroundThresholds),
+}
+
+impl SegmentFlags {
+    /// "chroma-key" or "background-model".
+    pub fn method(&self) -> &'static str {
+        if self.chroma_key.is_some() {
+            "chroma-key"
+        } else {
+            "background-model"
+        }
+    }
+
+    pub fn cleanup(&self) -> Cleanup {
+        Cleanup {
+            open: self.open,
+            close: self.close,
+            min_area: self.min_area,
+            ..Cleanup::default()
+        }
+    }
+
+    /// Camera `cam`'s classifier: the key, or the model of its empty frames in `background`
+    /// (read here once, so a sequence reuses it).
+    pub fn classifier(&self, background: Option<&Path>, cam: &str) -> Result<Classifier> {
+        Ok(match (self.chroma_key, background) {
+            (Some(key), _) => Classifier::Key(ChromaKey {
+                tolerance: self.key_tolerance,
+                ..ChromaKey::new(key)
+            }),
+            (None, Some(dir)) => {
+                let frames = background_files(dir, cam)?
+                    .iter()
+                    .map(|p| Rgb::read_png(p))
+                    .collect::<Result<Vec<_>, _>>()?;
+                let model =
+                    BackgroundModel::from_frames(&frames, self.noise).with_context(|| {
+                        format!("camera '{cam}': the empty frames in {}", dir.display())
+                    })?;
+                let thresholds = BackgroundThresholds {
+                    max_chroma: self.max_chroma,
+                    min_brightness: self.min_brightness,
+                    ..BackgroundThresholds::default()
+                };
+                Classifier::Model(model, thresholds)
+            }
+            (None, None) => bail!("--background or --chroma-key is needed"),
+        })
+    }
+}
+
+impl Classifier {
+    /// Camera `cam`'s silhouette from its image: foreground, then the clean-up.
+    pub fn silhouette(&self, img: &Rgb, cleanup: &Cleanup, cam: &str) -> Result<Mask> {
+        let raw = match self {
+            Classifier::Key(key) => key
+                .foreground(img)
+                .with_context(|| format!("camera '{cam}'"))?,
+            Classifier::Model(model, thresholds) => model
+                .foreground(img, thresholds)
+                .with_context(|| format!("camera '{cam}': its image against its empty frames"))?,
+        };
+        clean(&raw, cleanup).with_context(|| format!("camera '{cam}'"))
+    }
 }
 
 fn parse_rgb(s: &str) -> Result<[u8; 3], String> {
@@ -144,51 +221,21 @@ fn background_files(dir: &Path, camera: &str) -> Result<Vec<PathBuf>> {
 
 pub fn run(a: SegmentArgs) -> Result<()> {
     let names = cameras(&a.images)?;
-    if let (None, Some(dir)) = (a.chroma_key, &a.background) {
+    if let (None, Some(dir)) = (a.flags.chroma_key, &a.background) {
         if !dir.is_dir() {
             bail!("--background {}: no such folder", dir.display());
         }
     }
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    let thresholds = BackgroundThresholds {
-        max_chroma: a.max_chroma,
-        min_brightness: a.min_brightness,
-        ..BackgroundThresholds::default()
-    };
-    let cleanup = Cleanup {
-        open: a.open,
-        close: a.close,
-        min_area: a.min_area,
-        ..Cleanup::default()
-    };
+    let cleanup = a.flags.cleanup();
     let mut rows = Vec::new();
     for cam in &names {
         let t0 = Instant::now();
         let img = Rgb::read_png(&a.images.join(format!("{cam}.png")))?;
-        let raw = match (a.chroma_key, &a.background) {
-            (Some(key), _) => ChromaKey {
-                tolerance: a.key_tolerance,
-                ..ChromaKey::new(key)
-            }
-            .foreground(&img)
-            .with_context(|| format!("camera '{cam}'"))?,
-            (None, Some(dir)) => {
-                let frames = background_files(dir, cam)?
-                    .iter()
-                    .map(|p| Rgb::read_png(p))
-                    .collect::<Result<Vec<_>, _>>()?;
-                BackgroundModel::from_frames(&frames, a.noise)
-                    .with_context(|| {
-                        format!("camera '{cam}': the empty frames in {}", dir.display())
-                    })?
-                    .foreground(&img, &thresholds)
-                    .with_context(|| {
-                        format!("camera '{cam}': its image against its empty frames")
-                    })?
-            }
-            (None, None) => bail!("--background or --chroma-key is needed"),
-        };
-        let mask = clean(&raw, &cleanup).with_context(|| format!("camera '{cam}'"))?;
+        let mask = a
+            .flags
+            .classifier(a.background.as_deref(), cam)?
+            .silhouette(&img, &cleanup, cam)?;
         let ms = t0.elapsed().as_secs_f64() * 1e3;
         mask.write_png(&a.out.join(format!("{cam}.png")))?;
         let score = match &a.truth {
@@ -210,7 +257,7 @@ pub fn run(a: SegmentArgs) -> Result<()> {
             .map(|(c, n, s, ms)| json!({"camera": c, "pixels": n, "iou": s, "ms": ms}))
             .collect();
         let mut out = json!({
-            "method": if a.chroma_key.is_some() { "chroma-key" } else { "background-model" },
+            "method": a.flags.method(),
             "cameras": cams,
             "out": a.out.display().to_string(),
         });
@@ -232,4 +279,18 @@ pub fn run(a: SegmentArgs) -> Result<()> {
         println!("{} silhouettes in {}", rows.len(), a.out.display());
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_flags_are_consistent() {
+        // clap checks its definitions only in debug builds, at parse time: check them here.
+        #[derive(clap::Parser)]
+        struct Cli {
+            #[command(flatten)]
+            segment: super::SegmentArgs,
+        }
+        <Cli as clap::CommandFactory>::command().debug_assert();
+    }
 }

@@ -8,9 +8,11 @@ use handclay_config::pose::DOF_NAMES;
 use handclay_geometry::camera_image::{
     backdrop, compose, render_hand, shadow_map, Backdrop, Shadow,
 };
-use handclay_geometry::hand::{PosedHand, KEYPOINT_NAMES, MAX_LEVEL};
+use handclay_geometry::forearm::Forearm;
+use handclay_geometry::hand::{KEYPOINT_NAMES, MAX_LEVEL};
 use handclay_geometry::rng::Rng;
 use handclay_geometry::sim::SimRig;
+use handclay_geometry::Point;
 use serde_json::json;
 use std::path::PathBuf;
 
@@ -57,6 +59,10 @@ pub struct SimArgs {
     /// Empty background frames per camera (each a different noise draw).
     #[arg(long, default_value_t = 3)]
     pub background_frames: usize,
+    /// Add a forearm behind the hand (silhouettes and images), bent at the wrist by this many
+    /// degrees: real cameras see one, and `handclay fit` cuts it off at the wrist.
+    #[arg(long, value_name = "BEND_DEG", allow_negative_numbers = true)]
+    pub forearm: Option<f64>,
 }
 
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -81,7 +87,20 @@ pub fn run(a: SimArgs) -> Result<()> {
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let mut sim = SimRig::new(&model, cams, a.level);
     let mut masks = Vec::new();
-    let posed = sim.render(&model, &pose, &mut masks).clone();
+    let mut posed = sim.render(&model, &pose, &mut masks).clone();
+    let mut triangles = sim.triangles().to_vec();
+    if let Some(bend) = a.forearm {
+        if !(bend.is_finite() && bend.abs() <= 60.0) {
+            bail!("--forearm {bend}: expected a bend within ±60°");
+        }
+        let arm = Forearm::adult(&model, bend);
+        arm.render_into(&model, &pose, &sim.cameras, &mut masks);
+        // The camera images draw hand and arm as one surface.
+        let (points, tris) = arm.surface(&model, &pose);
+        let base = posed.surface.len() as u32;
+        triangles.extend(tris.iter().map(|t| t.map(|i| i + base)));
+        posed.surface.extend(points);
+    }
     let mut files = Vec::new();
     for (cam, m) in sim.cameras.iter().zip(&masks) {
         let p = a.out.join(format!("{}.png", cam.name));
@@ -105,6 +124,7 @@ pub fn run(a: SimArgs) -> Result<()> {
         "pose": pose_name,
         "rig": rig.name,
         "level": a.level,
+        "forearm_bend_deg": a.forearm,
         "units": {"angles": "degrees", "lengths": "mm"},
         "dof": dof,
         "keypoints": kp,
@@ -123,7 +143,7 @@ pub fn run(a: SimArgs) -> Result<()> {
         serde_json::to_string_pretty(&truth)?,
     )?;
     if a.images {
-        write_camera_images(&a, &sim, &posed)?;
+        write_camera_images(&a, &sim, &posed.surface, &triangles)?;
     }
     if a.preview {
         let img = sim_preview(&model, &posed, &masks, a.view[0], a.view[1]);
@@ -146,7 +166,12 @@ pub fn run(a: SimArgs) -> Result<()> {
 
 /// images/<camera>.png and background/<camera>[-k].png: deterministic per --seed, each
 /// camera and frame with its own noise stream.
-fn write_camera_images(a: &SimArgs, sim: &SimRig, posed: &PosedHand) -> Result<()> {
+fn write_camera_images(
+    a: &SimArgs,
+    sim: &SimRig,
+    points: &[Point],
+    triangles: &[[u32; 3]],
+) -> Result<()> {
     let (img_dir, bg_dir) = (a.out.join("images"), a.out.join("background"));
     for d in [&img_dir, &bg_dir] {
         std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
@@ -158,7 +183,7 @@ fn write_camera_images(a: &SimArgs, sim: &SimRig, posed: &PosedHand) -> Result<(
     for (ci, cam) in sim.cameras.iter().enumerate() {
         let cam_seed = Rng::fork(a.seed, ci as u64).next_u64();
         let wall = backdrop(cam.width, cam.height, kind, cam_seed);
-        let hand = render_hand(cam, &posed.surface, sim.triangles(), cam_seed);
+        let hand = render_hand(cam, points, triangles, cam_seed);
         let shadow = shadow_map(&hand.mask, &Shadow::default());
         let mut rng = Rng::fork(cam_seed, 0);
         let (w, h) = (cam.width, cam.height);

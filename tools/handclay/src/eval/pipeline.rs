@@ -28,6 +28,8 @@ pub struct Pipeline {
     pub voxels: VoxelModel,
     /// Boundary noise added to each rendered silhouette: (passes of one pixel, random stream).
     pub noise: Option<(u32, handclay_geometry::rng::Rng)>,
+    /// A forearm rendered behind the hand (cut off again by `wrist_cut`).
+    pub forearm: Option<handclay_geometry::forearm::Forearm>,
 }
 
 #[derive(Clone, Debug)]
@@ -91,6 +93,7 @@ impl Pipeline {
             octree: Octree::default(),
             voxels: VoxelModel::default(),
             noise: None,
+            forearm: None,
         })
     }
 
@@ -107,6 +110,9 @@ impl Pipeline {
     pub fn observe(&mut self, model: &HandModel, truth: &HandPose) -> Result<(f64, f64, f64)> {
         let t0 = Instant::now();
         self.sim.render(model, truth, &mut self.masks);
+        if let Some(arm) = &self.forearm {
+            arm.render_into(model, truth, &self.sim.cameras, &mut self.masks);
+        }
         if let Some((passes, rng)) = &mut self.noise {
             for m in &mut self.masks {
                 m.jitter_boundary(rng, *passes, 6);

@@ -7,12 +7,14 @@ use super::pipeline::{errors, Pipeline};
 use super::FitArgs;
 use crate::inputs::{load_rig, HandArgs};
 use crate::timing::{median, percentile};
+use crate::wrist_cut::fit_without_forearm;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use handclay_fit::fitter::Fitter;
 use handclay_fit::voxels::CarvedField;
 use handclay_fit::{FitResult, Observation};
 use handclay_geometry::camera::{rig_cameras, Camera};
+use handclay_geometry::forearm::Forearm;
 use handclay_geometry::hand::random::{Drawn, PoseKind, PoseSampler, Workspace};
 use handclay_geometry::hand::{HandModel, HandPose};
 use handclay_geometry::rng::Rng;
@@ -71,6 +73,14 @@ pub struct RandomArgs {
     /// pixels (RMS) away from the true cameras.
     #[arg(long, default_value_t = 0.0)]
     pub calibration_px: f64,
+    /// Render a forearm behind the hand (bent by up to ± this many degrees at random, per
+    /// case) and fit with the forearm cut at the wrist.
+    #[arg(long, value_name = "BEND_DEG")]
+    pub forearm: Option<f64>,
+    /// With --forearm: fit the silhouettes as they are, arm and all (the baseline the cut is
+    /// measured against).
+    #[arg(long, requires = "forearm")]
+    pub no_cut: bool,
     /// Workspace: ± translation of the hand's centre from home (mm, per axis).
     #[arg(long, default_value_t = 60.0)]
     pub workspace_mm: f64,
@@ -467,18 +477,47 @@ pub fn run(a: RandomArgs) -> Result<()> {
             let mut rng = Rng::fork(a.seed, (kind as u64) << 32 | i as u64);
             let (drawn, refused) = draw_in_view(&sampler, pipe, kind, &mut rng)?;
             let truth = drawn.pose;
+            if let Some(bend) = a.forearm {
+                // Its own stream: the poses drawn are those of the same seed without --forearm.
+                let mut arm = Rng::fork(a.seed ^ 0xF0AE, (kind as u64) << 32 | i as u64);
+                pipe.forearm = Some(Forearm::adult(&model, arm.range(-bend, bend)));
+            }
             let (_, carve_ms, field_ms) = pipe.observe(&model, &truth)?;
             let t = Instant::now();
-            let field = CarvedField::new(&pipe.voxels);
-            let sil = handclay_fit::silhouette::Silhouettes::new(&pipe.fit_cameras, &pipe.masks);
-            let obs = Observation {
-                field: &field,
-                silhouettes: Some(&sil),
+            let flat = model.flat_pose();
+            let start = match a.start.as_str() {
+                "truth" => Some(&truth),
+                "open" => Some(&flat),
+                _ => None,
             };
-            let r = match a.start.as_str() {
-                "truth" => fitter.fit(&obs, &truth)?,
-                "open" => fitter.fit(&obs, &model.flat_pose())?,
-                _ => fitter.fit_from_scratch(&obs)?,
+            let mut cut_px = None;
+            let r = if a.forearm.is_some() && !a.no_cut {
+                let octree = pipe.voxels.octree.clone();
+                let masks = pipe.masks.clone();
+                let cut = fit_without_forearm(
+                    &model,
+                    &fitter,
+                    &mut pipe.carver,
+                    &pipe.fit_cameras,
+                    &masks,
+                    &octree,
+                    start,
+                )?;
+                pipe.masks = cut.masks;
+                cut_px = cut.removed_px;
+                cut.fit
+            } else {
+                let field = CarvedField::new(&pipe.voxels);
+                let sil =
+                    handclay_fit::silhouette::Silhouettes::new(&pipe.fit_cameras, &pipe.masks);
+                let obs = Observation {
+                    field: &field,
+                    silhouettes: Some(&sil),
+                };
+                match start {
+                    Some(s) => fitter.fit(&obs, s)?,
+                    None => fitter.fit_from_scratch(&obs)?,
+                }
             };
             let fit_ms = t.elapsed().as_secs_f64() * 1e3;
             let e = errors(&model, &r.pose, &truth);
@@ -502,6 +541,7 @@ pub fn run(a: RandomArgs) -> Result<()> {
                 "carve_ms": carve_ms,
                 "field_ms": field_ms,
                 "refused": refused,
+                "forearm_cut_px": cut_px,
                 "observed": r.observed,
                 "agreement": r.agreement.as_ref().map(|a| json!({
                     "unexplained": a.views.iter().map(|v| v.unexplained).collect::<Vec<_>>(),

@@ -148,6 +148,8 @@ pub fn run(a: RigArgs) -> Result<()> {
         match cfg.capture.source {
             handclay_rig_node::config::SourceKind::Sim => "sim",
             handclay_rig_node::config::SourceKind::Png => "png",
+            handclay_rig_node::config::SourceKind::V4l => "v4l",
+            handclay_rig_node::config::SourceKind::Images => "images",
         },
         if cfg.capture.rate_hz == 0.0 {
             "unthrottled".to_string()

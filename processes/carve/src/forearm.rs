@@ -1,0 +1,331 @@
+//! The forearm cut at the wrist (thesis §3.5.3). Real silhouettes hold the forearm too, and the
+//! hand model ends at the wrist: fitting the hand into hand + forearm drags the palm into the
+//! arm. The thesis cuts the wrist off the voxels; the fit here works on the silhouettes, so the
+//! cut is carried back into them: a pixel stays when its ray meets some part of the visual hull
+//! on the hand's side of the wrist plane, and goes when all of the hull along it lies beyond.
+//!
+//! The plane comes from a pose ([`WristPlane::of_pose`]: the fitted or predicted hand's wrist,
+//! exact up to the wrist's bend) or, with nothing known, from the hull alone
+//! ([`coarse_plane`]: the thesis's rule generalised — one hand length back from the hull's end
+//! away from where it leaves the images; a fist keeps some arm, which the pose-based cut of the
+//! next pass removes). Nothing is cut when no silhouette reaches an image border: a forearm
+//! that is seen must leave the image somewhere, so a hand wholly in view is left untouched.
+
+use crate::octree::Octree;
+use handclay_geometry::camera::Camera;
+use handclay_geometry::forearm::proximal_end;
+use handclay_geometry::hand::{HandModel, HandPose};
+use handclay_geometry::image::Mask;
+use handclay_geometry::Point;
+use nalgebra::{Matrix3, SymmetricEigen, Vector3};
+
+/// The wrist plane; `normal` points into the forearm.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WristPlane {
+    pub point: Point,
+    pub normal: Vector3<f64>,
+}
+
+impl WristPlane {
+    /// The plane `margin_mm` behind the hand's proximal end, across the wrist frame's x axis.
+    /// None for a pose with non-finite values.
+    pub fn of_pose(model: &HandModel, pose: &HandPose, margin_mm: f64) -> Option<Self> {
+        if !pose.dof.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        let wrist = model.skeleton.pose(&pose.dof).wrist;
+        let x = proximal_end(model) - margin_mm;
+        Some(WristPlane {
+            point: wrist.apply(&Point::new(x, 0.0, 0.0)),
+            normal: -(wrist.r * Vector3::x()),
+        })
+    }
+
+    /// Signed distance of `p` beyond the plane (> 0 on the forearm's side).
+    pub fn beyond(&self, p: &Point) -> f64 {
+        (p - self.point).dot(&self.normal)
+    }
+}
+
+/// Whether the silhouette reaches the image's edge (a seen forearm always does).
+pub fn touches_border(mask: &Mask) -> bool {
+    let (w, h) = (mask.width as usize, mask.height as usize);
+    if w == 0 || h == 0 || mask.data.len() != w * h {
+        return false;
+    }
+    let row = |y: usize| &mask.data[y * w..(y + 1) * w];
+    row(0).iter().any(|&v| v != 0)
+        || row(h - 1).iter().any(|&v| v != 0)
+        || (0..h).any(|y| mask.data[y * w] != 0 || mask.data[y * w + w - 1] != 0)
+}
+
+/// What a cut did.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct CutStats {
+    /// Silhouette pixels removed / kept over all views.
+    pub removed_px: usize,
+    pub kept_px: usize,
+}
+
+/// A cell of the octree: minimum corner and side (mm), level.
+#[derive(Clone, Copy)]
+struct Cell {
+    min: Point,
+    side: f64,
+    level: u8,
+}
+
+impl Cell {
+    fn corners(&self) -> [Point; 8] {
+        let s = self.side;
+        std::array::from_fn(|k| {
+            self.min
+                + Vector3::new(
+                    if k & 1 != 0 { s } else { 0.0 },
+                    if k & 2 != 0 { s } else { 0.0 },
+                    if k & 4 != 0 { s } else { 0.0 },
+                )
+        })
+    }
+
+    fn centre(&self) -> Point {
+        self.min + Vector3::repeat(self.side / 2.0)
+    }
+}
+
+fn leaf_cells(octree: &Octree) -> impl Iterator<Item = Cell> + '_ {
+    let o = Point::from(octree.origin);
+    octree.leaves.iter().map(move |l| {
+        let side = octree.side / (1u64 << l.level) as f64;
+        Cell {
+            min: o + Vector3::new(l.x as f64, l.y as f64, l.z as f64) * side,
+            side,
+            level: l.level,
+        }
+    })
+}
+
+/// Marks the pixel rectangle bounding `cell`'s projection in every view.
+fn splat(cell: &Cell, cameras: &[Camera], keep: &mut [Vec<u8>]) {
+    let corners = cell.corners();
+    for (cam, k) in cameras.iter().zip(keep.iter_mut()) {
+        let (w, h) = (cam.width as i64, cam.height as i64);
+        let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+        for c in &corners {
+            let Some((u, v, _)) = cam.project(c) else {
+                // Behind the camera: keep the whole view rather than guess.
+                (x0, y0, x1, y1) = (0.0, 0.0, w as f64, h as f64);
+                break;
+            };
+            (x0, y0, x1, y1) = (x0.min(u), y0.min(v), x1.max(u), y1.max(v));
+        }
+        let (i0, j0) = ((x0.floor() as i64).max(0), (y0.floor() as i64).max(0));
+        let (i1, j1) = ((x1.ceil() as i64).min(w - 1), (y1.ceil() as i64).min(h - 1));
+        for j in j0..=j1 {
+            if i0 <= i1 {
+                k[(j * w + i0) as usize..=(j * w + i1) as usize].fill(1);
+            }
+        }
+    }
+}
+
+/// Splats the part of `cell` on the hand's side into `keep` and the part beyond into `arm`;
+/// cells near or across the plane are split down to the finest level so the cut is sharp
+/// where it matters.
+fn split_cell(
+    cell: Cell,
+    finest: u8,
+    plane: &WristPlane,
+    cameras: &[Camera],
+    keep: &mut [Vec<u8>],
+    arm: &mut [Vec<u8>],
+) {
+    let d: Vec<f64> = cell.corners().iter().map(|c| plane.beyond(c)).collect();
+    let (lo, hi) = d
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(a, b), &v| (a.min(v), b.max(v)));
+    let near = hi > -cell.side * 1.8 && lo < cell.side * 1.8;
+    if cell.level >= finest || !near {
+        if lo <= 0.0 {
+            splat(&cell, cameras, keep);
+        }
+        if hi > 0.0 {
+            splat(&cell, cameras, arm);
+        }
+        return;
+    }
+    let half = cell.side / 2.0;
+    for k in 0..8 {
+        let offset = Vector3::new(
+            if k & 1 != 0 { half } else { 0.0 },
+            if k & 2 != 0 { half } else { 0.0 },
+            if k & 4 != 0 { half } else { 0.0 },
+        );
+        let child = Cell {
+            min: cell.min + offset,
+            side: half,
+            level: cell.level + 1,
+        };
+        split_cell(child, finest, plane, cameras, keep, arm);
+    }
+}
+
+/// The silhouettes cut at a wrist plane.
+#[derive(Clone, Debug)]
+pub struct Cut {
+    /// Pixels whose rays meet the hull on the hand's side (the arm removed; to carve from).
+    pub kept: Vec<Mask>,
+    /// Pixels whose rays meet the hull on the hand's side only: surely hand. What a fit must
+    /// explain; the rest of the silhouette is unknown (arm, or hand seen over the arm).
+    pub known: Vec<Mask>,
+    pub stats: CutStats,
+}
+
+/// Cuts `masks` (one per camera, those `octree` was carved from) at `plane`.
+pub fn cut(octree: &Octree, cameras: &[Camera], plane: &WristPlane, masks: &[Mask]) -> Cut {
+    let blank = || -> Vec<Vec<u8>> {
+        cameras
+            .iter()
+            .map(|c| vec![0u8; (c.width * c.height) as usize])
+            .collect()
+    };
+    let (mut keep, mut arm) = (blank(), blank());
+    for cell in leaf_cells(octree) {
+        split_cell(cell, octree.level, plane, cameras, &mut keep, &mut arm);
+    }
+    let mut out = Cut {
+        kept: masks.to_vec(),
+        known: masks.to_vec(),
+        stats: CutStats::default(),
+    };
+    for v in 0..masks.len().min(cameras.len()) {
+        let (kept, known) = (&mut out.kept[v], &mut out.known[v]);
+        if kept.data.len() != keep[v].len() {
+            continue;
+        }
+        for i in 0..kept.data.len() {
+            if kept.data[i] == 0 {
+                continue;
+            }
+            if keep[v][i] == 0 {
+                kept.data[i] = 0;
+                out.stats.removed_px += 1;
+            } else {
+                out.stats.kept_px += 1;
+            }
+            if keep[v][i] == 0 || arm[v][i] != 0 {
+                known.data[i] = 0;
+            }
+        }
+    }
+    out
+}
+
+/// Removes from `masks` the pixels whose rays meet the hull only beyond `plane` ([`Cut::kept`]).
+pub fn cut_masks(
+    octree: &Octree,
+    cameras: &[Camera],
+    plane: &WristPlane,
+    masks: &mut [Mask],
+) -> CutStats {
+    let c = cut(octree, cameras, plane, masks);
+    for (m, k) in masks.iter_mut().zip(c.kept) {
+        *m = k;
+    }
+    c.stats
+}
+
+/// A first wrist plane from the hull alone, for a fit with no pose known; None when no
+/// silhouette reaches an image border (no forearm seen) or the hull is empty.
+///
+/// The hull's long axis runs along hand and arm; the arm is the end whose cells project onto
+/// an image edge where a silhouette leaves the image. The plane is `hand_length_mm` back from
+/// the hull's other end along that axis.
+pub fn coarse_plane(
+    octree: &Octree,
+    cameras: &[Camera],
+    masks: &[Mask],
+    hand_length_mm: f64,
+) -> Option<WristPlane> {
+    let edges: Vec<bool> = masks.iter().map(touches_border).collect();
+    if !edges.iter().any(|&e| e) {
+        return None;
+    }
+    let cells: Vec<Cell> = leaf_cells(octree).collect();
+    let mass = |c: &Cell| c.side.powi(3);
+    let total: f64 = cells.iter().map(mass).sum();
+    if cells.is_empty() || total <= 0.0 {
+        return None;
+    }
+    let centroid = cells
+        .iter()
+        .fold(Vector3::zeros(), |s, c| s + c.centre() * mass(c))
+        / total;
+    let cov = cells.iter().fold(Matrix3::zeros(), |s, c| {
+        let d = c.centre() - centroid;
+        s + d * d.transpose() * mass(c)
+    }) / total;
+    let eig = SymmetricEigen::new(cov);
+    let (imax, _) = eig
+        .eigenvalues
+        .iter()
+        .enumerate()
+        .fold((0, f64::MIN), |b, (i, &v)| if v > b.1 { (i, v) } else { b });
+    let axis: Vector3<f64> = eig.eigenvectors.column(imax).into_owned();
+    // Cells that project onto an edge pixel of a silhouette that leaves its image.
+    let (mut exit, mut exit_mass) = (Vector3::zeros(), 0.0);
+    for c in &cells {
+        let at_edge = cameras.iter().zip(masks).zip(&edges).any(|((cam, m), &e)| {
+            e && cam.project(&c.centre()).is_some_and(|(u, v, _)| {
+                let r = c.side;
+                let (w, h) = (cam.width as f64, cam.height as f64);
+                let near_edge = u < 2.0 + r || v < 2.0 + r || u > w - 2.0 - r || v > h - 2.0 - r;
+                near_edge && m.data.get(pixel(u, v, m)).is_some_and(|&p| p != 0)
+            })
+        });
+        if at_edge {
+            exit += c.centre() * mass(c);
+            exit_mass += mass(c);
+        }
+    }
+    if exit_mass <= 0.0 {
+        return None;
+    }
+    let exit = exit / exit_mass;
+    // From the arm towards the hand.
+    let towards_hand = if (centroid - exit).dot(&axis) >= 0.0 {
+        axis
+    } else {
+        -axis
+    };
+    let far = cells
+        .iter()
+        .map(|c| (c.centre() - centroid).dot(&towards_hand) + c.side * 0.87)
+        .fold(f64::MIN, f64::max);
+    Some(WristPlane {
+        point: Point::from(centroid + towards_hand * (far - hand_length_mm)),
+        normal: -towards_hand,
+    })
+}
+
+fn pixel(u: f64, v: f64, m: &Mask) -> usize {
+    let (i, j) = (
+        (u.max(0.0) as usize).min(m.width as usize - 1),
+        (v.max(0.0) as usize).min(m.height as usize - 1),
+    );
+    j * m.width as usize + i
+}
+
+/// The hand's length along its wrist frame's x axis: fingertips of the open hand to the wrist
+/// cut (mm).
+pub fn hand_length(model: &HandModel) -> f64 {
+    let mut flat = model.flat_pose();
+    flat.dof[25..].fill(0.0);
+    let far = model
+        .pose(&flat, 1)
+        .surface
+        .iter()
+        .map(|p| p.x)
+        .fold(f64::MIN, f64::max);
+    far - proximal_end(model)
+}

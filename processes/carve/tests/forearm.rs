@@ -1,0 +1,150 @@
+//! The forearm cut: a simulated forearm added to random poses' silhouettes is cut back off to
+//! (nearly) the hand alone, a hand without a forearm loses nothing, and the plane found from
+//! the hull alone lies across the arm.
+
+mod scene;
+
+use handclay_carve::forearm::{coarse_plane, cut_masks, hand_length, touches_border, WristPlane};
+use handclay_carve::{CarveConfig, Carver};
+use handclay_geometry::camera::Camera;
+use handclay_geometry::forearm::Forearm;
+use handclay_geometry::hand::random::{PoseKind, PoseSampler, Workspace};
+use handclay_geometry::hand::{HandModel, HandPose};
+use handclay_geometry::image::Mask;
+use handclay_geometry::rng::Rng;
+use handclay_geometry::sim::{fully_in_view, SimRig};
+
+fn iou(a: &Mask, b: &Mask) -> f64 {
+    let (mut i, mut u) = (0usize, 0usize);
+    for (x, y) in a.data.iter().zip(&b.data) {
+        i += (*x != 0 && *y != 0) as usize;
+        u += (*x != 0 || *y != 0) as usize;
+    }
+    if u == 0 {
+        1.0
+    } else {
+        i as f64 / u as f64
+    }
+}
+
+struct Case {
+    pose: HandPose,
+    hand: Vec<Mask>,
+    with_arm: Vec<Mask>,
+}
+
+fn cases(cams: &[Camera], model: &HandModel, seed: u64, n: usize, bend: f64) -> Vec<Case> {
+    let sampler = PoseSampler::new(model, Workspace::default());
+    let mut sim = SimRig::new(model, cams.to_vec(), 2);
+    let mut out = Vec::new();
+    let mut rng = Rng::new(seed);
+    while out.len() < n {
+        let kind = [PoseKind::Small, PoseKind::Grasp, PoseKind::Mixed][out.len() % 3];
+        let pose = sampler.draw(kind, &mut rng).expect("drawn").pose;
+        let mut hand = Vec::new();
+        sim.render(model, &pose, &mut hand);
+        if !fully_in_view(&hand, 2) {
+            continue;
+        }
+        let mut with_arm = hand.clone();
+        Forearm::adult(model, rng.range(-bend, bend)).render_into(
+            model,
+            &pose,
+            cams,
+            &mut with_arm,
+        );
+        out.push(Case {
+            pose,
+            hand,
+            with_arm,
+        });
+    }
+    out
+}
+
+fn carve(cams: &[Camera], masks: &[Mask]) -> handclay_carve::Octree {
+    let mut carver = Carver::new(
+        cams,
+        CarveConfig {
+            level: 8,
+            ..CarveConfig::default()
+        },
+    )
+    .unwrap();
+    carver.carve(masks).unwrap()
+}
+
+#[test]
+fn the_true_wrist_cuts_the_arm_back_to_the_hand() {
+    let model = HandModel::default_adult();
+    let mut worst: f64 = 1.0;
+    for rig in ["thesis4", "poly6"] {
+        let cams = scene::cameras(rig);
+        for c in cases(&cams, &model, 0x5eedf0e, 6, 20.0) {
+            assert!(
+                c.with_arm.iter().any(touches_border),
+                "{rig}: the arm leaves no image"
+            );
+            let octree = carve(&cams, &c.with_arm);
+            let plane = WristPlane::of_pose(&model, &c.pose, 4.0).unwrap();
+            let mut cut = c.with_arm.clone();
+            let stats = cut_masks(&octree, &cams, &plane, &mut cut);
+            assert!(stats.removed_px > 0);
+            for (v, (m, h)) in cut.iter().zip(&c.hand).enumerate() {
+                let before = iou(&c.with_arm[v], h);
+                let after = iou(m, h);
+                // What stays of the arm: the 4 mm margin, cells split at the plane down to the
+                // finest level, and a bent arm's wedge beside the wrist.
+                // Seen here (thesis4, poly6; seed 0x5eedf0e): 0.82–0.95, median ~0.92, from
+                // 0.40–0.84 with the arm.
+                assert!(
+                    after > 0.8 && after > before + 0.05,
+                    "{rig} view {v}: IoU {after:.3} (before {before:.3})"
+                );
+                worst = worst.min(after);
+            }
+        }
+    }
+    eprintln!("forearm cut at the true wrist: worst IoU with the hand alone {worst:.3}");
+}
+
+#[test]
+fn a_hand_without_an_arm_loses_no_pixel() {
+    let model = HandModel::default_adult();
+    let cams = scene::cameras("thesis4");
+    for c in cases(&cams, &model, 7, 4, 0.0) {
+        let octree = carve(&cams, &c.hand);
+        assert!(coarse_plane(&octree, &cams, &c.hand, hand_length(&model)).is_none());
+        let plane = WristPlane::of_pose(&model, &c.pose, 4.0).unwrap();
+        let mut cut = c.hand.clone();
+        let stats = cut_masks(&octree, &cams, &plane, &mut cut);
+        assert_eq!(stats.removed_px, 0);
+        assert_eq!(cut, c.hand);
+    }
+}
+
+#[test]
+fn the_plane_from_the_hull_alone_lies_across_the_arm() {
+    let model = HandModel::default_adult();
+    let cams = scene::cameras("thesis4");
+    let length = hand_length(&model);
+    assert!((170.0..200.0).contains(&length), "{length}");
+    let mut worst: f64 = 0.0;
+    for c in cases(&cams, &model, 11, 6, 0.0) {
+        let octree = carve(&cams, &c.with_arm);
+        let plane = coarse_plane(&octree, &cams, &c.with_arm, length).expect("arm seen");
+        let truth = WristPlane::of_pose(&model, &c.pose, 0.0).unwrap();
+        let angle = plane.normal.angle(&truth.normal).to_degrees();
+        worst = worst.max(angle);
+        // Along the arm, and behind the true wrist (a curled hand is shorter than an open
+        // one, so the first cut keeps some arm; it never cuts into the hand by more than a
+        // few mm).
+        assert!(angle < 35.0, "normal {angle:.1}° off the arm");
+        assert!(
+            truth.beyond(&plane.point) > -15.0,
+            "{}",
+            truth.beyond(&plane.point)
+        );
+    }
+    eprintln!("coarse plane: worst angle to the arm {worst:.1}°");
+}

@@ -1,0 +1,85 @@
+//! The camera path without cameras: `handclay sim --images` renders colour camera images (the
+//! shaded hand over a textured wall, its shadow, sensor noise) and empty frames; a rig with
+//! `source = "images"` segments them in its capture stage against the empty frames and fits
+//! poses from the silhouettes.
+//!
+//! The stage binaries must sit next to `handclay` (see tests/rig.rs).
+
+mod harness;
+
+use harness::*;
+use std::process::Command;
+
+#[test]
+fn a_rig_over_sim_camera_images_produces_poses() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let id = run_id("img");
+    let dir = std::env::temp_dir().join(format!("{id}-scene"));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = Command::new(handclay())
+        .args(["sim", "--images", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "sim: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(dir.join("images/front.png").is_file() && dir.join("background/front.png").is_file());
+    let cfg = std::env::temp_dir().join(format!("{id}.toml"));
+    std::fs::write(
+        &cfg,
+        format!(
+            "[capture]\nsource = \"images\"\nfolder = \"{}\"\n\n[capture.segment]\nbackground = \"{}\"\n\n[clay]\nenabled = false\n",
+            dir.display(),
+            dir.join("background").display()
+        ),
+    )
+    .unwrap();
+    let d = json_of(spawn_rig(&id, &["--duration", "4", cfg.to_str().unwrap()]));
+    let poses = d["poses"].as_u64().unwrap();
+    let tracking = d["tracking_fraction"].as_f64().unwrap();
+    eprintln!(
+        "{poses} poses, {:.1} Hz, tracking {:.0} %",
+        d["throughput_hz"].as_f64().unwrap(),
+        tracking * 100.0
+    );
+    // 30 Hz for ~3.5 s; a static hand is found once and then tracked.
+    assert!(poses >= 30, "only {poses} poses");
+    assert!(tracking >= 0.5, "tracking {tracking}");
+    assert!(d["failure"].is_null(), "{}", d["failure"]);
+    assert_eq!(
+        d["processes"]["capture"]["exits"],
+        serde_json::json!(["exit code 0"]),
+        "{}",
+        d["processes"]["capture"]
+    );
+    assert!(run_files(&id).is_empty(), "{:?}", run_files(&id));
+
+    // A wrong background folder is refused before anything starts, naming the key.
+    std::fs::write(
+        &cfg,
+        format!(
+            "[capture]\nsource = \"images\"\nfolder = \"{}\"\n\n[capture.segment]\nbackground = \"{}\"\n",
+            dir.display(),
+            dir.join("images").join("nothing").display()
+        ),
+    )
+    .unwrap();
+    let o = Command::new(handclay())
+        .args(["rig", "--check"])
+        .arg(&cfg)
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("capture.segment.background") && err.contains("no such folder"),
+        "{err}"
+    );
+
+    let _ = std::fs::remove_file(&cfg);
+    let _ = std::fs::remove_dir_all(&dir);
+    cleanup(&id);
+}
