@@ -28,6 +28,8 @@ pub const N_DOF: usize = 31;
 pub const N_KEYPOINTS: usize = 25;
 /// Cameras a frame set can hold (the largest shipped rig, poly20).
 pub const MAX_CAMERAS: usize = 20;
+// `missing_views` has one bit per camera.
+const _: () = assert!(MAX_CAMERAS <= 32);
 
 /// Pixel formats of a frame set's images.
 #[repr(u32)]
@@ -50,9 +52,10 @@ impl PixelFormat {
 }
 
 /// User header of a frame set; the payload is `cameras × height × width` bytes, camera-major.
+/// v2: `missing_views` (was reserved, always 0 in v1).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
-#[type_name("handclay.FrameSetHeader.v1")]
+#[type_name("handclay.FrameSetHeader.v2")]
 pub struct FrameSetHeader {
     /// Frame number from capture start (gaps seen by a subscriber are dropped frames).
     pub sequence: u64,
@@ -67,11 +70,29 @@ pub struct FrameSetHeader {
     pub pixel_format: u32,
     /// 1 when `truth_dof` holds the simulator's true pose of this frame, else 0.
     pub truth_valid: u32,
-    pub _reserved: u32,
+    /// Bit c set: camera c has no image in this set (unplugged under `on_unplug = "continue"`);
+    /// its bytes are zero and mean "unknown", not "nothing there": carve and fit use only the
+    /// other views.
+    pub missing_views: u32,
     /// Ground truth (simulated source only), DOF_NAMES order: degrees, wrist translation mm.
     pub truth_dof: [f64; N_DOF],
 }
 const _: () = assert!(core::mem::size_of::<FrameSetHeader>() == 296);
+
+impl FrameSetHeader {
+    /// Camera `c` has no image in this set.
+    pub fn is_missing(&self, c: usize) -> bool {
+        view_missing(self.missing_views, c)
+    }
+}
+
+/// Bit `c` of a `missing_views` mask (cameras beyond 32 cannot be marked: never missing).
+pub fn view_missing(missing_views: u32, c: usize) -> bool {
+    u32::try_from(c)
+        .ok()
+        .and_then(|c| missing_views.checked_shr(c))
+        .is_some_and(|b| b & 1 != 0)
+}
 
 /// One carved leaf, byte-identical to `handclay_carve::Leaf` (8 bytes, no padding).
 #[repr(C)]
@@ -122,9 +143,10 @@ const _: () = assert!(core::mem::size_of::<OctreeHeader>() == 360);
 /// inside). A hand's boxes are ~50–100 kB for 4 cameras instead of 1.2 MB of images. Carve
 /// sends it as soon as the silhouettes are prepared, before carving the octree: fit tracks
 /// from it without waiting for the octree, so it carries the frame's stamps and truth too.
+/// v3: `missing_views`, as in the frame set.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("handclay.SilhouetteSetHeader.v2")]
+#[type_name("handclay.SilhouetteSetHeader.v3")]
 pub struct SilhouetteSetHeader {
     /// Sequence of the frame set (the octree of the same frame has the same sequence).
     pub sequence: u64,
@@ -139,12 +161,16 @@ pub struct SilhouetteSetHeader {
     pub width: u32,
     pub height: u32,
     pub truth_valid: u32,
+    /// The frame set's `missing_views`: these cameras had no image (their boxes are empty and
+    /// mean "unknown", not "nothing seen").
+    pub missing_views: u32,
+    pub _reserved: u32,
     pub truth_dof: [f64; N_DOF],
     /// Per camera (x0, y0, x1, y1), inclusive; x1 < x0 when the camera sees nothing.
     pub boxes: [[u32; 4]; MAX_CAMERAS],
 }
 const _: () =
-    assert!(core::mem::size_of::<SilhouetteSetHeader>() == 64 + 8 * N_DOF + 16 * MAX_CAMERAS);
+    assert!(core::mem::size_of::<SilhouetteSetHeader>() == 72 + 8 * N_DOF + 16 * MAX_CAMERAS);
 
 impl Default for SilhouetteSetHeader {
     fn default() -> Self {
@@ -159,6 +185,8 @@ impl Default for SilhouetteSetHeader {
             width: 0,
             height: 0,
             truth_valid: 0,
+            missing_views: 0,
+            _reserved: 0,
             truth_dof: [0.0; N_DOF],
             boxes: [[0; 4]; MAX_CAMERAS],
         }
@@ -166,6 +194,18 @@ impl Default for SilhouetteSetHeader {
 }
 
 impl SilhouetteSetHeader {
+    /// Camera `c` had no image in the frame set.
+    pub fn is_missing(&self, c: usize) -> bool {
+        view_missing(self.missing_views, c)
+    }
+
+    /// Cameras of the set that had an image.
+    pub fn present_views(&self) -> usize {
+        (0..(self.cameras as usize).min(MAX_CAMERAS))
+            .filter(|&c| !self.is_missing(c))
+            .count()
+    }
+
     /// Bytes of camera c's box in the payload.
     pub fn box_len(&self, c: usize) -> usize {
         let [x0, y0, x1, y1] = self.boxes[c];
@@ -212,6 +252,9 @@ pub mod lost_reason {
     /// A silhouette fills its whole image: no hand can match it (an inverted mask, a
     /// camera facing a lamp).
     pub const WHOLE_VIEW: u32 = 8;
+    /// Fewer than two cameras have an image (the others are unplugged): one view cannot
+    /// place a hand in depth.
+    pub const TOO_FEW_VIEWS: u32 = 9;
 
     /// A short name for logs and reports ("unknown" for a value this build does not know).
     pub fn name(reason: u32) -> &'static str {
@@ -225,6 +268,7 @@ pub mod lost_reason {
             OUT_OF_VIEW => "out_of_view",
             OUTSIDE_WORKSPACE => "outside_workspace",
             WHOLE_VIEW => "whole_view",
+            TOO_FEW_VIEWS => "too_few_views",
             _ => "unknown",
         }
     }
@@ -520,7 +564,10 @@ mod tests {
         assert_eq!(offset_of!(FrameSetHeader, sequence), 0);
         assert_eq!(offset_of!(FrameSetHeader, capture_ns), 8);
         assert_eq!(offset_of!(FrameSetHeader, cameras), 24);
+        assert_eq!(offset_of!(FrameSetHeader, missing_views), 44);
         assert_eq!(offset_of!(FrameSetHeader, truth_dof), 48);
+        assert_eq!(offset_of!(SilhouetteSetHeader, missing_views), 64);
+        assert_eq!(offset_of!(SilhouetteSetHeader, truth_dof), 72);
         assert_eq!(offset_of!(OctreeHeader, origin), 40);
         assert_eq!(offset_of!(OctreeHeader, truth_dof), 112);
         assert_eq!(offset_of!(HandPoseMsg, dof), 72);
@@ -556,6 +603,29 @@ mod tests {
         sorted.sort();
         sorted.dedup();
         assert_eq!(sorted.len(), names.len());
+    }
+
+    #[test]
+    fn missing_views_are_bits_per_camera() {
+        let h = FrameSetHeader {
+            cameras: 4,
+            missing_views: 0b0010,
+            ..FrameSetHeader::default()
+        };
+        assert!(!h.is_missing(0) && h.is_missing(1) && !h.is_missing(2));
+        // Out of range: never missing, never a panic.
+        assert!(!view_missing(u32::MAX, 32) && !view_missing(u32::MAX, usize::MAX));
+        assert!(view_missing(1 << 31, 31));
+        let s = SilhouetteSetHeader {
+            cameras: 4,
+            missing_views: 0b1010,
+            ..SilhouetteSetHeader::default()
+        };
+        assert_eq!(s.present_views(), 2);
+        assert_eq!(
+            lost_reason::name(lost_reason::TOO_FEW_VIEWS),
+            "too_few_views"
+        );
     }
 
     #[test]

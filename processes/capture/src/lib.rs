@@ -59,6 +59,29 @@ pub struct FrameInfo {
     pub index: usize,
     /// The true pose when the source knows it (simulation).
     pub truth: Option<HandPose>,
+    /// Bit c set: camera c has no image in this set (gone, `on_unplug = "continue"`); its
+    /// mask is all zero and means "unknown", not "nothing there". Only 32 cameras can be
+    /// marked; the rig's config refuses more than a frame set holds (20).
+    pub missing: u32,
+}
+
+impl FrameInfo {
+    /// Frame `index` with every camera's image.
+    pub fn complete(index: usize, truth: Option<HandPose>) -> Self {
+        FrameInfo {
+            index,
+            truth,
+            missing: 0,
+        }
+    }
+}
+
+/// `missing` with camera `c`'s bit set (a camera beyond bit 31 cannot be marked).
+pub fn mark_missing(missing: u32, c: usize) -> u32 {
+    u32::try_from(c)
+        .ok()
+        .and_then(|c| 1u32.checked_shl(c))
+        .map_or(missing, |bit| missing | bit)
 }
 
 pub trait FrameSource {
@@ -151,14 +174,11 @@ impl FrameSource for SimSource {
                 for (m, c) in masks.iter_mut().zip(&self.sim.cameras) {
                     *m = Mask::new(c.width, c.height);
                 }
-                return Ok(FrameInfo { index, truth: None });
+                return Ok(FrameInfo::complete(index, None));
             }
         }
         self.sim.render(&self.model, &pose, masks);
-        Ok(FrameInfo {
-            index,
-            truth: Some(pose),
-        })
+        Ok(FrameInfo::complete(index, Some(pose)))
     }
 
     fn len(&self) -> usize {
@@ -307,7 +327,7 @@ impl FrameSource for PngFolderSource {
                     err,
                 })?;
         }
-        Ok(FrameInfo { index, truth: None })
+        Ok(FrameInfo::complete(index, None))
     }
 
     fn len(&self) -> usize {

@@ -192,3 +192,59 @@ fn bad_frames_are_counted_and_their_sets_dropped() {
         "{events:?}"
     );
 }
+
+/// Under `continue` an unplugged camera's view is marked missing in every later frame set
+/// (bit 1 here), its mask all zero: carve and fit then leave it out instead of reading it as a
+/// view with no hand in it.
+#[test]
+fn unplugged_with_continue_marks_the_view_missing_in_the_frame_sets() {
+    use handclay_capture::camera::source::{
+        SegmentMethod, SegmentSettings, SegmentedSource, Segmenter,
+    };
+    use handclay_capture::segment::{BackgroundThresholds, Cleanup};
+    use handclay_capture::FrameSource;
+    use handclay_geometry::camera::Camera;
+
+    let rig_file = handclay_config::rig::RigFile::load_or_named("thesis4").unwrap();
+    let p = handclay_geometry::camera::rig_cameras(&rig_file).unwrap()[0].p;
+    let cams: Vec<Camera> = (0..3)
+        .map(|i| Camera {
+            name: format!("cam{i}"),
+            width: 4,
+            height: 2,
+            p,
+        })
+        .collect();
+    let segmenter = Segmenter::new(
+        &SegmentSettings {
+            method: SegmentMethod::ChromaKey {
+                key: [0, 0, 255],
+                tolerance: 0.1,
+            },
+            thresholds: BackgroundThresholds::default(),
+            noise: 3.0,
+            cleanup: Cleanup::default(),
+        },
+        &cams,
+    )
+    .unwrap();
+    let mut second = steady(20, 3, 0);
+    second.push(FakeEvent::Unplug);
+    let r = rig(
+        vec![steady(10, 8, 0), second, steady(30, 8, 2)],
+        OnUnplug::Continue,
+    );
+    let mut source = SegmentedSource::new(r, segmenter, &cams);
+    let mut masks = Vec::new();
+    for k in 0..8 {
+        let info = source.next_frame(&mut masks).unwrap();
+        let want = if k < 3 { 0 } else { 0b010 };
+        assert_eq!(info.missing, want, "set {k}");
+        assert_eq!(masks.len(), 3);
+        if k >= 3 {
+            assert!(masks[1].data.iter().all(|&b| b == 0), "set {k}");
+            assert_eq!((masks[1].width, masks[1].height), (4, 2));
+        }
+    }
+    assert_eq!(source.take_events().len(), 1);
+}

@@ -229,6 +229,9 @@ pub enum Lost {
     /// whatever is there, the view cannot tell where a hand is (an inverted or blank-white
     /// mask, or something on the lens).
     WholeView { camera: usize },
+    /// Only `present` of the rig's `cameras` have an image this frame (the others are
+    /// unplugged): one view cannot place a hand in depth, so none is fitted.
+    TooFewViews { present: usize, cameras: usize },
 }
 
 impl std::fmt::Display for Lost {
@@ -265,6 +268,11 @@ impl std::fmt::Display for Lost {
                 f,
                 "lost: the silhouette of camera {camera} (rig order, from 0) fills its whole \
                  image: not a hand's"
+            ),
+            Lost::TooFewViews { present, cameras } => write!(
+                f,
+                "lost: only {present} of {cameras} cameras have an image (2 are needed to place \
+                 the hand)"
             ),
             Lost::Mismatch {
                 unexplained,

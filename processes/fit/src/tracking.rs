@@ -140,6 +140,17 @@ impl<'m> Tracker<'m> {
         Ok(r)
     }
 
+    /// A frame that is not fitted at all (e.g. too few cameras have an image): lost for `why`
+    /// at the flat pose, and the tracker searches from the next frame on, as after any loss.
+    pub fn lose(&mut self, why: Lost) -> FitResult {
+        self.last_stage = 0;
+        let r = self
+            .fitter
+            .lost_result(self.fitter.ctx.model.flat_pose(), why);
+        self.update(&r);
+        r
+    }
+
     /// A trusted pose of the previous frame or so (a search caught up with the newest frame
     /// elsewhere): tracking resumes from it with the ordinary budget.
     pub fn resume(&mut self, pose: HandPose) {

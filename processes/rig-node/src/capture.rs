@@ -11,11 +11,12 @@
 //! stalled camera or an incomplete set skips that tick, counted; an unplugged camera stops the
 //! stage or is left out (`on_unplug`), as the source reports. Their counters (sets dropped,
 //! frames missing, duplicates, …) are logged every few seconds and the dropped sets published
-//! as the stage's `dropped`.
+//! as the stage's `dropped`. A camera left out is marked in the frame set's `missing_views`
+//! (its image zero): carve and fit then use the other views.
 
 use crate::config::{RigConfig, SourceKind};
 use crate::ports;
-use crate::runtime::{event_loop, NodeContext, StatsPublisher};
+use crate::runtime::{event_loop, DroppedCamera, NodeContext, StatsPublisher};
 use anyhow::{Context, Result};
 use handclay_capture::camera::settings::{images_source, v4l_source};
 use handclay_capture::{FrameSource, PngFolderSource, SimSource};
@@ -61,6 +62,14 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
     };
     let (w, h) = (cams[0].width as usize, cams[0].height as usize);
     let bytes = cams.len() * w * h;
+    let dropped_cameras = DroppedCamera::from_env(cams.len())?;
+    for d in &dropped_cameras {
+        tracing::warn!(
+            "fault injection: camera {} is marked missing after {} frame sets",
+            d.camera,
+            d.after_frames
+        );
+    }
 
     let node = ctx.node(Stage::Capture)?;
     let publisher = ports::frames(&node, &ctx.run_id)?
@@ -147,6 +156,23 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                 }
                 Err(e) => return Err(e.into()),
             };
+            let mut missing_views = info.missing;
+            for d in dropped_cameras
+                .iter()
+                .filter(|d| sequence >= d.after_frames)
+            {
+                if sequence == d.after_frames {
+                    tracing::warn!(
+                        "fault injection: camera {} '{}' gone from frame set {sequence} on",
+                        d.camera,
+                        names[d.camera]
+                    );
+                }
+                missing_views = handclay_capture::mark_missing(missing_views, d.camera);
+                if let Some(m) = masks.get_mut(d.camera) {
+                    m.data.fill(0);
+                }
+            }
             // The images "exist" now: a camera would stamp its exposure here.
             let capture_ns = clock.now_ns();
             if masks.len() != cams.len()
@@ -189,7 +215,7 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                 height: h as u32,
                 pixel_format: PixelFormat::Mask8 as u32,
                 truth_valid: info.truth.is_some() as u32,
-                _reserved: 0,
+                missing_views,
                 truth_dof: info.truth.map(|p| p.dof).unwrap_or([0.0; N_DOF]),
             };
             header.published_ns = clock.now_ns();

@@ -10,6 +10,7 @@ use crate::config::RigConfig;
 use crate::pacing::Pacing;
 use crate::ports;
 use crate::runtime::{event_loop, NodeContext, StatsPublisher};
+use crate::views::{self, Carvers};
 use anyhow::Result;
 use handclay_carve::{CarveConfig, Carver, Leaf, Octree};
 use handclay_ipc_types::{
@@ -33,7 +34,8 @@ const INITIAL_LEAVES: usize = 1 << 17;
 
 pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
     let cams = cfg.cameras()?;
-    let mut carver = Carver::new(
+    // Missing views (an unplugged camera) are left out: carved from the cameras present.
+    let mut carvers = Carvers::new(
         &cams,
         CarveConfig {
             level: cfg.rig.level,
@@ -178,9 +180,16 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                     return Ok(true);
                 }
                 // The maps are built from the images where they lie in shared memory (no
-                // copy); only the boxes fit reads are copied out.
-                let views: Vec<&[u8]> = frame.payload().chunks_exact(w * h).collect();
-                carver.set_silhouette_views(&views)?;
+                // copy); only the boxes fit reads are copied out. A missing view is unknown:
+                // left out, not carved as empty.
+                let missing = hdr.missing_views;
+                let present = views::present(cams.len(), missing);
+                let images: Vec<&[u8]> = frame.payload().chunks_exact(w * h).collect();
+                let present_images: Vec<&[u8]> = present.iter().map(|&c| images[c]).collect();
+                let mut carver = carvers.carver(missing)?;
+                if let Some(c) = carver.as_deref_mut() {
+                    c.set_silhouette_views(&present_images)?;
+                }
                 if send_silhouettes {
                     // The silhouettes' boxes (the maps just found them), sent before the
                     // octree: fit tracks from them while the octree is carved.
@@ -191,16 +200,30 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                         carve_start_ns: t0,
                         frames_handover_ns: handover,
                         truth_valid: hdr.truth_valid,
+                        missing_views: missing,
                         truth_dof: hdr.truth_dof,
                         ..SilhouetteSetHeader::default()
                     };
-                    send_boxes(&silhouettes, &carver, &views, set, clock.as_ref())?;
+                    let views = PresentViews {
+                        cams: &cams,
+                        present: &present,
+                        images: &present_images,
+                        carver: carver.as_deref(),
+                    };
+                    send_boxes(&silhouettes, &views, set, clock.as_ref())?;
                     let _ = ready.notify_with_custom_event_id(EventId::new(EVENT_SILHOUETTES_SENT));
                 }
-                drop(views);
+                drop((images, present_images));
                 // Release the shared-memory sample before the long part.
                 drop(frame);
-                carver.carve_into(&mut octree)?;
+                match carver {
+                    Some(c) => {
+                        c.carve_into(&mut octree)?;
+                    }
+                    // Fewer than two cameras have an image: nothing can be placed, nothing
+                    // is carved.
+                    None => carvers.empty_octree(&mut octree),
+                }
                 let carve_done_ns = clock.now_ns();
                 let n = octree.leaves.len();
                 let mut sample = publisher
@@ -255,24 +278,33 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
     Ok(())
 }
 
-/// Publishes each silhouette's bounding box and its pixels (bulk row copies).
+/// A frame set's views as carve prepared them: the cameras present (rig indices), their
+/// images and the carver of those cameras (None: no camera present).
+struct PresentViews<'a> {
+    cams: &'a [handclay_geometry::camera::Camera],
+    present: &'a [usize],
+    images: &'a [&'a [u8]],
+    carver: Option<&'a Carver>,
+}
+
+/// Publishes each silhouette's bounding box and its pixels (bulk row copies); a missing
+/// camera's box is empty (and marked in the header's `missing_views`).
 fn send_boxes(
     publisher: &iceoryx2::port::publisher::Publisher<ports::Srv, [u8], SilhouetteSetHeader>,
-    carver: &Carver,
-    views: &[&[u8]],
+    views: &PresentViews,
     mut hdr: SilhouetteSetHeader,
     clock: &dyn crate::runtime::Clock,
 ) -> Result<()> {
-    let cams = carver.cameras();
-    hdr.cameras = views.len() as u32;
+    let cams = views.cams;
+    hdr.cameras = cams.len() as u32;
     hdr.width = cams[0].width;
     hdr.height = cams[0].height;
-    for (c, m) in carver.half_maps().iter().enumerate() {
-        hdr.boxes[c] = if m.is_empty() {
-            [1, 1, 0, 0]
-        } else {
-            [m.x0 as u32, m.y0 as u32, m.x1 as u32, m.y1 as u32]
-        };
+    hdr.boxes = [[1, 1, 0, 0]; MAX_CAMERAS];
+    let maps = views.carver.map(|c| c.half_maps()).unwrap_or(&[]);
+    for (&c, m) in views.present.iter().zip(maps) {
+        if !m.is_empty() {
+            hdr.boxes[c] = [m.x0 as u32, m.y0 as u32, m.x1 as u32, m.y1 as u32];
+        }
     }
     let len = hdr.payload_len();
     let mut sample = publisher
@@ -280,7 +312,7 @@ fn send_boxes(
         .map_err(|e| anyhow::anyhow!("loan silhouettes ({len} bytes): {e:?}"))?;
     let out = sample.payload_mut();
     let mut at = 0;
-    for (c, data) in views.iter().enumerate() {
+    for (&c, data) in views.present.iter().zip(views.images) {
         let [x0, y0, x1, y1] = hdr.boxes[c];
         if hdr.box_len(c) == 0 {
             continue;

@@ -12,6 +12,7 @@ use crate::config::RigConfig;
 use crate::ports;
 use crate::recovery::{Job, Recovery};
 use crate::runtime::{event_loop, NodeContext, StatsPublisher};
+use crate::views;
 use anyhow::Result;
 use handclay_carve::{Leaf, Octree, VoxelModel, DEFAULT_MAX_GRID_CELLS};
 use handclay_fit::fitter::Fitter;
@@ -229,7 +230,23 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                 let (g, px) = (*sample.user_header(), sample.payload().to_vec());
                 drop(sample);
                 let t0 = clock.now_ns();
+                let too_few = views::too_few_views(cams.len(), g.missing_views);
                 match silhouettes_from_set(&cams, &g, &px) {
+                    // Fewer than two cameras have an image: lost, nothing fitted or searched.
+                    Some(_) if too_few.is_some() => {
+                        let _ = taken.notify_with_custom_event_id(EventId::new(EVENT_OCTREE_TAKEN));
+                        let handover = t0.saturating_sub(g.sent_ns.max(last_done_ns));
+                        let start = tracker.start_state();
+                        let r = tracker.lose(too_few.expect("checked"));
+                        last_done_ns = step(
+                            FrameStamps::from(&g),
+                            handover,
+                            r,
+                            &tracker,
+                            (start, false),
+                            t0,
+                        )?;
+                    }
                     Some(sil) => {
                         // Carve may take the next frame set: it is prepared while this is fitted.
                         let _ = taken.notify_with_custom_event_id(EventId::new(EVENT_OCTREE_TAKEN));
@@ -251,7 +268,8 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                         {
                             pending = Some((g.sequence, sil));
                         }
-                        let r = say_unsearchable(r, unsearchable);
+                        let mut r = say_unsearchable(r, unsearchable);
+                        views::lost_in_rig_order(&mut r.lost, cams.len(), g.missing_views);
                         last_done_ns = step(
                             FrameStamps::from(&g),
                             handover,
@@ -298,14 +316,23 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                     _ => None,
                 };
                 let start = tracker.start_state();
-                let r = fit_octree(
-                    &mut tracker,
-                    &mut voxels,
-                    octree.clone(),
-                    sil.as_ref(),
-                    true,
-                )?;
-                if r.lost.is_some()
+                // The frame's missing views, from its silhouette set (the octree was carved
+                // from the cameras present).
+                let missing = set.map_or(0, |(g, _)| g.missing_views);
+                let too_few = views::too_few_views(cams.len(), missing);
+                let r = match too_few.clone() {
+                    // Fewer than two cameras have an image: lost, nothing fitted or searched.
+                    Some(why) => tracker.lose(why),
+                    None => fit_octree(
+                        &mut tracker,
+                        &mut voxels,
+                        octree.clone(),
+                        sil.as_ref(),
+                        true,
+                    )?,
+                };
+                if too_few.is_none()
+                    && r.lost.is_some()
                     && tracker.last.is_none()
                     && !recovery.busy
                     && sil.as_ref().is_none_or(|s| !s.is_empty())
@@ -317,7 +344,8 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                         silhouettes: sil.clone(),
                     });
                 }
-                let r = say_unsearchable(r, voxels.is_empty());
+                let mut r = say_unsearchable(r, voxels.is_empty());
+                views::lost_in_rig_order(&mut r.lost, cams.len(), missing);
                 last_done_ns = step(
                     FrameStamps::from(&hdr),
                     handover,
@@ -377,7 +405,8 @@ pub fn fit_octree(
 }
 
 /// The silhouettes of a received set, checked against the rig's cameras (None when they do
-/// not match: wrong count or size, or a payload of the wrong length).
+/// not match: wrong count or size, or a payload of the wrong length). Only the cameras with an
+/// image are views: a missing camera (`missing_views`) is unknown, not a view of nothing.
 pub fn silhouettes_from_set(
     cams: &[handclay_geometry::camera::Camera],
     g: &SilhouetteSetHeader,
@@ -393,22 +422,28 @@ pub fn silhouettes_from_set(
         return None;
     }
     let mut crops = Vec::with_capacity(cams.len());
+    let mut present = Vec::with_capacity(cams.len());
     let mut at = 0;
-    for c in 0..cams.len() {
+    for (c, cam) in cams.iter().enumerate() {
         let n = g.box_len(c);
         let [x0, y0, x1, y1] = g.boxes[c];
         if n > 0 && (x1 >= g.width || y1 >= g.height) {
             return None;
         }
+        let pixels = &px[at..at + n];
+        at += n;
+        if g.is_missing(c) {
+            continue;
+        }
         crops.push(Crop {
             width: g.width,
             height: g.height,
             bounds: (n > 0).then_some((x0, y0, x1, y1)),
-            pixels: &px[at..at + n],
+            pixels,
         });
-        at += n;
+        present.push(cam.clone());
     }
-    Some(Silhouettes::from_crops(cams, &crops))
+    Some(Silhouettes::from_crops(&present, &crops))
 }
 
 /// The set carve sends for `masks` (its encoding), for tests and the single-process baseline.
@@ -525,6 +560,7 @@ pub fn pose_message(
         Some(Lost::OutOfView { .. }) => lost_reason::OUT_OF_VIEW,
         Some(Lost::OutsideWorkspace { .. }) => lost_reason::OUTSIDE_WORKSPACE,
         Some(Lost::WholeView { .. }) => lost_reason::WHOLE_VIEW,
+        Some(Lost::TooFewViews { .. }) => lost_reason::TOO_FEW_VIEWS,
     };
     m.tracking_state = if r.lost.is_none() && tracker.last.is_some() {
         TrackingState::Tracking as u32

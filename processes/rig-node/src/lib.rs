@@ -13,6 +13,7 @@ pub mod fit;
 pub mod pacing;
 pub mod recovery;
 pub mod runtime;
+pub mod views;
 
 /// The rig's services (in ipc-types, so consumers outside the rig open them the same way).
 pub use handclay_ipc_types::ports;

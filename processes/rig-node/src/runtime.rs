@@ -69,11 +69,62 @@ pub struct NodeContext {
 /// Deliberate misbehaviour for the supervisor's fault tests, by stage: `HANDCLAY_FAULT=fit:ignore-stop`
 /// (comma-separated `stage:fault`). `ignore-stop`: the stage works normally but ignores the
 /// stop request and SIGTERM, so only the stop ladder's SIGKILL ends it.
+/// `capture:drop-camera:N:AFTER`: from its AFTER-th frame set on, capture marks camera N
+/// missing (its image zeroed), as an unplugged camera under `on_unplug = "continue"` is.
 pub const FAULT_ENV: &str = "HANDCLAY_FAULT";
 
 pub fn fault(stage: Stage, kind: &str) -> bool {
     let want = format!("{}:{kind}", stage.name());
     std::env::var(FAULT_ENV).is_ok_and(|v| v.split(',').any(|f| f.trim() == want))
+}
+
+/// A parameterised fault's arguments, one per mention: `capture:drop-camera:1:30` → `["1:30"]`
+/// for (capture, "drop-camera").
+pub fn fault_args(stage: Stage, kind: &str) -> Vec<String> {
+    let prefix = format!("{}:{kind}:", stage.name());
+    let v = std::env::var(FAULT_ENV).unwrap_or_default();
+    v.split(',')
+        .filter_map(|f| f.trim().strip_prefix(&prefix).map(str::to_string))
+        .collect()
+}
+
+/// `capture:drop-camera:N:AFTER` (see [`FAULT_ENV`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct DroppedCamera {
+    pub camera: usize,
+    /// Frame sets sent before the camera is gone.
+    pub after_frames: u64,
+}
+
+impl DroppedCamera {
+    /// The faults in the environment (several cameras may be dropped), checked against the
+    /// rig's camera count.
+    pub fn from_env(cameras: usize) -> Result<Vec<Self>> {
+        fault_args(Stage::Capture, "drop-camera")
+            .iter()
+            .map(|a| Self::parse(a, cameras))
+            .collect()
+    }
+
+    pub fn parse(args: &str, cameras: usize) -> Result<Self> {
+        let bad = || {
+            anyhow::anyhow!(
+                "{FAULT_ENV}: capture:drop-camera:{args}: expected N:AFTER_FRAMES, N a camera \
+                 (0..{cameras})"
+            )
+        };
+        let (n, after) = args.split_once(':').ok_or_else(bad)?;
+        let camera: usize = n.trim().parse().map_err(|_| bad())?;
+        let after_frames: u64 = after.trim().parse().map_err(|_| bad())?;
+        // Bit N of a frame set's missing views.
+        if camera >= cameras || camera >= 32 {
+            return Err(bad());
+        }
+        Ok(DroppedCamera {
+            camera,
+            after_frames,
+        })
+    }
 }
 
 impl NodeContext {
@@ -220,5 +271,25 @@ impl StatsPublisher {
         self.stats.stamp_ns = now_ns;
         // Stats are best effort: a full or missing subscriber must not stop the stage.
         let _ = self.publisher.send_copy(self.stats);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dropped_camera_faults_are_parsed_and_bad_ones_refused() {
+        assert_eq!(
+            DroppedCamera::parse("1:30", 4).unwrap(),
+            DroppedCamera {
+                camera: 1,
+                after_frames: 30
+            }
+        );
+        for bad in ["4:30", "1", "x:3", "1:-2", ""] {
+            let e = DroppedCamera::parse(bad, 4).unwrap_err().to_string();
+            assert!(e.contains("expected N:AFTER_FRAMES"), "{bad}: {e}");
+        }
     }
 }

@@ -10,6 +10,7 @@ mod carve;
 mod clay;
 mod eval;
 mod fit;
+mod grab;
 mod inputs;
 mod meshes;
 mod plot;
@@ -50,6 +51,9 @@ enum Cmd {
     Calibrate(calibrate::CalibrateArgs),
     /// V4L2 cameras (/dev/video*): driver, card, bus, formats and frame sizes.
     Cameras(cameras::CamerasArgs),
+    /// Colour frame sets from a rig config's cameras to PNG files: background frames, images
+    /// of the calibration target.
+    Grab(grab::GrabArgs),
     /// Render a pose through a simulated rig: silhouettes as PNG and a ground-truth file.
     Sim(sim::SimArgs),
     /// Silhouettes from colour camera images: a background model of empty frames (shadows
@@ -128,6 +132,7 @@ fn run(cmd: Cmd) -> Result<()> {
         Cmd::Hand(c) => meshes::hand(c),
         Cmd::Calibrate(a) => calibrate::run(a),
         Cmd::Cameras(a) => cameras::run(a),
+        Cmd::Grab(a) => grab::run(a),
         Cmd::Sim(a) => sim::run(a),
         Cmd::Rigs(c) => sim::rigs(c),
         Cmd::Segment(a) => segment::run(a),

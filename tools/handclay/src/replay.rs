@@ -5,12 +5,11 @@
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use handclay_carve::{CarveConfig, Carver, Octree, VoxelModel};
+use handclay_carve::{CarveConfig, Octree, VoxelModel};
 use handclay_clay::guard::Contact;
 use handclay_clay::journal::apply_step;
 use handclay_clay::Clay;
 use handclay_fit::fitter::Fitter;
-use handclay_fit::silhouette::Silhouettes;
 use handclay_fit::tracking::Tracker;
 use handclay_fit::voxels::CarvedField;
 use handclay_fit::{FitOptions, Method, Observation};
@@ -24,6 +23,7 @@ use handclay_recorder::record::RIG_METADATA;
 use handclay_recorder::topics::{self, TopicSet};
 use handclay_rig_node::config::RigConfig;
 use handclay_rig_node::fit::{fit_octree, pose_message, start_of, FrameStamps};
+use handclay_rig_node::views::{self, Carvers};
 use serde::Serialize;
 use std::collections::HashMap;
 use std::path::PathBuf;
@@ -144,7 +144,7 @@ pub fn replay(rec: &Recording, out: Option<&PathBuf>, realtime: bool) -> Result<
     let method = Method::parse(&cfg.fit.method).context("fit.method")?;
     let fitter = Fitter::new(&model, FitOptions::tracking(method))?;
     let mut tracker = Tracker::new(fitter);
-    let mut carver = rig_carver(&cfg, &cams)?;
+    let mut carvers = rig_carvers(&cfg, &cams)?;
     let clay_cfg = cfg.clay_config()?;
     let mut clay = cfg.clay.enabled.then(|| Clay::new(clay_cfg)).transpose()?;
     let mut contact = Contact::default();
@@ -206,16 +206,20 @@ pub fn replay(rec: &Recording, out: Option<&PathBuf>, realtime: bool) -> Result<
         let (fh, px) = native::frame_set(&fm.data)?;
         let n = fh.width as usize * fh.height as usize;
         let masks = masks_of(&fh, px, cams.len())?;
-        let sil = Silhouettes::new(&cams, &masks);
+        // As live: only the cameras with an image are views.
+        let sil = views::present_silhouettes(&cams, &masks, fh.missing_views);
         tracker.restore(start_of(&live));
         let t0 = Instant::now();
         let on_voxels = live.start_flags & start_flags::ON_VOXELS != 0;
-        let r = if on_voxels {
+        if on_voxels {
             report.fitted_on_voxels += 1;
-            let views: Vec<&[u8]> = px.chunks_exact(n).collect();
-            carver.set_silhouette_views(&views)?;
+        }
+        let r = if let Some(why) = views::too_few_views(cams.len(), fh.missing_views) {
+            tracker.lose(why)
+        } else if on_voxels {
+            let images: Vec<&[u8]> = px.chunks_exact(n).collect();
             let mut octree = Octree::default();
-            carver.carve_into(&mut octree)?;
+            carvers.carve(&images, fh.missing_views, &mut octree)?;
             let s = cfg.fit.silhouettes.then_some(&sil);
             fit_octree(&mut tracker, &mut voxels, octree, s, true)?
         } else {
@@ -348,14 +352,15 @@ pub fn masks_of(fh: &FrameSetHeader, px: &[u8], cameras: usize) -> Result<Vec<Ma
     Ok(masks)
 }
 
-/// The carver the rig's carve stage builds from its config.
-pub fn rig_carver(cfg: &RigConfig, cams: &[handclay_geometry::camera::Camera]) -> Result<Carver> {
-    Ok(Carver::new(
+/// The carvers the rig's carve stage builds from its config (one for the cameras present
+/// when a frame set has views missing).
+pub fn rig_carvers(cfg: &RigConfig, cams: &[handclay_geometry::camera::Camera]) -> Result<Carvers> {
+    Carvers::new(
         cams,
         CarveConfig {
             level: cfg.rig.level,
             unknown_outside: cfg.rig.unknown_outside,
             ..CarveConfig::default()
         },
-    )?)
+    )
 }

@@ -103,11 +103,10 @@ pub fn run(a: SnapshotArgs) -> Result<()> {
                 .collect(),
         },
         None => {
-            let mut carver = crate::replay::rig_carver(&cfg, &cams)?;
-            let views: Vec<&[u8]> = px.chunks_exact(n).collect();
-            carver.set_silhouette_views(&views)?;
+            let mut carvers = crate::replay::rig_carvers(&cfg, &cams)?;
+            let images: Vec<&[u8]> = px.chunks_exact(n).collect();
             let mut o = Octree::default();
-            carver.carve_into(&mut o)?;
+            carvers.carve(&images, fh.missing_views, &mut o)?;
             o
         }
     };

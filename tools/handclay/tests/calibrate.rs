@@ -4,6 +4,9 @@
 //! the refusals: a missing image, an image without the target, a camera seeing one face only,
 //! a coplanar target.
 
+mod command;
+
+use command::*;
 use handclay_config::rig::{CameraEntry, Intrinsics, LookAt, RigFile};
 use handclay_config::target::TargetFile;
 use handclay_geometry::calibration::target::Target;
@@ -11,42 +14,9 @@ use handclay_geometry::camera::{rig_cameras, Camera};
 use handclay_geometry::rng::Rng;
 use nalgebra::{Matrix3x4, Vector3};
 use std::path::{Path, PathBuf};
-use std::process::Command;
-
-fn handclay(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_handclay"))
-        .args(args)
-        .output()
-        .expect("runs handclay")
-}
-
-fn ok(args: &[&str]) -> String {
-    let o = handclay(args);
-    assert!(
-        o.status.success(),
-        "handclay {args:?}: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8(o.stdout).unwrap()
-}
-
-fn fails(args: &[&str]) -> String {
-    let o = handclay(args);
-    assert!(!o.status.success(), "handclay {args:?} succeeded");
-    let err = String::from_utf8_lossy(&o.stderr).into_owned();
-    assert!(!err.contains("panicked"), "{err}");
-    err
-}
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("handclay-calibrate-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
+    temp_folder("calibrate", name)
 }
 
 fn the_box() -> Target {

@@ -1,25 +1,17 @@
 //! `handclay cameras`: an empty listing is not an error, a node that is not a camera is
 //! listed with the reason, and `--device` refuses /dev/null by its capabilities.
 
-use std::path::PathBuf;
-use std::process::{Command, Output};
+mod command;
 
-fn handclay(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_handclay"))
-        .args(args)
-        .output()
-        .expect("runs handclay")
-}
+use command::{handclay, temp_folder};
+use std::path::PathBuf;
 
 fn text(b: &[u8]) -> String {
     String::from_utf8_lossy(b).into_owned()
 }
 
 fn tmp(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("handclay-cameras-{}-{tag}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    temp_folder("cameras", tag)
 }
 
 #[test]
@@ -91,4 +83,66 @@ fn dev_null_is_refused_by_its_capabilities() {
     let o = handclay(&["cameras", "--device", "/dev/no-such-video9"]);
     assert!(!o.status.success());
     assert!(text(&o.stderr).contains("/dev/no-such-video9: open: no such device"));
+}
+
+#[test]
+fn grab_writes_a_configs_camera_images_in_the_background_layout() {
+    let dir = tmp("grab");
+    let scene = dir.join("scene");
+    let o = handclay(&["sim", "--images", "--out", scene.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    // `source = "images"` stands in for cameras: grab reads it as the capture stage does.
+    let cfg = dir.join("rig.toml");
+    std::fs::write(
+        &cfg,
+        format!(
+            "[capture]\nsource = \"images\"\nfolder = \"{}\"\n\n[capture.segment]\nbackground = \"{}\"\n",
+            scene.display(),
+            scene.join("background").display()
+        ),
+    )
+    .unwrap();
+    let out = dir.join("grabbed");
+    let args = [
+        "grab",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--frames",
+        "2",
+        "--interval-ms",
+        "0",
+    ];
+    let o = handclay(&args);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    for cam in ["front", "side", "top", "front45"] {
+        let pixels = |p: PathBuf| {
+            let d = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&p).unwrap()));
+            let mut r = d.read_info().unwrap();
+            let mut buf = vec![0; r.output_buffer_size()];
+            r.next_frame(&mut buf).unwrap();
+            buf
+        };
+        let truth = pixels(scene.join("images").join(format!("{cam}.png")));
+        assert_eq!(pixels(out.join(format!("{cam}.png"))), truth, "{cam}");
+        assert_eq!(pixels(out.join(format!("{cam}-1.png"))), truth, "{cam}-1");
+    }
+    // A config without camera images is refused, naming the source.
+    let sim_cfg = dir.join("sim.toml");
+    std::fs::write(&sim_cfg, "[capture]\nsource = \"sim\"\n").unwrap();
+    let o = handclay(&[
+        "grab",
+        "--config",
+        sim_cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        text(&o.stderr).contains("no camera images to grab"),
+        "{}",
+        text(&o.stderr)
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -2,9 +2,11 @@
 //! sim's truth.json, from silhouettes, from camera images, from a start file, over a sequence;
 //! and bad input refused with a message (or judged lost), never a panic.
 
+mod command;
+
+use command::*;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 /// Mean and largest keypoint error (mm) a fit must stay within. Measured (level 7, thesis4):
 /// 0.2–0.45 mm mean and ≤ 1.1 mm max from silhouettes and from images.
@@ -15,40 +17,8 @@ const MAX_MM: f64 = 4.0;
 /// (README, `eval sweep`) and a little faster.
 const LEVEL: &str = "7";
 
-fn handclay(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_handclay"))
-        .args(args)
-        .output()
-        .expect("runs handclay")
-}
-
-fn ok(args: &[&str]) -> String {
-    let o = handclay(args);
-    assert!(
-        o.status.success(),
-        "handclay {args:?}: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8(o.stdout).unwrap()
-}
-
-fn fails(args: &[&str]) -> String {
-    let o = handclay(args);
-    let err = String::from_utf8_lossy(&o.stderr).into_owned();
-    assert!(!o.status.success(), "handclay {args:?} succeeded");
-    assert!(!err.contains("panicked"), "{err}");
-    err
-}
-
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("handclay-fit-files-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
+    temp_folder("fit-files", name)
 }
 
 fn read_json(p: &Path) -> Value {

@@ -263,7 +263,7 @@ fn record_view_bridge_attach_to_a_running_rig_and_the_recording_replays_identica
     for (topic, schema, encoding) in [
         (
             "/handclay/frames",
-            "handclay.FrameSetHeader.v1",
+            "handclay.FrameSetHeader.v2",
             "handclay.repr-c",
         ),
         (

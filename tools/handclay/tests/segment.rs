@@ -1,43 +1,13 @@
 //! `handclay sim --images` then `handclay segment`: silhouettes from rendered camera images
 //! (textured backdrop, soft shadow, sensor noise σ = 3) against the exact silhouettes.
 
+mod command;
+
+use command::*;
 use std::path::{Path, PathBuf};
-use std::process::Command;
-
-fn handclay(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_handclay"))
-        .args(args)
-        .output()
-        .expect("runs handclay")
-}
-
-fn ok(args: &[&str]) -> String {
-    let o = handclay(args);
-    assert!(
-        o.status.success(),
-        "handclay {args:?}: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8(o.stdout).unwrap()
-}
-
-fn fails(args: &[&str]) -> String {
-    let o = handclay(args);
-    assert!(!o.status.success(), "handclay {args:?} succeeded");
-    let err = String::from_utf8_lossy(&o.stderr).into_owned();
-    assert!(!err.contains("panicked"), "{err}");
-    err
-}
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("handclay-segment-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
+    temp_folder("segment", name)
 }
 
 /// RGB8 pixels of a PNG written by `sim --images`.

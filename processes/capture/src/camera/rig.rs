@@ -14,7 +14,8 @@ pub enum OnUnplug {
     /// The source fails, naming the camera (the capture stage exits; the supervisor's restart
     /// policy decides what follows).
     Stop,
-    /// The camera is left out: its silhouette is empty from then on, and this is reported.
+    /// The camera is left out: from then on its image is None (the frame sets mark its view
+    /// missing, so carve and fit use the other views), and this is reported.
     Continue,
 }
 
@@ -180,7 +181,7 @@ impl<D: CameraDevice> CameraRig<D> {
                 OnUnplug::Continue => {
                     self.grouper.mark_gone(i);
                     self.events.push(format!(
-                        "camera '{}' ({}) {e}: carrying on without it (its silhouette is empty from now on)",
+                        "camera '{}' ({}) {e}: carrying on without it (its view is marked missing from now on)",
                         cam.name, cam.device
                     ));
                     if self.grouper.active() == 0 {

@@ -212,9 +212,9 @@ pub struct SegmentedSource<C> {
     frames: C,
     segmenter: Segmenter,
     sizes: Vec<(u32, u32)>,
-    /// The last set's index and masks: a recording played slower than the capture rate (a
-    /// single `sim --images` frame, always) is not decoded and segmented again.
-    cache: Option<(usize, Vec<Mask>)>,
+    /// The last set's index, masks and missing cameras: a recording played slower than the
+    /// capture rate (a single `sim --images` frame, always) is not decoded and segmented again.
+    cache: Option<(usize, Vec<Mask>, u32)>,
 }
 
 impl<C: ColourFrames> SegmentedSource<C> {
@@ -234,7 +234,9 @@ impl<C: ColourFrames> SegmentedSource<C> {
 
 impl<C: ColourFrames> FrameSource for SegmentedSource<C> {
     fn next_frame(&mut self, masks: &mut Vec<Mask>) -> Result<FrameInfo, CaptureError> {
-        if let (Some(next), Some((index, cached))) = (self.frames.peek_index(), &self.cache) {
+        if let (Some(next), Some((index, cached, missing))) =
+            (self.frames.peek_index(), &self.cache)
+        {
             if next == *index {
                 masks.clone_from(cached);
                 // Advance as a read would.
@@ -242,11 +244,13 @@ impl<C: ColourFrames> FrameSource for SegmentedSource<C> {
                 return Ok(FrameInfo {
                     index: next,
                     truth: None,
+                    missing: *missing,
                 });
             }
         }
         let set = self.frames.next_images()?.ok_or(CaptureError::NoSet)?;
         masks.resize_with(self.sizes.len(), || Mask::new(0, 0));
+        let mut missing = 0;
         for (i, ((m, img), &(w, h))) in masks
             .iter_mut()
             .zip(&set.images)
@@ -255,16 +259,21 @@ impl<C: ColourFrames> FrameSource for SegmentedSource<C> {
         {
             *m = match img {
                 Some(img) => self.segmenter.mask(i, img)?,
-                // A camera that is gone sees nothing: carve treats its view as empty.
-                None => Mask::new(w, h),
+                // A camera that is gone: its view is unknown (marked missing, not an empty
+                // view, which would carve the hand away); its bytes stay zero.
+                None => {
+                    missing = crate::mark_missing(missing, i);
+                    Mask::new(w, h)
+                }
             };
         }
         if self.frames.frame_count().is_some() {
-            self.cache = Some((set.index, masks.clone()));
+            self.cache = Some((set.index, masks.clone(), missing));
         }
         Ok(FrameInfo {
             index: set.index,
             truth: None,
+            missing,
         })
     }
 
