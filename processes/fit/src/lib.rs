@@ -32,6 +32,7 @@ pub mod collision;
 pub mod consistency;
 pub mod context;
 pub mod coverage;
+pub mod distance_transform;
 pub mod fingers;
 pub mod fitter;
 pub mod init;
