@@ -112,7 +112,7 @@ const _: () = assert!(core::mem::size_of::<LeafRecord>() == 8);
 /// User header of a carved octree; the payload is its `leaves` leaf records.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
-#[type_name("handclay.OctreeHeader.v1")]
+#[type_name("handclay.OctreeHeader.v2")]
 pub struct OctreeHeader {
     /// Sequence of the frame set it was carved from.
     pub sequence: u64,
@@ -135,18 +135,48 @@ pub struct OctreeHeader {
     pub truth_valid: u32,
     pub _reserved: u32,
     pub truth_dof: [f64; N_DOF],
+    /// v2: the wrist plane a seen forearm was cut at before carving ([`WristCut`]; none: the
+    /// views were carved whole).
+    pub wrist_cut: WristCut,
 }
-const _: () = assert!(core::mem::size_of::<OctreeHeader>() == 360);
+const _: () = assert!(core::mem::size_of::<OctreeHeader>() == 408);
+
+/// The plane a frame's seen forearm was cut off at (mm, world frame; `normal` points into the
+/// arm). Carve cuts when a silhouette leaves its image; what it cut is carried with the
+/// silhouettes, the octree and the pose, so a replay cuts the same. All zero: no cut.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("handclay.WristCut.v1")]
+pub struct WristCut {
+    pub point: [f64; 3],
+    pub normal: [f64; 3],
+}
+
+impl WristCut {
+    /// Whether a cut was made (a non-zero normal).
+    pub fn is_cut(&self) -> bool {
+        self.normal.iter().any(|&v| v != 0.0)
+    }
+}
+
+/// `SilhouetteSetHeader::flags` bits.
+pub mod silhouette_flags {
+    /// The forearm was cut (`wrist_cut`): inside pixels of value [`UNKNOWN_PX`] are unknown
+    /// (arm, or hand seen over the arm), the others (255) surely hand.
+    pub const UNKNOWN_MARKED: u32 = 1;
+    /// An inside pixel that is unknown, under [`UNKNOWN_MARKED`].
+    pub const UNKNOWN_PX: u8 = 128;
+}
 
 /// User header of a frame set's silhouettes as fit reads them: per camera the silhouette's
 /// bounding box; the payload holds each box's pixels in turn (row-major, one byte each, 1
 /// inside). A hand's boxes are ~50–100 kB for 4 cameras instead of 1.2 MB of images. Carve
 /// sends it as soon as the silhouettes are prepared, before carving the octree: fit tracks
 /// from it without waiting for the octree, so it carries the frame's stamps and truth too.
-/// v3: `missing_views`, as in the frame set.
+/// v3: `missing_views`, as in the frame set. v4: `flags` and `wrist_cut`, the forearm cut.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("handclay.SilhouetteSetHeader.v3")]
+#[type_name("handclay.SilhouetteSetHeader.v4")]
 pub struct SilhouetteSetHeader {
     /// Sequence of the frame set (the octree of the same frame has the same sequence).
     pub sequence: u64,
@@ -164,13 +194,16 @@ pub struct SilhouetteSetHeader {
     /// The frame set's `missing_views`: these cameras had no image (their boxes are empty and
     /// mean "unknown", not "nothing seen").
     pub missing_views: u32,
-    pub _reserved: u32,
+    /// [`silhouette_flags`] bits.
+    pub flags: u32,
     pub truth_dof: [f64; N_DOF],
     /// Per camera (x0, y0, x1, y1), inclusive; x1 < x0 when the camera sees nothing.
     pub boxes: [[u32; 4]; MAX_CAMERAS],
+    /// Where a seen forearm was cut off (none: the silhouettes are whole).
+    pub wrist_cut: WristCut,
 }
 const _: () =
-    assert!(core::mem::size_of::<SilhouetteSetHeader>() == 72 + 8 * N_DOF + 16 * MAX_CAMERAS);
+    assert!(core::mem::size_of::<SilhouetteSetHeader>() == 72 + 8 * N_DOF + 16 * MAX_CAMERAS + 48);
 
 impl Default for SilhouetteSetHeader {
     fn default() -> Self {
@@ -186,9 +219,10 @@ impl Default for SilhouetteSetHeader {
             height: 0,
             truth_valid: 0,
             missing_views: 0,
-            _reserved: 0,
+            flags: 0,
             truth_dof: [0.0; N_DOF],
             boxes: [[0; 4]; MAX_CAMERAS],
+            wrist_cut: WristCut::default(),
         }
     }
 }
@@ -295,7 +329,7 @@ pub mod start_flags {
 /// re-derived from the poses alone).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("handclay.HandPoseMsg.v3")]
+#[type_name("handclay.HandPoseMsg.v4")]
 pub struct HandPoseMsg {
     pub sequence: u64,
     /// Stage stamps, CLOCK_MONOTONIC ns: capture took the images / sent them; carve took them /
@@ -342,8 +376,10 @@ pub struct HandPoseMsg {
     pub _reserved2: u32,
     pub start_last: [f64; N_DOF],
     pub start_previous: [f64; N_DOF],
+    /// v4: where carve cut the frame's seen forearm off before this fit (none: not cut).
+    pub wrist_cut: WristCut,
 }
-const _: () = assert!(core::mem::size_of::<HandPoseMsg>() == 1336 + 16 * N_DOF);
+const _: () = assert!(core::mem::size_of::<HandPoseMsg>() == 1336 + 16 * N_DOF + 48);
 
 impl HandPoseMsg {
     pub fn zeroed() -> Self {
@@ -377,6 +413,7 @@ impl HandPoseMsg {
             _reserved2: 0,
             start_last: [0.0; N_DOF],
             start_previous: [0.0; N_DOF],
+            wrist_cut: WristCut::default(),
         }
     }
 

@@ -117,6 +117,9 @@ pub struct SimSource {
     next: usize,
     /// Losses: every `period` frames of motion time, the hand is out of sight for `length`.
     dropouts: Option<(usize, usize)>,
+    /// A forearm attached at the wrist, bent by this angle (degrees): the arm a real camera
+    /// sees, leaving the images.
+    forearm: Option<handclay_geometry::forearm::Forearm>,
 }
 
 impl SimSource {
@@ -144,6 +147,7 @@ impl SimSource {
             frames,
             next: 0,
             dropouts: None,
+            forearm: None,
         })
     }
 
@@ -152,6 +156,12 @@ impl SimSource {
     /// tracker loses it and must find it again. `period` 0 turns this off.
     pub fn with_dropouts(mut self, period: usize, length: usize) -> Self {
         self.dropouts = (period > 0 && length > 0).then_some((period, length.min(period)));
+        self
+    }
+
+    /// Renders a forearm bent `bend_deg` at the wrist with the hand (None: the hand alone).
+    pub fn with_forearm(mut self, bend_deg: Option<f64>) -> Self {
+        self.forearm = bend_deg.map(|b| handclay_geometry::forearm::Forearm::adult(&self.model, b));
         self
     }
 
@@ -178,6 +188,9 @@ impl FrameSource for SimSource {
             }
         }
         self.sim.render(&self.model, &pose, masks);
+        if let Some(arm) = &self.forearm {
+            arm.render_into(&self.model, &pose, &self.sim.cameras, masks);
+        }
         Ok(FrameInfo::complete(index, Some(pose)))
     }
 

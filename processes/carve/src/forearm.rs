@@ -17,7 +17,13 @@ use handclay_geometry::forearm::proximal_end;
 use handclay_geometry::hand::{HandModel, HandPose};
 use handclay_geometry::image::Mask;
 use handclay_geometry::Point;
-use nalgebra::{Matrix3, SymmetricEigen, Vector3};
+use nalgebra::{Matrix3, Matrix3x4, SymmetricEigen, Vector3};
+
+/// Where a cut lies relative to the hand's proximal end (mm; negative: into the palm). Into
+/// the palm: what a cut keeps of the arm (its part thicker than the wrist, a bent wrist's
+/// wedge) would have to be covered by the hand and drags the palm; what it takes of the palm
+/// is only unknown (a hand point may still lie there), so fingers and palm sides hold the fit.
+pub const WRIST_MARGIN_MM: f64 = -12.0;
 
 /// The wrist plane; `normal` points into the forearm.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -76,18 +82,6 @@ struct Cell {
 }
 
 impl Cell {
-    fn corners(&self) -> [Point; 8] {
-        let s = self.side;
-        std::array::from_fn(|k| {
-            self.min
-                + Vector3::new(
-                    if k & 1 != 0 { s } else { 0.0 },
-                    if k & 2 != 0 { s } else { 0.0 },
-                    if k & 4 != 0 { s } else { 0.0 },
-                )
-        })
-    }
-
     fn centre(&self) -> Point {
         self.min + Vector3::repeat(self.side / 2.0)
     }
@@ -105,25 +99,82 @@ fn leaf_cells(octree: &Octree) -> impl Iterator<Item = Cell> + '_ {
     })
 }
 
+/// A camera's depth-scaled projection, computed once per cut (`Camera::project` derives it
+/// on every call: a norm and a determinant, most of a cut's time over ~25k cells).
+struct View {
+    p: Matrix3x4<f64>,
+    /// The largest focal length (pixels), times the stretch at the image's corners.
+    focal: f64,
+    w: i64,
+    h: i64,
+}
+
+impl View {
+    fn of(cameras: &[Camera]) -> Vec<View> {
+        cameras
+            .iter()
+            .map(|c| {
+                let (w, h) = (c.width as f64, c.height as f64);
+                let (f, stretch) = match c.decompose() {
+                    Ok(d) => {
+                        let f = d.k[(0, 0)].abs().max(d.k[(1, 1)].abs());
+                        // tan² of the widest ray from the principal point.
+                        let (cx, cy) = (d.k[(0, 2)], d.k[(1, 2)]);
+                        let dx = cx.abs().max((w - cx).abs());
+                        let dy = cy.abs().max((h - cy).abs());
+                        (f, 1.0 + (dx * dx + dy * dy) / (f * f).max(1e-9))
+                    }
+                    Err(_) => (w.max(h) * 4.0, 2.0),
+                };
+                View {
+                    p: c.depth_p(),
+                    focal: f * stretch,
+                    w: c.width as i64,
+                    h: c.height as i64,
+                }
+            })
+            .collect()
+    }
+
+    fn project(&self, x: &Point) -> Option<(f64, f64)> {
+        let h = self.p * x.push(1.0);
+        (h.z > 1e-9).then(|| (h.x / h.z, h.y / h.z))
+    }
+}
+
 /// Marks the pixel rectangle bounding `cell`'s projection in every view.
-fn splat(cell: &Cell, cameras: &[Camera], keep: &mut [Vec<u8>]) {
-    let corners = cell.corners();
-    for (cam, k) in cameras.iter().zip(keep.iter_mut()) {
-        let (w, h) = (cam.width as i64, cam.height as i64);
-        let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
-        for c in &corners {
-            let Some((u, v, _)) = cam.project(c) else {
-                // Behind the camera: keep the whole view rather than guess.
-                (x0, y0, x1, y1) = (0.0, 0.0, w as f64, h as f64);
-                break;
-            };
-            (x0, y0, x1, y1) = (x0.min(u), y0.min(v), x1.max(u), y1.max(v));
+fn splat(cell: &Cell, views: &[View], keep: &mut [Vec<u8>]) {
+    for (view, k) in views.iter().zip(keep.iter_mut()) {
+        let (w, h) = (view.w, view.h);
+        // The cube's bounding sphere seen from its centre's depth, widened for the views'
+        // off-axis stretch: 8× fewer projections than its corners (most cells are the
+        // finest, 2–3 pixels across), and never smaller than their rectangle.
+        let r = cell.side * 0.8661;
+        let q = view.p * (cell.min + Vector3::repeat(cell.side / 2.0)).push(1.0);
+        let (x0, y0, x1, y1) = if q.z <= r + 1e-9 {
+            // At or behind the camera: keep the whole view rather than guess.
+            (0.0, 0.0, w as f64, h as f64)
+        } else {
+            let (u, v) = (q.x / q.z, q.y / q.z);
+            let rp = view.focal * r / (q.z - r);
+            (u - rp, v - rp, u + rp, v + rp)
+        };
+        // Truncation, not floor/ceil (library calls here): clamped at 0 it is floor, and one
+        // more than it covers ceil.
+        let (i0, j0) = ((x0 as i64).max(0), (y0 as i64).max(0));
+        let (i1, j1) = ((x1 as i64 + 1).min(w - 1), (y1 as i64 + 1).min(h - 1));
+        if i0 > i1 {
+            continue;
         }
-        let (i0, j0) = ((x0.floor() as i64).max(0), (y0.floor() as i64).max(0));
-        let (i1, j1) = ((x1.ceil() as i64).min(w - 1), (y1.ceil() as i64).min(h - 1));
         for j in j0..=j1 {
-            if i0 <= i1 {
-                k[(j * w + i0) as usize..=(j * w + i1) as usize].fill(1);
+            let row = &mut k[(j * w + i0) as usize..=(j * w + i1) as usize];
+            // Most rectangles are a few pixels wide: a loop beats a memset call.
+            if row.len() <= 16 {
+                for b in row.iter_mut() {
+                    *b = 1;
+                }
+            } else {
+                row.fill(1);
             }
         }
     }
@@ -136,21 +187,23 @@ fn split_cell(
     cell: Cell,
     finest: u8,
     plane: &WristPlane,
-    cameras: &[Camera],
+    views: &[View],
     keep: &mut [Vec<u8>],
     arm: &mut [Vec<u8>],
 ) {
-    let d: Vec<f64> = cell.corners().iter().map(|c| plane.beyond(c)).collect();
-    let (lo, hi) = d
-        .iter()
-        .fold((f64::MAX, f64::MIN), |(a, b), &v| (a.min(v), b.max(v)));
+    // The corners' distances are linear in the corner: their extremes take each axis's
+    // negative or positive part of the normal.
+    let b0 = plane.beyond(&cell.min);
+    let n = plane.normal * cell.side;
+    let lo = b0 + n.iter().map(|v| v.min(0.0)).sum::<f64>();
+    let hi = b0 + n.iter().map(|v| v.max(0.0)).sum::<f64>();
     let near = hi > -cell.side * 1.8 && lo < cell.side * 1.8;
     if cell.level >= finest || !near {
         if lo <= 0.0 {
-            splat(&cell, cameras, keep);
+            splat(&cell, views, keep);
         }
         if hi > 0.0 {
-            splat(&cell, cameras, arm);
+            splat(&cell, views, arm);
         }
         return;
     }
@@ -166,7 +219,7 @@ fn split_cell(
             side: half,
             level: cell.level + 1,
         };
-        split_cell(child, finest, plane, cameras, keep, arm);
+        split_cell(child, finest, plane, views, keep, arm);
     }
 }
 
@@ -190,8 +243,9 @@ pub fn cut(octree: &Octree, cameras: &[Camera], plane: &WristPlane, masks: &[Mas
             .collect()
     };
     let (mut keep, mut arm) = (blank(), blank());
+    let views = View::of(cameras);
     for cell in leaf_cells(octree) {
-        split_cell(cell, octree.level, plane, cameras, &mut keep, &mut arm);
+        split_cell(cell, octree.level, plane, &views, &mut keep, &mut arm);
     }
     let mut out = Cut {
         kept: masks.to_vec(),
@@ -203,7 +257,12 @@ pub fn cut(octree: &Octree, cameras: &[Camera], plane: &WristPlane, masks: &[Mas
         if kept.data.len() != keep[v].len() {
             continue;
         }
-        for i in 0..kept.data.len() {
+        // Only the silhouette's rows hold pixels to judge.
+        let Some((_, y0, _, y1)) = kept.bounds() else {
+            continue;
+        };
+        let w = kept.width as usize;
+        for i in y0 as usize * w..(y1 as usize + 1) * w {
             if kept.data[i] == 0 {
                 continue;
             }
@@ -252,6 +311,7 @@ pub fn coarse_plane(
         return None;
     }
     let cells: Vec<Cell> = leaf_cells(octree).collect();
+    let views = View::of(cameras);
     let mass = |c: &Cell| c.side.powi(3);
     let total: f64 = cells.iter().map(mass).sum();
     if cells.is_empty() || total <= 0.0 {
@@ -275,10 +335,10 @@ pub fn coarse_plane(
     // Cells that project onto an edge pixel of a silhouette that leaves its image.
     let (mut exit, mut exit_mass) = (Vector3::zeros(), 0.0);
     for c in &cells {
-        let at_edge = cameras.iter().zip(masks).zip(&edges).any(|((cam, m), &e)| {
-            e && cam.project(&c.centre()).is_some_and(|(u, v, _)| {
+        let at_edge = views.iter().zip(masks).zip(&edges).any(|((view, m), &e)| {
+            e && view.project(&c.centre()).is_some_and(|(u, v)| {
                 let r = c.side;
-                let (w, h) = (cam.width as f64, cam.height as f64);
+                let (w, h) = (view.w as f64, view.h as f64);
                 let near_edge = u < 2.0 + r || v < 2.0 + r || u > w - 2.0 - r || v > h - 2.0 - r;
                 near_edge && m.data.get(pixel(u, v, m)).is_some_and(|&p| p != 0)
             })

@@ -1,6 +1,6 @@
 //! Native channels: the rig's messages byte for byte. A message is the fixed type's bytes (for
 //! slice services: the user header's bytes, then the payload's). The schema names the type
-//! with its layout version (`handclay.HandPoseMsg.v3`) and its sizes, so a reader refuses a
+//! with its layout version (`handclay.HandPoseMsg.v4`) and its sizes, so a reader refuses a
 //! layout it does not know instead of misreading it.
 
 use handclay_ipc_types::{
@@ -181,7 +181,7 @@ mod tests {
         let (h2, px) = frame_set(&msg).unwrap();
         assert_eq!((h2.sequence, px.len()), (9, 12));
         assert!(frame_set(&msg[..msg.len() - 1]).is_err());
-        assert!(pose().text().contains("type=handclay.HandPoseMsg.v3"));
+        assert!(pose().text().contains("type=handclay.HandPoseMsg.v4"));
         assert!(check_schema("handclay.HandPoseMsg.v2", &pose()).is_err());
     }
 }

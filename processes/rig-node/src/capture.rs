@@ -41,7 +41,8 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                 cfg.capture.motion_step_deg,
                 cfg.capture.motion_step_mm,
             )?
-            .with_dropouts(cfg.capture.dropout_period, cfg.capture.dropout_frames),
+            .with_dropouts(cfg.capture.dropout_period, cfg.capture.dropout_frames)
+            .with_forearm(cfg.capture.forearm_bend_deg),
         ),
         SourceKind::Png => Box::new(PngFolderSource::open(
             cfg.capture.folder.as_deref().context("capture.folder")?,

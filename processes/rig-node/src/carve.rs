@@ -7,15 +7,18 @@
 //! fit's), and the frame set carve takes is the newest when fit can use it.
 
 use crate::config::RigConfig;
+use crate::forearm::{self, ArmCut};
 use crate::pacing::Pacing;
 use crate::ports;
 use crate::runtime::{event_loop, NodeContext, StatsPublisher};
 use crate::views::{self, Carvers};
 use anyhow::Result;
-use handclay_carve::{CarveConfig, Carver, Leaf, Octree};
+use handclay_carve::{Leaf, Octree};
+use handclay_geometry::hand::{HandModel, HandPose};
 use handclay_ipc_types::{
-    service, LeafRecord, OctreeHeader, PixelFormat, SilhouetteSetHeader, Stage, EVENT_FRAME_WANTED,
-    EVENT_OCTREE_TAKEN, EVENT_SAMPLE_SENT, EVENT_SILHOUETTES_SENT, MAX_CAMERAS,
+    lost_reason, service, silhouette_flags, LeafRecord, OctreeHeader, PixelFormat,
+    SilhouetteSetHeader, Stage, EVENT_FRAME_WANTED, EVENT_OCTREE_TAKEN, EVENT_SAMPLE_SENT,
+    EVENT_SILHOUETTES_SENT, MAX_CAMERAS,
 };
 use iceoryx2::prelude::*;
 use std::time::Duration;
@@ -35,14 +38,7 @@ const INITIAL_LEAVES: usize = 1 << 17;
 pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
     let cams = cfg.cameras()?;
     // Missing views (an unplugged camera) are left out: carved from the cameras present.
-    let mut carvers = Carvers::new(
-        &cams,
-        CarveConfig {
-            level: cfg.rig.level,
-            unknown_outside: cfg.rig.unknown_outside,
-            ..CarveConfig::default()
-        },
-    )?;
+    let mut carvers = Carvers::new(&cams, cfg.carve_config())?;
     let node = ctx.node(Stage::Carve)?;
     let subscriber = ports::frames(&node, &ctx.run_id)?
         .subscriber_builder()
@@ -99,7 +95,13 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
     // learning the delay from the queue the poses report.
     let unthrottled = cfg.capture.rate_hz == 0.0;
     let mut pacing = Pacing::default();
-    let poses = if unthrottled && cfg.carve.just_in_time {
+    let paced = unthrottled && cfg.carve.just_in_time;
+    // The forearm cut's plane comes from the newest trusted pose (forearm.rs).
+    let forearm_cut = cfg.carve.forearm_cut;
+    let model = HandModel::default_adult();
+    let mut cutter = forearm::Cutter::default();
+    let mut trusted = forearm::TrustedPoses::default();
+    let poses = if paced || forearm_cut {
         Some(
             ports::pose(&node, &ctx.run_id)?
                 .subscriber_builder()
@@ -126,8 +128,13 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                     .receive()
                     .map_err(|e| anyhow::anyhow!("receive pose: {e:?}"))?
                 {
-                    if p.fit_start_ns != 0 && p.carve_done_ns != 0 {
+                    if paced && p.fit_start_ns != 0 && p.carve_done_ns != 0 {
                         pacing.observe(p.fit_start_ns as i64 - p.carve_done_ns as i64);
+                    }
+                    // Kept through a loss while it is recent: the hand has moved little, and
+                    // a plane from the hull alone is worse (a curled hand keeps some arm).
+                    if p.is_tracking() && p.lost_reason == lost_reason::NONE {
+                        trusted.push(p.capture_ns, HandPose { dof: p.dof });
                     }
                 }
             }
@@ -187,9 +194,30 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                 let images: Vec<&[u8]> = frame.payload().chunks_exact(w * h).collect();
                 let present_images: Vec<&[u8]> = present.iter().map(|&c| images[c]).collect();
                 let mut carver = carvers.carver(missing)?;
+                let mut boxes = Vec::new();
+                let mut arm: Option<ArmCut> = None;
                 if let Some(c) = carver.as_deref_mut() {
                     c.set_silhouette_views(&present_images)?;
+                    boxes = c
+                        .half_maps()
+                        .iter()
+                        .map(|m| {
+                            (!m.is_empty()).then_some([
+                                m.x0 as u32,
+                                m.y0 as u32,
+                                m.x1 as u32,
+                                m.y1 as u32,
+                            ])
+                        })
+                        .collect();
+                    if forearm_cut {
+                        let plane = trusted
+                            .predict(hdr.capture_ns)
+                            .and_then(|p| forearm::plane_of_pose(&model, &p));
+                        arm = cutter.cut(c, &present_images, plane)?;
+                    }
                 }
+                let wrist_cut = arm.as_ref().map(ArmCut::wrist_cut).unwrap_or_default();
                 if send_silhouettes {
                     // The silhouettes' boxes (the maps just found them), sent before the
                     // octree: fit tracks from them while the octree is carved.
@@ -202,13 +230,15 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                         truth_valid: hdr.truth_valid,
                         missing_views: missing,
                         truth_dof: hdr.truth_dof,
+                        wrist_cut,
                         ..SilhouetteSetHeader::default()
                     };
                     let views = PresentViews {
                         cams: &cams,
                         present: &present,
                         images: &present_images,
-                        carver: carver.as_deref(),
+                        boxes: &boxes,
+                        known: arm.as_ref().map(|a| a.known.as_slice()),
                     };
                     send_boxes(&silhouettes, &views, set, clock.as_ref())?;
                     let _ = ready.notify_with_custom_event_id(EventId::new(EVENT_SILHOUETTES_SENT));
@@ -255,6 +285,7 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                     truth_valid: hdr.truth_valid,
                     _reserved: 0,
                     truth_dof: hdr.truth_dof,
+                    wrist_cut,
                 };
                 sample
                     .send()
@@ -279,12 +310,14 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
 }
 
 /// A frame set's views as carve prepared them: the cameras present (rig indices), their
-/// images and the carver of those cameras (None: no camera present).
+/// images, their silhouettes' boxes (from the carver's maps) and, when a seen forearm was cut,
+/// what the cut left surely hand (`known`, one mask per camera present).
 struct PresentViews<'a> {
     cams: &'a [handclay_geometry::camera::Camera],
     present: &'a [usize],
     images: &'a [&'a [u8]],
-    carver: Option<&'a Carver>,
+    boxes: &'a [Option<[u32; 4]>],
+    known: Option<&'a [handclay_geometry::image::Mask]>,
 }
 
 /// Publishes each silhouette's bounding box and its pixels (bulk row copies); a missing
@@ -300,11 +333,13 @@ fn send_boxes(
     hdr.width = cams[0].width;
     hdr.height = cams[0].height;
     hdr.boxes = [[1, 1, 0, 0]; MAX_CAMERAS];
-    let maps = views.carver.map(|c| c.half_maps()).unwrap_or(&[]);
-    for (&c, m) in views.present.iter().zip(maps) {
-        if !m.is_empty() {
-            hdr.boxes[c] = [m.x0 as u32, m.y0 as u32, m.x1 as u32, m.y1 as u32];
+    for (&c, b) in views.present.iter().zip(views.boxes) {
+        if let Some(b) = b {
+            hdr.boxes[c] = *b;
         }
+    }
+    if views.known.is_some() {
+        hdr.flags |= silhouette_flags::UNKNOWN_MARKED;
     }
     let len = hdr.payload_len();
     let mut sample = publisher
@@ -312,16 +347,27 @@ fn send_boxes(
         .map_err(|e| anyhow::anyhow!("loan silhouettes ({len} bytes): {e:?}"))?;
     let out = sample.payload_mut();
     let mut at = 0;
-    for (&c, data) in views.present.iter().zip(views.images) {
+    for (i, (&c, data)) in views.present.iter().zip(views.images).enumerate() {
         let [x0, y0, x1, y1] = hdr.boxes[c];
         if hdr.box_len(c) == 0 {
             continue;
         }
         let (bw, w) = ((x1 - x0 + 1) as usize, cams[c].width as usize);
+        let known = views.known.map(|k| &k[i].data);
         for y in y0 as usize..=y1 as usize {
-            let src = &data[y * w + x0 as usize..y * w + x0 as usize + bw];
-            for (d, s) in out[at..at + bw].iter_mut().zip(src) {
-                d.write(*s);
+            let row = y * w + x0 as usize..y * w + x0 as usize + bw;
+            let src = &data[row.clone()];
+            match known {
+                None => {
+                    for (d, s) in out[at..at + bw].iter_mut().zip(src) {
+                        d.write(*s);
+                    }
+                }
+                Some(k) => {
+                    for ((d, &s), &k) in out[at..at + bw].iter_mut().zip(src).zip(&k[row]) {
+                        d.write(forearm::marked(s, k));
+                    }
+                }
             }
             at += bw;
         }

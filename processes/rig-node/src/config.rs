@@ -155,6 +155,10 @@ pub struct CaptureSection {
     /// every 5 s at 30 frames a second).
     pub dropout_period: usize,
     pub dropout_frames: usize,
+    /// `source = "sim"`: render a forearm with the hand, bent this much at the wrist
+    /// (degrees, |bend| ≤ 60), as a real camera sees the arm; unset: the hand alone.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub forearm_bend_deg: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub cpu: Option<usize>,
     pub restart: RestartPolicy,
@@ -175,6 +179,7 @@ impl Default for CaptureSection {
             playback_fps: 30.0,
             dropout_period: 150,
             dropout_frames: 12,
+            forearm_bend_deg: None,
             cpu: None,
             restart: RestartPolicy::default(),
             v4l: V4lSection::default(),
@@ -192,6 +197,9 @@ pub struct CarveSection {
     /// Unthrottled rigs: ask capture for each frame set just in time for fit (a delay learned
     /// from the queue), so frames do not wait for fit; off, as soon as fit takes one.
     pub just_in_time: bool,
+    /// Cut a seen forearm off at the wrist before fitting (only frames whose silhouettes reach
+    /// an image border are touched; see rig-node's forearm.rs).
+    pub forearm_cut: bool,
 }
 
 impl Default for CarveSection {
@@ -200,6 +208,7 @@ impl Default for CarveSection {
             cpu: None,
             restart: RestartPolicy::default(),
             just_in_time: true,
+            forearm_cut: true,
         }
     }
 }
@@ -353,6 +362,15 @@ impl RigConfig {
         }
     }
 
+    /// How the rig carves (carve's and a replay's carvers).
+    pub fn carve_config(&self) -> handclay_carve::CarveConfig {
+        handclay_carve::CarveConfig {
+            level: self.rig.level,
+            unknown_outside: self.rig.unknown_outside,
+            ..handclay_carve::CarveConfig::default()
+        }
+    }
+
     /// The rig's cameras (the rig was checked by `load`).
     pub fn cameras(&self) -> Result<Vec<Camera>, ConfigError> {
         let rig = RigFile::load_or_named(&self.rig.cameras)?;
@@ -415,6 +433,14 @@ impl RigConfig {
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return bad(key, format!("{v}: expected a positive number"));
+            }
+        }
+        if let Some(b) = cap.forearm_bend_deg {
+            if !(b.is_finite() && b.abs() <= 60.0) {
+                return bad(
+                    "capture.forearm_bend_deg",
+                    format!("{b}: expected degrees within -60..=60"),
+                );
             }
         }
         if cap.dropout_period > 0 && cap.dropout_frames >= cap.dropout_period {

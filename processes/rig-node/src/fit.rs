@@ -23,8 +23,8 @@ use handclay_fit::{FitOptions, FitResult, Lost, Method, Observation};
 use handclay_geometry::hand::{HandModel, HandPose, N_DOF};
 use handclay_geometry::image::Mask;
 use handclay_ipc_types::{
-    lost_reason, service, start_flags, HandPoseMsg, OctreeHeader, SilhouetteSetHeader, Stage,
-    TrackingState, EVENT_OCTREE_TAKEN, EVENT_SAMPLE_SENT,
+    lost_reason, service, silhouette_flags, start_flags, HandPoseMsg, OctreeHeader,
+    SilhouetteSetHeader, Stage, TrackingState, WristCut, EVENT_OCTREE_TAKEN, EVENT_SAMPLE_SENT,
 };
 use iceoryx2::prelude::*;
 use std::time::Duration;
@@ -43,6 +43,8 @@ pub struct FrameStamps {
     pub carve_done_ns: u64,
     pub frames_handover_ns: u64,
     pub truth: Option<[f64; N_DOF]>,
+    /// Where carve cut a seen forearm off (none: not cut).
+    pub wrist_cut: WristCut,
 }
 
 impl From<&OctreeHeader> for FrameStamps {
@@ -55,6 +57,7 @@ impl From<&OctreeHeader> for FrameStamps {
             carve_done_ns: h.carve_done_ns,
             frames_handover_ns: h.frames_handover_ns,
             truth: (h.truth_valid != 0).then_some(h.truth_dof),
+            wrist_cut: h.wrist_cut,
         }
     }
 }
@@ -69,6 +72,7 @@ impl From<&SilhouetteSetHeader> for FrameStamps {
             carve_done_ns: h.sent_ns,
             frames_handover_ns: h.frames_handover_ns,
             truth: (h.truth_valid != 0).then_some(h.truth_dof),
+            wrist_cut: h.wrist_cut,
         }
     }
 }
@@ -406,7 +410,8 @@ pub fn fit_octree(
 
 /// The silhouettes of a received set, checked against the rig's cameras (None when they do
 /// not match: wrong count or size, or a payload of the wrong length). Only the cameras with an
-/// image are views: a missing camera (`missing_views`) is unknown, not a view of nothing.
+/// image are views: a missing camera (`missing_views`) is unknown, not a view of nothing. A
+/// set whose forearm carve cut (`UNKNOWN_MARKED`) gives silhouettes with those pixels unknown.
 pub fn silhouettes_from_set(
     cams: &[handclay_geometry::camera::Camera],
     g: &SilhouetteSetHeader,
@@ -443,11 +448,49 @@ pub fn silhouettes_from_set(
         });
         present.push(cam.clone());
     }
+    if g.flags & silhouette_flags::UNKNOWN_MARKED != 0 {
+        let (whole, known): (Vec<Mask>, Vec<Mask>) = crops.iter().map(unmark).unzip();
+        return Some(Silhouettes::with_unknown(&present, &whole, &known));
+    }
     Some(Silhouettes::from_crops(&present, &crops))
+}
+
+/// A cut view's crop as whole-image masks: the silhouette, and its pixels surely hand.
+fn unmark(c: &Crop) -> (Mask, Mask) {
+    let blank = || Mask {
+        width: c.width,
+        height: c.height,
+        data: vec![0; (c.width * c.height) as usize],
+    };
+    let (mut whole, mut known) = (blank(), blank());
+    if let Some((x0, y0, x1, y1)) = c.bounds {
+        let bw = (x1 - x0 + 1) as usize;
+        for (j, row) in c.pixels.chunks_exact(bw).enumerate() {
+            let at = (y0 as usize + j) * c.width as usize + x0 as usize;
+            for (i, &v) in row.iter().enumerate() {
+                whole.data[at + i] = if v != 0 { 255 } else { 0 };
+                known.data[at + i] = if v == 255 { 255 } else { 0 };
+            }
+            if y0 as usize + j >= y1 as usize {
+                break;
+            }
+        }
+    }
+    (whole, known)
 }
 
 /// The set carve sends for `masks` (its encoding), for tests and the single-process baseline.
 pub fn silhouette_set(masks: &[Mask], sequence: u64) -> (SilhouetteSetHeader, Vec<u8>) {
+    silhouette_set_cut(masks, None, sequence)
+}
+
+/// As [`silhouette_set`] for views cut at a wrist (`cut`: the plane and what it left surely
+/// hand, one mask per view), marked as carve marks them.
+pub fn silhouette_set_cut(
+    masks: &[Mask],
+    cut: Option<(&WristCut, &[Mask])>,
+    sequence: u64,
+) -> (SilhouetteSetHeader, Vec<u8>) {
     let mut hdr = SilhouetteSetHeader {
         sequence,
         cameras: masks.len() as u32,
@@ -455,6 +498,10 @@ pub fn silhouette_set(masks: &[Mask], sequence: u64) -> (SilhouetteSetHeader, Ve
         height: masks[0].height,
         ..SilhouetteSetHeader::default()
     };
+    if let Some((plane, _)) = cut {
+        hdr.flags |= silhouette_flags::UNKNOWN_MARKED;
+        hdr.wrist_cut = *plane;
+    }
     let mut px = Vec::new();
     for (c, m) in masks.iter().enumerate() {
         match m.bounds() {
@@ -462,7 +509,16 @@ pub fn silhouette_set(masks: &[Mask], sequence: u64) -> (SilhouetteSetHeader, Ve
                 hdr.boxes[c] = [x0, y0, x1, y1];
                 for y in y0..=y1 {
                     let r = (y * m.width) as usize;
-                    px.extend_from_slice(&m.data[r + x0 as usize..=r + x1 as usize]);
+                    let row = r + x0 as usize..=r + x1 as usize;
+                    match cut {
+                        None => px.extend_from_slice(&m.data[row]),
+                        Some((_, known)) => px.extend(
+                            m.data[row.clone()]
+                                .iter()
+                                .zip(&known[c].data[row])
+                                .map(|(&s, &k)| crate::forearm::marked(s, k)),
+                        ),
+                    }
                 }
             }
             None => hdr.boxes[c] = [1, 1, 0, 0],
@@ -531,6 +587,7 @@ pub fn pose_message(
     m.fit_start_ns = fit_start_ns;
     m.fit_done_ns = fit_done_ns;
     m.frames_handover_ns = hdr.frames_handover_ns;
+    m.wrist_cut = hdr.wrist_cut;
     m.dof = r.pose.dof;
     let sk = model.skeleton.pose(&r.pose.dof);
     for (dst, k) in m.keypoints.iter_mut().zip(sk.keypoints.iter()) {

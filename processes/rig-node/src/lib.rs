@@ -10,6 +10,7 @@ pub mod carve;
 pub mod clay;
 pub mod config;
 pub mod fit;
+pub mod forearm;
 pub mod pacing;
 pub mod recovery;
 pub mod runtime;

@@ -5,7 +5,7 @@
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use handclay_carve::{CarveConfig, Octree, VoxelModel};
+use handclay_carve::{Octree, VoxelModel};
 use handclay_clay::guard::Contact;
 use handclay_clay::journal::apply_step;
 use handclay_clay::Clay;
@@ -145,6 +145,7 @@ pub fn replay(rec: &Recording, out: Option<&PathBuf>, realtime: bool) -> Result<
     let fitter = Fitter::new(&model, FitOptions::tracking(method))?;
     let mut tracker = Tracker::new(fitter);
     let mut carvers = rig_carvers(&cfg, &cams)?;
+    let mut cutter = handclay_rig_node::forearm::Cutter::default();
     let clay_cfg = cfg.clay_config()?;
     let mut clay = cfg.clay.enabled.then(|| Clay::new(clay_cfg)).transpose()?;
     let mut contact = Contact::default();
@@ -206,8 +207,21 @@ pub fn replay(rec: &Recording, out: Option<&PathBuf>, realtime: bool) -> Result<
         let (fh, px) = native::frame_set(&fm.data)?;
         let n = fh.width as usize * fh.height as usize;
         let masks = masks_of(&fh, px, cams.len())?;
-        // As live: only the cameras with an image are views.
-        let sil = views::present_silhouettes(&cams, &masks, fh.missing_views);
+        // As live: only the cameras with an image are views, and a forearm carve cut off is
+        // cut again at the recorded plane.
+        let images: Vec<&[u8]> = px.chunks_exact(n).collect();
+        let mut cut_octree = Octree::default();
+        let recut = handclay_rig_node::forearm::recut(
+            &mut cutter,
+            &mut carvers,
+            &images,
+            fh.missing_views,
+            &live.wrist_cut,
+            &mut cut_octree,
+        )?;
+        let was_cut = recut.is_some();
+        let sil =
+            recut.unwrap_or_else(|| views::present_silhouettes(&cams, &masks, fh.missing_views));
         tracker.restore(start_of(&live));
         let t0 = Instant::now();
         let on_voxels = live.start_flags & start_flags::ON_VOXELS != 0;
@@ -217,9 +231,10 @@ pub fn replay(rec: &Recording, out: Option<&PathBuf>, realtime: bool) -> Result<
         let r = if let Some(why) = views::too_few_views(cams.len(), fh.missing_views) {
             tracker.lose(why)
         } else if on_voxels {
-            let images: Vec<&[u8]> = px.chunks_exact(n).collect();
-            let mut octree = Octree::default();
-            carvers.carve(&images, fh.missing_views, &mut octree)?;
+            let mut octree = cut_octree;
+            if !was_cut {
+                carvers.carve(&images, fh.missing_views, &mut octree)?;
+            }
             let s = cfg.fit.silhouettes.then_some(&sil);
             fit_octree(&mut tracker, &mut voxels, octree, s, true)?
         } else {
@@ -265,6 +280,7 @@ pub fn replay(rec: &Recording, out: Option<&PathBuf>, realtime: bool) -> Result<
             carve_done_ns: live.carve_done_ns,
             frames_handover_ns: live.frames_handover_ns,
             truth: (fh.truth_valid != 0).then_some(fh.truth_dof),
+            wrist_cut: live.wrist_cut,
         };
         let mut msg = pose_message(
             &model,
@@ -355,12 +371,5 @@ pub fn masks_of(fh: &FrameSetHeader, px: &[u8], cameras: usize) -> Result<Vec<Ma
 /// The carvers the rig's carve stage builds from its config (one for the cameras present
 /// when a frame set has views missing).
 pub fn rig_carvers(cfg: &RigConfig, cams: &[handclay_geometry::camera::Camera]) -> Result<Carvers> {
-    Carvers::new(
-        cams,
-        CarveConfig {
-            level: cfg.rig.level,
-            unknown_outside: cfg.rig.unknown_outside,
-            ..CarveConfig::default()
-        },
-    )
+    Carvers::new(cams, cfg.carve_config())
 }

@@ -14,11 +14,7 @@ use handclay_geometry::camera::Camera;
 use handclay_geometry::hand::{HandModel, HandPose};
 use handclay_geometry::image::Mask;
 
-/// Where the cut lies relative to the hand's proximal end (mm; negative: into the palm). Into
-/// the palm: what a cut keeps of the arm (its part thicker than the wrist, a bent wrist's
-/// wedge) would have to be covered by the hand and drags the palm; what it takes of the palm
-/// is only unknown (a hand point may still lie there), so fingers and palm sides hold the fit.
-pub const WRIST_MARGIN_MM: f64 = -12.0;
+pub use handclay_carve::forearm::WRIST_MARGIN_MM;
 /// Distance field band (cells), as the evaluation pipeline's.
 const FIELD_BAND: u32 = 16;
 

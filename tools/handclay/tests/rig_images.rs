@@ -83,3 +83,71 @@ fn a_rig_over_sim_camera_images_produces_poses() {
     let _ = std::fs::remove_dir_all(&dir);
     cleanup(&id);
 }
+
+/// A seen forearm (the simulator renders one, as a real camera sees it) is cut off at the
+/// wrist in carve, the hand tracked, and a recording of it replays to the same poses: the
+/// plane travels with the pose.
+#[test]
+fn a_rig_that_sees_the_forearm_cuts_it_at_the_wrist_and_tracks() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let id = run_id("arm");
+    let cfg = std::env::temp_dir().join(format!("{id}.toml"));
+    let rec = std::env::temp_dir().join(format!("{id}.mcap"));
+    let _ = std::fs::remove_file(&rec);
+    let run = |cut: bool| {
+        std::fs::write(
+            &cfg,
+            format!(
+                "[capture]\nforearm_bend_deg = 12\n\n[carve]\nforearm_cut = {cut}\n\n[clay]\nenabled = false\n"
+            ),
+        )
+        .unwrap();
+        let mut args = vec!["--duration", "6", cfg.to_str().unwrap()];
+        if cut {
+            args.extend(["--record", rec.to_str().unwrap()]);
+        }
+        json_of(spawn_rig(&id, &args))
+    };
+    let d = run(true);
+    let tracking = d["tracking_fraction"].as_f64().unwrap();
+    let p50 = d["truth_error_mm"]["p50"].as_f64().unwrap();
+    let p99 = d["truth_error_mm"]["p99"].as_f64().unwrap();
+    eprintln!(
+        "arm cut: {:.1} Hz, tracking {:.0} %, error p50 {p50:.2} / p99 {p99:.2} mm, e2e p50 {:.1} ms, losses {}",
+        d["throughput_hz"].as_f64().unwrap(),
+        tracking * 100.0,
+        d["latency_ms"]["end_to_end"]["p50"].as_f64().unwrap(),
+        d["losses"]["by_reason"]
+    );
+    // The default motion hides the hand 12 frames in 150 (and a search takes ~0.2 s): most,
+    // not all, poses are tracked.
+    assert!(tracking >= 0.4, "tracking {tracking}");
+    assert!(p50 < 3.0 && p99 < 8.0, "error p50 {p50} p99 {p99}");
+    assert!(d["failure"].is_null(), "{}", d["failure"]);
+    assert!(run_files(&id).is_empty(), "{:?}", run_files(&id));
+
+    let rp = Command::new(handclay())
+        .args(["replay", "--json"])
+        .arg(&rec)
+        .output()
+        .unwrap();
+    assert!(
+        rp.status.success(),
+        "{}",
+        String::from_utf8_lossy(&rp.stderr)
+    );
+    let rp: serde_json::Value = serde_json::from_slice(&rp.stdout).unwrap();
+    eprintln!("replay: {rp}");
+    assert!(rp["identical"].as_u64().unwrap() > 50, "{rp}");
+    assert_eq!(rp["different"], 0, "{rp}");
+
+    // Without the cut the hand model cannot explain the arm: nothing is trusted.
+    let d = run(false);
+    let uncut = d["tracking_fraction"].as_f64().unwrap();
+    eprintln!("arm not cut: tracking {:.0} %", uncut * 100.0);
+    assert!(uncut < 0.1, "tracking {uncut} with the arm uncut");
+
+    let _ = std::fs::remove_file(&cfg);
+    let _ = std::fs::remove_file(&rec);
+    cleanup(&id);
+}
