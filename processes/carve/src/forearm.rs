@@ -368,6 +368,15 @@ pub fn coarse_plane(
     })
 }
 
+/// Volume of `octree`'s leaves whose centres lie beyond `plane` (mm³): what a cut there would
+/// take off.
+pub fn volume_beyond(octree: &Octree, plane: &WristPlane) -> f64 {
+    leaf_cells(octree)
+        .filter(|c| plane.beyond(&c.centre()) > 0.0)
+        .map(|c| c.side.powi(3))
+        .sum()
+}
+
 fn pixel(u: f64, v: f64, m: &Mask) -> usize {
     let (i, j) = (
         (u.max(0.0) as usize).min(m.width as usize - 1),

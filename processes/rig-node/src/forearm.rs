@@ -12,7 +12,9 @@
 
 use crate::views::{self, Carvers};
 use anyhow::Result;
-use handclay_carve::forearm::{coarse_plane, cut, hand_length, WristPlane, WRIST_MARGIN_MM};
+use handclay_carve::forearm::{
+    coarse_plane, cut, hand_length, volume_beyond, WristPlane, WRIST_MARGIN_MM,
+};
 use handclay_carve::{Carver, Octree};
 use handclay_fit::silhouette::Silhouettes;
 use handclay_geometry::hand::{HandModel, HandPose};
@@ -63,6 +65,11 @@ impl TrustedPoses {
         Some(p)
     }
 }
+
+/// Less hull than this beyond a tracked wrist is no arm (mm³; a seen forearm's 58 × 30 mm
+/// section puts ~14 000 mm³ beyond the wrist for each centimetre in view, the hull's own
+/// excess round a hand alone ends within a few millimetres).
+pub const ARM_MIN_MM3: f64 = 8000.0;
 
 /// What a cut did to one frame's views (the cameras of the carver, in its order).
 #[derive(Clone, Debug)]
@@ -127,6 +134,9 @@ pub fn plane_of_pose(model: &HandModel, pose: &HandPose) -> Option<WristPlane> {
 pub struct Cutter {
     model: HandModel,
     scratch: Octree,
+    /// The last `cut` carved the whole views and left them whole (no arm): `scratch` is the
+    /// frame's octree.
+    whole: bool,
 }
 
 impl Default for Cutter {
@@ -134,11 +144,22 @@ impl Default for Cutter {
         Cutter {
             model: HandModel::default_adult(),
             scratch: Octree::default(),
+            whole: false,
         }
     }
 }
 
 impl Cutter {
+    /// When the last [`Cutter::cut`] carved the frame's whole views and found no arm to cut,
+    /// moves that octree into `out` (true): the frame need not be carved again.
+    pub fn take_whole(&mut self, out: &mut Octree) -> bool {
+        if std::mem::take(&mut self.whole) {
+            std::mem::swap(out, &mut self.scratch);
+            return true;
+        }
+        false
+    }
+
     /// Cuts a seen forearm off `images` (the views of `carver`'s cameras, which it must hold
     /// as its views): carves their hull, takes `plane` (or, None, one from the hull), cuts,
     /// and sets `carver` to the kept views, so that its next `carve_into` carves the hand
@@ -150,6 +171,7 @@ impl Cutter {
         images: &[&[u8]],
         plane: Option<WristPlane>,
     ) -> Result<Option<ArmCut>> {
+        self.whole = false;
         let cams = carver.cameras().to_vec();
         let seen = images
             .iter()
@@ -169,9 +191,19 @@ impl Cutter {
             })
             .collect();
         let hand = hand_length(&self.model) + WRIST_MARGIN_MM;
+        let from_pose = plane.is_some();
         let Some(plane) = plane.or_else(|| coarse_plane(&self.scratch, &cams, &masks, hand)) else {
             return Ok(None);
         };
+        // A hand partly out of a view reaches the border too: with a tracked pose's plane
+        // and next to nothing beyond it, there is no arm to cut (a cut would cost ~10 ms
+        // and remove nothing; on poly8 it ran on a tenth of the frames).
+        let beyond = volume_beyond(&self.scratch, &plane);
+        tracing::trace!(beyond_mm3 = beyond, from_pose, "forearm cut");
+        if from_pose && beyond < ARM_MIN_MM3 {
+            self.whole = true;
+            return Ok(None);
+        }
         let c = cut(&self.scratch, &cams, &plane, &masks);
         carver.set_silhouettes(&c.kept)?;
         Ok(Some(ArmCut {

@@ -17,19 +17,40 @@ use handclay_rig_node::views::Carvers;
 
 struct Run {
     errors: Vec<(bool, f64)>,
+    /// Frames with a silhouette at an image border, and of them those cut.
+    touching: usize,
     cut_frames: usize,
     replayed: usize,
 }
 
-fn track(rig: &str, bend: f64, frames: usize, cut: bool) -> Run {
-    let cams = handclay_geometry::camera::rig_cameras(
+fn cameras(rig: &str) -> Vec<handclay_geometry::camera::Camera> {
+    handclay_geometry::camera::rig_cameras(
         &handclay_config::rig::RigFile::load_or_named(rig).unwrap(),
     )
-    .unwrap();
+    .unwrap()
+}
+
+/// The first frame of the motion (hand alone) at which a silhouette reaches a border.
+fn first_touching(rig: &str) -> usize {
+    let mut source = SimSource::new(HandModel::default_adult(), cameras(rig), 3.0, 4.0).unwrap();
+    let mut masks = Vec::new();
+    (0..source.len())
+        .find(|_| {
+            source.next_frame(&mut masks).unwrap();
+            masks
+                .iter()
+                .any(|m| forearm::touches_border(&m.data, m.width as usize, m.height as usize))
+        })
+        .expect("the motion reaches a border somewhere")
+}
+
+fn track(rig: &str, bend: Option<f64>, start: usize, frames: usize, cut: bool) -> Run {
+    let cams = cameras(rig);
     let model = HandModel::default_adult();
     let mut source = SimSource::new(model.clone(), cams.clone(), 3.0, 4.0)
         .unwrap()
-        .with_forearm(Some(bend));
+        .with_forearm(bend);
+    source.seek(start);
     let cfg = CarveConfig {
         level: 8,
         ..CarveConfig::default()
@@ -42,8 +63,10 @@ fn track(rig: &str, bend: f64, frames: usize, cut: bool) -> Run {
     let mut trusted: Option<HandPose> = None;
     let mut masks: Vec<Mask> = Vec::new();
     let mut voxels = VoxelModel::default();
+    let mut touching = 0;
     let mut run = Run {
         errors: Vec::new(),
+        touching: 0,
         cut_frames: 0,
         replayed: 0,
     };
@@ -51,6 +74,10 @@ fn track(rig: &str, bend: f64, frames: usize, cut: bool) -> Run {
         let info = source.next_frame(&mut masks).unwrap();
         let truth = info.truth.expect("the simulator knows the pose");
         let images: Vec<&[u8]> = masks.iter().map(|m| m.data.as_slice()).collect();
+        touching += masks
+            .iter()
+            .any(|m| forearm::touches_border(&m.data, m.width as usize, m.height as usize))
+            as usize;
         let carver = carvers.carver(0).unwrap().unwrap();
         carver.set_silhouette_views(&images).unwrap();
         // As carve: the last trusted pose's wrist (kept through a loss), else the hull's.
@@ -111,6 +138,7 @@ fn track(rig: &str, bend: f64, frames: usize, cut: bool) -> Run {
         let (mean, _) = keypoint_errors(&model, &r.pose, &truth);
         run.errors.push((ok, mean));
     }
+    run.touching = touching;
     run
 }
 
@@ -129,13 +157,20 @@ fn the_scripted_motion_with_a_forearm_is_tracked_once_the_arm_is_cut() {
     // arm bulges on the palm's side of the plane, the hand cannot explain those pixels, and
     // correct fits are judged lost — it is here to show they are lost, not wrongly trusted.
     let cases = [
-        ("thesis4", 12.0, true, frames / 2),
-        ("poly6", 25.0, true, frames / 2),
-        ("thesis4", -20.0, true, 0),
-        ("thesis4", 12.0, false, 0),
+        ("thesis4", Some(12.0), true, frames / 2),
+        ("poly6", Some(25.0), true, frames / 2),
+        ("thesis4", Some(-20.0), true, 0),
+        ("thesis4", Some(12.0), false, 0),
+        ("poly8", None, true, frames * 9 / 10),
     ];
     for (rig, bend, cut, at_least) in cases {
-        let run = track(rig, bend, frames, cut);
+        // The hand alone from 20 frames before its silhouette first reaches a border (part
+        // of it out of a view: no arm to cut), the others from the motion's start.
+        let start = match bend {
+            None => first_touching(rig).saturating_sub(20),
+            Some(_) => 0,
+        };
+        let run = track(rig, bend, start, frames, cut);
         let trusted: Vec<f64> = run
             .errors
             .iter()
@@ -145,8 +180,9 @@ fn the_scripted_motion_with_a_forearm_is_tracked_once_the_arm_is_cut() {
         let bad_trusted = trusted.iter().filter(|&&e| e > 8.0).count();
         let all: Vec<f64> = run.errors.iter().map(|&(_, e)| e).collect();
         eprintln!(
-            "{rig}, bend {bend}, cut {cut}: {} of {frames} frames cut, {} trusted, median \
+            "{rig}, bend {bend:?}, cut {cut}: {} at a border, {} cut, of {frames} frames; {} trusted, median \
              {:.2} mm trusted / {:.2} mm all, worst trusted {:.2} mm, {bad_trusted} trusted > 8 mm",
+            run.touching,
             run.cut_frames,
             trusted.len(),
             median(trusted.clone()),
@@ -159,7 +195,11 @@ fn the_scripted_motion_with_a_forearm_is_tracked_once_the_arm_is_cut() {
             "tracked {} of {frames}",
             trusted.len()
         );
-        if cut {
+        if bend.is_none() {
+            // A hand partly out of a view is not an arm: left whole once a pose is tracked.
+            assert!(run.touching > 0);
+            assert_eq!(run.cut_frames, 0);
+        } else if cut {
             assert_eq!(
                 run.cut_frames, frames,
                 "every frame's arm leaves the images"
