@@ -66,10 +66,13 @@ impl TrustedPoses {
     }
 }
 
-/// Less hull than this beyond a tracked wrist is no arm (mm³; a seen forearm's 58 × 30 mm
-/// section puts ~14 000 mm³ beyond the wrist for each centimetre in view, the hull's own
-/// excess round a hand alone ends within a few millimetres).
+/// Less hull than this beyond [`ARM_PROBE_MM`] past the wrist is no arm (mm³). A seen
+/// forearm's 58 × 30 mm section is ~14 000 mm³ a centimetre; round a hand alone the hull
+/// ends within a few millimetres of the wrist (≤ 2 000 mm³ beyond it, poly8's motion; with an
+/// arm ≥ 68 000).
 pub const ARM_MIN_MM3: f64 = 8000.0;
+/// Where the arm test looks: this far past the wrist (mm).
+pub const ARM_PROBE_MM: f64 = 20.0;
 
 /// What a cut did to one frame's views (the cameras of the carver, in its order).
 #[derive(Clone, Debug)]
@@ -192,15 +195,26 @@ impl Cutter {
             .collect();
         let hand = hand_length(&self.model) + WRIST_MARGIN_MM;
         let from_pose = plane.is_some();
+        // How far the plane lies into the palm (the hull's plane is a guess, deeper in).
+        let plane_margin = if from_pose {
+            TRACKING_MARGIN_MM
+        } else {
+            WRIST_MARGIN_MM
+        };
         let Some(plane) = plane.or_else(|| coarse_plane(&self.scratch, &cams, &masks, hand)) else {
             return Ok(None);
         };
-        // A hand partly out of a view reaches the border too: with a tracked pose's plane
-        // and next to nothing beyond it, there is no arm to cut (a cut would cost ~10 ms
-        // and remove nothing; on poly8 it ran on a tenth of the frames).
-        let beyond = volume_beyond(&self.scratch, &plane);
+        // A hand partly out of a view reaches the border too. An arm goes on beyond the
+        // wrist; a hand alone ends there: with next to no hull a little way past the plane
+        // there is no arm to cut (a cut costs ~10 ms and would cut at a guess; on poly8 it
+        // ran on a tenth of the frames).
+        let probe = WristPlane {
+            point: plane.point + plane.normal * (ARM_PROBE_MM - plane_margin),
+            normal: plane.normal,
+        };
+        let beyond = volume_beyond(&self.scratch, &probe);
         tracing::trace!(beyond_mm3 = beyond, from_pose, "forearm cut");
-        if from_pose && beyond < ARM_MIN_MM3 {
+        if beyond < ARM_MIN_MM3 {
             self.whole = true;
             return Ok(None);
         }
