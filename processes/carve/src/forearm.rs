@@ -19,11 +19,19 @@ use handclay_geometry::image::Mask;
 use handclay_geometry::Point;
 use nalgebra::{Matrix3, Matrix3x4, SymmetricEigen, Vector3};
 
-/// Where a cut lies relative to the hand's proximal end (mm; negative: into the palm). Into
-/// the palm: what a cut keeps of the arm (its part thicker than the wrist, a bent wrist's
-/// wedge) would have to be covered by the hand and drags the palm; what it takes of the palm
-/// is only unknown (a hand point may still lie there), so fingers and palm sides hold the fit.
+/// Where a cut at the hull's plane lies relative to the hand's proximal end it estimates (mm;
+/// negative: into the palm). That plane is a guess (a curled hand keeps some arm): what it
+/// keeps of the arm would have to be covered by the hand and drags the palm, what it takes of
+/// the palm is only unknown (a hand point may still lie there).
 pub const WRIST_MARGIN_MM: f64 = -12.0;
+
+/// Where a cut at a pose's wrist lies from the hand's proximal end (mm): at it. With the
+/// pose known, cutting into the palm (as at the hull's plane) leaves the palm's end unknown
+/// and the fit slides along the arm: `handclay eval random --forearm 15 --count 6`, the second
+/// pass at −12 → 0 mm: seed 20261215 5.26 → 3.57 mm median, a fresh seed 1797400001
+/// 4.68 → 2.98; tracking the scripted motion with an arm (rig-node's forearm_tracking test)
+/// 38 → 60 of 60 frames trusted, 3.1 → 0.97 mm.
+pub const POSE_MARGIN_MM: f64 = 0.0;
 
 /// The wrist plane; `normal` points into the forearm.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -103,8 +111,6 @@ fn leaf_cells(octree: &Octree) -> impl Iterator<Item = Cell> + '_ {
 /// on every call: a norm and a determinant, most of a cut's time over ~25k cells).
 struct View {
     p: Matrix3x4<f64>,
-    /// The largest focal length (pixels), times the stretch at the image's corners.
-    focal: f64,
     w: i64,
     h: i64,
 }
@@ -113,25 +119,10 @@ impl View {
     fn of(cameras: &[Camera]) -> Vec<View> {
         cameras
             .iter()
-            .map(|c| {
-                let (w, h) = (c.width as f64, c.height as f64);
-                let (f, stretch) = match c.decompose() {
-                    Ok(d) => {
-                        let f = d.k[(0, 0)].abs().max(d.k[(1, 1)].abs());
-                        // tan² of the widest ray from the principal point.
-                        let (cx, cy) = (d.k[(0, 2)], d.k[(1, 2)]);
-                        let dx = cx.abs().max((w - cx).abs());
-                        let dy = cy.abs().max((h - cy).abs());
-                        (f, 1.0 + (dx * dx + dy * dy) / (f * f).max(1e-9))
-                    }
-                    Err(_) => (w.max(h) * 4.0, 2.0),
-                };
-                View {
-                    p: c.depth_p(),
-                    focal: f * stretch,
-                    w: c.width as i64,
-                    h: c.height as i64,
-                }
+            .map(|c| View {
+                p: c.depth_p(),
+                w: c.width as i64,
+                h: c.height as i64,
             })
             .collect()
     }
@@ -146,19 +137,27 @@ impl View {
 fn splat(cell: &Cell, views: &[View], keep: &mut [Vec<u8>]) {
     for (view, k) in views.iter().zip(keep.iter_mut()) {
         let (w, h) = (view.w, view.h);
-        // The cube's bounding sphere seen from its centre's depth, widened for the views'
-        // off-axis stretch: 8× fewer projections than its corners (most cells are the
-        // finest, 2–3 pixels across), and never smaller than their rectangle.
-        let r = cell.side * 0.8661;
-        let q = view.p * (cell.min + Vector3::repeat(cell.side / 2.0)).push(1.0);
-        let (x0, y0, x1, y1) = if q.z <= r + 1e-9 {
-            // At or behind the camera: keep the whole view rather than guess.
-            (0.0, 0.0, w as f64, h as f64)
-        } else {
+        // The corners' images: P·min plus multiples of P's first three columns (a corner is
+        // linear in the cell's side), one division pair each.
+        let base = view.p * cell.min.push(1.0);
+        let cols: [Vector3<f64>; 3] =
+            std::array::from_fn(|a| view.p.fixed_view::<3, 1>(0, a) * cell.side);
+        let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+        for c in 0..8 {
+            let mut q = base;
+            for (a, col) in cols.iter().enumerate() {
+                if c & (1 << a) != 0 {
+                    q += col;
+                }
+            }
+            if q.z <= 1e-9 {
+                // Behind the camera: the whole view rather than a guess.
+                (x0, y0, x1, y1) = (0.0, 0.0, w as f64, h as f64);
+                break;
+            }
             let (u, v) = (q.x / q.z, q.y / q.z);
-            let rp = view.focal * r / (q.z - r);
-            (u - rp, v - rp, u + rp, v + rp)
-        };
+            (x0, y0, x1, y1) = (x0.min(u), y0.min(v), x1.max(u), y1.max(v));
+        }
         // Truncation, not floor/ceil (library calls here): clamped at 0 it is floor, and one
         // more than it covers ceil.
         let (i0, j0) = ((x0 as i64).max(0), (y0 as i64).max(0));

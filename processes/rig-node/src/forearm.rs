@@ -3,9 +3,9 @@
 //! A frame whose silhouettes all lie inside their images is not touched (a seen forearm must
 //! leave the image somewhere).
 //!
-//! The plane is the wrist of the newest trusted pose carve has received (one or two frames
-//! old: the fitted wrist moves little in that time, and the cut lies 12 mm into the palm), or
-//! with none, one found from the hull alone. Carve carves the whole views, cuts them at the
+//! The plane is the wrist of the newest trusted pose carve has received (two or three frames
+//! old, carried forward to the frame's time; see [`TrustedPoses`]), or with none, one found
+//! from the hull alone. Carve carves the whole views, cuts them at the
 //! plane, sends fit the whole silhouettes with what the cut left unknown marked, and carves the
 //! octree from what it kept (the search after a loss places the hand on that). The plane
 //! travels with the silhouettes, the octree and the pose, so a replay cuts alike.
@@ -13,7 +13,7 @@
 use crate::views::{self, Carvers};
 use anyhow::Result;
 use handclay_carve::forearm::{
-    coarse_plane, cut, hand_length, volume_beyond, WristPlane, WRIST_MARGIN_MM,
+    coarse_plane, cut, hand_length, volume_beyond, WristPlane, POSE_MARGIN_MM, WRIST_MARGIN_MM,
 };
 use handclay_carve::{Carver, Octree};
 use handclay_fit::silhouette::Silhouettes;
@@ -117,17 +117,9 @@ pub fn touches_border(px: &[u8], w: usize, h: usize) -> bool {
         || (0..h).any(|y| px[y * w] != 0 || px[y * w + w - 1] != 0)
 }
 
-/// Where a tracked pose's cut lies from the hand's proximal end (mm): at it. Tracking the
-/// scripted motion with an arm (tests/forearm_tracking.rs, thesis4 and poly6, bends −20…25°)
-/// the offline fit's 12 mm into the palm (`WRIST_MARGIN_MM`, for a first plane from the hull)
-/// kept 33–52 of 60 frames trusted at a median 3.0 mm — the palm's end unknown, the fit slid
-/// along the arm a little more each frame; at the end, 58–60 at 0.9–1.5 mm. Cutting into the
-/// arm (4 and 8 mm) kept the arm's end and gave 1.5 and 2.5 mm.
-pub const TRACKING_MARGIN_MM: f64 = 0.0;
-
 /// The wrist plane of a pose for the cut.
 pub fn plane_of_pose(model: &HandModel, pose: &HandPose) -> Option<WristPlane> {
-    WristPlane::of_pose(model, pose, TRACKING_MARGIN_MM)
+    WristPlane::of_pose(model, pose, POSE_MARGIN_MM)
 }
 
 /// Cuts seen forearms off frame sets. The hull is the rig's own octree of the whole views: a
@@ -197,7 +189,7 @@ impl Cutter {
         let from_pose = plane.is_some();
         // How far the plane lies into the palm (the hull's plane is a guess, deeper in).
         let plane_margin = if from_pose {
-            TRACKING_MARGIN_MM
+            POSE_MARGIN_MM
         } else {
             WRIST_MARGIN_MM
         };

@@ -14,7 +14,7 @@ use handclay_geometry::camera::Camera;
 use handclay_geometry::hand::{HandModel, HandPose};
 use handclay_geometry::image::Mask;
 
-pub use handclay_carve::forearm::WRIST_MARGIN_MM;
+pub use handclay_carve::forearm::{POSE_MARGIN_MM, WRIST_MARGIN_MM};
 /// Distance field band (cells), as the evaluation pipeline's.
 const FIELD_BAND: u32 = 16;
 
@@ -74,7 +74,7 @@ pub fn fit_without_forearm(
     // hand lengths, for curled hands, and keeping the best judged fit changed nothing on
     // `eval random --seed 5 --forearm 15` at 2–3× the time.)
     let planes: Vec<WristPlane> = start
-        .and_then(|p| WristPlane::of_pose(model, p, WRIST_MARGIN_MM))
+        .and_then(|p| WristPlane::of_pose(model, p, POSE_MARGIN_MM))
         .or_else(|| coarse_plane(octree, cameras, masks, hand_length(model) + WRIST_MARGIN_MM))
         .into_iter()
         .collect();
@@ -91,7 +91,7 @@ pub fn fit_without_forearm(
         let fit = fit_cut(&c.kept, &c.known, carver, start)?;
         // Again at the fitted wrist, from the fit: the first plane of a curled hand keeps
         // some arm.
-        let candidate = match WristPlane::of_pose(model, &fit.pose, WRIST_MARGIN_MM) {
+        let candidate = match WristPlane::of_pose(model, &fit.pose, POSE_MARGIN_MM) {
             None => CutFit {
                 fit,
                 masks: c.known,

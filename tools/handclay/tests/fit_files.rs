@@ -443,9 +443,10 @@ fn a_seen_forearm_is_cut_at_the_wrist_then_the_hand_fitted() {
     ]);
     let truth = read_json(&d.join("truth.json"));
     assert_eq!(truth["forearm_bend_deg"], 12.0);
-    // Seen here: 1.0 mm mean / 4.1 mm max from silhouettes, 1.7 / 3.5 from images (level 8);
-    // the arm is what limits it (README, "Forearm").
-    let (limit_mean, limit_max) = (3.0, 8.0);
+    // Seen here: 2.2 mm mean / 8.2 mm max from silhouettes, 2.0 / 8.3 from images (level 8; with
+    // the second cut 12 mm into the palm 1.0 / 4.1 and 1.7 / 3.5, but worse on random draws:
+    // README, "The forearm"). The arm is what limits it.
+    let (limit_mean, limit_max) = (3.5, 12.0);
     let (images, background) = (d.join("images"), d.join("background"));
     for (case, case_args) in [
         ("silhouettes", vec!["--silhouettes", s(&d)]),

@@ -9,7 +9,7 @@ mod start;
 use crate::eval::pipeline::FIELD_BAND;
 use crate::inputs::{load_rig, HandArgs};
 use crate::segment::SegmentFlags;
-use crate::wrist_cut::WRIST_MARGIN_MM;
+use crate::wrist_cut::{POSE_MARGIN_MM, WRIST_MARGIN_MM};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use frames::{sequence_frames, Frame, SilhouetteSource};
@@ -317,7 +317,7 @@ fn fit_cut_arm(
     let whole = carving.voxels.octree.clone();
     let plane = tracker
         .prediction()
-        .and_then(|p| WristPlane::of_pose(model, &p, WRIST_MARGIN_MM))
+        .and_then(|p| WristPlane::of_pose(model, &p, POSE_MARGIN_MM))
         .or_else(|| coarse_plane(&whole, cams, masks, hand_length(model) + WRIST_MARGIN_MM));
     let Some(plane) = plane else {
         let sil = Silhouettes::new(cams, masks);
@@ -335,7 +335,7 @@ fn fit_cut_arm(
         field: &field,
         silhouettes: Some(&sil),
     })?;
-    let Some(plane) = WristPlane::of_pose(model, &first.pose, WRIST_MARGIN_MM) else {
+    let Some(plane) = WristPlane::of_pose(model, &first.pose, POSE_MARGIN_MM) else {
         return Ok(first);
     };
     let c = cut(&whole, cams, &plane, masks);
