@@ -176,15 +176,7 @@ impl Cutter {
             return Ok(None);
         }
         carver.carve_into(&mut self.scratch)?;
-        let masks: Vec<Mask> = images
-            .iter()
-            .zip(&cams)
-            .map(|(px, c)| Mask {
-                width: c.width,
-                height: c.height,
-                data: px.to_vec(),
-            })
-            .collect();
+        let masks = masks_of(images, &cams);
         let hand = hand_length(&self.model) + WRIST_MARGIN_MM;
         let from_pose = plane.is_some();
         // How far the plane lies into the palm (the hull's plane is a guess, deeper in).
@@ -248,16 +240,21 @@ pub fn recut(
         return Ok(None);
     };
     carver.carve_into(octree)?;
-    let whole: Vec<Mask> = present_images
+    let whole = masks_of(&present_images, &cams);
+    Ok(Some(Silhouettes::with_unknown(&cams, &whole, &arm.known)))
+}
+
+/// Views borrowed from a frame set as masks of their cameras (copies: the cut edits them).
+fn masks_of(images: &[&[u8]], cams: &[handclay_geometry::camera::Camera]) -> Vec<Mask> {
+    images
         .iter()
-        .zip(&cams)
+        .zip(cams)
         .map(|(px, c)| Mask {
             width: c.width,
             height: c.height,
             data: px.to_vec(),
         })
-        .collect();
-    Ok(Some(Silhouettes::with_unknown(&cams, &whole, &arm.known)))
+        .collect()
 }
 
 /// What fit is sent for one pixel of a cut view: 0 outside, 255 surely hand, [`UNKNOWN_PX`]
