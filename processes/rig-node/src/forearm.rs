@@ -172,7 +172,10 @@ impl Cutter {
             .iter()
             .zip(&cams)
             .any(|(px, c)| touches_border(px, c.width as usize, c.height as usize));
-        if !seen || images.len() != cams.len() {
+        // A view that is silhouette edge to edge (an inverted mask, a lamp) is no arm: fit
+        // judges it whole_view, which a cut's unknown pixels would hide.
+        let whole_view = images.iter().any(|px| px.iter().all(|&v| v != 0));
+        if !seen || whole_view || images.len() != cams.len() {
             return Ok(None);
         }
         carver.carve_into(&mut self.scratch)?;
