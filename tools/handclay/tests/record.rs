@@ -319,12 +319,13 @@ fn record_view_bridge_attach_to_a_running_rig_and_the_recording_replays_identica
     let rp: Value = serde_json::from_slice(&rp.stdout).unwrap();
     assert_eq!(rp["different"], 0, "{rp}");
     // Poses whose frame set is not in the file: the pose service's history sample and the
-    // frames in flight (up to 2) when the recorder attached, and frame sets the recorder never
-    // saw (overwritten in its buffer while it waited for CPU: counted in its report).
+    // frames in flight when the recorder attached (up to 4: two buffered for carve, carve's
+    // and fit's own; 4 seen once on a loaded machine), and frame sets the recorder never saw
+    // (overwritten in its buffer while it waited for CPU: counted in its report).
     let missing = rp["missing_frames"].as_u64().unwrap();
     let unseen = report["frames_missed"].as_u64().unwrap();
     assert!(
-        missing <= 3 + unseen,
+        missing <= 5 + unseen,
         "{rp}; the recorder missed {unseen} frame sets"
     );
     assert!(
