@@ -90,10 +90,77 @@ pub struct ThumbRange {
     pub ip: [f64; 2],
 }
 
+/// A TOML basic string (quotes and backslashes escaped, control characters as \u escapes).
+fn toml_string(s: &str) -> String {
+    let mut o = String::from("\"");
+    for c in s.chars() {
+        match c {
+            '"' => o.push_str("\\\""),
+            '\\' => o.push_str("\\\\"),
+            c if c.is_control() => o.push_str(&format!("\\u{:04X}", c as u32)),
+            c => o.push(c),
+        }
+    }
+    o.push('"');
+    o
+}
+
 impl HandSpec {
     pub fn default_adult() -> Self {
         Self::parse(crate::embedded::HAND, "embedded:hands/adult.toml")
             .expect("the embedded hand file is valid")
+    }
+
+    /// The file's text, laid out as the shipped hand file (lengths to 0.01 mm), headed by
+    /// `comment` (each line becomes a `#` line). `parse` reads it back to the same hand
+    /// within the printed precision.
+    pub fn to_toml(&self, comment: &str) -> String {
+        use std::fmt::Write;
+        let n = |v: f64| {
+            let r = (v * 100.0).round() / 100.0;
+            // -0.0 is written 0.0.
+            format!("{:.2}", if r == 0.0 { 0.0 } else { r })
+        };
+        let pair = |v: [f64; 2]| format!("[{}, {}]", n(v[0]), n(v[1]));
+        let section = |s: &Section| format!("{{ base = {}, tip = {} }}", pair(s.base), pair(s.tip));
+        let mut o = String::new();
+        for line in comment.lines() {
+            let _ = writeln!(o, "# {line}");
+        }
+        let _ = writeln!(o, "name = {}", toml_string(&self.name));
+        let h = self.home_wrist;
+        let _ = writeln!(o, "home_wrist = [{}, {}, {}]", n(h[0]), n(h[1]), n(h[2]));
+        let p = &self.palm;
+        let _ = writeln!(o, "\n[palm]\nlength = {}\nwidth = {}\nthickness = {}", n(p.length), n(p.width), n(p.thickness));
+        let t = &self.thumb;
+        let _ = writeln!(o, "\n[thumb]\ncm = [{}, {}, {}]", n(t.cm[0]), n(t.cm[1]), n(t.cm[2]));
+        let _ = writeln!(o, "yaw = {}\nroll = {}", n(t.yaw), n(t.roll));
+        let _ = writeln!(o, "metacarpal = {}\nproximal = {}\ndistal = {}", n(t.metacarpal), n(t.proximal), n(t.distal));
+        let _ = writeln!(o, "section = {}", section(&t.section));
+        let r = &t.range;
+        let _ = writeln!(
+            o,
+            "range = {{ cm_abd = {}, cm_flex = {}, mp_abd = {}, mp_flex = {}, ip = {} }}",
+            pair(r.cm_abd), pair(r.cm_flex), pair(r.mp_abd), pair(r.mp_flex), pair(r.ip)
+        );
+        for f in &self.finger {
+            let _ = writeln!(o, "\n[[finger]]\nname = {}", toml_string(&f.name));
+            let _ = writeln!(o, "mp_setback = {}", n(f.mp_setback));
+            let _ = writeln!(
+                o,
+                "metacarpal = {}\nproximal = {}\nmiddle = {}\ndistal = {}",
+                n(f.metacarpal), n(f.proximal), n(f.middle), n(f.distal)
+            );
+            let _ = writeln!(o, "abduction_sign = {}", n(f.abduction_sign));
+            let _ = writeln!(o, "section = {}", section(&f.section));
+            let r = &f.range;
+            let _ = writeln!(
+                o,
+                "range = {{ cm = {}, mp_abd = {}, mp_flex = {}, pip = {}, dip = {} }}",
+                pair(r.cm), pair(r.mp_abd), pair(r.mp_flex), pair(r.pip), pair(r.dip)
+            );
+        }
+        o
     }
 
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
@@ -238,5 +305,26 @@ impl HandSpec {
             ));
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_written_hand_file_reads_back_as_the_same_hand() {
+        let mut h = HandSpec::default_adult();
+        h.name = "someone \"quoted\"".into();
+        h.finger[2].middle = 27.123_456;
+        let text = h.to_toml("calibrated by a test\nsecond line");
+        assert!(text.starts_with("# calibrated by a test\n# second line\n"));
+        let back = HandSpec::parse(&text, "written").unwrap();
+        assert_eq!(back.name, h.name);
+        assert!((back.finger[2].middle - 27.12).abs() < 1e-9);
+        let mut rounded = back.clone();
+        rounded.finger[2].middle = h.finger[2].middle;
+        rounded.name = h.name.clone();
+        assert_eq!(rounded, h, "every other value exactly as the shipped file has it");
     }
 }

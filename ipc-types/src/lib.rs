@@ -265,6 +265,9 @@ pub enum TrackingState {
     /// No trusted pose: the pose fields must not be used.
     Searching = 0,
     Tracking = 1,
+    /// The hand is followed, but the hand model does not fit it yet (`MODEL_MISMATCH`: the
+    /// shape is being calibrated, `HandShapeMsg`): the pose fields must not be trusted.
+    Following = 2,
 }
 
 /// Why a pose is not trusted (`lost_reason`).
@@ -289,6 +292,10 @@ pub mod lost_reason {
     /// Fewer than two cameras have an image (the others are unplugged): one view cannot
     /// place a hand in depth.
     pub const TOO_FEW_VIEWS: u32 = 9;
+    /// The pose agrees with the silhouettes, but the hand model does not fit this hand (a
+    /// plausible other shape would move the joints more than the test allows): followed,
+    /// not trusted, until the shape is calibrated.
+    pub const MODEL_MISMATCH: u32 = 10;
 
     /// A short name for logs and reports ("unknown" for a value this build does not know).
     pub fn name(reason: u32) -> &'static str {
@@ -303,6 +310,7 @@ pub mod lost_reason {
             OUTSIDE_WORKSPACE => "outside_workspace",
             WHOLE_VIEW => "whole_view",
             TOO_FEW_VIEWS => "too_few_views",
+            MODEL_MISMATCH => "model_mismatch",
             _ => "unknown",
         }
     }

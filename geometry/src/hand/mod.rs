@@ -8,6 +8,7 @@ pub mod lattice;
 pub mod motion;
 pub mod pose;
 pub mod random;
+pub mod shape;
 pub mod skeleton;
 pub mod volume;
 
@@ -87,6 +88,24 @@ impl HandModel {
 
     pub fn default_adult() -> Self {
         Self::new(HandSpec::default_adult())
+    }
+
+    /// The same hand with other dimensions (a calibrated shape): the lattice's faces, and so
+    /// the subdivision matrices and each point's link, do not depend on the dimensions, so
+    /// they are reused; only the skeleton and the lattice's rest positions are rebuilt.
+    pub fn with_spec(&self, spec: HandSpec) -> Self {
+        let skeleton = Skeleton::new(&spec);
+        let lattice = Lattice::build(&spec, &skeleton);
+        debug_assert_eq!(lattice.mesh.faces, self.lattice.mesh.faces);
+        HandModel {
+            ranges: Ranges::from_spec(&spec),
+            spec,
+            skeleton,
+            lattice,
+            subdivisions: self.subdivisions.clone(),
+            point_link: self.point_link.clone(),
+            coupled: self.coupled,
+        }
     }
 
     pub fn flat_pose(&self) -> HandPose {

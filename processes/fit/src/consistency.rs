@@ -35,6 +35,14 @@ pub struct Weights {
     /// At most this many residual rows of each kind per view (the rest are thinned evenly
     /// and the kept ones weigh for them).
     pub max_rows: usize,
+    /// Covered outline pixels count too, with their (negative) distance inside the skin's
+    /// projection: the residual is the signed distance between the outline and the projected
+    /// skin's outline. The one-sided residuals all vanish at a perfect fit, and their rows
+    /// with them, so without these the normal equations there know nothing (the shape's
+    /// information, `shape::evidence`). Their share of Jᵀr is kept apart
+    /// (`Normal::jtr_marked`): a covered pixel's nearest outline edge may be an inner one (a
+    /// finger over the palm), which biases the signed gradient; the one-sided one is not.
+    pub two_sided: bool,
 }
 
 /// Per view, what one evaluation found.
@@ -451,7 +459,7 @@ pub fn accumulate(
     n_terms: usize,
 ) {
     vs.resize_with(sil.views.len(), ViewScratch::default);
-    let n = ctx.params.n_cols();
+    let n = ctx.n_columns(s);
     let body = |(view, vs): (&View, &mut ViewScratch)| {
         vs.acc.reset(n, n_terms, jacobian);
         vs.row.resize(n, 0.0);
@@ -481,7 +489,13 @@ fn accumulate_view(
     let mut row_buf = std::mem::take(&mut vs.row);
     let mut acc = std::mem::take(&mut vs.acc);
     let row = &mut row_buf[..];
-    let mut add = |term: usize, r: f64, row: &[f64]| acc.add(term, r, row);
+    let mut add = |term: usize, r: f64, row: &[f64], marked: bool| {
+        if marked {
+            acc.add_marked(term, r, row)
+        } else {
+            acc.add(term, r, row)
+        }
+    };
     {
         prepare(view, surf, s, vs);
         let mut st = ViewStats::default();
@@ -507,8 +521,9 @@ fn accumulate_view(
                 let (du, dv) = projection_rows(view, &h);
                 let g3 = (du * g.x + dv * g.y) * (k * mm);
                 ctx.set_row(inside, sk, &s.inside, i, &g3, row);
+                ctx.shape_row(inside, s, i, &g3, row);
             }
-            add(TERM_INSIDE, k * (d - w.slack_px) * mm, row);
+            add(TERM_INSIDE, k * (d - w.slack_px) * mm, row, false);
         }
         // Cover: outline pixels outside the skin's projection.
         let samples = &view.outline[w.outline];
@@ -518,6 +533,7 @@ fn accumulate_view(
             vs.hint_spacing = w.outline;
         }
         let mut unc: Vec<usize> = Vec::new();
+        let mut cov: Vec<usize> = Vec::new();
         for (k, c) in samples.iter().enumerate() {
             st.outline += 1;
             let h = vs.hints[k];
@@ -529,6 +545,9 @@ fn accumulate_view(
                     &vs.proj[t[2] as usize],
                 );
                 if in_triangle(&e, c) {
+                    if w.two_sided {
+                        cov.push(k);
+                    }
                     continue;
                 }
             }
@@ -538,27 +557,47 @@ fn accumulate_view(
                 vs.triangles_ready = true;
             }
             match vs.triangles.covering(c) {
-                Some(t) => vs.hints[k] = t,
+                Some(t) => {
+                    vs.hints[k] = t;
+                    if w.two_sided {
+                        cov.push(k);
+                    }
+                }
                 None => {
                     vs.hints[k] = u32::MAX;
                     unc.push(k);
                 }
             }
         }
-        let stride = unc.len().div_ceil(w.max_rows.max(1)).max(1);
-        let thin = (stride as f64).sqrt();
-        if !unc.is_empty() {
+        if !unc.is_empty() || !cov.is_empty() {
             prepare_outline(view, surf, vs);
         }
-        for &k in unc.iter().step_by(stride) {
+        let n_unc = unc.len();
+        let rows_unc = if w.two_sided {
+            // One budget for both signs, shared in proportion.
+            (w.max_rows * n_unc).div_ceil((n_unc + cov.len()).max(1))
+        } else {
+            w.max_rows
+        };
+        let stride = n_unc.div_ceil(rows_unc.max(1)).max(1);
+        let stride_cov = cov.len().div_ceil((w.max_rows - rows_unc.min(w.max_rows)).max(1)).max(1);
+        let kept = unc
+            .iter()
+            .step_by(stride)
+            .map(|&k| (k, 1.0, stride))
+            .chain(cov.iter().step_by(stride_cov).map(|&k| (k, -1.0, stride_cov)));
+        for (k, sign, stride) in kept {
+            let thin = (stride as f64).sqrt();
             let c = samples[k];
             let Some((d, si, t)) = vs.grid.nearest(&c, &vs.segs, &vs.proj) else {
                 continue;
             };
-            if d <= w.slack_px {
-                continue;
+            if sign > 0.0 {
+                if d <= w.slack_px {
+                    continue;
+                }
+                st.uncovered += stride;
             }
-            st.uncovered += stride;
             let [a, b] = vs.segs[si];
             let (pa, pb) = (vs.proj[a as usize], vs.proj[b as usize]);
             let mm = (pa[2] * (1.0 - t) + pb[2] * t) / view.focal;
@@ -567,18 +606,21 @@ fn accumulate_view(
                 row.iter_mut().for_each(|x| *x = 0.0);
                 let q = Vector2::new(pa[0] + (pb[0] - pa[0]) * t, pa[1] + (pb[1] - pa[1]) * t);
                 let n = (c - q) / d.max(1e-9);
-                // The residual falls as the outline point q moves along n.
+                // The residual falls as the outline point q moves along n (a covered pixel's
+                // negative residual rises).
                 for (idx, pq, wt) in [(a, pa, 1.0 - t), (b, pb, t)] {
                     if wt <= 0.0 {
                         continue;
                     }
                     let h = [pq[0] * pq[2], pq[1] * pq[2], pq[2]];
                     let (du, dv) = projection_rows(view, &h);
-                    let g3 = -(du * n.x + dv * n.y) * (kw * mm * wt);
+                    let g3 = -(du * n.x + dv * n.y) * (kw * mm * wt * sign);
                     ctx.set_row(cover, sk, &s.cover, idx as usize, &g3, row);
+                    ctx.shape_row(cover, s, idx as usize, &g3, row);
                 }
             }
-            add(TERM_COVER, kw * (d - w.slack_px) * mm, row);
+            let r = if sign > 0.0 { d - w.slack_px } else { -d };
+            add(TERM_COVER, kw * r * mm, row, sign < 0.0);
         }
         vs.stats = st;
     }

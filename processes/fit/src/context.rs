@@ -2,6 +2,10 @@
 //! links, per-level weight groupings, and the lattice's edges.
 
 use crate::kinematics::{accumulate_row, movers, LinkGrouping, Mover, Parameters};
+use crate::shape::ShapeContext;
+use handclay_config::hand::HandSpec;
+use handclay_geometry::hand::shape::Shape;
+use std::borrow::Cow;
 use crate::surface::Surface;
 use crate::VoxelField;
 use handclay_geometry::hand::volume::Volume;
@@ -89,7 +93,9 @@ impl<'m> FitContext<'m> {
 }
 
 pub struct FitContext<'m> {
-    pub model: &'m HandModel,
+    /// The hand: borrowed (a fit of a model the caller keeps), or owned (a tracker whose
+    /// model is replaced as its shape is calibrated, `FitContext::with_model`).
+    pub model: Cow<'m, HandModel>,
     pub params: Parameters,
     pub movers: Vec<Vec<Mover>>,
     /// groupings[l]: data points of subdivision level l grouped by link.
@@ -105,6 +111,9 @@ pub struct FitContext<'m> {
     pub surfaces: Vec<Surface>,
     /// The sets of `Points`, in its order.
     pub point_sets: Vec<PointSet>,
+    /// Derivatives with respect to the hand's shape, when a fit estimates it or tests it
+    /// (`FitContext::enable_shape`).
+    pub shape: Option<ShapeContext>,
 }
 
 /// Scratch of one evaluation.
@@ -118,6 +127,10 @@ pub struct Scratch {
     /// The silhouette objective's point sets, posed.
     pub inside: PosedSet,
     pub cover: PosedSet,
+    /// This evaluation also differentiates by the shape (`FitContext::shape`): its columns
+    /// follow the pose's, and `shape_t` holds the links' translation derivatives.
+    pub with_shape: bool,
+    pub shape_t: Vec<Vector3<f64>>,
 }
 
 impl<'m> FitContext<'m> {
@@ -158,7 +171,7 @@ impl<'m> FitContext<'m> {
             column_links[c] = (0..handclay_geometry::hand::N_LINKS).collect();
         }
         FitContext {
-            model,
+            model: Cow::Borrowed(model),
             params,
             movers,
             groupings,
@@ -186,7 +199,60 @@ impl<'m> FitContext<'m> {
                 })
                 .collect()
             },
+            shape: None,
         }
+    }
+
+    /// A context that owns its model (see [`FitContext::with_model`]).
+    pub fn owned(model: HandModel) -> FitContext<'static> {
+        let topology = FitContext::new(&model).with_shaped_model(model.clone(), None);
+        topology.with_shaped_model(model, None)
+    }
+
+    /// This context for the same hand with other dimensions (`HandModel::with_spec`): what
+    /// depends on the lattice's topology only (groupings, surfaces, point sets) is copied,
+    /// the volume rebuilt, and the shape derivatives rebuilt at `model`'s shape when they
+    /// were enabled here (with the same base hand).
+    pub fn with_model(&self, model: HandModel) -> FitContext<'static> {
+        let shape = self
+            .shape
+            .as_ref()
+            .map(|s| handclay_geometry::hand::shape::shape_between(&s.base, &model.spec));
+        self.with_shaped_model(model, shape)
+    }
+
+    /// As [`FitContext::with_model`] for a model known to be `shape` relative to this
+    /// context's base hand (the model of `shape::apply(base, shape)`).
+    pub fn with_shaped_model(&self, model: HandModel, shape: Option<Shape>) -> FitContext<'static> {
+        let volume = Volume::new(&model);
+        let shape = match (&self.shape, shape) {
+            (Some(s), Some(shape)) => Some(ShapeContext::new(
+                &model,
+                &self.point_sets,
+                &s.base,
+                shape,
+            )),
+            _ => None,
+        };
+        FitContext {
+            model: Cow::Owned(model),
+            params: self.params.clone(),
+            movers: self.movers.clone(),
+            groupings: self.groupings.clone(),
+            midpoints: self.midpoints.clone(),
+            midpoint_grouping: self.midpoint_grouping.clone(),
+            column_links: self.column_links.clone(),
+            volume,
+            surfaces: self.surfaces.clone(),
+            point_sets: self.point_sets.clone(),
+            shape,
+        }
+    }
+
+    /// Turns on the shape's derivatives: shapes are relative to `base` (the hand file a
+    /// calibration starts from) and this model has shape `shape` relative to it.
+    pub fn enable_shape(&mut self, base: &HandSpec, shape: Shape) {
+        self.shape = Some(ShapeContext::new(&self.model, &self.point_sets, base, shape));
     }
 
     pub fn scratch(&self, pose: &HandPose, level: usize) -> Scratch {
@@ -198,6 +264,46 @@ impl<'m> FitContext<'m> {
             explained_by: Vec::new(),
             inside: PosedSet::default(),
             cover: PosedSet::default(),
+            with_shape: false,
+            shape_t: Vec::new(),
+        }
+    }
+
+    /// Columns of an evaluation in `s`: the pose's, and the shape's when it is on.
+    pub fn n_columns(&self, s: &Scratch) -> usize {
+        self.params.n_cols()
+            + if s.with_shape {
+                crate::shape::SHAPE_COLUMNS
+            } else {
+                0
+            }
+    }
+
+    /// Adds g · ∂p/∂shape of point i of set `which` to the shape's columns of `row` (nothing
+    /// unless the evaluation in `s` differentiates by the shape).
+    #[inline]
+    pub fn shape_row(
+        &self,
+        which: Points,
+        s: &Scratch,
+        i: usize,
+        g: &Vector3<f64>,
+        row: &mut [f64],
+    ) {
+        if !s.with_shape {
+            return;
+        }
+        if let Some(sh) = &self.shape {
+            sh.add_row(
+                which,
+                self.points(which),
+                &s.posed.skeleton,
+                &s.shape_t,
+                i,
+                g,
+                row,
+                self.params.n_cols(),
+            );
         }
     }
 

@@ -117,7 +117,7 @@ impl<'a> FingerSearch<'a> {
             offsets.push(n);
             n += v.grid.len();
         }
-        let model = ctx.model;
+        let model = &*ctx.model;
         let set = &ctx.points(CHAIN_POINTS).matrix;
         let links = &model.point_link[2];
         let chain_points = (0..5)
@@ -214,7 +214,7 @@ impl<'a> FingerSearch<'a> {
         control: &mut [Point],
         points: &mut Vec<Point>,
     ) -> (f64, Bits, Vec<(Point, Point, f64)>) {
-        let model = self.ctx.model;
+        let model = &*self.ctx.model;
         let first = Skeleton::chain_first_keypoint(chain);
         let frames = model.skeleton.chain_frames(wrist, chain, &p.dof);
         let (kp, _) = Skeleton::chain_keypoints(chain, &frames);
@@ -320,7 +320,7 @@ impl<'a> FingerSearch<'a> {
         palm: &Bits,
         keep: usize,
     ) -> Vec<Candidate> {
-        let model = self.ctx.model;
+        let model = &*self.ctx.model;
         let wrist = wrist_frame(
             pose.dof[25],
             pose.dof[26],

@@ -10,6 +10,8 @@ use crate::solver::{solve, solve_with_objective, Normal, Objective};
 use crate::{
     thesis, voxel_cost, FitError, FitOptions, FitResult, Lost, Method, Observation, VoxelField,
 };
+use crate::shape::evidence::{evidence, ShapeBelief, MISMATCH_SHIFT_MM};
+use handclay_geometry::hand::shape::Shape;
 use handclay_geometry::hand::{HandModel, HandPose, N_DOF, WRIST_DOF};
 
 /// A fit is lost when more than this fraction of its surface lies outside the outer model…
@@ -23,6 +25,10 @@ pub const UNEXPLAINED_MM: f64 = 10.0;
 pub struct Fitter<'m> {
     pub ctx: FitContext<'m>,
     pub options: FitOptions,
+    /// What the hand's shape is believed to be (relative to the model's own hand file): the
+    /// shape test's prior (`FitOptions::shape_check`). The anthropometric prior unless a
+    /// calibration says more (`Fitter::set_belief`).
+    pub belief: ShapeBelief,
 }
 
 impl<'m> Fitter<'m> {
@@ -30,9 +36,33 @@ impl<'m> Fitter<'m> {
         if options.fine_level > handclay_geometry::hand::MAX_LEVEL {
             return Err(FitError::BadLevel(options.fine_level));
         }
+        let mut ctx = FitContext::new(model);
+        if options.shape_check && options.method == Method::Lm {
+            ctx.enable_shape(&model.spec, Shape::default());
+        }
         Ok(Fitter {
-            ctx: FitContext::new(model),
+            ctx,
             options,
+            belief: ShapeBelief::prior(),
+        })
+    }
+
+    /// The shape test's belief (see `belief`); the context must have shape derivatives for
+    /// the test to run.
+    pub fn set_belief(&mut self, belief: ShapeBelief) {
+        self.belief = belief;
+    }
+
+    /// A fitter over a context built elsewhere (e.g. `FitContext::with_model` for a
+    /// calibrated hand).
+    pub fn from_context(ctx: FitContext<'m>, options: FitOptions) -> Result<Self, FitError> {
+        if options.fine_level > handclay_geometry::hand::MAX_LEVEL {
+            return Err(FitError::BadLevel(options.fine_level));
+        }
+        Ok(Fitter {
+            ctx,
+            options,
+            belief: ShapeBelief::prior(),
         })
     }
 
@@ -210,6 +240,21 @@ impl<'m> Fitter<'m> {
                 r.lost = Some(Lost::OutsideWorkspace { mm });
             }
         }
+        if let (true, None, Method::Lm, Some(sil)) = (
+            self.options.shape_check,
+            &r.lost,
+            self.options.method,
+            obs.silhouettes,
+        ) {
+            r.shape = evidence(&self.ctx, sil, &r.pose, &self.belief);
+            if let Some(e) = &r.shape {
+                if e.shift_mm > MISMATCH_SHIFT_MM {
+                    r.lost = Some(Lost::ModelMismatch {
+                        shift_mm: e.shift_mm,
+                    });
+                }
+            }
+        }
         let (names, n) = match known {
             Some(n) => (&silhouette_cost::TERMS[..], n),
             None => self.objective(obs, start, &r.pose),
@@ -274,7 +319,7 @@ impl<'m> Fitter<'m> {
                 },
             );
         }
-        match initial_pose(self.ctx.model, obs.field) {
+        match initial_pose(&self.ctx.model, obs.field) {
             Some(init) => self.fit_searching(obs, &init),
             None => Ok(self.lost_result(self.ctx.model.flat_pose(), Lost::EmptyModel)),
         }
@@ -439,6 +484,7 @@ impl<'m> Fitter<'m> {
             agreement: None,
             observed: [true; 5],
             lost,
+            shape: None,
         }
     }
 
@@ -485,6 +531,7 @@ impl<'m> Fitter<'m> {
                 None
             },
             agreement: Some(a),
+            shape: None,
         }
     }
 
@@ -501,6 +548,7 @@ impl<'m> Fitter<'m> {
             agreement: None,
             observed: [false; 5],
             lost: Some(why),
+            shape: None,
         }
     }
 }

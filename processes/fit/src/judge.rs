@@ -199,7 +199,7 @@ fn draw(
 /// lie within a pixel of the renderer's level-2 ones, well inside the tolerance), on the grid
 /// of `CELL`.
 pub fn agreement(ctx: &FitContext, sil: &Silhouettes, pose: &HandPose) -> Agreement {
-    let model = ctx.model;
+    let model = &*ctx.model;
     let level = 1;
     let posed = model.pose(pose, level);
     let links = &model.point_link[level];

@@ -41,6 +41,7 @@ pub mod kinematics;
 pub mod prior;
 pub mod samples;
 pub mod search;
+pub mod shape;
 pub mod silhouette;
 pub mod silhouette_cost;
 pub mod solver;
@@ -150,6 +151,9 @@ pub struct FitOptions {
     pub fine_level: usize,
     /// lm-voxels only: also pull the model towards inner-model samples it leaves unexplained.
     pub coverage: bool,
+    /// Test each trusted silhouette fit against the hand's shape (`Lost::ModelMismatch`):
+    /// one evaluation more per fit. On by default with `lm`.
+    pub shape_check: bool,
     /// Search the fingers rather than start them where the start has them (for a start far
     /// from the answer; tracking leaves it off): lm runs the finger search with the start's
     /// wrist, lm-voxels restarts each finger bent further and keeps the best.
@@ -193,6 +197,7 @@ impl Default for FitOptions {
             fine_iterations: 40,
             fine_level: 1,
             coverage: true,
+            shape_check: true,
             multistart: false,
             workspace: Some(default_workspace()),
         }
@@ -233,6 +238,20 @@ pub enum Lost {
     /// Only `present` of the rig's `cameras` have an image this frame (the others are
     /// unplugged): one view cannot place a hand in depth, so none is fitted.
     TooFewViews { present: usize, cameras: usize },
+    /// The pose agrees with the silhouettes, but the hand model does not fit this hand: a
+    /// plausible other hand (the shape the silhouettes ask for), with the pose refitted, would
+    /// put the joints `shift_mm` away on average (`shape::evidence::MISMATCH_SHIFT_MM`). The
+    /// pose is followed (a tracker keeps it; the online calibration learns from it) but not
+    /// trusted.
+    ModelMismatch { shift_mm: f64 },
+}
+
+impl Lost {
+    /// Whether the pose still follows the hand (only the hand's model is in doubt): a tracker
+    /// continues from it, though it is not trusted.
+    pub fn followable(this: &Option<Lost>) -> bool {
+        matches!(this, None | Some(Lost::ModelMismatch { .. }))
+    }
 }
 
 impl std::fmt::Display for Lost {
@@ -269,6 +288,12 @@ impl std::fmt::Display for Lost {
                 f,
                 "lost: the silhouette of camera {camera} (rig order, from 0) fills its whole \
                  image: not a hand's"
+            ),
+            Lost::ModelMismatch { shift_mm } => write!(
+                f,
+                "lost: the hand model does not fit this hand (a hand shaped as the silhouettes \
+                 ask would move the joints {shift_mm:.1} mm): calibrate it (`handclay hand \
+                 calibrate`, or the rig's `[fit] calibrate_hand`)"
             ),
             Lost::TooFewViews { present, cameras } => write!(
                 f,
@@ -315,6 +340,9 @@ pub struct FitResult {
     /// chain's angles come from the prior or the last frame, not from the cameras.
     pub observed: [bool; 5],
     pub lost: Option<Lost>,
+    /// What the silhouettes say about the hand's shape at this pose (the model-mismatch
+    /// test's evidence; None when the fit does not test the shape).
+    pub shape: Option<shape::evidence::ShapeEvidence>,
 }
 
 #[derive(Debug, thiserror::Error)]

@@ -43,6 +43,7 @@ impl Settings {
             outline: 1,
             slack_px: 0.0,
             max_rows: 1500,
+            two_sided: false,
         },
         collision: 3.0,
         prior: PriorWeights {
@@ -50,6 +51,32 @@ impl Settings {
             wrist_rotation: 0.0,
             translation: 0.0,
         },
+    };
+    /// The exact objective with the covered outline pixels' signed distances too: what the
+    /// silhouettes say about the shape at a fit (`shape::evidence`).
+    pub const EVIDENCE: Settings = Settings {
+        weights: Weights {
+            two_sided: true,
+            ..Settings::FINE.weights
+        },
+        ..Settings::FINE
+    };
+    /// The exact objective with the renderer's own skin for the cover term too (level 2: four
+    /// times the triangles of `FINE`'s level 1, which lies just outside it and so leaves a
+    /// sliver in which a slightly thinner hand still covers every outline pixel): for fitting
+    /// the hand's shape, where that sliver would bias every width.
+    pub const SHAPE: Settings = Settings {
+        cover: Points::Skin2,
+        ..Settings::FINE
+    };
+    /// `SHAPE` with the covered outline pixels' signed distances (the shape's information).
+    pub const SHAPE_EVIDENCE: Settings = Settings {
+        cover: Points::Skin2,
+        weights: Weights {
+            max_rows: 300,
+            ..Settings::EVIDENCE.weights
+        },
+        ..Settings::EVIDENCE
     };
     /// For searching: a coarser skin and outline, fewer rows.
     pub const COARSE: Settings = Settings {
@@ -61,6 +88,7 @@ impl Settings {
             outline: 2,
             slack_px: 1.0,
             max_rows: 400,
+            two_sided: false,
         },
         collision: 3.0,
         prior: PriorWeights {
@@ -83,6 +111,9 @@ pub struct SilhouetteCost<'a> {
     row: Vec<f64>,
     /// Evaluations so far (for profiling).
     pub evaluations: usize,
+    /// Also differentiate by the hand's shape (its columns after the pose's; needs
+    /// `FitContext::shape`). Off for every fit of the pose alone.
+    pub with_shape: bool,
 }
 
 impl<'a> SilhouetteCost<'a> {
@@ -102,6 +133,20 @@ impl<'a> SilhouetteCost<'a> {
             contacts: Vec::new(),
             row: vec![0.0; ctx.params.n_cols()],
             evaluations: 0,
+            with_shape: false,
+        }
+    }
+
+    /// The same objective differentiated by the shape too (see `with_shape`).
+    pub fn shaped(
+        ctx: &'a FitContext<'a>,
+        sil: &'a Silhouettes,
+        settings: Settings,
+        reference: &HandPose,
+    ) -> Self {
+        SilhouetteCost {
+            with_shape: ctx.shape.is_some(),
+            ..Self::new(ctx, sil, settings, reference)
         }
     }
 
@@ -125,7 +170,15 @@ impl Objective for SilhouetteCost<'_> {
         let s = &mut self.s;
         ctx.pose_set(st.inside, &s.posed.control, &mut s.inside);
         ctx.pose_set(st.cover, &s.posed.control, &mut s.cover);
-        let mut acc = Accumulator::new(ctx.params.n_cols(), TERMS.len(), jacobian);
+        s.with_shape = self.with_shape && jacobian;
+        if s.with_shape {
+            if let Some(sh) = &ctx.shape {
+                sh.link_translations(&s.posed.skeleton, &mut s.shape_t);
+            }
+        }
+        let n = ctx.n_columns(s);
+        self.row.resize(n, 0.0);
+        let mut acc = Accumulator::new(n, TERMS.len(), jacobian);
         consistency::accumulate(
             ctx,
             st.inside,

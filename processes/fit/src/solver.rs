@@ -11,6 +11,9 @@ use nalgebra::{DMatrix, DVector};
 pub struct Normal {
     pub jtj: DMatrix<f64>,
     pub jtr: DVector<f64>,
+    /// The part of `jtr` from rows added with `Accumulator::add_marked` (the two-sided
+    /// objective's covered outline pixels): `jtr − jtr_marked` is the one-sided gradient.
+    pub jtr_marked: DVector<f64>,
     pub terms: Vec<f64>,
     pub cost: f64,
 }
@@ -21,6 +24,7 @@ pub struct Accumulator {
     pub jacobian: bool,
     jtj: DMatrix<f64>,
     jtr: DVector<f64>,
+    jtr_marked: DVector<f64>,
     pub terms: Vec<f64>,
     nz: Vec<usize>,
 }
@@ -39,9 +43,11 @@ impl Accumulator {
         if self.jtj.nrows() != m {
             self.jtj = DMatrix::zeros(m, m);
             self.jtr = DVector::zeros(m);
+            self.jtr_marked = DVector::zeros(m);
         } else {
             self.jtj.fill(0.0);
             self.jtr.fill(0.0);
+            self.jtr_marked.fill(0.0);
         }
         self.terms.clear();
         self.terms.resize(n_terms, 0.0);
@@ -55,6 +61,7 @@ impl Accumulator {
         if self.jacobian && other.jacobian {
             self.jtj += &other.jtj;
             self.jtr += &other.jtr;
+            self.jtr_marked += &other.jtr_marked;
         }
     }
 
@@ -64,6 +71,7 @@ impl Accumulator {
             jacobian,
             jtj: DMatrix::zeros(m, m),
             jtr: DVector::zeros(m),
+            jtr_marked: DVector::zeros(m),
             terms: vec![0.0; n_terms],
             nz: Vec::with_capacity(n),
         }
@@ -92,6 +100,17 @@ impl Accumulator {
         }
     }
 
+    /// As `add`, also keeping the row's share of Jᵀr apart (`Normal::jtr_marked`).
+    #[inline]
+    pub fn add_marked(&mut self, term: usize, r: f64, row: &[f64]) {
+        self.add(term, r, row);
+        if self.jacobian {
+            for &a in &self.nz {
+                self.jtr_marked[a] += row[a] * r;
+            }
+        }
+    }
+
     /// A residual depending on one column only (priors).
     #[inline]
     pub fn add_diagonal(&mut self, term: usize, r: f64, col: usize, d: f64) {
@@ -113,6 +132,7 @@ impl Accumulator {
         Normal {
             jtj: self.jtj,
             jtr: self.jtr,
+            jtr_marked: self.jtr_marked,
             terms: self.terms,
             cost,
         }

@@ -6,6 +6,9 @@
 //! (a finger went astray, the hand is near); (4) the full search from nothing.
 
 use crate::fitter::Fitter;
+use crate::shape::evidence::ShapeBelief;
+use crate::shape::joint::context_at;
+use crate::shape::online::{bootstrap, run_batch, BatchJob, BatchResult, OnlineCalibration};
 use crate::{FitError, FitResult, Lost, Method, Observation};
 use handclay_geometry::hand::{HandPose, N_DOF};
 
@@ -35,7 +38,18 @@ pub struct Tracker<'m> {
     /// The last pose came from a search on an older frame: the next fit catches up with a
     /// larger budget (`CATCH_UP_ITERATIONS`).
     catch_up: bool,
+    /// The hand's shape refined from the frames followed (None: the model's hand is kept).
+    pub calibration: Option<OnlineCalibration>,
+    /// Frames stepped, and the last shape test's shift (`Lost::ModelMismatch`): the test runs
+    /// on every `SHAPE_CHECK_EVERY`-th frame of a track and on every search; the frames between
+    /// keep its verdict.
+    frames: u64,
+    last_shift: Option<f64>,
 }
+
+/// How often a tracked frame runs the shape test (its evaluation costs ~1.5 ms: every second
+/// frame keeps the tracker's cost of it near half a millisecond).
+pub const SHAPE_CHECK_EVERY: u64 = 3;
 
 /// LM budget (coarse, exact) of the first fit after a pose found on an older frame: the hand
 /// has moved on by several frames meanwhile.
@@ -81,6 +95,88 @@ impl<'m> Tracker<'m> {
             recoveries: 0,
             last_stage: 0,
             catch_up: false,
+            calibration: None,
+            frames: 0,
+            last_shift: None,
+        }
+    }
+
+    /// Turns the online calibration on: the model's hand is the start, shapes are relative to
+    /// it. Needs the fitter's shape test (`FitOptions::shape_check`, on by default).
+    pub fn calibrate_online(&mut self) -> bool {
+        let Some(sh) = &self.fitter.ctx.shape else {
+            return false;
+        };
+        self.calibration = Some(OnlineCalibration::new(&sh.base));
+        true
+    }
+
+    /// The belief to bootstrap a shape against when a search finds a hand no fit agrees with:
+    /// only while the calibration has not settled (a settled hand that disagrees is a pose
+    /// that was not found, not a hand that changed).
+    pub fn bootstrap_belief(&self) -> Option<ShapeBelief> {
+        self.calibration
+            .as_ref()
+            .filter(|c| !c.is_settled())
+            .map(|c| c.belief.clone())
+    }
+
+    /// Takes a shape bootstrapped elsewhere (`search`'s second result): the model follows it.
+    pub fn adopt_shape(&mut self, belief: ShapeBelief) {
+        if let Some(c) = &mut self.calibration {
+            c.adopt(belief);
+            self.rebuild_model();
+        }
+    }
+
+    /// The fit's model becomes the calibration's (its version changed).
+    fn rebuild_model(&mut self) {
+        let Some(c) = &self.calibration else { return };
+        let ctx = context_at(&self.fitter.ctx, &c.model);
+        self.fitter.ctx = ctx;
+        self.fitter.set_belief(c.belief.clone());
+    }
+
+    /// A followed frame offered to the calibration (a keyframe if its pose is new).
+    fn learn(&mut self, r: &FitResult, obs: &Observation) {
+        let (Some(c), true, Some(sil)) =
+            (&mut self.calibration, Lost::followable(&r.lost), obs.silhouettes)
+        else {
+            return;
+        };
+        c.offer(sil, &r.pose);
+    }
+
+    /// The calibration's batch due now, if one is (the rig runs it on a worker, then hands
+    /// the result to `adopt_batch`; `step` runs it in the frame).
+    pub fn take_batch_job(&mut self) -> Option<BatchJob> {
+        self.calibration.as_mut()?.take_job()
+    }
+
+    /// A batch's result: the model and the shape test's belief follow it.
+    pub fn adopt_batch(&mut self, r: BatchResult) {
+        if let Some(c) = &mut self.calibration {
+            c.adopt_batch(r);
+            self.rebuild_model();
+        }
+    }
+
+    /// Runs the batch due now in the caller's thread (offline tracking).
+    fn run_due_batch(&mut self) -> Result<(), FitError> {
+        let Some(job) = self.take_batch_job() else {
+            return Ok(());
+        };
+        match run_batch(&self.fitter.ctx, &job) {
+            Ok(r) => {
+                self.adopt_batch(r);
+                Ok(())
+            }
+            Err(e) => {
+                if let Some(c) = &mut self.calibration {
+                    c.abandon_job();
+                }
+                Err(e)
+            }
         }
     }
 
@@ -110,13 +206,48 @@ impl<'m> Tracker<'m> {
 
     /// One frame. Returns the result; `lost` set means the pose must not be used.
     pub fn step(&mut self, obs: &Observation) -> Result<FitResult, FitError> {
+        let check = self.begin_frame();
         let r = if matches!(self.fitter.options.method, Method::Lm) && obs.silhouettes.is_some() {
-            self.step_silhouettes(obs, true)?
+            self.step_silhouettes(obs, true)
         } else {
-            self.step_voxels(obs)?
+            self.step_voxels(obs)
         };
+        let r = self.end_frame(check, r?);
         self.update(&r);
+        self.learn(&r, obs);
+        self.run_due_batch()?;
         Ok(r)
+    }
+
+    /// Whether this frame runs the shape test (see `SHAPE_CHECK_EVERY`); the fitter's option
+    /// is switched for the frame and restored by `end_frame`.
+    fn begin_frame(&mut self) -> bool {
+        self.frames += 1;
+        let wanted = self.fitter.options.shape_check;
+        let now = self.last.is_none() || self.frames % SHAPE_CHECK_EVERY == 0;
+        self.fitter.options.shape_check = wanted && now;
+        wanted
+    }
+
+    /// Restores the shape test's option and gives an untested frame the last test's verdict.
+    fn end_frame(&mut self, wanted: bool, mut r: FitResult) -> FitResult {
+        let tested = self.fitter.options.shape_check;
+        self.fitter.options.shape_check = wanted;
+        if !wanted {
+            return r;
+        }
+        if tested {
+            self.last_shift = match (&r.lost, &r.shape) {
+                (Some(Lost::ModelMismatch { shift_mm }), _) => Some(*shift_mm),
+                (None, Some(e)) => Some(e.shift_mm),
+                _ => self.last_shift,
+            };
+        } else if let (None, Some(shift_mm)) = (&r.lost, self.last_shift) {
+            if shift_mm > crate::shape::evidence::MISMATCH_SHIFT_MM {
+                r.lost = Some(Lost::ModelMismatch { shift_mm });
+            }
+        }
+        r
     }
 
     /// One frame with bounded work: only the local fits (from the prediction, then from the
@@ -125,7 +256,16 @@ impl<'m> Tracker<'m> {
     /// and hands its pose back with [`Tracker::found`]. The rig's fit stage uses this, so no
     /// frame waits for a search.
     pub fn step_local(&mut self, obs: &Observation) -> Result<FitResult, FitError> {
-        let r = if self.last.is_none() {
+        let check = self.begin_frame();
+        let r = self.step_local_fits(obs);
+        let r = self.end_frame(check, r?);
+        self.update(&r);
+        self.learn(&r, obs);
+        Ok(r)
+    }
+
+    fn step_local_fits(&mut self, obs: &Observation) -> Result<FitResult, FitError> {
+        Ok(if self.last.is_none() {
             self.last_stage = 0;
             // An empty scene is reported as such: there is nothing to search for.
             let why = self.fitter.empty(obs).unwrap_or(Lost::Searching);
@@ -135,9 +275,7 @@ impl<'m> Tracker<'m> {
             self.step_silhouettes(obs, false)?
         } else {
             self.step_voxels(obs)?
-        };
-        self.update(&r);
-        Ok(r)
+        })
     }
 
     /// A frame that is not fitted at all (e.g. too few cameras have an image): lost for `why`
@@ -171,7 +309,8 @@ impl<'m> Tracker<'m> {
 
     fn update(&mut self, r: &FitResult) {
         let was = self.state.clone();
-        if r.lost.is_some() {
+        // A pose lost only for the hand's model (`ModelMismatch`) still follows the hand.
+        if !Lost::followable(&r.lost) {
             if was == TrackState::Tracking {
                 self.losses += 1;
             }
@@ -192,12 +331,10 @@ impl<'m> Tracker<'m> {
     fn step_silhouettes(&mut self, obs: &Observation, search: bool) -> Result<FitResult, FitError> {
         let f = &self.fitter;
         let mut best: Option<FitResult> = None;
+        let ok = |r: &FitResult| Lost::followable(&r.lost);
         let better = |a: &FitResult, b: &Option<FitResult>| match b {
             None => true,
-            Some(b) => {
-                a.lost.is_none() && b.lost.is_some()
-                    || (a.lost.is_some() == b.lost.is_some() && a.cost < b.cost)
-            }
+            Some(b) => ok(a) && !ok(b) || (ok(a) == ok(b) && a.cost < b.cost),
         };
         if let (Some(last), Some(pred)) = (self.last, self.prediction()) {
             let r = if std::mem::take(&mut self.catch_up) {
@@ -207,13 +344,13 @@ impl<'m> Tracker<'m> {
                 f.fit(obs, &pred)?
             };
             self.last_stage = 1;
-            if r.lost.is_none() {
+            if ok(&r) {
                 return Ok(r);
             }
             best = Some(r);
             if pred != last {
                 let r = f.fit(obs, &last)?;
-                if r.lost.is_none() {
+                if ok(&r) {
                     self.last_stage = 2;
                     return Ok(r);
                 }
@@ -225,7 +362,7 @@ impl<'m> Tracker<'m> {
                 return Ok(best.expect("stage 1 ran"));
             }
             let r = f.fit_at_wrist(obs, &last)?;
-            if r.lost.is_none() {
+            if ok(&r) {
                 self.last_stage = 3;
                 return Ok(r);
             }
@@ -233,8 +370,13 @@ impl<'m> Tracker<'m> {
                 best = Some(r);
             }
         }
-        let r = f.fit_from_scratch(obs)?;
+        let belief = self.bootstrap_belief();
+        let (r, shape) = self::search(f, obs, belief.as_ref())?;
         self.last_stage = 4;
+        if let Some(b) = shape {
+            self.adopt_shape(b);
+            return Ok(r);
+        }
         if better(&r, &best) {
             best = Some(r);
         }
@@ -275,4 +417,33 @@ impl<'m> Tracker<'m> {
         }
         Ok(best.unwrap_or_else(|| f.lost_result(f.ctx.model.flat_pose(), Lost::EmptyModel)))
     }
+}
+
+/// The search from nothing; and when it finds a hand that no fit of the model agrees with
+/// (`Lost::Mismatch`) and a calibration's `belief` is given, the hand's shape bootstrapped
+/// from this frame (`shape::online::bootstrap`), the pose refitted and judged with it.
+/// Returns the result and, when a shape was bootstrapped, its belief (the caller's tracker
+/// adopts it: `Tracker::adopt_shape`). The rig's search worker and `Tracker::step` share it.
+pub fn search(
+    fitter: &Fitter,
+    obs: &Observation,
+    belief: Option<&ShapeBelief>,
+) -> Result<(FitResult, Option<ShapeBelief>), FitError> {
+    let r = fitter.fit_from_scratch(obs)?;
+    let (Some(b), Some(Lost::Mismatch { .. }), Some(sil), Some(_)) =
+        (belief, &r.lost, obs.silhouettes, &fitter.ctx.shape)
+    else {
+        return Ok((r, None));
+    };
+    let Some((pose, found)) = bootstrap(&fitter.ctx, sil, &r.pose, b) else {
+        return Ok((r, None));
+    };
+    let mut f = Fitter::from_context(context_at(&fitter.ctx, &found.mean), fitter.options.clone())?;
+    f.set_belief(found.clone());
+    let judged = f.fit(obs, &pose)?;
+    Ok(if Lost::followable(&judged.lost) {
+        (judged, Some(found))
+    } else {
+        (r, None)
+    })
 }

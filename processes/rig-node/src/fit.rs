@@ -196,7 +196,7 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                     found = f.result.lost.is_none(),
                     "search done"
                 );
-                match (f.result.lost.is_none(), f.caught_up) {
+                match (Lost::followable(&f.result.lost), f.caught_up) {
                     (true, true) => tracker.resume(f.result.pose),
                     (true, false) => tracker.found(f.result.pose),
                     _ => {}
@@ -618,11 +618,12 @@ pub fn pose_message(
         Some(Lost::OutsideWorkspace { .. }) => lost_reason::OUTSIDE_WORKSPACE,
         Some(Lost::WholeView { .. }) => lost_reason::WHOLE_VIEW,
         Some(Lost::TooFewViews { .. }) => lost_reason::TOO_FEW_VIEWS,
+        Some(Lost::ModelMismatch { .. }) => lost_reason::MODEL_MISMATCH,
     };
-    m.tracking_state = if r.lost.is_none() && tracker.last.is_some() {
-        TrackingState::Tracking as u32
-    } else {
-        TrackingState::Searching as u32
+    m.tracking_state = match (&r.lost, tracker.last.is_some()) {
+        (None, true) => TrackingState::Tracking as u32,
+        (Some(Lost::ModelMismatch { .. }), true) => TrackingState::Following as u32,
+        _ => TrackingState::Searching as u32,
     };
     if let Some(dof) = hdr.truth {
         let (mean, max) = keypoint_errors(model, &r.pose, &HandPose { dof });

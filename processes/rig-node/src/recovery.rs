@@ -14,7 +14,7 @@ use handclay_carve::VoxelModel;
 use handclay_fit::fitter::Fitter;
 use handclay_fit::silhouette::Silhouettes;
 use handclay_fit::voxels::CarvedField;
-use handclay_fit::{FitOptions, FitResult, Observation};
+use handclay_fit::{FitOptions, FitResult, Lost, Observation};
 use handclay_geometry::hand::HandModel;
 use std::sync::mpsc::{self, Receiver, SyncSender, TryRecvError};
 use std::sync::{Arc, Mutex};
@@ -196,7 +196,7 @@ fn catch_up(
     mut found: Found,
 ) -> Result<Found, String> {
     for pass in 0..MAX_PASSES {
-        if found.result.lost.is_some() {
+        if !Lost::followable(&found.result.lost) {
             break;
         }
         let next = latest.lock().ok().and_then(|mut l| l.take());
@@ -211,7 +211,7 @@ fn catch_up(
         let r = fitter
             .fit_local(&obs, &found.result.pose, c, e)
             .map_err(|e| e.to_string())?;
-        if r.lost.is_some() {
+        if !Lost::followable(&r.lost) {
             break;
         }
         found = Found {

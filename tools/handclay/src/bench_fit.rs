@@ -69,6 +69,8 @@ pub fn run(a: Args) -> Result<()> {
                 &model,
                 FitOptions {
                     fit_wrist: true,
+                    // The fit itself; the shape test's cost is the shape section's.
+                    shape_check: false,
                     ..FitOptions::tracking(m)
                 },
             )
@@ -161,9 +163,12 @@ pub fn run(a: Args) -> Result<()> {
     } else {
         Value::Null
     };
+    // The hand's shape in tracking: a slower motion (3° a frame, as the rig's), its own keys.
+    let (slow, _) = random_motion(&sampler, &mut pipe, &kinds, 6, a.seed ^ 0x5348, 3.0)?;
+    let shape = crate::bench_shape::run(&model, &mut pipe, &slow)?;
     let doc = json!({
         "rig": rig.name, "level": a.level, "step_deg": a.step, "frames": frames.len() - 1,
-        "tracking": tracking, "scratch": scratch,
+        "tracking": tracking, "scratch": scratch, "shape": shape,
         "tracking_two_threads": {
             "fit_ms": stats(two_ms.clone()),
             "error_mm": stats(two_err.clone()),
@@ -216,6 +221,7 @@ pub fn run(a: Args) -> Result<()> {
             crate::eval::num(&s["error_mm"]["p90"]),
         );
     }
+    crate::bench_shape::print(&doc["shape"]);
     println!("thesis (2003, level 7, 4 cameras): fitting 160 ms, voxel model 50 ms per frame (Table 3.5)");
     Ok(())
 }

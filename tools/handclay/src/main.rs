@@ -2,6 +2,7 @@
 
 mod bench_carve;
 mod bench_fit;
+mod bench_shape;
 mod bench_geometry;
 mod bench_rig;
 mod calibrate;

@@ -1,5 +1,7 @@
 //! `handclay eval …`: the thesis's experiments, run straight through the stage libraries.
 
+pub mod hands;
+pub mod online_hands;
 pub mod pictures;
 pub mod pipeline;
 pub mod poses;

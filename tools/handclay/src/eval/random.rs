@@ -87,6 +87,24 @@ pub struct RandomArgs {
     /// Workspace: ± wrist rotation about the hand's centre (degrees, per axis).
     #[arg(long, default_value_t = 45.0)]
     pub workspace_deg: f64,
+    /// Other people's hands: this many hands drawn from an anthropometric spread (overall
+    /// scale 0.85–1.15, each phalanx and the thumb's metacarpal ±8 % on top, palm length and
+    /// thickness ±8 %, palm width and each finger's section ±12 %, the thumb's CM ±3 mm; a
+    /// finger's metacarpal follows the palm), each rendered and fitted from scratch with the
+    /// model's hand (`--hand`, default the shipped one). Per-hand medians and the confidence.
+    #[arg(long)]
+    pub hands: Option<usize>,
+    /// With --hands: calibrate each hand first — `N`: from N other random frames of it
+    /// (`handclay hand calibrate`), the hand then fitted with the calibrated file and, beside
+    /// it, with its exact file; `online`: tracked along a random motion from its first frame
+    /// with the online calibration on.
+    #[arg(long, requires = "hands", value_name = "N|online")]
+    pub calibrate: Option<String>,
+    /// The hand in front of the cameras, when it is not the model's (`--hand`): the poses are
+    /// drawn and rendered with this hand file and fitted with the model's; errors are measured
+    /// between the two hands' keypoints.
+    #[arg(long, value_name = "HAND.toml", conflicts_with = "hands")]
+    pub true_hand: Option<PathBuf>,
     #[command(flatten)]
     pub fit: FitArgs,
     #[command(flatten)]
@@ -422,6 +440,19 @@ pub fn pipeline_for(
 }
 
 pub fn run(a: RandomArgs) -> Result<()> {
+    if let Some(k) = a.hands {
+        if k == 0 {
+            bail!("--hands 0: expected at least one hand");
+        }
+        if a.forearm.is_some() || a.start != "scratch" {
+            bail!("--hands fits from scratch without a forearm (drop --forearm / --start)");
+        }
+        let mode = match &a.calibrate {
+            Some(c) => super::hands::Calibrate::parse(c)?,
+            None => super::hands::Calibrate::None,
+        };
+        return super::hands::run(&a, k, mode);
+    }
     let model = a.hand.model()?;
     let kinds = PoseKind::parse_list(&a.kinds).map_err(|e| anyhow::anyhow!("--kinds: {e}"))?;
     if a.count == 0 {
@@ -437,7 +468,13 @@ pub fn run(a: RandomArgs) -> Result<()> {
         translation_mm: [a.workspace_mm; 3],
         rotation_deg: [a.workspace_deg; 3],
     };
-    let sampler = PoseSampler::new(&model, ws);
+    let true_model = match &a.true_hand {
+        Some(p) => model.with_spec(
+            handclay_config::hand::HandSpec::load(p).with_context(|| format!("--true-hand {}", p.display()))?,
+        ),
+        None => model.clone(),
+    };
+    let sampler = PoseSampler::new(&true_model, ws);
     let rigs = rigs(a.seed, &a.rig, a.random_rigs, &a.cameras)?;
     let mut opts = a.fit.options()?;
     if a.start == "truth" {
@@ -480,9 +517,9 @@ pub fn run(a: RandomArgs) -> Result<()> {
             if let Some(bend) = a.forearm {
                 // Its own stream: the poses drawn are those of the same seed without --forearm.
                 let mut arm = Rng::fork(a.seed ^ 0xF0AE, (kind as u64) << 32 | i as u64);
-                pipe.forearm = Some(Forearm::adult(&model, arm.range(-bend, bend)));
+                pipe.forearm = Some(Forearm::adult(&true_model, arm.range(-bend, bend)));
             }
-            let (_, carve_ms, field_ms) = pipe.observe(&model, &truth)?;
+            let (_, carve_ms, field_ms) = pipe.observe(&true_model, &truth)?;
             let t = Instant::now();
             let flat = model.flat_pose();
             let start = match a.start.as_str() {
@@ -520,7 +557,11 @@ pub fn run(a: RandomArgs) -> Result<()> {
                 }
             };
             let fit_ms = t.elapsed().as_secs_f64() * 1e3;
-            let e = errors(&model, &r.pose, &truth);
+            let mut e = errors(&model, &r.pose, &truth);
+            if a.true_hand.is_some() {
+                (e.mean_mm, e.max_mm) =
+                    super::hands::mean_error(&model.spec, &r.pose, &true_model.spec, &truth);
+            }
             let _ = ki;
             if let Some(d) = &a.png {
                 super::pictures::case_picture(&model, pipe, &r.pose, &truth)
@@ -537,6 +578,7 @@ pub fn run(a: RandomArgs) -> Result<()> {
                 "state": state_name(&r),
                 "flagged": flagged(&r),
                 "lost": r.lost.as_ref().map(|l| l.to_string()),
+                "shape_shift_mm": r.shape.as_ref().map(|s| s.shift_mm),
                 "fit_ms": fit_ms,
                 "carve_ms": carve_ms,
                 "field_ms": field_ms,

@@ -1,0 +1,306 @@
+//! Online calibration: the tracker refines the hand's shape from the frames it follows
+//! (after Tan et al. 2016, "Fits like a glove", and Tkach et al. 2017: shape evidence from the
+//! frames tracked, accumulated until the shape is certain).
+//!
+//! The tracker offers every frame it follows; one whose pose differs from every keyframe held
+//! (some joint or the wrist's rotation by `NOVEL_DEG`, or the wrist by `NOVEL_MM`) becomes a
+//! keyframe: consecutive frames see nearly the same pose and repeat each other's errors, so
+//! they would count the same evidence many times over. When `BATCH_AT` keyframes are held, a
+//! batch refits the shape and every keyframe's pose together — the offline calibration's own
+//! joint fit (`calibrate::refine`), from the tracked poses, no searches — off the pose path
+//! (the rig runs it on a worker; `Tracker::step` runs it in the frame). Its posterior is the
+//! new belief and its mean the tracker's next model (`version` counts them). The last batch
+//! settles the shape: the parameters the keyframes constrain are fixed, the others keep the
+//! start's proportion, as offline.
+//!
+//! A hand too far from the model for any fit to agree with the silhouettes (one 12 % off is
+//! never followed) is bootstrapped from one frame by the joint fit (`bootstrap`).
+
+use super::calibrate::{refine, CONSTRAINED_RATIO};
+use super::evidence::{covariance, ShapeBelief};
+use super::joint::{context_at, solve, JointFrame, JointOptions};
+use crate::context::FitContext;
+use crate::silhouette::Silhouettes;
+use crate::silhouette_cost::Settings;
+use crate::FitError;
+use handclay_config::hand::HandSpec;
+use handclay_geometry::hand::shape::{self, Shape, N_SHAPE, PALM_LENGTH, PALM_WIDTH, SCALE};
+use handclay_geometry::hand::HandPose;
+use nalgebra::DMatrix;
+
+/// A frame becomes a keyframe once it differs from every keyframe by this much in some joint
+/// or the wrist's rotation (degrees), or in the wrist's position (mm).
+pub const NOVEL_DEG: f64 = 25.0;
+pub const NOVEL_MM: f64 = 25.0;
+/// Batches run when this many keyframes are held; the last settles the shape.
+pub const BATCH_AT: [usize; 4] = [2, 4, 8, 12];
+/// LM steps of a batch's joint fit.
+pub const BATCH_ITERATIONS: usize = 20;
+
+/// A frame kept for the batches: its silhouettes and the pose tracked (refined by each batch).
+#[derive(Clone)]
+pub struct Keyframe {
+    pub silhouettes: Silhouettes,
+    pub pose: HandPose,
+}
+
+/// A batch to run (`run_batch`): the keyframes held when it was due, from the model's shape.
+#[derive(Clone)]
+pub struct BatchJob {
+    pub start: Shape,
+    pub keyframes: Vec<Keyframe>,
+    /// The last batch: it settles the shape.
+    pub last: bool,
+}
+
+#[derive(Clone, Debug)]
+pub struct BatchResult {
+    pub shape: Shape,
+    pub covariance: DMatrix<f64>,
+    pub constrained: [bool; N_SHAPE],
+    /// The keyframes' refined poses (the job's order).
+    pub poses: Vec<HandPose>,
+    /// Keyframes left out as outliers.
+    pub left_out: usize,
+    pub last: bool,
+}
+
+#[derive(Clone)]
+pub struct OnlineCalibration {
+    /// The hand file shapes are relative to (the starting hand).
+    pub base: HandSpec,
+    /// What the shape is believed to be: the prior, a bootstrap's, or the last batch's.
+    pub belief: ShapeBelief,
+    /// The shape of the model the tracker fits with, and its version (one per model).
+    pub model: Shape,
+    pub version: u32,
+    /// After the last batch: the parameters the keyframes constrain.
+    pub constrained: [bool; N_SHAPE],
+    /// The last batch is in.
+    pub settled: bool,
+    /// Followed frames offered, and the count when the shape settled.
+    pub frames: u64,
+    pub settled_at: Option<u64>,
+    pub batches: usize,
+    keyframes: Vec<Keyframe>,
+    /// A batch is running (its job taken, its result not yet adopted).
+    pending: bool,
+}
+
+impl OnlineCalibration {
+    pub fn new(base: &HandSpec) -> Self {
+        OnlineCalibration {
+            base: base.clone(),
+            belief: ShapeBelief::prior(),
+            model: Shape::default(),
+            version: 0,
+            constrained: [false; N_SHAPE],
+            settled: false,
+            frames: 0,
+            settled_at: None,
+            batches: 0,
+            keyframes: Vec::new(),
+            pending: false,
+        }
+    }
+
+    /// The hand file of the model in use.
+    pub fn spec(&self) -> HandSpec {
+        shape::apply(&self.base, &self.model)
+    }
+
+    pub fn keyframes(&self) -> usize {
+        self.keyframes.len()
+    }
+
+    /// Each dimension's standard deviation under the belief (mm; the scale as a factor).
+    pub fn dimension_sigma(&self) -> [f64; N_SHAPE] {
+        let jac = super::dimensions::jacobian(&self.base, &self.belief.mean);
+        super::dimensions::sigmas(&jac, &covariance(&self.belief.info))
+    }
+
+    /// Whether a frame at `pose` would become a keyframe.
+    pub fn is_novel(&self, pose: &HandPose) -> bool {
+        self.keyframes.iter().all(|k| {
+            (0..28).any(|d| (pose.dof[d] - k.pose.dof[d]).abs() >= NOVEL_DEG)
+                || (28..31).any(|d| (pose.dof[d] - k.pose.dof[d]).abs() >= NOVEL_MM)
+        })
+    }
+
+    /// A followed frame: kept as a keyframe when its pose is new (until the shape settles).
+    pub fn offer(&mut self, sil: &Silhouettes, pose: &HandPose) {
+        self.frames += 1;
+        if self.settled || self.keyframes.len() >= BATCH_AT[BATCH_AT.len() - 1] {
+            return;
+        }
+        if self.is_novel(pose) {
+            self.keyframes.push(Keyframe {
+                silhouettes: sil.clone(),
+                pose: *pose,
+            });
+        }
+    }
+
+    /// The batch due now, if one is (it is then pending until its result is adopted).
+    pub fn take_job(&mut self) -> Option<BatchJob> {
+        if self.pending || self.settled {
+            return None;
+        }
+        let n = self.keyframes.len();
+        let due = BATCH_AT.get(self.batches).is_some_and(|&at| n >= at);
+        if !due {
+            return None;
+        }
+        self.pending = true;
+        Some(BatchJob {
+            start: self.model,
+            keyframes: self.keyframes.clone(),
+            last: self.batches + 1 == BATCH_AT.len(),
+        })
+    }
+
+    /// A batch's result: the new belief and model.
+    pub fn adopt_batch(&mut self, r: BatchResult) {
+        self.pending = false;
+        self.batches += 1;
+        for (k, p) in self.keyframes.iter_mut().zip(&r.poses) {
+            k.pose = *p;
+        }
+        let info = match r.covariance.clone().cholesky() {
+            Some(c) => c.inverse(),
+            None => return,
+        };
+        self.belief = ShapeBelief {
+            mean: r.shape,
+            info: (&info + info.transpose()) * 0.5,
+        };
+        self.constrained = r.constrained;
+        self.model = r.shape;
+        self.version += 1;
+        if r.last {
+            self.settled = true;
+            self.settled_at = Some(self.frames);
+            // What settling frees: the batches need the keyframes no more.
+            self.keyframes.clear();
+        }
+    }
+
+    /// A batch that could not run (e.g. its fit failed): the next keyframes try again.
+    pub fn abandon_job(&mut self) {
+        self.pending = false;
+    }
+
+    /// Takes a bootstrapped belief (`bootstrap`, e.g. on the search's worker) and its mean
+    /// as the new model.
+    pub fn adopt(&mut self, belief: ShapeBelief) {
+        self.belief = belief;
+        self.model = self.belief.mean;
+        self.version += 1;
+    }
+
+    /// The shape's summary: settled, or the keyframes held against the last batch's count.
+    pub fn is_settled(&self) -> bool {
+        self.settled
+    }
+}
+
+/// Runs a batch: the joint fit of the shape and the keyframes' poses from the job's start
+/// (`calibrate::refine` with the anthropometric prior, no searches).
+pub fn run_batch(template: &FitContext, job: &BatchJob) -> Result<BatchResult, FitError> {
+    let sils: Vec<&Silhouettes> = job.keyframes.iter().map(|k| &k.silhouettes).collect();
+    let poses: Vec<HandPose> = job.keyframes.iter().map(|k| k.pose).collect();
+    let prior = ShapeBelief::prior();
+    let mut no_search = |_: usize, _: &FitContext| Ok(None);
+    let r = refine(
+        template,
+        &sils,
+        &poses,
+        job.start,
+        &prior,
+        BATCH_ITERATIONS,
+        &mut no_search,
+    )?;
+    let mut constrained = r.constrained;
+    if !job.last {
+        // Only the last batch names what is not constrained; before it, all is provisional.
+        let sigma_prior = shape::prior_sigma();
+        constrained = std::array::from_fn(|j| {
+            r.covariance[(j, j)].max(0.0).sqrt() <= CONSTRAINED_RATIO * sigma_prior[j]
+        });
+    }
+    Ok(BatchResult {
+        shape: r.shape,
+        covariance: r.covariance,
+        constrained,
+        left_out: r.used.iter().filter(|u| !**u).count(),
+        poses: r.poses,
+        last: job.last,
+    })
+}
+
+/// A hand too far from the model to be followed, fitted from one frame: the scale and palm,
+/// then every parameter, with the pose, from `pose` (the search's best) against `belief`.
+/// Returns the pose and the belief after the frame (its two-sided information at the result)
+/// when the fitted hand then agrees with the silhouettes; None when it does not.
+pub fn bootstrap(
+    template: &FitContext,
+    sil: &Silhouettes,
+    pose: &HandPose,
+    belief: &ShapeBelief,
+) -> Option<(HandPose, ShapeBelief)> {
+    let frames = [JointFrame {
+        silhouettes: sil,
+        pose: *pose,
+        reference: *pose,
+    }];
+    let mut coarse = [false; N_SHAPE];
+    for j in [SCALE, PALM_LENGTH, PALM_WIDTH] {
+        coarse[j] = true;
+    }
+    let r = solve(
+        template,
+        &frames,
+        belief.mean,
+        belief,
+        &JointOptions {
+            iterations: 15,
+            free: coarse,
+            settings: Settings::FINE,
+        },
+    );
+    let frames = [JointFrame {
+        pose: r.poses[0],
+        ..frames[0].clone()
+    }];
+    let r = solve(
+        template,
+        &frames,
+        r.shape,
+        belief,
+        &JointOptions {
+            iterations: 20,
+            settings: Settings::SHAPE,
+            ..JointOptions::default()
+        },
+    );
+    let ctx = context_at(template, &r.shape);
+    if crate::judge::agreement(&ctx, sil, &r.poses[0]).mismatch() {
+        return None;
+    }
+    let info = &belief.info + &r.data_info;
+    Some((
+        r.poses[0],
+        ShapeBelief {
+            mean: r.shape,
+            info: (&info + info.transpose()) * 0.5,
+        },
+    ))
+}
+
+/// The information matrix as a flat row-major array (for messages).
+pub fn info_to_array(info: &DMatrix<f64>) -> Vec<f64> {
+    (0..N_SHAPE)
+        .flat_map(|i| (0..N_SHAPE).map(move |j| (i, j)))
+        .map(|(i, j)| info[(i, j)])
+        .collect()
+}
