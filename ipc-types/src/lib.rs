@@ -337,7 +337,7 @@ pub mod start_flags {
 /// re-derived from the poses alone).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("handclay.HandPoseMsg.v4")]
+#[type_name("handclay.HandPoseMsg.v5")]
 pub struct HandPoseMsg {
     pub sequence: u64,
     /// Stage stamps, CLOCK_MONOTONIC ns: capture took the images / sent them; carve took them /
@@ -374,7 +374,9 @@ pub struct HandPoseMsg {
     /// Bit c set: chain c (`CHAINS`) is seen by some camera. A clear bit means no silhouette
     /// says where that finger is: its angles are the prediction's, not measured.
     pub observed: u32,
-    pub _reserved: u32,
+    /// v5: the hand model this pose was fitted with: 0 the rig's hand file, n the n-th shape
+    /// the online calibration published ([`HandShapeMsg::version`]); keypoints are that hand's.
+    pub shape_version: u32,
     /// Worst view's share of silhouette pixels the fitted hand leaves unexplained, and of the
     /// drawn hand's pixels outside the silhouette (the confidence; 0 without silhouettes).
     pub unexplained: f64,
@@ -386,8 +388,12 @@ pub struct HandPoseMsg {
     pub start_previous: [f64; N_DOF],
     /// v4: where carve cut the frame's seen forearm off before this fit (none: not cut).
     pub wrist_cut: WristCut,
+    /// v5: the tracker's frame count before this fit and the shape test's last shift (mm;
+    /// NaN: none yet): which frames run the test and what the others inherit (replay).
+    pub start_frames: u64,
+    pub start_shift_mm: f64,
 }
-const _: () = assert!(core::mem::size_of::<HandPoseMsg>() == 1336 + 16 * N_DOF + 48);
+const _: () = assert!(core::mem::size_of::<HandPoseMsg>() == 1336 + 16 * N_DOF + 48 + 16);
 
 impl HandPoseMsg {
     pub fn zeroed() -> Self {
@@ -414,7 +420,7 @@ impl HandPoseMsg {
             iterations: 0,
             truth_valid: 0,
             observed: 0,
-            _reserved: 0,
+            shape_version: 0,
             unexplained: 0.0,
             spurious: 0.0,
             start_flags: 0,
@@ -422,6 +428,8 @@ impl HandPoseMsg {
             start_last: [0.0; N_DOF],
             start_previous: [0.0; N_DOF],
             wrist_cut: WristCut::default(),
+            start_frames: 0,
+            start_shift_mm: f64::NAN,
         }
     }
 
@@ -432,6 +440,62 @@ impl HandPoseMsg {
 
     pub fn is_tracking(&self) -> bool {
         self.tracking_state == TrackingState::Tracking as u32
+    }
+}
+
+/// Shape parameters of the hand model (`handclay_geometry::hand::shape`): scale, palm, bones,
+/// sections, thumb CM.
+pub const N_SHAPE: usize = 31;
+
+/// The hand's shape as the fit's online calibration has it: published by fit when its model
+/// changes (history 1: a consumer that comes later gets the current one). Consumers that
+/// build a hand (the clay's tools) build `shape` on the rig's hand file; the pose messages
+/// name the version they were fitted with; a replay restores the belief from `info`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[type_name("handclay.HandShapeMsg.v1")]
+pub struct HandShapeMsg {
+    /// The model's version (1, 2, …; the poses' `shape_version`).
+    pub version: u32,
+    /// 1 once the shape has settled (the last calibration batch is in).
+    pub settled: u32,
+    /// The first frame set (sequence) fitted with this version.
+    pub sequence: u64,
+    /// Frames the calibration was offered so far, and the count when it settled (0: not yet).
+    pub frames: u64,
+    pub settled_at: u64,
+    /// Bit j: shape parameter j is constrained by the frames (after the last batch; the others
+    /// keep the starting hand's proportion).
+    pub constrained: u64,
+    pub keyframes: u32,
+    pub batches: u32,
+    /// The shape relative to the rig's hand file (log factors; the thumb CM's offsets in mm).
+    pub shape: [f64; N_SHAPE],
+    /// What each parameter stands for, measured (the scale as a factor, the rest mm), and its
+    /// standard deviation.
+    pub dimensions: [f64; N_SHAPE],
+    pub sigma: [f64; N_SHAPE],
+    /// The belief's information matrix (row-major, N_SHAPE × N_SHAPE).
+    pub info: [f64; N_SHAPE * N_SHAPE],
+}
+const _: () = assert!(core::mem::size_of::<HandShapeMsg>() == 48 + 8 * (3 * N_SHAPE + N_SHAPE * N_SHAPE));
+
+impl HandShapeMsg {
+    pub fn zeroed() -> Self {
+        HandShapeMsg {
+            version: 0,
+            settled: 0,
+            sequence: 0,
+            frames: 0,
+            settled_at: 0,
+            constrained: 0,
+            keyframes: 0,
+            batches: 0,
+            shape: [0.0; N_SHAPE],
+            dimensions: [0.0; N_SHAPE],
+            sigma: [0.0; N_SHAPE],
+            info: [0.0; N_SHAPE * N_SHAPE],
+        }
     }
 }
 
@@ -584,6 +648,9 @@ pub mod service {
     pub fn pose_ready(prefix: &str) -> String {
         format!("handclay/{prefix}/pose/ready")
     }
+    pub fn hand_shape(prefix: &str) -> String {
+        format!("handclay/{prefix}/hand/shape")
+    }
     pub fn clay_surface(prefix: &str) -> String {
         format!("handclay/{prefix}/clay/surface")
     }
@@ -638,6 +705,7 @@ mod tests {
                 ClayTopologyHeader::type_name(),
                 NodeStats::type_name(),
                 SilhouetteSetHeader::type_name(),
+                HandShapeMsg::type_name(),
             ]
         };
         for n in names {

@@ -8,8 +8,8 @@
 //!   never meet, and after a stop the supervisor can check that no file of the run is left.
 
 use crate::{
-    service, ClaySurfaceHeader, ClayTopologyHeader, FrameSetHeader, HandPoseMsg, LeafRecord,
-    NodeStats, OctreeHeader, Quad, SilhouetteSetHeader, Vertex,
+    service, ClaySurfaceHeader, ClayTopologyHeader, FrameSetHeader, HandPoseMsg, HandShapeMsg,
+    LeafRecord, NodeStats, OctreeHeader, Quad, SilhouetteSetHeader, Vertex,
 };
 use iceoryx2::config::Config;
 use iceoryx2::prelude::*;
@@ -20,6 +20,7 @@ pub type FramesService = publish_subscribe::PortFactory<Srv, [u8], FrameSetHeade
 pub type OctreeService = publish_subscribe::PortFactory<Srv, [LeafRecord], OctreeHeader>;
 pub type SilhouetteService = publish_subscribe::PortFactory<Srv, [u8], SilhouetteSetHeader>;
 pub type PoseService = publish_subscribe::PortFactory<Srv, HandPoseMsg, ()>;
+pub type ShapeService = publish_subscribe::PortFactory<Srv, HandShapeMsg, ()>;
 pub type SurfaceService = publish_subscribe::PortFactory<Srv, [Vertex], ClaySurfaceHeader>;
 pub type TopologyService = publish_subscribe::PortFactory<Srv, [Quad], ClayTopologyHeader>;
 pub type StatsService = publish_subscribe::PortFactory<Srv, NodeStats, ()>;
@@ -146,6 +147,21 @@ pub fn pose(node: &Node<Srv>, prefix: &str) -> Result<PoseService> {
         .map_err(|e| PortError::new(format!("pose service: {e:?}")))
 }
 
+pub fn hand_shape(node: &Node<Srv>, prefix: &str) -> Result<ShapeService> {
+    node.service_builder(&name(&service::hand_shape(prefix))?)
+        .publish_subscribe::<HandShapeMsg>()
+        .enable_safe_overflow(true)
+        .max_publishers(2)
+        .max_subscribers(MAX_SMALL_SUBSCRIBERS)
+        .max_nodes(MAX_NODES)
+        .subscriber_max_buffer_size(8)
+        .subscriber_max_borrowed_samples(2)
+        // Published when the model changes: history is how a later consumer gets it.
+        .history_size(1)
+        .open_or_create()
+        .map_err(|e| PortError::new(format!("hand shape service: {e:?}")))
+}
+
 pub fn clay_surface(node: &Node<Srv>, prefix: &str) -> Result<SurfaceService> {
     node.service_builder(&name(&service::clay_surface(prefix))?)
         .publish_subscribe::<[Vertex]>()
@@ -211,6 +227,7 @@ pub struct AllServices {
     pub clay_surface: SurfaceService,
     pub clay_topology: TopologyService,
     pub stats: StatsService,
+    pub hand_shape: ShapeService,
     pub events: Vec<EventService>,
 }
 
@@ -235,6 +252,7 @@ pub fn create_all(node: &Node<Srv>, prefix: &str) -> Result<AllServices> {
         clay_surface: clay_surface(node, prefix)?,
         clay_topology: clay_topology(node, prefix)?,
         stats: stats(node, prefix)?,
+        hand_shape: hand_shape(node, prefix)?,
         events,
     })
 }

@@ -63,6 +63,8 @@ pub struct PoseIn {
     /// Bit c: chain c seen by some camera.
     pub observed: u32,
     pub capture_ns: u64,
+    /// The hand's shape the pose was fitted with (relative to the clay's hand file).
+    pub shape: [f64; handclay_geometry::hand::shape::N_SHAPE],
 }
 
 /// Why a pose gave no step.
@@ -100,6 +102,7 @@ impl Contact {
             observed_prev: q.observed,
             observed_cur: p.observed,
             kind: 0,
+            shape: p.shape,
         })
     }
 }
@@ -156,6 +159,7 @@ mod tests {
                 keypoints,
                 observed: 0b11111,
                 capture_ns: k * 33_333_333,
+                shape: [0.0; 31],
             }
         };
         let fresh = Clay::new(ClayConfig::default()).unwrap().surface.data;
@@ -163,7 +167,7 @@ mod tests {
         let mut contact = Contact::default();
         let mut run = |p: PoseIn, clay: &mut Clay| match contact.next(&p) {
             Ok(s) => {
-                apply_step(&model, clay, &s).unwrap();
+                apply_step(&mut crate::journal::Hands::new(model.clone()), clay, &s).unwrap();
                 None
             }
             Err(why) => Some(why),

@@ -12,6 +12,7 @@
 use crate::guard::observed_tools;
 use crate::tools::{hand_tools, ToolKind};
 use crate::{session, Clay, ClayError, StepReport};
+use handclay_geometry::hand::shape::{self, Shape, N_SHAPE};
 use handclay_geometry::hand::{HandModel, HandPose};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -22,11 +23,13 @@ pub const JOURNAL: &str = "clay.journal";
 pub const SNAPSHOT_EVERY: u64 = 300;
 
 const N: usize = handclay_geometry::hand::N_DOF;
-/// u64 step, 2 × 31 f64 poses, u32 observed × 2, u8 kind.
-const BODY: usize = 8 + 16 * N + 8 + 1;
+const S: usize = N_SHAPE;
+/// u64 step, 2 × 31 f64 poses, u32 observed × 2, u8 kind, 31 f64 shape.
+const BODY: usize = 8 + 16 * N + 8 + 1 + 8 * S;
 
 /// One journaled step: the two poses the tools came from (DOF order), their fingers seen,
-/// and the tool kind (0 fingers, 1 palm).
+/// the tool kind (0 fingers, 1 palm), and the hand's shape the tools are built with (relative
+/// to the clay's hand file: the fit's online calibration; zeros = the file's hand).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Step {
     pub prev: [f64; N],
@@ -34,16 +37,53 @@ pub struct Step {
     pub observed_prev: u32,
     pub observed_cur: u32,
     pub kind: u8,
+    pub shape: [f64; S],
+}
+
+/// The hands steps are built with: the clay's hand file, changed by each step's shape (the
+/// model rebuilt only when the shape changes).
+#[derive(Clone, Debug)]
+pub struct Hands {
+    base: HandModel,
+    model: HandModel,
+    shape: [f64; S],
+}
+
+impl Hands {
+    pub fn new(base: HandModel) -> Self {
+        Hands {
+            model: base.clone(),
+            base,
+            shape: [0.0; S],
+        }
+    }
+
+    /// The hand of `shape`.
+    pub fn get(&mut self, shape: &[f64; S]) -> Result<&HandModel, ClayError> {
+        if *shape != self.shape {
+            let s = Shape(*shape);
+            if !s.is_finite() {
+                return Err(ClayError::BadTool {
+                    index: 0,
+                    msg: "the hand's shape is not finite".into(),
+                });
+            }
+            self.model = self.base.with_spec(shape::apply(&self.base.spec, &s));
+            self.shape = *shape;
+        }
+        Ok(&self.model)
+    }
 }
 
 /// Applies a step: the tools of its two poses, those of fingers unseen in either left out.
-pub fn apply_step(model: &HandModel, clay: &mut Clay, s: &Step) -> Result<StepReport, ClayError> {
+pub fn apply_step(hands: &mut Hands, clay: &mut Clay, s: &Step) -> Result<StepReport, ClayError> {
     let kind = if s.kind == 1 {
         ToolKind::Palm
     } else {
         ToolKind::Fingers
     };
     let cfg = clay.config.tools.clone();
+    let model = hands.get(&s.shape)?;
     let p = hand_tools(model, &HandPose { dof: s.prev }, kind, &cfg)?;
     let c = hand_tools(model, &HandPose { dof: s.cur }, kind, &cfg)?;
     let (p, c) = observed_tools(kind, &p, &c, s.observed_prev, s.observed_cur);
@@ -85,6 +125,9 @@ fn encode(step_no: u64, s: &Step) -> Vec<u8> {
     b.extend_from_slice(&s.observed_prev.to_le_bytes());
     b.extend_from_slice(&s.observed_cur.to_le_bytes());
     b.push(s.kind);
+    for v in &s.shape {
+        b.extend_from_slice(&v.to_le_bytes());
+    }
     let sum = fnv(&b[8..]);
     b.extend_from_slice(&sum.to_le_bytes());
     b
@@ -114,6 +157,10 @@ fn decode_all(bytes: &[u8]) -> (Vec<(u64, Step)>, bool) {
             observed_prev: u(8 + 16 * N),
             observed_cur: u(12 + 16 * N),
             kind: body[16 + 16 * N],
+            shape: std::array::from_fn(|j| {
+                let o = 17 + 16 * N + 8 * j;
+                f64::from_le_bytes(body[o..o + 8].try_into().unwrap())
+            }),
         };
         for i in 0..N {
             s.prev[i] = f(i);
@@ -233,13 +280,21 @@ mod tests {
                     observed_prev: 0b11111,
                     observed_cur: 0b11111,
                     kind: 0,
+                    // A calibrated hand halfway: the journal keeps the shape of each step.
+                    shape: {
+                        let mut s = [0.0; S];
+                        if k >= n / 2 {
+                            s[0] = 0.05;
+                        }
+                        s
+                    },
                 }
             })
             .collect()
     }
 
     fn apply(model: &HandModel, clay: &mut Clay, s: &Step) -> Result<(), ClayError> {
-        apply_step(model, clay, s).map(|_| ())
+        apply_step(&mut Hands::new(model.clone()), clay, s).map(|_| ())
     }
 
     #[test]

@@ -61,6 +61,9 @@ pub struct StartState {
     pub last: Option<HandPose>,
     pub previous: Option<HandPose>,
     pub catch_up: bool,
+    /// Frames stepped so far and the shape test's last shift (`SHAPE_CHECK_EVERY`).
+    pub frames: u64,
+    pub last_shift: Option<f64>,
 }
 
 impl<'m> Tracker<'m> {
@@ -70,6 +73,8 @@ impl<'m> Tracker<'m> {
             last: self.last,
             previous: self.previous,
             catch_up: self.catch_up,
+            frames: self.frames,
+            last_shift: self.last_shift,
         }
     }
 
@@ -78,6 +83,8 @@ impl<'m> Tracker<'m> {
         self.last = s.last;
         self.previous = s.previous;
         self.catch_up = s.catch_up;
+        self.frames = s.frames;
+        self.last_shift = s.last_shift;
         self.state = if s.last.is_some() {
             TrackState::Tracking
         } else {
@@ -151,6 +158,28 @@ impl<'m> Tracker<'m> {
     /// the result to `adopt_batch`; `step` runs it in the frame).
     pub fn take_batch_job(&mut self) -> Option<BatchJob> {
         self.calibration.as_mut()?.take_job()
+    }
+
+    /// Puts the tracker's hand back to a recorded shape (a replay: `version` of the shapes
+    /// the live calibration published, its model `shape` and belief).
+    pub fn set_shape(&mut self, version: u32, shape: handclay_geometry::hand::shape::Shape, belief: ShapeBelief) {
+        if self.calibration.is_none() {
+            self.calibrate_online();
+        }
+        if let Some(c) = &mut self.calibration {
+            c.model = shape;
+            c.version = version;
+            c.belief = belief;
+        }
+        self.rebuild_model();
+    }
+
+    /// A batch taken (`take_batch_job`) that will not come back (its worker was busy or it
+    /// failed): a later one is due with the next keyframes.
+    pub fn abandon_batch(&mut self) {
+        if let Some(c) = &mut self.calibration {
+            c.abandon_job();
+        }
     }
 
     /// A batch's result: the model and the shape test's belief follow it.

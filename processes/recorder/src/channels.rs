@@ -10,9 +10,11 @@ use anyhow::{Context as _, Result};
 use foxglove::schemas::{FrameTransforms, PointCloud, RawImage, SceneUpdate};
 use foxglove::{Channel, Context, PartialMetadata, RawChannel, Schema};
 use handclay_geometry::hand::HandModel;
+use handclay_config::hand::HandSpec;
+use handclay_geometry::hand::shape::{self, Shape, SHAPE_NAMES};
 use handclay_ipc_types::{
-    ClaySurfaceHeader, ClayTopologyHeader, FrameSetHeader, HandPoseMsg, LeafRecord, NodeStats,
-    OctreeHeader, Quad, SilhouetteSetHeader, Vertex,
+    ClaySurfaceHeader, ClayTopologyHeader, FrameSetHeader, HandPoseMsg, HandShapeMsg, LeafRecord,
+    NodeStats, OctreeHeader, Quad, SilhouetteSetHeader, Vertex,
 };
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -29,6 +31,8 @@ pub struct Channels {
     silhouettes: Option<Arc<RawChannel>>,
     octree: Option<Arc<RawChannel>>,
     pose: Option<Arc<RawChannel>>,
+    hand_shape: Option<Arc<RawChannel>>,
+    dimensions: Option<Arc<RawChannel>>,
     clay_surface: Option<Arc<RawChannel>>,
     clay_topology: Option<Arc<RawChannel>>,
     stats: Option<Arc<RawChannel>>,
@@ -39,6 +43,8 @@ pub struct Channels {
     tf: Option<Channel<FrameTransforms>>,
     joints: Option<Arc<RawChannel>>,
     clay: Option<Channel<SceneUpdate>>,
+    /// The rig's hand file, and the hand the surface is drawn with (its latest shape).
+    base: HandModel,
     model: HandModel,
     topology: Vec<Quad>,
     /// When the clay mesh was last sent, and whether it changed since.
@@ -91,7 +97,23 @@ impl Channels {
             ),
             false => None,
         };
+        let dimensions = match has(Group::Hand) {
+            true => Some(
+                ctx.channel_builder(topics::DIMENSIONS)
+                    .message_encoding("json")
+                    .schema(Schema::new(
+                        "handclay.HandDimensions",
+                        "jsonschema",
+                        serde_json::to_vec(&dimensions_schema())?,
+                    ))
+                    .build_raw()
+                    .context("channel /hand/dimensions")?,
+            ),
+            false => None,
+        };
         Ok(Channels {
+            hand_shape: native(Group::Pose, topics::HAND_SHAPE, native::hand_shape())?,
+            dimensions,
             frames: native(Group::Frames, topics::FRAMES, native::frames())?,
             silhouettes: native(
                 Group::Silhouettes,
@@ -110,6 +132,7 @@ impl Channels {
             tf: typed_channel(&ctx, has(Group::Hand), topics::HAND_FRAMES),
             clay: typed_channel(&ctx, has(Group::ClayScene), topics::CLAY),
             joints,
+            base: HandModel::default_adult(),
             model: HandModel::default_adult(),
             topology: Vec::new(),
             clay_shown_ns: None,
@@ -211,6 +234,27 @@ impl Channels {
         }
     }
 
+    /// The rig's hand file (the hand surface is drawn with it, changed by the shapes logged).
+    pub fn set_hand(&mut self, spec: HandSpec) {
+        self.base = HandModel::new(spec);
+        self.model = self.base.clone();
+    }
+
+    /// The online calibration's shape (native), its dimensions (JSON), and the hand drawn
+    /// from now on.
+    pub fn hand_shape(&mut self, m: &HandShapeMsg, t: u64) {
+        self.raw(|s| &s.hand_shape, &[native::bytes_of(m)], t);
+        let s = Shape(m.shape);
+        if s.is_finite() {
+            self.model = self.base.with_spec(shape::apply(&self.base.spec, &s));
+        }
+        if let Some(j) = self.dimensions.as_ref().filter(|j| j.has_sinks()) {
+            let body = serde_json::to_vec(&dimensions_json(m)).unwrap_or_default();
+            j.log_with_meta(&body, PartialMetadata::with_log_time(t));
+            *self.logged.entry(topics::DIMENSIONS.to_string()).or_default() += 1;
+        }
+    }
+
     pub fn clay_topology(&mut self, h: &ClayTopologyHeader, quads: &[Quad], t: u64) {
         self.topology = quads.to_vec();
         self.raw(
@@ -247,4 +291,46 @@ impl Channels {
     pub fn stats(&mut self, s: &NodeStats, t: u64) {
         self.raw(|c| &c.stats, &[native::bytes_of(s)], t);
     }
+}
+
+/// `/hand/dimensions`: the calibrated hand as a person would measure it.
+pub fn dimensions_json(m: &HandShapeMsg) -> serde_json::Value {
+    let named = |v: &[f64]| -> serde_json::Map<String, serde_json::Value> {
+        SHAPE_NAMES
+            .iter()
+            .zip(v)
+            .map(|(n, x)| (n.to_string(), serde_json::json!(x)))
+            .collect()
+    };
+    serde_json::json!({
+        "version": m.version,
+        "settled": m.settled != 0,
+        "frames": m.frames,
+        "keyframes": m.keyframes,
+        "batches": m.batches,
+        "dimensions": named(&m.dimensions),
+        "sigma": named(&m.sigma),
+        "constrained": SHAPE_NAMES
+            .iter()
+            .enumerate()
+            .map(|(j, n)| (n.to_string(), serde_json::json!(m.constrained & (1 << j) != 0)))
+            .collect::<serde_json::Map<_, _>>(),
+    })
+}
+
+fn dimensions_schema() -> serde_json::Value {
+    let numbers = serde_json::json!({"type": "object", "additionalProperties": {"type": "number"}});
+    serde_json::json!({
+        "type": "object",
+        "properties": {
+            "version": {"type": "integer"},
+            "settled": {"type": "boolean"},
+            "frames": {"type": "integer"},
+            "keyframes": {"type": "integer"},
+            "batches": {"type": "integer"},
+            "dimensions": numbers,
+            "sigma": numbers,
+            "constrained": {"type": "object", "additionalProperties": {"type": "boolean"}},
+        },
+    })
 }

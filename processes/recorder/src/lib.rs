@@ -18,4 +18,5 @@ pub mod paced;
 pub mod reader;
 pub mod record;
 pub mod scene;
+pub mod shape;
 pub mod topics;

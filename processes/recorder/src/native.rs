@@ -4,8 +4,8 @@
 //! layout it does not know instead of misreading it.
 
 use handclay_ipc_types::{
-    ClaySurfaceHeader, ClayTopologyHeader, FrameSetHeader, HandPoseMsg, LeafRecord, NodeStats,
-    OctreeHeader, Quad, SilhouetteSetHeader, Vertex,
+    ClaySurfaceHeader, ClayTopologyHeader, FrameSetHeader, HandPoseMsg, HandShapeMsg, LeafRecord,
+    NodeStats, OctreeHeader, Quad, SilhouetteSetHeader, Vertex,
 };
 use iceoryx2::prelude::ZeroCopySend;
 
@@ -47,6 +47,9 @@ pub fn octree() -> Layout {
 }
 pub fn pose() -> Layout {
     layout::<HandPoseMsg>(None)
+}
+pub fn hand_shape() -> Layout {
+    layout::<HandShapeMsg>(None)
 }
 pub fn clay_surface() -> Layout {
     layout::<ClaySurfaceHeader>(Some((name_of::<Vertex>(), 12)))

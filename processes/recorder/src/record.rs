@@ -10,7 +10,7 @@ use crate::topics::{Group, TopicSet};
 use anyhow::{Context as _, Result};
 use foxglove::{Context, McapCompression, McapWriteOptions, McapWriter};
 use handclay_ipc_types::{
-    control, ports, service, ClaySurfaceHeader, ClayTopologyHeader, FrameSetHeader, HandPoseMsg,
+    control, ports, service, ClaySurfaceHeader, ClayTopologyHeader, FrameSetHeader, HandPoseMsg, HandShapeMsg,
     LeafRecord, NodeStats, OctreeHeader, Quad, SilhouetteSetHeader, Vertex,
 };
 use iceoryx2::prelude::*;
@@ -22,6 +22,8 @@ use std::time::{Duration, Instant};
 
 /// The MCAP file's metadata record holding the rig's resolved config (what replay runs).
 pub const RIG_METADATA: &str = "handclay.rig";
+/// The key of the rig's hand file in `RIG_METADATA`.
+pub const HAND_METADATA_KEY: &str = "hand";
 /// A chunk is closed at least this often, so a recorder killed with SIGKILL loses at most
 /// this much (plus what the OS had not written).
 pub const FLUSH_EVERY: Duration = Duration::from_millis(500);
@@ -64,6 +66,9 @@ pub struct RecordOptions {
     pub compression: Compression,
     /// The rig's resolved config, stored in the file for replay.
     pub config_text: Option<String>,
+    /// The rig's hand file (its text), stored beside it: the shapes the online calibration
+    /// publishes are relative to it (`handclay hand calibrate --from-recording`).
+    pub hand_text: Option<String>,
     /// Samples buffered between the receiving and the writing thread.
     pub queue: usize,
     /// The supervisor's pid: when it is gone the rig is, and the recorder stops.
@@ -96,6 +101,7 @@ enum Item {
     Silhouettes(SilhouetteSetHeader, Vec<u8>),
     Octree(OctreeHeader, Vec<LeafRecord>),
     Pose(Box<HandPoseMsg>),
+    Shape(Box<HandShapeMsg>),
     Surface(ClaySurfaceHeader, Vec<Vertex>),
     Topology(ClayTopologyHeader, Vec<Quad>),
     Stats(NodeStats),
@@ -160,6 +166,10 @@ pub fn run(
                 "config".to_string(),
                 opts.config_text.clone().unwrap_or_default(),
             );
+            meta.insert(
+                HAND_METADATA_KEY.to_string(),
+                opts.hand_text.clone().unwrap_or_default(),
+            );
             meta.insert("clock_offset_ns".to_string(), offset.to_string());
             meta.insert("topics".to_string(), opts.topics.to_string());
             h.write_metadata(RIG_METADATA, meta)
@@ -184,6 +194,12 @@ pub fn run(
     };
     report.view_port = server.as_ref().map(|s| s.port());
     let mut channels = Channels::new(ctx.clone(), opts.topics.clone())?;
+    if let Some(text) = opts.hand_text.as_deref().filter(|t| !t.is_empty()) {
+        channels.set_hand(
+            handclay_config::hand::HandSpec::parse(text, "the rig's hand file")
+                .context("the rig's hand file")?,
+        );
+    }
 
     let (tx, rx) = mpsc::sync_channel::<Item>(opts.queue.max(1));
     let (recycle_tx, recycle_rx) = mpsc::channel::<Vec<u8>>();
@@ -204,6 +220,7 @@ pub fn run(
                         }
                         Item::Octree(h, l) => channels.octree(&h, &l, to_unix(h.capture_ns)),
                         Item::Pose(m) => channels.pose(&m, to_unix(m.capture_ns)),
+                        Item::Shape(m) => channels.hand_shape(&m, to_unix(mono_now())),
                         Item::Surface(h, v) => channels.clay_surface(&h, &v, to_unix(h.capture_ns)),
                         Item::Topology(h, q) => channels.clay_topology(&h, &q, to_unix(mono_now())),
                         Item::Stats(s) => channels.stats(&s, to_unix(s.stamp_ns)),
@@ -306,6 +323,10 @@ fn receive(
         .subscriber_builder()
         .create()
         .map_err(iox("pose subscriber"))?;
+    let shapes = ports::hand_shape(&node, run)?
+        .subscriber_builder()
+        .create()
+        .map_err(iox("hand shape subscriber"))?;
     let clay = t.has(Group::Clay) || t.has(Group::ClayScene);
     let surface = match clay {
         true => Some(
@@ -417,6 +438,10 @@ fn receive(
                 let item = Item::Octree(*smp.user_header(), smp.payload().to_vec());
                 send(item, crate::topics::OCTREE, report);
             }
+        }
+        // Shapes before poses: fit sends a shape before the first pose fitted with it.
+        while let Some(smp) = shapes.receive().map_err(iox("receive hand shape"))? {
+            send(Item::Shape(Box::new(*smp)), crate::topics::HAND_SHAPE, report);
         }
         while let Some(smp) = pose.receive().map_err(iox("receive pose"))? {
             send(Item::Pose(Box::new(*smp)), crate::topics::POSE, report);

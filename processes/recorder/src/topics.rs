@@ -10,6 +10,9 @@ pub const POSE: &str = "/handclay/pose";
 pub const CLAY_SURFACE: &str = "/handclay/clay/surface";
 pub const CLAY_TOPOLOGY: &str = "/handclay/clay/topology";
 pub const STATS: &str = "/handclay/stats";
+/// The fit's online calibration: the hand's shape, native (with the `pose` group: what
+/// replay needs beside the poses).
+pub const HAND_SHAPE: &str = "/handclay/hand/shape";
 
 /// Foxglove channels. Cameras are `/camera/<index>`.
 pub const CAMERA_PREFIX: &str = "/camera/";
@@ -18,6 +21,8 @@ pub const SKELETON: &str = "/hand/skeleton";
 pub const HAND_SURFACE: &str = "/hand/surface";
 pub const HAND_FRAMES: &str = "/tf";
 pub const JOINTS: &str = "/hand/joints";
+/// The hand's calibrated dimensions as JSON (with the `hand` group).
+pub const DIMENSIONS: &str = "/hand/dimensions";
 pub const CLAY: &str = "/clay";
 
 /// Groups a user selects with `--topics` (comma-separated).

@@ -36,7 +36,7 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
     let mut source: Box<dyn FrameSource> = match cfg.capture.source {
         SourceKind::Sim => Box::new(
             SimSource::new(
-                HandModel::default_adult(),
+                HandModel::new(cfg.sim_hand_spec()?),
                 cams.clone(),
                 cfg.capture.motion_step_deg,
                 cfg.capture.motion_step_mm,

@@ -98,8 +98,8 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
     let paced = unthrottled && cfg.carve.just_in_time;
     // The forearm cut's plane comes from the newest trusted pose (forearm.rs).
     let forearm_cut = cfg.carve.forearm_cut;
-    let model = HandModel::default_adult();
-    let mut cutter = forearm::Cutter::default();
+    let model = HandModel::new(cfg.hand_spec()?);
+    let mut cutter = forearm::Cutter::new(model.clone());
     let mut trusted = forearm::TrustedPoses::default();
     let poses = if paced || forearm_cut {
         Some(

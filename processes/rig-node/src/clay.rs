@@ -8,7 +8,7 @@ use crate::runtime::{event_loop, NodeContext, StatsPublisher};
 use anyhow::{Context, Result};
 use handclay_clay::export::{self, Format};
 use handclay_clay::guard::{Contact, PoseIn};
-use handclay_clay::journal::{apply_step, Journal};
+use handclay_clay::journal::{apply_step, Hands, Journal};
 use handclay_clay::Clay;
 use handclay_geometry::hand::HandModel;
 use handclay_ipc_types::running;
@@ -21,13 +21,15 @@ use std::time::Duration;
 const TOPOLOGY_VERSION: u32 = 1;
 
 pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
-    let model = HandModel::default_adult();
+    // The rig's hand, changed by the shape each pose was fitted with (fit's online
+    // calibration publishes its shapes; each step journals the one its tools were built with).
+    let mut hands = Hands::new(HandModel::new(cfg.hand_spec()?));
     let clay_cfg = cfg.clay_config()?;
     let mut clay = Clay::new(clay_cfg)?;
     // The clay survives this process: a restarted clay resumes from the run's journal.
     let dir = running::run_dir(&ctx.run_id).join("clay");
     let (mut journal, resumed) =
-        Journal::open(&dir, &mut clay, |c, s| apply_step(&model, c, s).map(|_| ()))?;
+        Journal::open(&dir, &mut clay, |c, s| apply_step(&mut hands, c, s).map(|_| ()))?;
     if let Some(at) = resumed.snapshot_step {
         let line = format!(
             "clay resumed at step {}: snapshot of step {at} + {} journaled steps{}",
@@ -58,6 +60,12 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
         .listener_builder()
         .create()
         .map_err(|e| anyhow::anyhow!("pose listener: {e:?}"))?;
+    let shapes_sub = ports::hand_shape(&node, &ctx.run_id)?
+        .subscriber_builder()
+        .create()
+        .map_err(|e| anyhow::anyhow!("hand shape subscriber: {e:?}"))?;
+    // The shapes fit has published, by version (0: the hand file's own).
+    let mut shapes: Vec<(u32, [f64; 31])> = vec![(0, [0.0; 31])];
     let n_vertices = clay.surface.data.len();
     let surface = ports::clay_surface(&node, &ctx.run_id)?
         .publisher_builder()
@@ -95,6 +103,15 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
         &[&pose_ready],
         Duration::from_millis(100),
         |_wake| {
+            // Shapes first: fit sends a shape before the first pose fitted with it.
+            while let Some(m) = shapes_sub
+                .receive()
+                .map_err(|e| anyhow::anyhow!("receive hand shape: {e:?}"))?
+            {
+                if !shapes.iter().any(|(v, _)| *v == m.version) {
+                    shapes.push((m.version, m.shape));
+                }
+            }
             // Poses are small: step on the newest, count the rest as skipped.
             let mut newest: Option<HandPoseMsg> = None;
             while let Some(s) = subscriber
@@ -114,6 +131,7 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                     keypoints: p.keypoints,
                     observed: p.observed,
                     capture_ns: p.capture_ns,
+                    shape: shape_of(&shapes, p.shape_version),
                 };
                 pin.trusted &= pin.dof.iter().all(|v| v.is_finite());
                 let step = match contact.next(&pin) {
@@ -127,7 +145,7 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                     let t0 = clock.now_ns();
                     // Written before it is applied: a kill between the two loses nothing.
                     journal.record(&step)?;
-                    let rep = apply_step(&model, &mut clay, &step)?;
+                    let rep = apply_step(&mut hands, &mut clay, &step)?;
                     journal.applied(&clay)?;
                     let step_ns = clock.now_ns() - t0;
                     let data = &clay.surface.data;
@@ -181,4 +199,15 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
         tracing::info!("clay written to {}", path.display());
     }
     Ok(())
+}
+
+/// The shape of `version` among those received; a version not seen (a clay started after it
+/// was published and before the history's newer one) takes the newest known.
+pub fn shape_of(shapes: &[(u32, [f64; 31])], version: u32) -> [f64; 31] {
+    shapes
+        .iter()
+        .find(|(v, _)| *v == version)
+        .or_else(|| shapes.iter().max_by_key(|(v, _)| *v))
+        .map(|(_, s)| *s)
+        .unwrap_or([0.0; 31])
 }

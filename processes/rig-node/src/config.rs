@@ -7,6 +7,7 @@
 //! every process reads the same settings.
 
 use handclay_capture::camera::settings::{SegmentSection, V4lSection};
+use handclay_config::hand::HandSpec;
 use handclay_config::rig::RigFile;
 use handclay_config::{parse_toml, read_text, ConfigError};
 use handclay_geometry::camera::{rig_cameras, Camera};
@@ -81,6 +82,11 @@ pub struct RigSection {
     pub cameras: String,
     pub level: u8,
     pub unknown_outside: bool,
+    /// The user's hand file (`handclay hand calibrate` writes one); default: the shipped adult
+    /// hand. Every stage that builds a hand builds this one (fit, its search worker, carve's
+    /// forearm cut, the clay's tools, and the simulator unless `capture.sim_hand` says).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hand: Option<PathBuf>,
 }
 
 impl Default for RigSection {
@@ -89,6 +95,7 @@ impl Default for RigSection {
             cameras: "thesis4".into(),
             level: 8,
             unknown_outside: false,
+            hand: None,
         }
     }
 }
@@ -159,6 +166,10 @@ pub struct CaptureSection {
     /// (degrees, |bend| ≤ 60), as a real camera sees the arm; unset: the hand alone.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub forearm_bend_deg: Option<f64>,
+    /// `source = "sim"`: the hand in front of the simulated cameras (a hand file), when it is
+    /// not the rig's own (`rig.hand`): another person, for the online calibration to learn.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sim_hand: Option<PathBuf>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub cpu: Option<usize>,
     pub restart: RestartPolicy,
@@ -180,6 +191,7 @@ impl Default for CaptureSection {
             dropout_period: 150,
             dropout_frames: 12,
             forearm_bend_deg: None,
+            sim_hand: None,
             cpu: None,
             restart: RestartPolicy::default(),
             v4l: V4lSection::default(),
@@ -223,6 +235,10 @@ pub struct FitSection {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub cpu: Option<usize>,
     pub restart: RestartPolicy,
+    /// Refine the hand's shape from the frames followed (`handclay_fit::shape::online`),
+    /// publishing it on the hand-shape service; off, the hand file's hand is kept. Either
+    /// way a pose the hand model does not fit is not trusted (`model_mismatch`).
+    pub calibrate_hand: bool,
 }
 
 impl Default for FitSection {
@@ -232,6 +248,7 @@ impl Default for FitSection {
             silhouettes: true,
             cpu: None,
             restart: RestartPolicy::default(),
+            calibrate_hand: true,
         }
     }
 }
@@ -349,6 +366,8 @@ impl RigConfig {
             }
         };
         abs(&mut self.capture.folder);
+        abs(&mut self.rig.hand);
+        abs(&mut self.capture.sim_hand);
         abs(&mut self.capture.segment.background);
         abs(&mut self.clay.config);
         abs(&mut self.clay.export);
@@ -368,6 +387,22 @@ impl RigConfig {
             level: self.rig.level,
             unknown_outside: self.rig.unknown_outside,
             ..handclay_carve::CarveConfig::default()
+        }
+    }
+
+    /// The rig's hand file (`rig.hand`, or the shipped adult hand).
+    pub fn hand_spec(&self) -> Result<HandSpec, ConfigError> {
+        match &self.rig.hand {
+            Some(p) => HandSpec::load(p),
+            None => Ok(HandSpec::default_adult()),
+        }
+    }
+
+    /// The hand in front of the simulated cameras (`capture.sim_hand`, or the rig's hand).
+    pub fn sim_hand_spec(&self) -> Result<HandSpec, ConfigError> {
+        match &self.capture.sim_hand {
+            Some(p) => HandSpec::load(p),
+            None => self.hand_spec(),
         }
     }
 
@@ -503,6 +538,10 @@ impl RigConfig {
             SourceKind::Images => cap.segment.validate("images", &cams).map_err(key_error)?,
             SourceKind::Sim | SourceKind::Png => {}
         }
+        self.hand_spec()
+            .map_err(|e| ConfigError::invalid(origin, "rig.hand", e.to_string()))?;
+        self.sim_hand_spec()
+            .map_err(|e| ConfigError::invalid(origin, "capture.sim_hand", e.to_string()))?;
         if handclay_fit::Method::parse(&self.fit.method).is_none() {
             return bad(
                 "fit.method",

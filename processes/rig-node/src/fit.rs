@@ -11,6 +11,7 @@
 use crate::config::RigConfig;
 use crate::ports;
 use crate::recovery::{Job, Recovery};
+use crate::shape_worker::{shape_message, ShapeWorker};
 use crate::runtime::{event_loop, NodeContext, StatsPublisher};
 use crate::views;
 use anyhow::Result;
@@ -78,16 +79,27 @@ impl From<&SilhouetteSetHeader> for FrameStamps {
 }
 
 pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
-    let model = HandModel::default_adult();
+    // The rig's hand; the simulator's (the truth's keypoints) may be another person's.
+    let model = HandModel::new(cfg.hand_spec()?);
+    let truth_model = HandModel::new(cfg.sim_hand_spec()?);
     let method = Method::parse(&cfg.fit.method)
         .ok_or_else(|| anyhow::anyhow!("fit.method '{}'", cfg.fit.method))?;
     let fitter = Fitter::new(&model, FitOptions::tracking(method))?;
     let mut tracker = Tracker::new(fitter);
+    // The hand's shape refined while tracking; its batches run on a worker.
+    let mut shaper = if cfg.fit.calibrate_hand && tracker.calibrate_online() {
+        Some(ShapeWorker::start(model.clone())?)
+    } else {
+        None
+    };
     // Searches run beside the tracker: a loss never stalls the pose stream.
-    let mut recovery = Recovery::start(FitOptions {
-        method,
-        ..FitOptions::default()
-    })?;
+    let mut recovery = Recovery::start(
+        FitOptions {
+            method,
+            ..FitOptions::default()
+        },
+        model.clone(),
+    )?;
     let on_silhouettes = cfg.fit.silhouettes && method == Method::Lm;
     let cams = cfg.cameras()?;
     let node = ctx.node(Stage::Fit)?;
@@ -116,6 +128,25 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
         .notifier_builder()
         .create()
         .map_err(|e| anyhow::anyhow!("pose notifier: {e:?}"))?;
+    let shape_pub = ports::hand_shape(&node, &ctx.run_id)?
+        .publisher_builder()
+        .create()
+        .map_err(|e| anyhow::anyhow!("hand shape publisher: {e:?}"))?;
+    let publish_shape = |tracker: &Tracker<'_>, sequence: u64| -> Result<()> {
+        if let Some(c) = &tracker.calibration {
+            tracing::info!(
+                version = c.version,
+                settled = c.settled,
+                keyframes = c.keyframes(),
+                scale = c.model.scale(),
+                "hand shape"
+            );
+            shape_pub
+                .send_copy(shape_message(c, sequence))
+                .map_err(|e| anyhow::anyhow!("send hand shape: {e:?}"))?;
+        }
+        Ok(())
+    };
     let mut stats = StatsPublisher::new(&node, ctx, Stage::Fit)?;
     let clock = ctx.clock.clone();
     let mut voxels = VoxelModel::default();
@@ -188,7 +219,13 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                     sets.push((*g.user_header(), g.payload().to_vec()));
                 }
             }
-            // A search finished: tracking resumes from what it found.
+            // The newest frame's sequence: a shape adopted now is first used on it.
+            let next_sequence = newest_set
+                .as_ref()
+                .map(|g| g.user_header().sequence)
+                .unwrap_or(0);
+            // A search finished: tracking resumes from what it found (with the hand shape it
+            // bootstrapped, if it had to).
             if let Some(f) = recovery.poll()? {
                 tracing::debug!(
                     sequence = f.sequence,
@@ -196,10 +233,28 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                     found = f.result.lost.is_none(),
                     "search done"
                 );
+                if let Some(b) = f.shape {
+                    tracker.adopt_shape(b);
+                    publish_shape(&tracker, next_sequence)?;
+                }
                 match (Lost::followable(&f.result.lost), f.caught_up) {
                     (true, true) => tracker.resume(f.result.pose),
                     (true, false) => tracker.found(f.result.pose),
                     _ => {}
+                }
+            }
+            // A calibration batch finished: its shape is fitted with from this frame on.
+            if let Some(w) = &mut shaper {
+                match w.poll()? {
+                    Some(Ok(b)) => {
+                        tracker.adopt_batch(b);
+                        publish_shape(&tracker, next_sequence)?;
+                    }
+                    Some(Err(e)) => {
+                        tracing::warn!("hand shape batch failed: {e}");
+                        tracker.abandon_batch();
+                    }
+                    None => {}
                 }
             }
             let mut step = |frame: FrameStamps,
@@ -210,7 +265,7 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                             t0: u64|
              -> Result<u64> {
                 let fit_done_ns = clock.now_ns();
-                let mut msg = pose_message(&model, &frame, &r, t0, fit_done_ns, tracker);
+                let mut msg = pose_message(&truth_model, &frame, &r, t0, fit_done_ns, tracker);
                 set_start(&mut msg, &start.0, start.1);
                 tracing::trace!(
                     sequence = frame.sequence,
@@ -299,11 +354,7 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                     voxels.update(octree.clone(), DEFAULT_MAX_GRID_CELLS)?;
                     unsearchable = voxels.is_empty();
                     if !voxels.is_empty() && !recovery.busy {
-                        recovery.submit(Job {
-                            sequence: seq,
-                            voxels: voxels.clone(),
-                            silhouettes: Some(sil),
-                        });
+                        recovery.submit(search_job(seq, voxels.clone(), Some(sil), &tracker));
                     }
                 }
             }
@@ -342,11 +393,12 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                     && sil.as_ref().is_none_or(|s| !s.is_empty())
                     && !voxels.is_empty()
                 {
-                    recovery.submit(Job {
-                        sequence: hdr.sequence,
-                        voxels: voxels.clone(),
-                        silhouettes: sil.clone(),
-                    });
+                    recovery.submit(search_job(
+                        hdr.sequence,
+                        voxels.clone(),
+                        sil.clone(),
+                        &tracker,
+                    ));
                 }
                 let mut r = say_unsearchable(r, voxels.is_empty());
                 views::lost_in_rig_order(&mut r.lost, cams.len(), missing);
@@ -358,6 +410,14 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                     (start, true),
                     t0,
                 )?;
+            }
+            // A calibration batch due: to the worker (when it is free; else the next frame).
+            if let Some(w) = shaper.as_mut().filter(|w| !w.busy) {
+                if let Some(job) = tracker.take_batch_job() {
+                    if !w.submit(job) {
+                        tracker.abandon_batch();
+                    }
+                }
             }
             let now = clock.now_ns();
             if now.saturating_sub(last_stats_ns) > 200_000_000 {
@@ -544,6 +604,8 @@ pub fn set_start(m: &mut HandPoseMsg, s: &StartState, on_voxels: bool) {
     if on_voxels {
         m.start_flags |= start_flags::ON_VOXELS;
     }
+    m.start_frames = s.frames;
+    m.start_shift_mm = s.last_shift.unwrap_or(f64::NAN);
 }
 
 /// The tracker's state a pose was fitted from (the inverse of [`set_start`]).
@@ -554,13 +616,41 @@ pub fn start_of(m: &HandPoseMsg) -> StartState {
             dof: m.start_previous,
         }),
         catch_up: m.start_flags & start_flags::CATCH_UP != 0,
+        frames: m.start_frames,
+        last_shift: m.start_shift_mm.is_finite().then_some(m.start_shift_mm),
     }
 }
 
-/// Mean and max keypoint distance (mm) between two poses.
-pub fn keypoint_errors(model: &HandModel, a: &HandPose, b: &HandPose) -> (f64, f64) {
-    let ka = model.skeleton.pose(&a.dof).keypoints;
-    let kb = model.skeleton.pose(&b.dof).keypoints;
+/// A search for the worker, with the tracker's hand and shape belief.
+fn search_job(
+    sequence: u64,
+    voxels: VoxelModel,
+    silhouettes: Option<Silhouettes>,
+    tracker: &Tracker<'_>,
+) -> Job {
+    Job {
+        sequence,
+        voxels,
+        silhouettes,
+        shape: tracker
+            .calibration
+            .as_ref()
+            .map(|c| c.model)
+            .unwrap_or_default(),
+        belief: tracker.fitter.belief.clone(),
+        bootstrap: tracker.bootstrap_belief().is_some(),
+    }
+}
+
+/// Mean and max keypoint distance (mm) between a pose of hand `model_a` and one of `model_b`.
+pub fn keypoint_errors(
+    model_a: &HandModel,
+    a: &HandPose,
+    model_b: &HandModel,
+    b: &HandPose,
+) -> (f64, f64) {
+    let ka = model_a.skeleton.pose(&a.dof).keypoints;
+    let kb = model_b.skeleton.pose(&b.dof).keypoints;
     let d: Vec<f64> = ka
         .iter()
         .zip(kb.iter())
@@ -570,14 +660,17 @@ pub fn keypoint_errors(model: &HandModel, a: &HandPose, b: &HandPose) -> (f64, f
     (mean, d.iter().cloned().fold(0.0, f64::max))
 }
 
+/// The pose message of a fit: keypoints on the tracker's hand (the calibration's current
+/// shape), the truth's on `truth_model` (the simulator's hand).
 pub fn pose_message(
-    model: &HandModel,
+    truth_model: &HandModel,
     hdr: &FrameStamps,
     r: &FitResult,
     fit_start_ns: u64,
     fit_done_ns: u64,
     tracker: &Tracker<'_>,
 ) -> HandPoseMsg {
+    let model = &*tracker.fitter.ctx.model;
     let mut m = HandPoseMsg::zeroed();
     m.sequence = hdr.sequence;
     m.capture_ns = hdr.capture_ns;
@@ -625,8 +718,9 @@ pub fn pose_message(
         (Some(Lost::ModelMismatch { .. }), true) => TrackingState::Following as u32,
         _ => TrackingState::Searching as u32,
     };
+    m.shape_version = tracker.calibration.as_ref().map_or(0, |c| c.version);
     if let Some(dof) = hdr.truth {
-        let (mean, max) = keypoint_errors(model, &r.pose, &HandPose { dof });
+        let (mean, max) = keypoint_errors(model, &r.pose, truth_model, &HandPose { dof });
         m.truth_valid = 1;
         m.truth_mean_error_mm = mean;
         m.truth_max_error_mm = max;

@@ -136,15 +136,21 @@ pub struct Cutter {
 
 impl Default for Cutter {
     fn default() -> Self {
-        Cutter {
-            model: HandModel::default_adult(),
-            scratch: Octree::default(),
-            whole: false,
-        }
+        Cutter::new(HandModel::default_adult())
     }
 }
 
 impl Cutter {
+    /// A cutter for the rig's hand (its length decides how far from the arm's end the hull's
+    /// plane lies; a pose's plane is at that hand's proximal end).
+    pub fn new(model: HandModel) -> Self {
+        Cutter {
+            model,
+            scratch: Octree::default(),
+            whole: false,
+        }
+    }
+
     /// When the last [`Cutter::cut`] carved the frame's whole views and found no arm to cut,
     /// moves that octree into `out` (true): the frame need not be carved again.
     pub fn take_whole(&mut self, out: &mut Octree) -> bool {

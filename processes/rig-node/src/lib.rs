@@ -14,6 +14,7 @@ pub mod forearm;
 pub mod pacing;
 pub mod recovery;
 pub mod runtime;
+pub mod shape_worker;
 pub mod views;
 
 /// The rig's services (in ipc-types, so consumers outside the rig open them the same way).

@@ -12,9 +12,12 @@
 use anyhow::Result;
 use handclay_carve::VoxelModel;
 use handclay_fit::fitter::Fitter;
+use handclay_fit::shape::evidence::ShapeBelief;
+use handclay_fit::shape::joint::context_at;
 use handclay_fit::silhouette::Silhouettes;
 use handclay_fit::voxels::CarvedField;
 use handclay_fit::{FitOptions, FitResult, Lost, Observation};
+use handclay_geometry::hand::shape::Shape;
 use handclay_geometry::hand::HandModel;
 use std::sync::mpsc::{self, Receiver, SyncSender, TryRecvError};
 use std::sync::{Arc, Mutex};
@@ -28,6 +31,12 @@ pub struct Job {
     pub sequence: u64,
     pub voxels: VoxelModel,
     pub silhouettes: Option<Silhouettes>,
+    /// The tracker's hand (its shape relative to the rig's hand file) and shape-test belief.
+    pub shape: Shape,
+    pub belief: ShapeBelief,
+    /// While the online calibration has not settled: a hand no fit agrees with is
+    /// bootstrapped from the frame (`handclay_fit::tracking::search`).
+    pub bootstrap: bool,
 }
 
 pub struct Found {
@@ -37,6 +46,8 @@ pub struct Found {
     pub ms: f64,
     /// The result was caught up with a newer frame than the search's.
     pub caught_up: bool,
+    /// A hand shape bootstrapped from the search's frame (the tracker adopts it first).
+    pub shape: Option<ShapeBelief>,
 }
 
 /// LM budget (coarse, exact) of the worker's catch-up from the search's frame to the newest
@@ -63,7 +74,7 @@ pub struct Recovery {
 
 /// Lowers the calling thread's priority and lets it run on every CPU (the fit stage itself is
 /// pinned to one).
-fn background_thread() {
+pub fn background_thread() {
     // SAFETY: plain syscalls on the calling thread; failures only leave the defaults.
     unsafe {
         let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
@@ -78,8 +89,8 @@ fn background_thread() {
 }
 
 impl Recovery {
-    /// Starts the worker with the fit stage's options.
-    pub fn start(options: FitOptions) -> Result<Self> {
+    /// Starts the worker with the fit stage's options and the rig's hand.
+    pub fn start(options: FitOptions, hand: HandModel) -> Result<Self> {
         let (jobs, rx) = mpsc::sync_channel::<Box<Job>>(1);
         let (tx, done) = mpsc::channel();
         let latest: Latest = Arc::new(Mutex::new(None));
@@ -99,29 +110,45 @@ impl Recovery {
                         return;
                     }
                 };
-                let model = HandModel::default_adult();
-                let fitter = match Fitter::new(&model, options) {
+                let mut fitter = match Fitter::new(&hand, options) {
                     Ok(f) => f,
                     Err(e) => {
                         let _ = tx.send(Err(e.to_string()));
                         return;
                     }
                 };
+                let mut shape = Shape::default();
                 while let Ok(job) = rx.recv() {
                     let t = Instant::now();
+                    // The tracker's hand, as the online calibration has it now.
+                    if job.shape != shape && fitter.ctx.shape.is_some() {
+                        fitter.ctx = context_at(&fitter.ctx, &job.shape);
+                        shape = job.shape;
+                    }
+                    fitter.set_belief(job.belief.clone());
                     let field = CarvedField::new(&job.voxels);
                     let obs = Observation {
                         field: &field,
                         silhouettes: job.silhouettes.as_ref(),
                     };
+                    let belief = job.bootstrap.then_some(&job.belief);
                     let r = pool
-                        .install(|| fitter.fit_from_scratch(&obs))
+                        .install(|| handclay_fit::tracking::search(&fitter, &obs, belief))
                         .map_err(|e| e.to_string())
-                        .map(|result| Found {
-                            sequence: job.sequence,
-                            result,
-                            ms: 0.0,
-                            caught_up: false,
+                        .map(|(result, found)| {
+                            // Catch up with the bootstrapped hand, as the tracker will fit.
+                            if let Some(b) = &found {
+                                fitter.ctx = context_at(&fitter.ctx, &b.mean);
+                                fitter.set_belief(b.clone());
+                                shape = b.mean;
+                            }
+                            Found {
+                                sequence: job.sequence,
+                                result,
+                                ms: 0.0,
+                                caught_up: false,
+                                shape: found,
+                            }
                         })
                         .and_then(|f| catch_up(&fitter, &field, &offered, f));
                     let r = r.map(|f| Found {
@@ -219,6 +246,7 @@ fn catch_up(
             result: r,
             ms: 0.0,
             caught_up: true,
+            shape: found.shape,
         };
     }
     Ok(found)

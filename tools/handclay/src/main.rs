@@ -12,6 +12,7 @@ mod clay;
 mod eval;
 mod fit;
 mod grab;
+mod hand_calibrate;
 mod inputs;
 mod meshes;
 mod plot;

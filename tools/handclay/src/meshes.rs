@@ -61,6 +61,9 @@ pub enum HandCmd {
     Export(ExportArgs),
     /// Print the model's DOF, ranges, keypoints and mesh sizes.
     Info(InfoArgs),
+    /// The user's hand from frames of it: its dimensions fitted with a pose per frame,
+    /// printed with their uncertainty and written as a hand file every `--hand` reads.
+    Calibrate(crate::hand_calibrate::CalibrateHandArgs),
 }
 
 #[derive(Args)]
@@ -87,6 +90,7 @@ pub struct InfoArgs {
 
 pub fn hand(cmd: HandCmd) -> Result<()> {
     match cmd {
+        HandCmd::Calibrate(a) => crate::hand_calibrate::run(a),
         HandCmd::Export(a) => {
             if a.levels > MAX_LEVEL {
                 bail!(

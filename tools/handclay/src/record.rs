@@ -81,6 +81,12 @@ fn options(
     let config_text = rig
         .config_text()
         .with_context(|| format!("reading the rig's config in {}", rig.dir.display()))?;
+    // The rig's hand file, kept beside its config: shapes the online calibration publishes
+    // are relative to it.
+    let hand_text = handclay_rig_node::config::RigConfig::parse(&config_text, "the rig's config", None)
+        .ok()
+        .and_then(|c| c.hand_spec().ok())
+        .map(|h| h.to_toml("the rig's hand file"));
     Ok((
         RecordOptions {
             run_id: rig.run_id.clone(),
@@ -90,6 +96,7 @@ fn options(
             duration: duration.map(Duration::from_secs_f64),
             compression: Compression::Lz4,
             config_text: Some(config_text),
+            hand_text,
             queue: 64,
             supervisor_pid: Some(rig.pid),
             write_limit_mb_s: None,

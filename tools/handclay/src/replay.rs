@@ -7,15 +7,19 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use handclay_carve::{Octree, VoxelModel};
 use handclay_clay::guard::Contact;
-use handclay_clay::journal::apply_step;
+use handclay_clay::journal::{apply_step, Hands};
 use handclay_clay::Clay;
 use handclay_fit::fitter::Fitter;
 use handclay_fit::tracking::Tracker;
 use handclay_fit::voxels::CarvedField;
 use handclay_fit::{FitOptions, Method, Observation};
+use handclay_fit::shape::evidence::ShapeBelief;
+use handclay_geometry::hand::shape::Shape;
 use handclay_geometry::hand::HandModel;
 use handclay_geometry::image::Mask;
-use handclay_ipc_types::{start_flags, ClaySurfaceHeader, FrameSetHeader, HandPoseMsg, Vertex};
+use handclay_ipc_types::{
+    start_flags, ClaySurfaceHeader, FrameSetHeader, HandPoseMsg, HandShapeMsg, Vertex, N_SHAPE,
+};
 use handclay_recorder::channels::Channels;
 use handclay_recorder::native;
 use handclay_recorder::reader::{self, Recording};
@@ -140,12 +144,14 @@ pub fn replay(rec: &Recording, out: Option<&PathBuf>, realtime: bool) -> Result<
     check_channel(rec, topics::FRAMES, &native::frames())?;
     check_channel(rec, topics::POSE, &native::pose())?;
     let cams = cfg.cameras()?;
-    let model = HandModel::default_adult();
+    let (model, shapes) = recorded_hands(rec, &cfg)?;
+    let truth_model = HandModel::new(cfg.sim_hand_spec()?);
     let method = Method::parse(&cfg.fit.method).context("fit.method")?;
     let fitter = Fitter::new(&model, FitOptions::tracking(method))?;
     let mut tracker = Tracker::new(fitter);
     let mut carvers = rig_carvers(&cfg, &cams)?;
-    let mut cutter = handclay_rig_node::forearm::Cutter::default();
+    let mut cutter = handclay_rig_node::forearm::Cutter::new(model.clone());
+    let mut hands = Hands::new(model.clone());
     let clay_cfg = cfg.clay_config()?;
     let mut clay = cfg.clay.enabled.then(|| Clay::new(clay_cfg)).transpose()?;
     let mut contact = Contact::default();
@@ -177,7 +183,8 @@ pub fn replay(rec: &Recording, out: Option<&PathBuf>, realtime: bool) -> Result<
             meta.insert("config".into(), config_text.clone());
             meta.insert("replayed_from".into(), "handclay replay".into());
             h.write_metadata(RIG_METADATA, meta)?;
-            let channels = Channels::new(ctx, TopicSet::all())?;
+            let mut channels = Channels::new(ctx, TopicSet::all())?;
+            channels.set_hand(model.spec.clone());
             Some((h, channels))
         }
         None => None,
@@ -223,6 +230,23 @@ pub fn replay(rec: &Recording, out: Option<&PathBuf>, realtime: bool) -> Result<
         let sil =
             recut.unwrap_or_else(|| views::present_silhouettes(&cams, &masks, fh.missing_views));
         tracker.restore(start_of(&live));
+        // The hand the live fit had: the online calibration's shape of that version.
+        let version = tracker.calibration.as_ref().map_or(0, |c| c.version);
+        if live.shape_version != version {
+            let s = shapes
+                .iter()
+                .find(|m| m.version == live.shape_version)
+                .with_context(|| {
+                    format!(
+                        "pose {} was fitted with hand shape version {}, which the recording does not hold",
+                        live.sequence, live.shape_version
+                    )
+                })?;
+            tracker.set_shape(s.version, Shape(s.shape), belief_of(s));
+            if let Some((_, ch)) = writer.as_mut() {
+                ch.hand_shape(s, m.log_time);
+            }
+        }
         let t0 = Instant::now();
         let on_voxels = live.start_flags & start_flags::ON_VOXELS != 0;
         if on_voxels {
@@ -283,7 +307,7 @@ pub fn replay(rec: &Recording, out: Option<&PathBuf>, realtime: bool) -> Result<
             wrist_cut: live.wrist_cut,
         };
         let mut msg = pose_message(
-            &model,
+            &truth_model,
             &stamps,
             &r,
             live.fit_start_ns,
@@ -296,8 +320,9 @@ pub fn replay(rec: &Recording, out: Option<&PathBuf>, realtime: bool) -> Result<
         let mut surface = None;
         if let Some(c) = clay.as_mut() {
             // Guarded as the clay process guards its contact.
-            if let Ok(step) = contact.next(&crate::snapshot::pose_in(&msg)) {
-                let rep = apply_step(&model, c, &step)?;
+            let shape = shape_of(&shapes, msg.shape_version);
+            if let Ok(step) = contact.next(&crate::snapshot::pose_in(&msg, shape)) {
+                let rep = apply_step(&mut hands, c, &step)?;
                 report.clay_steps += 1;
                 let v = c.surface.data.iter().map(|q| Vertex {
                     x: q.x as f32,
@@ -345,6 +370,34 @@ pub fn replay(rec: &Recording, out: Option<&PathBuf>, realtime: bool) -> Result<
     report.damage = rec.damage.as_ref().map(|d| d.to_string());
     report.seconds = started.elapsed().as_secs_f64();
     Ok(report)
+}
+
+/// The rig's hand a recording was made with (its metadata; the config's file otherwise) and
+/// the hand shapes the live fit published.
+pub fn recorded_hands(rec: &Recording, cfg: &RigConfig) -> Result<(HandModel, Vec<HandShapeMsg>)> {
+    let spec = match handclay_recorder::shape::recorded_hand(rec, "the recording") {
+        Ok(s) => s,
+        Err(_) => cfg.hand_spec()?,
+    };
+    let shapes = handclay_recorder::shape::shapes(rec).map_err(|e| anyhow::anyhow!(e))?;
+    Ok((HandModel::new(spec), shapes))
+}
+
+/// The shape of `version` among the recorded ones (0: the hand file's own).
+pub fn shape_of(shapes: &[HandShapeMsg], version: u32) -> [f64; N_SHAPE] {
+    shapes
+        .iter()
+        .find(|m| m.version == version)
+        .map(|m| m.shape)
+        .unwrap_or([0.0; N_SHAPE])
+}
+
+/// The belief a recorded shape carries (its mean and information).
+pub fn belief_of(m: &HandShapeMsg) -> ShapeBelief {
+    ShapeBelief {
+        mean: Shape(m.shape),
+        info: nalgebra::DMatrix::from_row_slice(N_SHAPE, N_SHAPE, &m.info),
+    }
 }
 
 /// A recorded frame set's images as masks, one per camera of the rig.

@@ -8,7 +8,7 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use handclay_carve::Octree;
 use handclay_clay::guard::{Contact, PoseIn};
-use handclay_clay::journal::apply_step;
+use handclay_clay::journal::{apply_step, Hands};
 use handclay_clay::Clay;
 use handclay_geometry::hand::{HandModel, HandPose};
 use handclay_geometry::image::{Mask, Rgb};
@@ -110,13 +110,21 @@ pub fn run(a: SnapshotArgs) -> Result<()> {
             o
         }
     };
-    let model = HandModel::default_adult();
+    let (model, shapes) = crate::replay::recorded_hands(&rec, &cfg)?;
     let clay = if cfg.clay.enabled {
-        Some(clay_at(&cfg, &model, &poses, seq)?)
+        Some(clay_at(&cfg, &model, &shapes, &poses, seq)?)
     } else {
         None
     };
-    let img = render(&model, &cams, &masks, pose, &octree, clay.as_ref());
+    // The hand drawn as the pose was fitted (its shape version).
+    let drawn = match crate::replay::shape_of(&shapes, pose.shape_version) {
+        s if s == [0.0; 31] => model.clone(),
+        s => model.with_spec(handclay_geometry::hand::shape::apply(
+            &model.spec,
+            &handclay_geometry::hand::shape::Shape(s),
+        )),
+    };
+    let img = render(&drawn, &cams, &masks, pose, &octree, clay.as_ref());
     img.write_png(&a.out)
         .with_context(|| format!("writing {}", a.out.display()))?;
     println!(
@@ -136,26 +144,36 @@ pub fn run(a: SnapshotArgs) -> Result<()> {
 
 /// The clay after the recorded poses up to `seq`, stepped (and guarded) as the clay process
 /// steps them.
-fn clay_at(cfg: &RigConfig, model: &HandModel, poses: &[HandPoseMsg], seq: u64) -> Result<Clay> {
+fn clay_at(
+    cfg: &RigConfig,
+    model: &HandModel,
+    shapes: &[handclay_ipc_types::HandShapeMsg],
+    poses: &[HandPoseMsg],
+    seq: u64,
+) -> Result<Clay> {
     let clay_cfg = cfg.clay_config()?;
     let mut clay = Clay::new(clay_cfg)?;
     let mut contact = Contact::default();
+    let mut hands = Hands::new(model.clone());
     for p in poses.iter().filter(|p| p.sequence <= seq) {
-        if let Ok(step) = contact.next(&pose_in(p)) {
-            apply_step(model, &mut clay, &step)?;
+        let shape = crate::replay::shape_of(shapes, p.shape_version);
+        if let Ok(step) = contact.next(&pose_in(p, shape)) {
+            apply_step(&mut hands, &mut clay, &step)?;
         }
     }
     Ok(clay)
 }
 
-/// A recorded pose as the clay's contact guard takes it.
-pub fn pose_in(p: &HandPoseMsg) -> PoseIn {
+/// A recorded pose as the clay's contact guard takes it, with the hand shape it was fitted
+/// with.
+pub fn pose_in(p: &HandPoseMsg, shape: [f64; 31]) -> PoseIn {
     PoseIn {
         trusted: p.is_tracking() && p.dof.iter().all(|v| v.is_finite()),
         dof: p.dof,
         keypoints: p.keypoints,
         observed: p.observed,
         capture_ns: p.capture_ns,
+        shape,
     }
 }
 

@@ -32,8 +32,11 @@ use nalgebra::DMatrix;
 /// or the wrist's rotation (degrees), or in the wrist's position (mm).
 pub const NOVEL_DEG: f64 = 25.0;
 pub const NOVEL_MM: f64 = 25.0;
-/// Batches run when this many keyframes are held; the last settles the shape.
+/// Batches run when this many keyframes are held; the last settles the shape…
 pub const BATCH_AT: [usize; 4] = [2, 4, 8, 12];
+/// …as does one run when no new keyframe has come for this many frames (5 s at 30 Hz: the
+/// user's poses have all been seen; a repeated motion shows no more), given two keyframes.
+pub const QUIET_FRAMES: u64 = 150;
 /// LM steps of a batch's joint fit.
 pub const BATCH_ITERATIONS: usize = 20;
 
@@ -85,6 +88,10 @@ pub struct OnlineCalibration {
     keyframes: Vec<Keyframe>,
     /// A batch is running (its job taken, its result not yet adopted).
     pending: bool,
+    /// `frames` when the last keyframe was taken.
+    last_keyframe_at: u64,
+    /// Keyframes the last batch used (the list is freed once settled).
+    keyframes_used: usize,
 }
 
 impl OnlineCalibration {
@@ -101,6 +108,8 @@ impl OnlineCalibration {
             batches: 0,
             keyframes: Vec::new(),
             pending: false,
+            last_keyframe_at: 0,
+            keyframes_used: 0,
         }
     }
 
@@ -109,8 +118,9 @@ impl OnlineCalibration {
         shape::apply(&self.base, &self.model)
     }
 
+    /// Keyframes held (once settled: those the last batch used).
     pub fn keyframes(&self) -> usize {
-        self.keyframes.len()
+        self.keyframes.len().max(self.keyframes_used)
     }
 
     /// Each dimension's standard deviation under the belief (mm; the scale as a factor).
@@ -138,6 +148,7 @@ impl OnlineCalibration {
                 silhouettes: sil.clone(),
                 pose: *pose,
             });
+            self.last_keyframe_at = self.frames;
         }
     }
 
@@ -147,15 +158,17 @@ impl OnlineCalibration {
             return None;
         }
         let n = self.keyframes.len();
-        let due = BATCH_AT.get(self.batches).is_some_and(|&at| n >= at);
-        if !due {
+        let max = BATCH_AT[BATCH_AT.len() - 1];
+        let scheduled = BATCH_AT.get(self.batches).is_some_and(|&at| n >= at);
+        let quiet = n >= 2 && self.frames >= self.last_keyframe_at + QUIET_FRAMES;
+        if !(scheduled || quiet) {
             return None;
         }
         self.pending = true;
         Some(BatchJob {
             start: self.model,
             keyframes: self.keyframes.clone(),
-            last: self.batches + 1 == BATCH_AT.len(),
+            last: n >= max || quiet,
         })
     }
 
@@ -163,6 +176,7 @@ impl OnlineCalibration {
     pub fn adopt_batch(&mut self, r: BatchResult) {
         self.pending = false;
         self.batches += 1;
+        self.keyframes_used = r.poses.len();
         for (k, p) in self.keyframes.iter_mut().zip(&r.poses) {
             k.pose = *p;
         }

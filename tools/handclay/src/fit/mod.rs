@@ -2,7 +2,7 @@
 //! read (or segmented from camera images), carved, fitted and judged, straight through the
 //! stage libraries as `eval` runs them.
 
-mod frames;
+pub(crate) mod frames;
 mod picture;
 mod start;
 

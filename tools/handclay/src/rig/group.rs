@@ -131,9 +131,55 @@ pub struct GroupReport {
     pub dead_runs_cleaned: Vec<String>,
     /// How each consumer (recorder, viewer) ended.
     pub consumers: BTreeMap<String, String>,
+    /// The hand's shape as fit's online calibration left it (None: none published).
+    pub hand: Option<HandReport>,
     pub failure: Option<String>,
     #[serde(skip)]
     pub log_dir: PathBuf,
+}
+
+/// The online calibration's last shape, for the summary.
+#[derive(Debug, Clone, Serialize)]
+pub struct HandReport {
+    pub version: u32,
+    pub settled: bool,
+    /// Frames the calibration was offered before it settled (0: not settled).
+    pub settled_after_frames: u64,
+    pub keyframes: u32,
+    pub batches: u32,
+    pub dimensions: Vec<HandDimension>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct HandDimension {
+    pub name: &'static str,
+    pub value: f64,
+    pub sigma: f64,
+    pub start: f64,
+    pub constrained: bool,
+}
+
+impl HandReport {
+    pub fn of(m: &handclay_ipc_types::HandShapeMsg, base: &handclay_config::hand::HandSpec) -> Self {
+        use handclay_geometry::hand::shape::{dimensions, SHAPE_NAMES};
+        let start = dimensions(base, base);
+        HandReport {
+            version: m.version,
+            settled: m.settled != 0,
+            settled_after_frames: m.settled_at,
+            keyframes: m.keyframes,
+            batches: m.batches,
+            dimensions: (0..SHAPE_NAMES.len())
+                .map(|j| HandDimension {
+                    name: SHAPE_NAMES[j],
+                    value: m.dimensions[j],
+                    sigma: m.sigma[j],
+                    start: start[j],
+                    constrained: m.constrained & (1 << j) != 0,
+                })
+                .collect(),
+        }
+    }
 }
 
 /// Runs the group until `duration`, `frames`, `stop` (Ctrl-C) or a failure beyond the restart
@@ -184,6 +230,12 @@ pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Res
         .subscriber_builder()
         .create()
         .map_err(|e| anyhow::anyhow!("clay subscriber: {e:?}"))?;
+    let shape_sub = services
+        .hand_shape
+        .subscriber_builder()
+        .create()
+        .map_err(|e| anyhow::anyhow!("hand shape subscriber: {e:?}"))?;
+    let mut last_shape: Option<handclay_ipc_types::HandShapeMsg> = None;
     let pose_ready = ports::event(&node, &service::pose_ready(&opts.run_id))?
         .listener_builder()
         .create()
@@ -280,6 +332,9 @@ pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Res
             if opts.live {
                 status_poses.push(r);
             }
+        }
+        while let Ok(Some(s)) = shape_sub.receive() {
+            last_shape = Some(*s);
         }
         while let Ok(Some(s)) = stats_sub.receive() {
             counters.update(*s);
@@ -417,6 +472,9 @@ pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Res
     while let Ok(Some(s)) = stats_sub.receive() {
         counters.update(*s);
     }
+    while let Ok(Some(s)) = shape_sub.receive() {
+        last_shape = Some(*s);
+    }
     let _ = node.try_cleanup_dead_nodes();
     // Consumers attached from outside the group (a recorder or bridge started by hand) were
     // sent the stop request too: a moment to detach; one still attached is named, and its
@@ -430,6 +488,7 @@ pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Res
         poses_sub,
         stats_sub,
         surface_sub,
+        shape_sub,
         pose_ready,
         control_notifier,
     ));
@@ -468,6 +527,10 @@ pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Res
         stale_files: stale_files.clone(),
         attached_at_stop,
         consumers: consumer_exits,
+        hand: match (last_shape, cfg.hand_spec()) {
+            (Some(m), Ok(base)) => Some(HandReport::of(&m, &base)),
+            _ => None,
+        },
         dead_runs_cleaned: dead_runs,
         clay_steps_lost,
         recovery: Recovery::of(procs.iter().flat_map(|p| p.recoveries_ms.iter().copied())),

@@ -51,6 +51,14 @@ pub struct RigArgs {
     /// Serve the run to Foxglove live on 127.0.0.1 at this port (`handclay view`).
     #[arg(long, num_args = 0..=1, default_missing_value = "8765")]
     pub view: Option<u16>,
+    /// The user's hand file, instead of the config's `[rig] hand` (`handclay hand
+    /// calibrate` writes one).
+    #[arg(long, value_name = "HAND.toml")]
+    pub hand: Option<PathBuf>,
+    /// The simulator's hand (another person in front of its cameras), instead of the
+    /// config's `[capture] sim_hand`.
+    #[arg(long, value_name = "HAND.toml")]
+    pub sim_hand: Option<PathBuf>,
 }
 
 /// Set by SIGINT/SIGTERM/SIGHUP: the supervisor then runs its stop ladder.
@@ -120,6 +128,16 @@ pub fn run(a: RigArgs) -> Result<()> {
         let text = format!("[clay]\nexport = {:?}\n", e.display().to_string());
         let over = RigConfig::parse(&text, "--export", None)?;
         cfg.clay.export = over.clay.export;
+    }
+    for (flag, path, slot) in [
+        ("--hand", &a.hand, &mut cfg.rig.hand),
+        ("--sim-hand", &a.sim_hand, &mut cfg.capture.sim_hand),
+    ] {
+        if let Some(p) = path {
+            let p = std::path::absolute(p).with_context(|| format!("{flag} {}", p.display()))?;
+            handclay_config::hand::HandSpec::load(&p).with_context(|| flag.to_string())?;
+            *slot = Some(p);
+        }
     }
     if a.check {
         print!("{}", cfg.to_toml());
@@ -255,6 +273,9 @@ fn print_summary(r: &GroupReport, cfg: &RigConfig) {
             d.windows, d.rate_pct, d.p99_pct, d.p99_rise_pct, d.rss_mb_first, d.rss_mb_last, d.rss_mb_max
         );
     }
+    if let Some(h) = &r.hand {
+        print_hand(h);
+    }
     if let (true, Some(p)) = (cfg.clay.enabled, &cfg.clay.export) {
         println!("clay exported to {}", p.display());
     }
@@ -290,6 +311,54 @@ fn print_summary(r: &GroupReport, cfg: &RigConfig) {
             "shared memory: {} files left: {:?}",
             r.stale_files.len(),
             r.stale_files
+        );
+    }
+}
+
+/// The hand's shape the online calibration reached.
+fn print_hand(h: &group::HandReport) {
+    let d = |name: &str| h.dimensions.iter().find(|d| d.name == name);
+    let open: Vec<&str> = h
+        .dimensions
+        .iter()
+        .filter(|d| !d.constrained)
+        .map(|d| d.name)
+        .collect();
+    let fmt = |name: &str| {
+        d(name)
+            .map(|d| format!("{:.1} ± {:.1}", d.value, d.sigma))
+            .unwrap_or_default()
+    };
+    println!(
+        "hand: shape version {} ({}), scale {:.3} ± {:.3}; palm length {} mm, width {} mm, thickness {} mm",
+        h.version,
+        if h.settled {
+            format!("settled after {} frames, {} keyframes", h.settled_after_frames, h.keyframes)
+        } else {
+            format!("not settled yet: {} keyframes, {} batches", h.keyframes, h.batches)
+        },
+        d("scale").map_or(f64::NAN, |d| d.value),
+        d("scale").map_or(f64::NAN, |d| d.sigma),
+        fmt("palm.length"),
+        fmt("palm.width"),
+        fmt("palm.thickness"),
+    );
+    let bones: Vec<String> = ["thumb", "index", "middle", "ring", "little"]
+        .iter()
+        .map(|c| {
+            let parts: Vec<String> = ["metacarpal", "proximal", "middle", "distal"]
+                .iter()
+                .filter_map(|b| d(&format!("{c}.{b}")))
+                .map(|d| format!("{:.1}", d.value))
+                .collect();
+            format!("{c} {}", parts.join("/"))
+        })
+        .collect();
+    println!("      bones (metacarpal/proximal/middle/distal mm): {}", bones.join(", "));
+    if h.settled {
+        println!(
+            "      not constrained by the frames (kept the hand file's proportion): {}",
+            if open.is_empty() { "none".into() } else { open.join(", ") }
         );
     }
 }
