@@ -50,6 +50,8 @@ pub struct View {
     pub height: u32,
     /// The silhouette's box plus the margin, clipped to the image (empty: nothing seen).
     pub roi: Roi,
+    /// The silhouette reaches the image's edge: part of what it shows is out of the view.
+    pub at_border: bool,
     /// Silhouette pixels in the ROI (1 inside).
     pub inside: Vec<u8>,
     /// Inside pixels in the whole image (known ones only, see `with_unknown`).
@@ -300,12 +302,26 @@ impl View {
         } else {
             Vec::new()
         };
+        // Known silhouette pixels on the image's edge (a forearm carve marked unknown does
+        // not count: the hand it left is what the fit explains).
+        let at_border = bounds.is_some_and(|(x0, y0, x1, y1)| {
+            let edge = |x: i32, y: i32| {
+                let i = ((y - roi.y0) * roi.w + (x - roi.x0)) as usize;
+                inside[i] != 0 && unknown.get(i).is_none_or(|&u| u == 0)
+            };
+            let (x0, y0, x1, y1) = (x0 as i32, y0 as i32, x1 as i32, y1 as i32);
+            (x0 == 0 && (y0..=y1).any(|y| edge(0, y)))
+                || (x1 >= w - 1 && (y0..=y1).any(|y| edge(w - 1, y)))
+                || (y0 == 0 && (x0..=x1).any(|x| edge(x, 0)))
+                || (y1 >= h - 1 && (x0..=x1).any(|x| edge(x, h - 1)))
+        });
         View {
             p,
             focal,
             width: crop.width,
             height: crop.height,
             roi,
+            at_border,
             inside,
             area,
             unknown,

@@ -184,7 +184,7 @@ mod tests {
         let (h2, px) = frame_set(&msg).unwrap();
         assert_eq!((h2.sequence, px.len()), (9, 12));
         assert!(frame_set(&msg[..msg.len() - 1]).is_err());
-        assert!(pose().text().contains("type=handclay.HandPoseMsg.v4"));
+        assert!(pose().text().contains("type=handclay.HandPoseMsg.v5"));
         assert!(check_schema("handclay.HandPoseMsg.v2", &pose()).is_err());
     }
 }

@@ -329,7 +329,14 @@ pub fn joints_json(m: &HandPoseMsg, stamp_ns: u64) -> serde_json::Value {
     serde_json::json!({
         "sequence": m.sequence,
         "stamp_ns": stamp_ns,
-        "state": if m.is_tracking() { "tracking" } else { "lost" },
+        "state": if m.is_tracking() {
+            "tracking"
+        } else if m.tracking_state == handclay_ipc_types::TrackingState::Following as u32 {
+            // Followed, not trusted: the hand model does not fit this hand yet.
+            "following"
+        } else {
+            "lost"
+        },
         "lost_reason": lost_reason::name(m.lost_reason),
         "dof": dof,
         "observed": observed,
@@ -362,7 +369,7 @@ pub fn joints_schema() -> serde_json::Value {
         "properties": {
             "sequence": {"type": "integer"},
             "stamp_ns": {"type": "integer"},
-            "state": {"type": "string", "enum": ["tracking", "lost"]},
+            "state": {"type": "string", "enum": ["tracking", "following", "lost"]},
             "lost_reason": {"type": "string"},
             "dof": {"type": "object", "properties": dof},
             "observed": {"type": "object", "properties": observed},

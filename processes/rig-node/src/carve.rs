@@ -16,6 +16,7 @@ use anyhow::Result;
 use handclay_carve::{Leaf, Octree};
 use handclay_geometry::hand::{HandModel, HandPose};
 use handclay_ipc_types::{
+    TrackingState,
     lost_reason, service, silhouette_flags, LeafRecord, OctreeHeader, PixelFormat,
     SilhouetteSetHeader, Stage, EVENT_FRAME_WANTED, EVENT_OCTREE_TAKEN, EVENT_SAMPLE_SENT,
     EVENT_SILHOUETTES_SENT, MAX_CAMERAS,
@@ -133,7 +134,10 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                     }
                     // Kept through a loss while it is recent: the hand has moved little, and
                     // a plane from the hull alone is worse (a curled hand keeps some arm).
-                    if p.is_tracking() && p.lost_reason == lost_reason::NONE {
+                    // A pose followed while the hand's shape is being learnt places the wrist
+                    // as well as a trusted one.
+                    let followed = p.tracking_state == TrackingState::Following as u32;
+                    if (p.is_tracking() && p.lost_reason == lost_reason::NONE) || followed {
                         trusted.push(p.capture_ns, HandPose { dof: p.dof });
                     }
                 }

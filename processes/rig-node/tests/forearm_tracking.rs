@@ -135,7 +135,7 @@ fn track(rig: &str, bend: Option<f64>, start: usize, frames: usize, cut: bool) -
         if ok {
             trusted = Some(r.pose);
         }
-        let (mean, _) = keypoint_errors(&model, &r.pose, &truth);
+        let (mean, _) = keypoint_errors(&model, &r.pose, &model, &truth);
         run.errors.push((ok, mean));
     }
     run.touching = touching;

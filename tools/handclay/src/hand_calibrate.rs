@@ -312,7 +312,8 @@ pub fn utc_date() -> String {
 }
 
 fn from_recording(rec: &Path, a: &CalibrateHandArgs) -> Result<()> {
-    let found = handclay_recorder::shape::last_shape(rec)?;
+    let found = handclay_recorder::shape::last_shape(rec)
+        .with_context(|| format!("--from-recording {}", rec.display()))?;
     let dims = dimensions(
         &found.base,
         &found.shape,

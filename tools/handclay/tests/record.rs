@@ -200,7 +200,7 @@ fn record_view_bridge_attach_to_a_running_rig_and_the_recording_replays_identica
             .unwrap_or_else(|| panic!("no service …{suffix} in {t}"))
     };
     let pose = topic("/pose");
-    assert_eq!(pose["types"][0], "handclay.HandPoseMsg.v4", "{pose}");
+    assert_eq!(pose["types"][0], "handclay.HandPoseMsg.v5", "{pose}");
     assert_eq!(pose["publishers"], 1, "{pose}");
     assert!(pose["subscribers"].as_u64().unwrap() >= 4, "{pose}"); // clay, supervisor, recorders, bridge
     assert!(pose["rate_hz"].as_f64().unwrap() > 20.0, "{pose}");
@@ -271,7 +271,7 @@ fn record_view_bridge_attach_to_a_running_rig_and_the_recording_replays_identica
         ),
         (
             "/handclay/pose",
-            "handclay.HandPoseMsg.v4",
+            "handclay.HandPoseMsg.v5",
             "handclay.repr-c",
         ),
         ("/camera/0", "foxglove.RawImage", "protobuf"),

@@ -27,7 +27,10 @@ pub const RESIDUAL_SIGMA_MM: f64 = 2.0;
 
 /// Mean keypoint shift (mm) above which a fit is not trusted for the hand's shape: a plausible
 /// other hand, with the pose refitted, would put the joints this far from where they are.
-pub const MISMATCH_SHIFT_MM: f64 = 1.5;
+/// Measured (`eval random`, 4 runs of 40 fits, with 1 px silhouette noise and 0.5 px of
+/// calibration error among them): the shipped hand's own fits shift at most 0.87 mm (p95
+/// 0.5–0.7); other hands' fits 3–8 mm off shift 1.4–3.6 mm.
+pub const MISMATCH_SHIFT_MM: f64 = 1.2;
 
 /// Data weight against the prior: 1/σ².
 pub fn kappa() -> f64 {
@@ -150,7 +153,9 @@ pub fn shaped_normal(ctx: &FitContext, sil: &Silhouettes, pose: &HandPose) -> Op
 }
 
 /// The frame's evidence at `pose` and the step it asks for against `belief`. None without
-/// shape derivatives or when the pose's system is degenerate.
+/// shape derivatives, when the pose's system is degenerate, or when a silhouette reaches its
+/// image's edge: what the view cannot see of the hand (or an arm leaving it) then shapes the
+/// outline, and no hand would explain it (a hand leaving the views was judged a mismatch).
 pub fn evidence(
     ctx: &FitContext,
     sil: &Silhouettes,
@@ -158,6 +163,9 @@ pub fn evidence(
     belief: &ShapeBelief,
 ) -> Option<ShapeEvidence> {
     let sh = ctx.shape.as_ref()?;
+    if sil.views.iter().any(|v| v.at_border) {
+        return None;
+    }
     let mut n = shaped_normal(ctx, sil, pose)?;
     let n_pose = ctx.params.n_cols();
     let frozen = frozen_columns(ctx, pose, &n);

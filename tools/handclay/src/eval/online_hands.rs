@@ -39,7 +39,7 @@ pub fn run(a: &RandomArgs, hands: usize) -> Result<()> {
     let start_model = a.hand.model()?;
     let base = start_model.spec.clone();
     let kinds = PoseKind::parse_list(&a.kinds).map_err(|e| anyhow::anyhow!("--kinds: {e}"))?;
-    let (_, cams) = crate::inputs::load_rig(&a.rig)?;
+    let rigs = super::random::rigs(a.seed, &a.rig, a.random_rigs, &a.cameras)?;
     let ws = Workspace {
         translation_mm: [a.workspace_mm; 3],
         rotation_deg: [a.workspace_deg; 3],
@@ -50,6 +50,8 @@ pub fn run(a: &RandomArgs, hands: usize) -> Result<()> {
         let true_spec = shape::apply(&base, &drawn_hand(a.seed, h));
         let true_model = start_model.with_spec(true_spec.clone());
         let sampler = PoseSampler::new(&true_model, ws);
+        let rig = &rigs[h % rigs.len()];
+        let cams = rig.cameras.clone();
         let mut pipe = Pipeline::new(&true_model, cams.clone(), a.fit.level, a.fit.unknown_outside)?;
         let step = 3.0;
         let (motion, _) = random_motion(&sampler, &mut pipe, &kinds, 24, a.seed ^ (h as u64) << 20, step)?;
@@ -116,6 +118,7 @@ pub fn run(a: &RandomArgs, hands: usize) -> Result<()> {
         };
         per_hand.push(json!({
             "hand": h,
+            "rig": rig.name,
             "true_scale": shape::dimensions(&base, &true_spec)[SCALE],
             "frames": rows.len(),
             "settled_after_frames": settled_frame,
@@ -136,7 +139,8 @@ pub fn run(a: &RandomArgs, hands: usize) -> Result<()> {
             "per_frame": rows,
         }));
     }
-    let doc = json!({"seed": a.seed, "hands": hands, "rig": a.rig, "level": a.fit.level,
+    let rig_names: Vec<&str> = rigs.iter().map(|r| r.name.as_str()).collect();
+    let doc = json!({"seed": a.seed, "hands": hands, "rigs": rig_names, "level": a.fit.level,
                      "calibrate": "online", "settle_frames": SETTLE_FRAMES, "per_hand": per_hand});
     if a.json {
         println!("{}", serde_json::to_string_pretty(&doc)?);
@@ -145,7 +149,7 @@ pub fn run(a: &RandomArgs, hands: usize) -> Result<()> {
     let n = |v: &Value| v.as_f64().unwrap_or(f64::NAN);
     println!(
         "eval random --hands {hands} --calibrate online: seed {}, {}, level {}; a random motion of {MOTION_FRAMES} frames (3° / 4 mm a frame) per hand, tracked from its first frame; after frame {SETTLE_FRAMES}:",
-        a.seed, a.rig, a.fit.level
+        a.seed, rig_names.join(", "), a.fit.level
     );
     println!(
         "{:>4} {:>6} {:>8} | {:>16} {:>9} | {:>16} {:>9} | {:>11} {:>9} | {:>8} {:>9}",

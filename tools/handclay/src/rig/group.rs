@@ -132,54 +132,10 @@ pub struct GroupReport {
     /// How each consumer (recorder, viewer) ended.
     pub consumers: BTreeMap<String, String>,
     /// The hand's shape as fit's online calibration left it (None: none published).
-    pub hand: Option<HandReport>,
+    pub hand: Option<super::hand::HandReport>,
     pub failure: Option<String>,
     #[serde(skip)]
     pub log_dir: PathBuf,
-}
-
-/// The online calibration's last shape, for the summary.
-#[derive(Debug, Clone, Serialize)]
-pub struct HandReport {
-    pub version: u32,
-    pub settled: bool,
-    /// Frames the calibration was offered before it settled (0: not settled).
-    pub settled_after_frames: u64,
-    pub keyframes: u32,
-    pub batches: u32,
-    pub dimensions: Vec<HandDimension>,
-}
-
-#[derive(Debug, Clone, Serialize)]
-pub struct HandDimension {
-    pub name: &'static str,
-    pub value: f64,
-    pub sigma: f64,
-    pub start: f64,
-    pub constrained: bool,
-}
-
-impl HandReport {
-    pub fn of(m: &handclay_ipc_types::HandShapeMsg, base: &handclay_config::hand::HandSpec) -> Self {
-        use handclay_geometry::hand::shape::{dimensions, SHAPE_NAMES};
-        let start = dimensions(base, base);
-        HandReport {
-            version: m.version,
-            settled: m.settled != 0,
-            settled_after_frames: m.settled_at,
-            keyframes: m.keyframes,
-            batches: m.batches,
-            dimensions: (0..SHAPE_NAMES.len())
-                .map(|j| HandDimension {
-                    name: SHAPE_NAMES[j],
-                    value: m.dimensions[j],
-                    sigma: m.sigma[j],
-                    start: start[j],
-                    constrained: m.constrained & (1 << j) != 0,
-                })
-                .collect(),
-        }
-    }
 }
 
 /// Runs the group until `duration`, `frames`, `stop` (Ctrl-C) or a failure beyond the restart
@@ -528,7 +484,7 @@ pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Res
         attached_at_stop,
         consumers: consumer_exits,
         hand: match (last_shape, cfg.hand_spec()) {
-            (Some(m), Ok(base)) => Some(HandReport::of(&m, &base)),
+            (Some(m), Ok(base)) => Some(super::hand::HandReport::of(&m, &base)),
             _ => None,
         },
         dead_runs_cleaned: dead_runs,

@@ -3,6 +3,7 @@
 //! 4-camera rig thesis4 playing the scripted manipulative motion, level 8, clay on.
 
 pub mod group;
+pub mod hand;
 pub mod metrics;
 pub mod processes;
 pub mod summary;
@@ -274,7 +275,7 @@ fn print_summary(r: &GroupReport, cfg: &RigConfig) {
         );
     }
     if let Some(h) = &r.hand {
-        print_hand(h);
+        hand::print(h);
     }
     if let (true, Some(p)) = (cfg.clay.enabled, &cfg.clay.export) {
         println!("clay exported to {}", p.display());
@@ -311,54 +312,6 @@ fn print_summary(r: &GroupReport, cfg: &RigConfig) {
             "shared memory: {} files left: {:?}",
             r.stale_files.len(),
             r.stale_files
-        );
-    }
-}
-
-/// The hand's shape the online calibration reached.
-fn print_hand(h: &group::HandReport) {
-    let d = |name: &str| h.dimensions.iter().find(|d| d.name == name);
-    let open: Vec<&str> = h
-        .dimensions
-        .iter()
-        .filter(|d| !d.constrained)
-        .map(|d| d.name)
-        .collect();
-    let fmt = |name: &str| {
-        d(name)
-            .map(|d| format!("{:.1} ± {:.1}", d.value, d.sigma))
-            .unwrap_or_default()
-    };
-    println!(
-        "hand: shape version {} ({}), scale {:.3} ± {:.3}; palm length {} mm, width {} mm, thickness {} mm",
-        h.version,
-        if h.settled {
-            format!("settled after {} frames, {} keyframes", h.settled_after_frames, h.keyframes)
-        } else {
-            format!("not settled yet: {} keyframes, {} batches", h.keyframes, h.batches)
-        },
-        d("scale").map_or(f64::NAN, |d| d.value),
-        d("scale").map_or(f64::NAN, |d| d.sigma),
-        fmt("palm.length"),
-        fmt("palm.width"),
-        fmt("palm.thickness"),
-    );
-    let bones: Vec<String> = ["thumb", "index", "middle", "ring", "little"]
-        .iter()
-        .map(|c| {
-            let parts: Vec<String> = ["metacarpal", "proximal", "middle", "distal"]
-                .iter()
-                .filter_map(|b| d(&format!("{c}.{b}")))
-                .map(|d| format!("{:.1}", d.value))
-                .collect();
-            format!("{c} {}", parts.join("/"))
-        })
-        .collect();
-    println!("      bones (metacarpal/proximal/middle/distal mm): {}", bones.join(", "));
-    if h.settled {
-        println!(
-            "      not constrained by the frames (kept the hand file's proportion): {}",
-            if open.is_empty() { "none".into() } else { open.join(", ") }
         );
     }
 }

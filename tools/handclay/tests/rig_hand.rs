@@ -1,0 +1,107 @@
+//! The rig and another person's hand (issue 19): the simulator renders a 12 % smaller hand
+//! (`--sim-hand`) in front of the rig's shipped model. With the online calibration (on by
+//! default) the fit stage bootstraps the shape from the first frames, refines it from
+//! keyframes on its worker, settles, and tracks; without it nothing of that hand is trusted;
+//! given the right hand file (`--hand`) it tracks from the start.
+//!
+//! The stage binaries must sit next to `handclay` (see tests/rig.rs).
+
+mod harness;
+
+use harness::*;
+use std::path::{Path, PathBuf};
+
+fn fixture(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../tests/fixtures/hands")
+        .join(name)
+}
+
+fn p(path: &Path) -> &str {
+    path.to_str().unwrap()
+}
+
+#[test]
+fn a_smaller_hand_is_calibrated_online_then_tracked() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let id = run_id("hand");
+    let small = fixture("smaller12.toml");
+    let d = json_of(spawn_rig(
+        &id,
+        &["--duration", "12", "--window", "2", "--sim-hand", p(&small)],
+    ));
+    cleanup(&id);
+    let hand = &d["hand"];
+    assert!(!hand.is_null(), "no hand shape published: {d}");
+    let dim = |name: &str| {
+        hand["dimensions"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|x| x["name"] == name)
+            .unwrap()
+            .clone()
+    };
+    let scale = dim("scale")["value"].as_f64().unwrap();
+    let tracking = d["tracking_fraction"].as_f64().unwrap();
+    let p50 = d["truth_error_mm"]["p50"].as_f64().unwrap();
+    let p99 = d["truth_error_mm"]["p99"].as_f64().unwrap();
+    eprintln!(
+        "smaller hand, calibrated online: scale {scale:.4}, version {}, settled {} after {} frames ({} keyframes); tracking {:.0} %, error p50 {p50:.2} p99 {p99:.2} mm; untrusted by reason {}",
+        hand["version"],
+        hand["settled"],
+        hand["settled_after_frames"],
+        hand["keyframes"],
+        100.0 * tracking,
+        d["losses"]["by_reason"]
+    );
+    assert!((scale / 0.88 - 1.0).abs() < 0.01, "scale {scale}");
+    assert_eq!(hand["settled"], true, "not settled in 12 s: {hand}");
+    // The default motion hides the hand 12 frames in 150: 92 % at most.
+    assert!(tracking >= 0.8, "tracking {tracking}");
+    assert!(p50 <= 1.0 && p99 <= 3.0, "error p50 {p50} p99 {p99} mm");
+    assert!(d["failure"].is_null(), "{}", d["failure"]);
+    assert!(run_files(&id).is_empty(), "{:?}", run_files(&id));
+}
+
+#[test]
+fn without_calibration_the_wrong_hand_is_never_trusted_and_the_right_file_tracks() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let small = fixture("smaller12.toml");
+    let dir = std::env::temp_dir().join(format!("handclay-rig-hand-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("off.toml");
+    std::fs::write(
+        &cfg,
+        format!(
+            "[fit]\ncalibrate_hand = false\n[capture]\nsim_hand = {:?}\n",
+            p(&small)
+        ),
+    )
+    .unwrap();
+    let run = |extra: &[&str]| {
+        let id = run_id("handoff");
+        let mut args = vec![p(&cfg), "--duration", "4"];
+        args.extend_from_slice(extra);
+        let d = json_of(spawn_rig(&id, &args));
+        cleanup(&id);
+        d
+    };
+    // The shipped hand kept, a smaller one seen: followed at best, never trusted.
+    let wrong = run(&[]);
+    // The user's own hand file given: tracked from the start.
+    let right = run(&["--hand", p(&small)]);
+    let t = |d: &serde_json::Value| d["tracking_fraction"].as_f64().unwrap();
+    eprintln!(
+        "no calibration: the shipped hand on a smaller one {:.0} % tracking ({}); its own file {:.0} % tracking, error p50 {:.2} mm",
+        100.0 * t(&wrong),
+        wrong["losses"]["by_reason"],
+        100.0 * t(&right),
+        right["truth_error_mm"]["p50"].as_f64().unwrap()
+    );
+    assert!(t(&wrong) <= 0.05, "{}", t(&wrong));
+    assert!(wrong["hand"].is_null(), "a shape published with calibrate_hand off");
+    assert!(t(&right) >= 0.75, "{}", t(&right));
+    assert!(right["truth_error_mm"]["p50"].as_f64().unwrap() <= 1.0);
+    let _ = std::fs::remove_dir_all(&dir);
+}
