@@ -131,17 +131,39 @@ impl HandSpec {
         let h = self.home_wrist;
         let _ = writeln!(o, "home_wrist = [{}, {}, {}]", n(h[0]), n(h[1]), n(h[2]));
         let p = &self.palm;
-        let _ = writeln!(o, "\n[palm]\nlength = {}\nwidth = {}\nthickness = {}", n(p.length), n(p.width), n(p.thickness));
+        let _ = writeln!(
+            o,
+            "\n[palm]\nlength = {}\nwidth = {}\nthickness = {}",
+            n(p.length),
+            n(p.width),
+            n(p.thickness)
+        );
         let t = &self.thumb;
-        let _ = writeln!(o, "\n[thumb]\ncm = [{}, {}, {}]", n(t.cm[0]), n(t.cm[1]), n(t.cm[2]));
+        let _ = writeln!(
+            o,
+            "\n[thumb]\ncm = [{}, {}, {}]",
+            n(t.cm[0]),
+            n(t.cm[1]),
+            n(t.cm[2])
+        );
         let _ = writeln!(o, "yaw = {}\nroll = {}", n(t.yaw), n(t.roll));
-        let _ = writeln!(o, "metacarpal = {}\nproximal = {}\ndistal = {}", n(t.metacarpal), n(t.proximal), n(t.distal));
+        let _ = writeln!(
+            o,
+            "metacarpal = {}\nproximal = {}\ndistal = {}",
+            n(t.metacarpal),
+            n(t.proximal),
+            n(t.distal)
+        );
         let _ = writeln!(o, "section = {}", section(&t.section));
         let r = &t.range;
         let _ = writeln!(
             o,
             "range = {{ cm_abd = {}, cm_flex = {}, mp_abd = {}, mp_flex = {}, ip = {} }}",
-            pair(r.cm_abd), pair(r.cm_flex), pair(r.mp_abd), pair(r.mp_flex), pair(r.ip)
+            pair(r.cm_abd),
+            pair(r.cm_flex),
+            pair(r.mp_abd),
+            pair(r.mp_flex),
+            pair(r.ip)
         );
         for f in &self.finger {
             let _ = writeln!(o, "\n[[finger]]\nname = {}", toml_string(&f.name));
@@ -149,7 +171,10 @@ impl HandSpec {
             let _ = writeln!(
                 o,
                 "metacarpal = {}\nproximal = {}\nmiddle = {}\ndistal = {}",
-                n(f.metacarpal), n(f.proximal), n(f.middle), n(f.distal)
+                n(f.metacarpal),
+                n(f.proximal),
+                n(f.middle),
+                n(f.distal)
             );
             let _ = writeln!(o, "abduction_sign = {}", n(f.abduction_sign));
             let _ = writeln!(o, "section = {}", section(&f.section));
@@ -157,7 +182,11 @@ impl HandSpec {
             let _ = writeln!(
                 o,
                 "range = {{ cm = {}, mp_abd = {}, mp_flex = {}, pip = {}, dip = {} }}",
-                pair(r.cm), pair(r.mp_abd), pair(r.mp_flex), pair(r.pip), pair(r.dip)
+                pair(r.cm),
+                pair(r.mp_abd),
+                pair(r.mp_flex),
+                pair(r.pip),
+                pair(r.dip)
             );
         }
         o
@@ -325,6 +354,9 @@ mod tests {
         let mut rounded = back.clone();
         rounded.finger[2].middle = h.finger[2].middle;
         rounded.name = h.name.clone();
-        assert_eq!(rounded, h, "every other value exactly as the shipped file has it");
+        assert_eq!(
+            rounded, h,
+            "every other value exactly as the shipped file has it"
+        );
     }
 }

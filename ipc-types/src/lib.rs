@@ -478,7 +478,8 @@ pub struct HandShapeMsg {
     /// The belief's information matrix (row-major, N_SHAPE × N_SHAPE).
     pub info: [f64; N_SHAPE * N_SHAPE],
 }
-const _: () = assert!(core::mem::size_of::<HandShapeMsg>() == 48 + 8 * (3 * N_SHAPE + N_SHAPE * N_SHAPE));
+const _: () =
+    assert!(core::mem::size_of::<HandShapeMsg>() == 48 + 8 * (3 * N_SHAPE + N_SHAPE * N_SHAPE));
 
 impl HandShapeMsg {
     pub fn zeroed() -> Self {

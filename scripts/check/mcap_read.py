@@ -66,6 +66,11 @@ def main():
                     msg = dec(message.data)
                     if schema.name == "foxglove.RawImage" and len(msg.data) != msg.width * msg.height:
                         out["errors"].append(f"{channel.topic}: image of {len(msg.data)} bytes")
+                elif enc == "json" and channel.topic == "/hand/dimensions":
+                    j = json.loads(message.data)
+                    if len(j.get("dimensions", {})) != 31 or len(j.get("sigma", {})) != 31:
+                        out["errors"].append(f"{channel.topic}: dimensions without 31 values and sigmas")
+                    out.setdefault("dimensions", []).append(j)
                 elif enc == "json":
                     j = json.loads(message.data)
                     if len(j.get("dof", {})) != 31 or "observed" not in j or "state" not in j:

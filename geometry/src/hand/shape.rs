@@ -186,7 +186,9 @@ pub fn shape_between(base: &HandSpec, spec: &HandSpec) -> Shape {
     s[THUMB_BONES + 1] = l(t.proximal, bt.proximal) - g;
     s[THUMB_BONES + 2] = l(t.distal, bt.distal) - g;
     let sec = |a: &handclay_config::hand::Section, b: &handclay_config::hand::Section| {
-        (l(a.base[0], b.base[0]) + l(a.base[1], b.base[1]) + l(a.tip[0], b.tip[0])
+        (l(a.base[0], b.base[0])
+            + l(a.base[1], b.base[1])
+            + l(a.tip[0], b.tip[0])
             + l(a.tip[1], b.tip[1]))
             / 4.0
             - g
@@ -340,9 +342,7 @@ pub fn dimensions(base: &HandSpec, spec: &HandSpec) -> [f64; N_SHAPE] {
         d[finger_bone(f, 3)] = s.distal;
         d[SECTIONS + 1 + f] = s.section.base[0];
     }
-    for k in 0..3 {
-        d[THUMB_CM + k] = t.cm[k];
-    }
+    d[THUMB_CM..THUMB_CM + 3].copy_from_slice(&t.cm);
     d
 }
 
@@ -394,7 +394,9 @@ mod tests {
         assert!((spec.palm.length / base.palm.length - 1.1).abs() < 1e-12);
         assert!((spec.finger[2].distal / base.finger[2].distal - 1.1).abs() < 1e-12);
         assert!((spec.thumb.cm[0] / base.thumb.cm[0] - 1.1).abs() < 1e-12);
-        assert!((spec.finger[3].section.base[0] / base.finger[3].section.base[0] - 1.1).abs() < 1e-12);
+        assert!(
+            (spec.finger[3].section.base[0] / base.finger[3].section.base[0] - 1.1).abs() < 1e-12
+        );
     }
 
     #[test]
@@ -409,7 +411,11 @@ mod tests {
         let mut rng = Rng::new(11);
         let mut ds = [0.0; N_SHAPE];
         for (j, d) in ds.iter_mut().enumerate() {
-            *d = if is_offset(j) { rng.range(-0.5, 0.5) } else { rng.range(-0.005, 0.005) };
+            *d = if is_offset(j) {
+                rng.range(-0.5, 0.5)
+            } else {
+                rng.range(-0.005, 0.005)
+            };
         }
         let s1 = Shape(std::array::from_fn(|j| s0.0[j] + ds[j]));
         let spec1 = apply(&base, &s1);

@@ -580,12 +580,15 @@ fn accumulate_view(
             w.max_rows
         };
         let stride = n_unc.div_ceil(rows_unc.max(1)).max(1);
-        let stride_cov = cov.len().div_ceil((w.max_rows - rows_unc.min(w.max_rows)).max(1)).max(1);
-        let kept = unc
-            .iter()
-            .step_by(stride)
-            .map(|&k| (k, 1.0, stride))
-            .chain(cov.iter().step_by(stride_cov).map(|&k| (k, -1.0, stride_cov)));
+        let stride_cov = cov
+            .len()
+            .div_ceil((w.max_rows - rows_unc.min(w.max_rows)).max(1))
+            .max(1);
+        let kept = unc.iter().step_by(stride).map(|&k| (k, 1.0, stride)).chain(
+            cov.iter()
+                .step_by(stride_cov)
+                .map(|&k| (k, -1.0, stride_cov)),
+        );
         for (k, sign, stride) in kept {
             let thin = (stride as f64).sqrt();
             let c = samples[k];

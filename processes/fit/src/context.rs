@@ -3,16 +3,16 @@
 
 use crate::kinematics::{accumulate_row, movers, LinkGrouping, Mover, Parameters};
 use crate::shape::ShapeContext;
-use handclay_config::hand::HandSpec;
-use handclay_geometry::hand::shape::Shape;
-use std::borrow::Cow;
 use crate::surface::Surface;
 use crate::VoxelField;
+use handclay_config::hand::HandSpec;
+use handclay_geometry::hand::shape::Shape;
 use handclay_geometry::hand::volume::Volume;
 use handclay_geometry::hand::{HandModel, HandPose, PosedHand, SkeletonPose, N_DOF, WRIST_DOF};
 use handclay_geometry::sparse::Csr;
 use handclay_geometry::Point;
 use nalgebra::Vector3;
+use std::borrow::Cow;
 
 /// A set of skin points as weights over the control points, grouped by link for derivatives.
 #[derive(Clone, Debug)]
@@ -226,12 +226,9 @@ impl<'m> FitContext<'m> {
     pub fn with_shaped_model(&self, model: HandModel, shape: Option<Shape>) -> FitContext<'static> {
         let volume = Volume::new(&model);
         let shape = match (&self.shape, shape) {
-            (Some(s), Some(shape)) => Some(ShapeContext::new(
-                &model,
-                &self.point_sets,
-                &s.base,
-                shape,
-            )),
+            (Some(s), Some(shape)) => {
+                Some(ShapeContext::new(&model, &self.point_sets, &s.base, shape))
+            }
             _ => None,
         };
         FitContext {
@@ -252,7 +249,12 @@ impl<'m> FitContext<'m> {
     /// Turns on the shape's derivatives: shapes are relative to `base` (the hand file a
     /// calibration starts from) and this model has shape `shape` relative to it.
     pub fn enable_shape(&mut self, base: &HandSpec, shape: Shape) {
-        self.shape = Some(ShapeContext::new(&self.model, &self.point_sets, base, shape));
+        self.shape = Some(ShapeContext::new(
+            &self.model,
+            &self.point_sets,
+            base,
+            shape,
+        ));
     }
 
     pub fn scratch(&self, pose: &HandPose, level: usize) -> Scratch {

@@ -4,13 +4,13 @@
 
 use crate::context::FitContext;
 use crate::init::initial_pose;
+use crate::shape::evidence::{evidence, ShapeBelief, MISMATCH_SHIFT_MM};
 use crate::silhouette::Silhouettes;
 use crate::silhouette_cost::{self, Settings, SilhouetteCost};
 use crate::solver::{solve, solve_with_objective, Normal, Objective};
 use crate::{
     thesis, voxel_cost, FitError, FitOptions, FitResult, Lost, Method, Observation, VoxelField,
 };
-use crate::shape::evidence::{evidence, ShapeBelief, MISMATCH_SHIFT_MM};
 use handclay_geometry::hand::shape::Shape;
 use handclay_geometry::hand::{HandModel, HandPose, N_DOF, WRIST_DOF};
 

@@ -47,9 +47,12 @@ pub struct Tracker<'m> {
     last_shift: Option<f64>,
 }
 
-/// How often a tracked frame runs the shape test (its evaluation costs ~1.5 ms: every second
-/// frame keeps the tracker's cost of it near half a millisecond).
+/// How often a tracked frame runs the shape test (its evaluation costs ~1.5 ms with 4 cameras:
+/// every third frame keeps the tracker's cost of it near half a millisecond)…
 pub const SHAPE_CHECK_EVERY: u64 = 3;
+/// …and once the online calibration has settled (the model fits; the test guards against
+/// what the keyframes never showed), every ninth.
+pub const SETTLED_CHECK_EVERY: u64 = 9;
 
 /// LM budget (coarse, exact) of the first fit after a pose found on an older frame: the hand
 /// has moved on by several frames meanwhile.
@@ -146,9 +149,11 @@ impl<'m> Tracker<'m> {
 
     /// A followed frame offered to the calibration (a keyframe if its pose is new).
     fn learn(&mut self, r: &FitResult, obs: &Observation) {
-        let (Some(c), true, Some(sil)) =
-            (&mut self.calibration, Lost::followable(&r.lost), obs.silhouettes)
-        else {
+        let (Some(c), true, Some(sil)) = (
+            &mut self.calibration,
+            Lost::followable(&r.lost),
+            obs.silhouettes,
+        ) else {
             return;
         };
         c.offer(sil, &r.pose);
@@ -162,7 +167,12 @@ impl<'m> Tracker<'m> {
 
     /// Puts the tracker's hand back to a recorded shape (a replay: `version` of the shapes
     /// the live calibration published, its model `shape` and belief).
-    pub fn set_shape(&mut self, version: u32, shape: handclay_geometry::hand::shape::Shape, belief: ShapeBelief) {
+    pub fn set_shape(
+        &mut self,
+        version: u32,
+        shape: handclay_geometry::hand::shape::Shape,
+        belief: ShapeBelief,
+    ) {
         if self.calibration.is_none() {
             self.calibrate_online();
         }
@@ -253,7 +263,11 @@ impl<'m> Tracker<'m> {
     fn begin_frame(&mut self) -> bool {
         self.frames += 1;
         let wanted = self.fitter.options.shape_check;
-        let now = self.last.is_none() || self.frames % SHAPE_CHECK_EVERY == 0;
+        let every = match &self.calibration {
+            Some(c) if c.is_settled() => SETTLED_CHECK_EVERY,
+            _ => SHAPE_CHECK_EVERY,
+        };
+        let now = self.last.is_none() || self.frames.is_multiple_of(every);
         self.fitter.options.shape_check = wanted && now;
         wanted
     }

@@ -69,7 +69,12 @@ impl Rig {
     /// `n` random frames of `hand` (kinds in turn) from `seed`.
     fn random_frames(&mut self, hand: &HandModel, n: usize, seed: u64) -> Vec<Frame> {
         let sampler = PoseSampler::new(hand, Workspace::default());
-        let kinds = [PoseKind::Mixed, PoseKind::Grasp, PoseKind::Small, PoseKind::Extreme];
+        let kinds = [
+            PoseKind::Mixed,
+            PoseKind::Grasp,
+            PoseKind::Small,
+            PoseKind::Extreme,
+        ];
         let mut rng = Rng::new(seed);
         let mut out = Vec::new();
         while out.len() < n {
@@ -159,7 +164,10 @@ fn a_smaller_and_a_larger_hand_are_calibrated_from_eight_frames() {
         assert!(after < 1.0, "calibrated median {after} mm");
         assert!(trusted_after >= 3, "{trusted_after} of 4 trusted");
         // Doing nothing is far worse, and never trusted.
-        assert!(before > 4.0 && trusted_before == 0, "{before} mm, {trusted_before} trusted");
+        assert!(
+            before > 4.0 && trusted_before == 0,
+            "{before} mm, {trusted_before} trusted"
+        );
     }
 }
 
@@ -257,7 +265,10 @@ fn the_shape_test_flags_a_wrong_hand_and_passes_the_right_one() {
     let mut rig = Rig::new(&shipped);
     let own = rig.random_frames(&shipped, 6, 19_05);
     let (e, trusted) = fit_all(&shipped, &own, &shipped.spec);
-    assert!(e < 1.0 && trusted >= 5, "the shipped hand: {e} mm, {trusted}/6 trusted");
+    assert!(
+        e < 1.0 && trusted >= 5,
+        "the shipped hand: {e} mm, {trusted}/6 trusted"
+    );
 }
 
 /// Online: the tracker follows a 12 % smaller hand from its first frame (no start: it
@@ -274,7 +285,8 @@ fn the_tracker_calibrates_a_smaller_hand_online() {
     let mut rig = Rig::new(&small);
     let motion = Motion::manipulation(&small);
     let frames = motion.frames(3.0, 4.0);
-    let mut tracker = Tracker::new(Fitter::new(&shipped, FitOptions::tracking(Method::Lm)).unwrap());
+    let mut tracker =
+        Tracker::new(Fitter::new(&shipped, FitOptions::tracking(Method::Lm)).unwrap());
     assert!(tracker.calibrate_online());
     let mut plain = Tracker::new(Fitter::new(&shipped, FitOptions::tracking(Method::Lm)).unwrap());
     let (mut late_errors, mut late_trusted, mut late, mut plain_trusted) = (Vec::new(), 0, 0, 0);
@@ -292,7 +304,12 @@ fn the_tracker_calibrates_a_smaller_hand_online() {
         if i >= 60 {
             late += 1;
             late_trusted += r.lost.is_none() as usize;
-            late_errors.push(error(&tracker.fitter.ctx.model.spec, &r.pose, &small_spec, truth));
+            late_errors.push(error(
+                &tracker.fitter.ctx.model.spec,
+                &r.pose,
+                &small_spec,
+                truth,
+            ));
         }
     }
     let cal = tracker.calibration.as_ref().unwrap();
@@ -304,8 +321,14 @@ fn the_tracker_calibrates_a_smaller_hand_online() {
     );
     assert!((got / 0.88 - 1.0).abs() < 0.01, "scale {got}");
     assert!(e < 1.0, "median {e} mm after the shape was learnt");
-    assert!(late_trusted * 10 >= late * 9, "{late_trusted} of {late} trusted");
-    assert_eq!(plain_trusted, 0, "the uncalibrated shipped hand trusted on a smaller hand");
+    assert!(
+        late_trusted * 10 >= late * 9,
+        "{late_trusted} of {late} trusted"
+    );
+    assert_eq!(
+        plain_trusted, 0,
+        "the uncalibrated shipped hand trusted on a smaller hand"
+    );
 }
 
 /// No frames, or frames without silhouettes, are refused with a clear error.

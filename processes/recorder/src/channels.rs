@@ -9,9 +9,9 @@ use crate::topics::{self, Group, TopicSet};
 use anyhow::{Context as _, Result};
 use foxglove::schemas::{FrameTransforms, PointCloud, RawImage, SceneUpdate};
 use foxglove::{Channel, Context, PartialMetadata, RawChannel, Schema};
-use handclay_geometry::hand::HandModel;
 use handclay_config::hand::HandSpec;
 use handclay_geometry::hand::shape::{self, Shape, SHAPE_NAMES};
+use handclay_geometry::hand::HandModel;
 use handclay_ipc_types::{
     ClaySurfaceHeader, ClayTopologyHeader, FrameSetHeader, HandPoseMsg, HandShapeMsg, LeafRecord,
     NodeStats, OctreeHeader, Quad, SilhouetteSetHeader, Vertex,
@@ -251,7 +251,10 @@ impl Channels {
         if let Some(j) = self.dimensions.as_ref().filter(|j| j.has_sinks()) {
             let body = serde_json::to_vec(&dimensions_json(m)).unwrap_or_default();
             j.log_with_meta(&body, PartialMetadata::with_log_time(t));
-            *self.logged.entry(topics::DIMENSIONS.to_string()).or_default() += 1;
+            *self
+                .logged
+                .entry(topics::DIMENSIONS.to_string())
+                .or_default() += 1;
         }
     }
 

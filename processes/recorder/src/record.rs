@@ -10,8 +10,8 @@ use crate::topics::{Group, TopicSet};
 use anyhow::{Context as _, Result};
 use foxglove::{Context, McapCompression, McapWriteOptions, McapWriter};
 use handclay_ipc_types::{
-    control, ports, service, ClaySurfaceHeader, ClayTopologyHeader, FrameSetHeader, HandPoseMsg, HandShapeMsg,
-    LeafRecord, NodeStats, OctreeHeader, Quad, SilhouetteSetHeader, Vertex,
+    control, ports, service, ClaySurfaceHeader, ClayTopologyHeader, FrameSetHeader, HandPoseMsg,
+    HandShapeMsg, LeafRecord, NodeStats, OctreeHeader, Quad, SilhouetteSetHeader, Vertex,
 };
 use iceoryx2::prelude::*;
 use std::collections::BTreeMap;
@@ -441,7 +441,11 @@ fn receive(
         }
         // Shapes before poses: fit sends a shape before the first pose fitted with it.
         while let Some(smp) = shapes.receive().map_err(iox("receive hand shape"))? {
-            send(Item::Shape(Box::new(*smp)), crate::topics::HAND_SHAPE, report);
+            send(
+                Item::Shape(Box::new(*smp)),
+                crate::topics::HAND_SHAPE,
+                report,
+            );
         }
         while let Some(smp) = pose.receive().map_err(iox("receive pose"))? {
             send(Item::Pose(Box::new(*smp)), crate::topics::POSE, report);

@@ -66,7 +66,9 @@ pub fn last_shape(path: &Path) -> Result<RecordedShape, ShapeError> {
     }
     let base = recorded_hand(&rec, &name)?;
     let all = shapes(&rec).map_err(|e| ShapeError::Decode(name.clone(), e))?;
-    let m = all.last().ok_or_else(|| ShapeError::NoShape(name.clone()))?;
+    let m = all
+        .last()
+        .ok_or_else(|| ShapeError::NoShape(name.clone()))?;
     let shape = Shape(m.shape);
     let info = DMatrix::from_row_slice(N_SHAPE, N_SHAPE, &m.info);
     if !shape.is_finite() || !info.iter().all(|v| v.is_finite()) {
@@ -76,7 +78,9 @@ pub fn last_shape(path: &Path) -> Result<RecordedShape, ShapeError> {
         .clone()
         .cholesky()
         .map(|c| c.inverse())
-        .ok_or_else(|| ShapeError::Decode(name, "its information is not positive definite".into()))?;
+        .ok_or_else(|| {
+            ShapeError::Decode(name, "its information is not positive definite".into())
+        })?;
     Ok(RecordedShape {
         base,
         shape,

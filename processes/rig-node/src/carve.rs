@@ -16,10 +16,9 @@ use anyhow::Result;
 use handclay_carve::{Leaf, Octree};
 use handclay_geometry::hand::{HandModel, HandPose};
 use handclay_ipc_types::{
-    TrackingState,
     lost_reason, service, silhouette_flags, LeafRecord, OctreeHeader, PixelFormat,
-    SilhouetteSetHeader, Stage, EVENT_FRAME_WANTED, EVENT_OCTREE_TAKEN, EVENT_SAMPLE_SENT,
-    EVENT_SILHOUETTES_SENT, MAX_CAMERAS,
+    SilhouetteSetHeader, Stage, TrackingState, EVENT_FRAME_WANTED, EVENT_OCTREE_TAKEN,
+    EVENT_SAMPLE_SENT, EVENT_SILHOUETTES_SENT, MAX_CAMERAS,
 };
 use iceoryx2::prelude::*;
 use std::time::Duration;

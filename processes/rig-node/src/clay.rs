@@ -28,8 +28,9 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
     let mut clay = Clay::new(clay_cfg)?;
     // The clay survives this process: a restarted clay resumes from the run's journal.
     let dir = running::run_dir(&ctx.run_id).join("clay");
-    let (mut journal, resumed) =
-        Journal::open(&dir, &mut clay, |c, s| apply_step(&mut hands, c, s).map(|_| ()))?;
+    let (mut journal, resumed) = Journal::open(&dir, &mut clay, |c, s| {
+        apply_step(&mut hands, c, s).map(|_| ())
+    })?;
     if let Some(at) = resumed.snapshot_step {
         let line = format!(
             "clay resumed at step {}: snapshot of step {at} + {} journaled steps{}",

@@ -11,8 +11,8 @@
 use crate::config::RigConfig;
 use crate::ports;
 use crate::recovery::{Job, Recovery};
-use crate::shape_worker::{shape_message, ShapeWorker};
 use crate::runtime::{event_loop, NodeContext, StatsPublisher};
+use crate::shape_worker::{shape_message, ShapeWorker};
 use crate::views;
 use anyhow::Result;
 use handclay_carve::{Leaf, Octree, VoxelModel, DEFAULT_MAX_GRID_CELLS};

@@ -21,15 +21,17 @@ fn idle_thread() {
 }
 use anyhow::Result;
 use handclay_fit::context::FitContext;
-use handclay_fit::shape::online::{info_to_array, run_batch, BatchJob, BatchResult, OnlineCalibration};
-use handclay_ipc_types::HandShapeMsg;
+use handclay_fit::shape::online::{
+    info_to_array, run_batch, BatchJob, BatchResult, OnlineCalibration,
+};
 use handclay_geometry::hand::shape::Shape;
 use handclay_geometry::hand::HandModel;
+use handclay_ipc_types::HandShapeMsg;
 use std::sync::mpsc::{self, Receiver, SyncSender, TryRecvError};
 use std::thread::JoinHandle;
 
 pub struct ShapeWorker {
-    jobs: Option<SyncSender<BatchJob>>,
+    jobs: Option<SyncSender<Box<BatchJob>>>,
     done: Receiver<Result<BatchResult, String>>,
     handle: Option<JoinHandle<()>>,
     /// A batch is running.
@@ -40,7 +42,7 @@ pub struct ShapeWorker {
 impl ShapeWorker {
     /// Starts the worker for shapes relative to the rig's hand `hand`.
     pub fn start(hand: HandModel) -> Result<Self> {
-        let (jobs, rx) = mpsc::sync_channel::<BatchJob>(1);
+        let (jobs, rx) = mpsc::sync_channel::<Box<BatchJob>>(1);
         let (tx, done) = mpsc::channel();
         let handle = std::thread::Builder::new()
             .name("fit-shape".into())
@@ -82,7 +84,7 @@ impl ShapeWorker {
         if self.busy {
             return false;
         }
-        match self.jobs.as_ref().map(|j| j.try_send(job)) {
+        match self.jobs.as_ref().map(|j| j.try_send(Box::new(job))) {
             Some(Ok(())) => {
                 self.busy = true;
                 true

@@ -48,9 +48,13 @@ pub fn run(model: &HandModel, pipe: &mut Pipeline, motion: &Motion) -> Result<Va
             field: &field,
             silhouettes: Some(&sil),
         };
-        for (k, (t, out)) in [(&mut plain, &mut a), (&mut tested, &mut b), (&mut calibrated, &mut c)]
-            .into_iter()
-            .enumerate()
+        for (k, (t, out)) in [
+            (&mut plain, &mut a),
+            (&mut tested, &mut b),
+            (&mut calibrated, &mut c),
+        ]
+        .into_iter()
+        .enumerate()
         {
             let t0 = Instant::now();
             let r = one.install(|| t.step_local(&obs))?;
@@ -70,7 +74,10 @@ pub fn run(model: &HandModel, pipe: &mut Pipeline, motion: &Motion) -> Result<Va
         median(&s)
     };
     let base = m(&a);
-    let cal = calibrated.calibration.as_ref().map(|c| (c.batches, c.settled_at, c.keyframes()));
+    let cal = calibrated
+        .calibration
+        .as_ref()
+        .map(|c| (c.batches, c.settled_at, c.keyframes()));
     Ok(json!({
         "frames": a.len(),
         "no_test_ms": stats(a.clone()),

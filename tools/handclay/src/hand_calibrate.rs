@@ -130,18 +130,22 @@ pub fn run(a: CalibrateHandArgs) -> Result<()> {
     let mut voxels = Vec::new();
     let mut sils = Vec::new();
     for f in &frames {
-        let name = f.name.clone().unwrap_or_else(|| f.dir.display().to_string());
+        let name = f
+            .name
+            .clone()
+            .unwrap_or_else(|| f.dir.display().to_string());
         let masks = source
             .masks(&f.dir, &rig.name, &cams)
             .with_context(|| format!("frame {name}"))?;
-        let carve = |carver: &mut Carver, m: &[handclay_geometry::image::Mask]| -> Result<VoxelModel> {
-            carver.set_silhouettes(m)?;
-            let mut octree = Octree::default();
-            carver.carve_into(&mut octree)?;
-            let mut v = VoxelModel::default();
-            v.update(octree, handclay_carve::DEFAULT_MAX_GRID_CELLS)?;
-            Ok(v)
-        };
+        let carve =
+            |carver: &mut Carver, m: &[handclay_geometry::image::Mask]| -> Result<VoxelModel> {
+                carver.set_silhouettes(m)?;
+                let mut octree = Octree::default();
+                carver.carve_into(&mut octree)?;
+                let mut v = VoxelModel::default();
+                v.update(octree, handclay_carve::DEFAULT_MAX_GRID_CELLS)?;
+                Ok(v)
+            };
         let whole = carve(&mut carver, &masks).with_context(|| format!("frame {name}"))?;
         // A seen forearm cut at the wrist the hull suggests (no pose is known yet).
         let plane = masks
@@ -175,7 +179,11 @@ pub fn run(a: CalibrateHandArgs) -> Result<()> {
     let dims = dimensions(&cal.base, &cal.shape, &cal.covariance, &cal.constrained);
     let names: Vec<String> = frames
         .iter()
-        .map(|f| f.name.clone().unwrap_or_else(|| f.dir.display().to_string()))
+        .map(|f| {
+            f.name
+                .clone()
+                .unwrap_or_else(|| f.dir.display().to_string())
+        })
         .collect();
     let comment = header(&a, &rig.name, &model, &cal, &dims, &names);
     write_hand(&a.out, &cal.spec, &comment)?;
@@ -212,8 +220,16 @@ pub fn run(a: CalibrateHandArgs) -> Result<()> {
             f.cost,
             100.0 * f.unexplained,
             100.0 * f.spurious,
-            if f.used { "" } else { " — left out (no pose found that the hand explains)" },
-            if f.disagrees && f.used { " — disagrees with the silhouettes" } else { "" },
+            if f.used {
+                ""
+            } else {
+                " — left out (no pose found that the hand explains)"
+            },
+            if f.disagrees && f.used {
+                " — disagrees with the silhouettes"
+            } else {
+                ""
+            },
         );
     }
     println!("wrote {}", a.out.display());
@@ -252,7 +268,11 @@ fn header(
     dims: &[Dimension],
     frames: &[String],
 ) -> String {
-    let open: Vec<&str> = dims.iter().filter(|d| !d.constrained).map(|d| d.name).collect();
+    let open: Vec<&str> = dims
+        .iter()
+        .filter(|d| !d.constrained)
+        .map(|d| d.name)
+        .collect();
     format!(
         "Calibrated by `handclay hand calibrate` on {} from {} frames ({}) through rig {rig} at \
          level {},\nstarting from the hand '{}'{}; {} of them used.\nNot constrained by the \
@@ -320,7 +340,11 @@ fn from_recording(rec: &Path, a: &CalibrateHandArgs) -> Result<()> {
         &found.covariance,
         &found.constrained,
     );
-    let open: Vec<&str> = dims.iter().filter(|d| !d.constrained).map(|d| d.name).collect();
+    let open: Vec<&str> = dims
+        .iter()
+        .filter(|d| !d.constrained)
+        .map(|d| d.name)
+        .collect();
     let comment = format!(
         "Calibrated online by a handclay rig (shape version {}, {}), read by `handclay hand \
          calibrate --from-recording {}` on {},\nstarting from the hand '{}'.\nNot constrained \
@@ -363,7 +387,11 @@ fn from_recording(rec: &Path, a: &CalibrateHandArgs) -> Result<()> {
         "{}: the online calibration's shape version {}{}",
         rec.display(),
         found.version,
-        if found.settled { ", settled" } else { ", not yet settled" }
+        if found.settled {
+            ", settled"
+        } else {
+            ", not yet settled"
+        }
     );
     print_dimensions(&dims);
     println!("wrote {}", a.out.display());

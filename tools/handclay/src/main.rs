@@ -2,9 +2,9 @@
 
 mod bench_carve;
 mod bench_fit;
-mod bench_shape;
 mod bench_geometry;
 mod bench_rig;
+mod bench_shape;
 mod calibrate;
 mod cameras;
 mod carve;

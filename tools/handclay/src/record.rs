@@ -83,10 +83,11 @@ fn options(
         .with_context(|| format!("reading the rig's config in {}", rig.dir.display()))?;
     // The rig's hand file, kept beside its config: shapes the online calibration publishes
     // are relative to it.
-    let hand_text = handclay_rig_node::config::RigConfig::parse(&config_text, "the rig's config", None)
-        .ok()
-        .and_then(|c| c.hand_spec().ok())
-        .map(|h| h.to_toml("the rig's hand file"));
+    let hand_text =
+        handclay_rig_node::config::RigConfig::parse(&config_text, "the rig's config", None)
+            .ok()
+            .and_then(|c| c.hand_spec().ok())
+            .map(|h| h.to_toml("the rig's hand file"));
     Ok((
         RecordOptions {
             run_id: rig.run_id.clone(),

@@ -9,11 +9,15 @@ use serde_json::Value;
 use std::path::{Path, PathBuf};
 
 fn fixture(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/fixtures/hands").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../tests/fixtures/hands")
+        .join(name)
 }
 
 /// The thesis's poses whose fingers do not pass through each other, and the open hand.
-const POSES: [&str; 7] = ["flat", "Pose-B", "Pose-C", "Pose-D", "Pose-F", "Pose-G", "Pose-H"];
+const POSES: [&str; 7] = [
+    "flat", "Pose-B", "Pose-C", "Pose-D", "Pose-F", "Pose-G", "Pose-H",
+];
 
 fn frames_of(hand: &Path, dir: &Path) -> Vec<PathBuf> {
     POSES
@@ -69,7 +73,10 @@ fn a_smaller_hand_calibrated_from_files_reads_back_through_hand() {
     assert!(scale["constrained"].as_bool().unwrap());
     // The file: headed by how and when, read back by every --hand.
     let text = std::fs::read_to_string(&out).unwrap();
-    assert!(text.starts_with("# Calibrated by `handclay hand calibrate` on "), "{text}");
+    assert!(
+        text.starts_with("# Calibrated by `handclay hand calibrate` on "),
+        "{text}"
+    );
     assert!(text.contains("Not constrained by the frames"), "{text}");
     ok(&["hand", "info", "--hand", s(&out)]);
     // Another pose of the same hand, not among the frames: fingers bent, the thumb across.
@@ -83,7 +90,17 @@ fn a_smaller_hand_calibrated_from_files_reads_back_through_hand() {
     .unwrap();
     let other = dir.join("other");
     let hand = fixture("smaller12.toml");
-    ok(&["sim", "--hand", s(&hand), "--poses", s(&poses), "--pose", "other", "--out", s(&other)]);
+    ok(&[
+        "sim",
+        "--hand",
+        s(&hand),
+        "--poses",
+        s(&poses),
+        "--pose",
+        "other",
+        "--out",
+        s(&other),
+    ]);
     let frame = &other;
     let fit = |hand: Option<&Path>| -> Value {
         let mut a = vec!["fit", "--json", "--level", "7", "--silhouettes", s(frame)];
@@ -105,7 +122,10 @@ fn a_smaller_hand_calibrated_from_files_reads_back_through_hand() {
     );
     assert_eq!(mine["state"], "trusted");
     assert!(e < 1.0, "calibrated fit {e} mm");
-    assert_eq!(shipped["state"], "lost", "the shipped hand trusted on a smaller hand");
+    assert_eq!(
+        shipped["state"], "lost",
+        "the shipped hand trusted on a smaller hand"
+    );
     // An existing --out is not overwritten unless asked.
     let mut again = vec!["hand", "calibrate", "--out", s(&out)];
     again.extend(frames.iter().map(|p| s(p)));
@@ -127,7 +147,15 @@ fn bad_frames_hands_and_recordings_are_named_errors() {
     let err = fails(&["hand", "calibrate", "--out", s(&out), s(&frame)]);
     assert!(err.contains("side"), "{err}");
     // A frame of another rig (poly6's cameras are not thesis4's).
-    let err = fails(&["hand", "calibrate", "--rig", "poly6", "--out", s(&out), s(&frame)]);
+    let err = fails(&[
+        "hand",
+        "calibrate",
+        "--rig",
+        "poly6",
+        "--out",
+        s(&out),
+        s(&frame),
+    ]);
     assert!(err.contains("camera"), "{err}");
     let err = fails(&["hand", "calibrate", "--out", s(&out)]);
     assert!(err.contains("no frames"), "{err}");
@@ -135,19 +163,40 @@ fn bad_frames_hands_and_recordings_are_named_errors() {
     // Hand files: a NaN and a negative length are named by key.
     let shipped = std::fs::read_to_string(fixture("smaller12.toml")).unwrap();
     for (bad, key) in [
-        (shipped.replacen("proximal = 36.96", "proximal = nan", 1), "index.proximal"),
-        (shipped.replacen("width = 70.4", "width = -70.4", 1), "palm.width"),
+        (
+            shipped.replacen("proximal = 36.96", "proximal = nan", 1),
+            "index.proximal",
+        ),
+        (
+            shipped.replacen("width = 70.4", "width = -70.4", 1),
+            "palm.width",
+        ),
     ] {
         let h = dir.join("bad-hand.toml");
         std::fs::write(&h, bad).unwrap();
-        let err = fails(&["hand", "calibrate", "--hand", s(&h), "--out", s(&out), s(&frame)]);
+        let err = fails(&[
+            "hand",
+            "calibrate",
+            "--hand",
+            s(&h),
+            "--out",
+            s(&out),
+            s(&frame),
+        ]);
         assert!(err.contains(key), "{key}: {err}");
         let err = fails(&["fit", "--hand", s(&h), "--silhouettes", s(&frame)]);
         assert!(err.contains(key), "{key}: {err}");
     }
     let not_mcap = dir.join("x.mcap");
     std::fs::write(&not_mcap, b"not a recording").unwrap();
-    let err = fails(&["hand", "calibrate", "--from-recording", s(&not_mcap), "--out", s(&out)]);
+    let err = fails(&[
+        "hand",
+        "calibrate",
+        "--from-recording",
+        s(&not_mcap),
+        "--out",
+        s(&out),
+    ]);
     assert!(err.contains("x.mcap"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -290,6 +290,24 @@ fn record_view_bridge_attach_to_a_running_rig_and_the_recording_replays_identica
         (100..=170).contains(&poses),
         "{poses} poses in 5 s at 30 Hz"
     );
+    // The online calibration's shapes (the shipped hand refined from keyframes: 2 keyframes
+    // make the first batch), native and as JSON dimensions.
+    assert_eq!(
+        ch["/handclay/hand/shape"]["schema"], "handclay.HandShapeMsg.v1",
+        "{}",
+        ch["/handclay/hand/shape"]
+    );
+    assert!(ch["/handclay/hand/shape"]["count"].as_u64().unwrap() >= 1);
+    let dims = got["dimensions"]
+        .as_array()
+        .expect("/hand/dimensions read back");
+    let scale = dims.last().unwrap()["dimensions"]["scale"]
+        .as_f64()
+        .unwrap();
+    assert!(
+        (scale - 1.0).abs() < 0.02,
+        "the shipped hand's scale {scale}"
+    );
     assert_eq!(ch["/hand/joints"]["count"].as_u64().unwrap(), poses);
     // Every frame set the recorder saw has its images; the poses of frames in flight when it
     // attached (up to 3 with the history sample) and of frame sets it never saw have none.

@@ -100,7 +100,10 @@ fn without_calibration_the_wrong_hand_is_never_trusted_and_the_right_file_tracks
         right["truth_error_mm"]["p50"].as_f64().unwrap()
     );
     assert!(t(&wrong) <= 0.05, "{}", t(&wrong));
-    assert!(wrong["hand"].is_null(), "a shape published with calibrate_hand off");
+    assert!(
+        wrong["hand"].is_null(),
+        "a shape published with calibrate_hand off"
+    );
     assert!(t(&right) >= 0.75, "{}", t(&right));
     assert!(right["truth_error_mm"]["p50"].as_f64().unwrap() <= 1.0);
     let _ = std::fs::remove_dir_all(&dir);

@@ -12,6 +12,9 @@
 //!    frames do not constrain — its spread after them over half its prior's — keeps the
 //!    start's value (its proportion to the hand) and is named; the rest is refitted with it
 //!    held. Never a value the frames did not give.
+//! 6. Every frame searched once more with the calibrated hand (a pose left in a wrong minimum
+//!    biases the shape around it), and 3–5 again (`eval random --hands 4 --calibrate 8`, seed
+//!    7: other poses fitted with the result 0.72 → 0.69 mm median, the exact hand 0.40).
 
 use super::evidence::{covariance, ShapeBelief};
 use super::joint::{context_at, data_information, solve, JointFrame, JointOptions};
@@ -161,7 +164,15 @@ pub fn calibrate(
         let moved = (r.shape.0[SCALE] - shape.0[SCALE]).abs();
         shape = r.shape;
         poses = r.poses;
-        let changed = search_disagreeing(&template, &shape, frames, &sils, &mut poses, &mut searches, opts)?;
+        let changed = search_disagreeing(
+            &template,
+            &shape,
+            frames,
+            &sils,
+            &mut poses,
+            &mut searches,
+            opts,
+        )?;
         if changed == 0 && moved < 0.003 {
             break;
         }
@@ -177,6 +188,34 @@ pub fn calibrate(
         &sils,
         &poses,
         shape,
+        &belief,
+        opts.joint_iterations,
+        &mut research,
+    )?;
+    iterations += refined.iterations;
+    // Once more with the calibrated hand: every frame searched again with it, its pose kept
+    // where the search explains the frame better, and the whole refit (a pose the first
+    // searches left in a wrong minimum biases the shape around it).
+    let mut poses = refined.poses.clone();
+    search_all(
+        &template,
+        &refined.shape,
+        frames,
+        &sils,
+        &mut poses,
+        &mut searches,
+        opts,
+    )?;
+    let mut research = |i: usize, ctx: &FitContext| -> Result<Option<HandPose>, FitError> {
+        let f = Fitter::from_context(ctx.with_model((*ctx.model).clone()), opts.fit.clone())?;
+        searches[i] += 1;
+        Ok(Some(f.fit_from_scratch(&frames[i])?.pose))
+    };
+    let refined = refine(
+        &template,
+        &sils,
+        &poses,
+        refined.shape,
         &belief,
         opts.joint_iterations,
         &mut research,
@@ -211,6 +250,10 @@ pub fn calibrate(
     })
 }
 
+/// Offered a frame far worse explained than the others (its index, and the context of the
+/// hand so far): a pose to try instead, or None to leave it.
+pub type Research<'r> = dyn FnMut(usize, &FitContext) -> Result<Option<HandPose>, FitError> + 'r;
+
 /// The joint fit's result on frames whose poses are near (`refine`).
 #[derive(Clone, Debug)]
 pub struct Refined {
@@ -236,7 +279,7 @@ pub fn refine(
     start: Shape,
     belief: &ShapeBelief,
     iterations: usize,
-    research: &mut dyn FnMut(usize, &FitContext) -> Result<Option<HandPose>, FitError>,
+    research: &mut Research,
 ) -> Result<Refined, FitError> {
     let n = sils.len();
     let all = JointOptions {
@@ -248,7 +291,11 @@ pub fn refine(
     let mut refs = poses.clone();
     let mut used = vec![true; n];
     let mut steps = 0;
-    let mut fit_used = |shape: Shape, poses: &mut Vec<HandPose>, refs: &[HandPose], used: &[bool], free: [bool; N_SHAPE]| {
+    let mut fit_used = |shape: Shape,
+                        poses: &mut Vec<HandPose>,
+                        refs: &[HandPose],
+                        used: &[bool],
+                        free: [bool; N_SHAPE]| {
         let idx: Vec<usize> = (0..n).filter(|&i| used[i]).collect();
         let s: Vec<&Silhouettes> = idx.iter().map(|&i| sils[i]).collect();
         let p: Vec<HandPose> = idx.iter().map(|&i| poses[i]).collect();
@@ -369,6 +416,30 @@ fn search_disagreeing(
         if !crate::judge::agreement(&fitter.ctx, sils[i], &poses[i]).mismatch() {
             continue;
         }
+        let r = fitter.fit_from_scratch(obs)?;
+        searches[i] += 1;
+        if cost_at(&fitter.ctx, sils[i], &r.pose) < cost_at(&fitter.ctx, sils[i], &poses[i]) {
+            poses[i] = r.pose;
+            changed += 1;
+        }
+    }
+    Ok(changed)
+}
+
+/// Searches every frame again with the hand of `shape`; keeps what the search finds where it
+/// is better. Returns how many frames changed.
+fn search_all(
+    template: &FitContext,
+    shape: &Shape,
+    frames: &[Observation],
+    sils: &[&Silhouettes],
+    poses: &mut [HandPose],
+    searches: &mut [usize],
+    opts: &CalibrationOptions,
+) -> Result<usize, CalibrationError> {
+    let fitter = Fitter::from_context(context_at(template, shape), opts.fit.clone())?;
+    let mut changed = 0;
+    for (i, obs) in frames.iter().enumerate() {
         let r = fitter.fit_from_scratch(obs)?;
         searches[i] += 1;
         if cost_at(&fitter.ctx, sils[i], &r.pose) < cost_at(&fitter.ctx, sils[i], &poses[i]) {

@@ -1,7 +1,9 @@
 //! A shape as the dimensions a person would measure, with their uncertainty.
 
 use handclay_config::hand::HandSpec;
-use handclay_geometry::hand::shape::{self, dimension_unit, is_offset, Shape, N_SHAPE, SHAPE_NAMES};
+use handclay_geometry::hand::shape::{
+    self, dimension_unit, is_offset, Shape, N_SHAPE, SHAPE_NAMES,
+};
 use nalgebra::{DMatrix, DVector};
 
 /// One dimension of a calibrated hand.

@@ -175,7 +175,10 @@ pub fn evidence(
     n.jtr -= &n.jtr_marked;
     let unbiased = reduce(&n, n_pose, 0.0, &frozen)?;
     let k = kappa();
-    let offset = DVector::from_iterator(N_SHAPE, (0..N_SHAPE).map(|j| sh.shape.0[j] - belief.mean.0[j]));
+    let offset = DVector::from_iterator(
+        N_SHAPE,
+        (0..N_SHAPE).map(|j| sh.shape.0[j] - belief.mean.0[j]),
+    );
     let lhs = &r.h * k + &belief.info;
     let rhs = -(&r.g * k + &belief.info * offset);
     let ds = lhs.cholesky()?.solve(&rhs);

@@ -148,11 +148,22 @@ pub fn solve(
                     q
                 })
                 .collect();
-            if !cand_s.is_finite() || cand_poses.iter().any(|p| !p.dof.iter().all(|v| v.is_finite())) {
+            if !cand_s.is_finite()
+                || cand_poses
+                    .iter()
+                    .any(|p| !p.dof.iter().all(|v| v.is_finite()))
+            {
                 mu *= 10.0;
                 continue;
             }
-            let probe = evaluate(template, frames, &cand_poses, &cand_s, belief, opts.settings);
+            let probe = evaluate(
+                template,
+                frames,
+                &cand_poses,
+                &cand_s,
+                belief,
+                opts.settings,
+            );
             if probe.objective < cur.objective {
                 let gain = cur.objective - probe.objective;
                 let moved = ds.amax();

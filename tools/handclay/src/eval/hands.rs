@@ -6,7 +6,9 @@
 //! calibration on (`online_hands.rs`).
 
 use super::pipeline::Pipeline;
-use super::random::{draw_in_view, flagged, pipeline_for, print_summary, state_name, summarise, RandomArgs};
+use super::random::{
+    draw_in_view, flagged, pipeline_for, print_summary, state_name, summarise, RandomArgs,
+};
 use crate::timing::{median, percentile};
 use anyhow::{bail, Result};
 use handclay_config::hand::HandSpec;
@@ -48,7 +50,12 @@ impl Calibrate {
 }
 
 /// The mean keypoint error between a pose of one hand and a pose of another (mm).
-pub fn mean_error(est_spec: &HandSpec, est: &HandPose, true_spec: &HandSpec, truth: &HandPose) -> (f64, f64) {
+pub fn mean_error(
+    est_spec: &HandSpec,
+    est: &HandPose,
+    true_spec: &HandSpec,
+    truth: &HandPose,
+) -> (f64, f64) {
     let d = keypoint_errors(est_spec, est, true_spec, truth);
     (
         d.iter().sum::<f64>() / d.len() as f64,
@@ -57,7 +64,12 @@ pub fn mean_error(est_spec: &HandSpec, est: &HandPose, true_spec: &HandSpec, tru
 }
 
 /// Each keypoint's error (mm) between a pose of one hand and a pose of another.
-pub fn keypoint_errors(est_spec: &HandSpec, est: &HandPose, true_spec: &HandSpec, truth: &HandPose) -> Vec<f64> {
+pub fn keypoint_errors(
+    est_spec: &HandSpec,
+    est: &HandPose,
+    true_spec: &HandSpec,
+    truth: &HandPose,
+) -> Vec<f64> {
     let a = shape::keypoints(est_spec, &est.dof);
     let b = shape::keypoints(true_spec, &truth.dof);
     a.iter().zip(&b).map(|(p, q)| (p - q).norm()).collect()
@@ -80,7 +92,12 @@ fn bones(s: &HandSpec) -> Vec<f64> {
 
 /// The recovered dimensions against the truth: scale error (%), largest bone error (mm) over
 /// all bones and over those the frames constrain, palm width error (mm).
-pub fn dimension_errors(base: &HandSpec, est: &HandSpec, truth: &HandSpec, constrained: Option<&[bool; 31]>) -> Value {
+pub fn dimension_errors(
+    base: &HandSpec,
+    est: &HandSpec,
+    truth: &HandSpec,
+    constrained: Option<&[bool; 31]>,
+) -> Value {
     let sd = shape::dimensions(base, est)[SCALE];
     let st = shape::dimensions(base, truth)[SCALE];
     let (be, bt) = (bones(est), bones(truth));
@@ -117,7 +134,15 @@ fn fit_scratch(pipe: &Pipeline, fitter: &Fitter) -> Result<(FitResult, f64)> {
     Ok((r, t.elapsed().as_secs_f64() * 1e3))
 }
 
-fn case_row(kind: PoseKind, i: usize, hand: usize, model: &str, r: &FitResult, e: (f64, f64), ms: f64) -> Value {
+fn case_row(
+    kind: PoseKind,
+    i: usize,
+    hand: usize,
+    model: &str,
+    r: &FitResult,
+    e: (f64, f64),
+    ms: f64,
+) -> Value {
     json!({
         "kind": kind.name(), "index": i, "hand": hand, "model": model,
         "mean_joint_error_mm": e.0, "max_joint_error_mm": e.1,
@@ -154,7 +179,17 @@ pub fn run(a: &RandomArgs, hands: usize, mode: Calibrate) -> Result<()> {
     let mut corrupt = Rng::new(a.seed ^ 0xC0DE);
     let mut pipes = rigs
         .iter()
-        .map(|r| pipeline_for(&start_model, r, a.fit.level, a.fit.unknown_outside, a.noise_px, a.calibration_px, &mut corrupt))
+        .map(|r| {
+            pipeline_for(
+                &start_model,
+                r,
+                a.fit.level,
+                a.fit.unknown_outside,
+                a.noise_px,
+                a.calibration_px,
+                &mut corrupt,
+            )
+        })
         .collect::<Result<Vec<_>>>()?;
     let mut cases: Vec<Value> = Vec::new();
     let mut per_hand = Vec::new();
@@ -170,7 +205,12 @@ pub fn run(a: &RandomArgs, hands: usize, mode: Calibrate) -> Result<()> {
                 for i in 0..n {
                     let np = pipes.len();
                     let pipe = &mut pipes[i % np];
-                    let kind = [PoseKind::Mixed, PoseKind::Grasp, PoseKind::Small, PoseKind::Extreme][i % 4];
+                    let kind = [
+                        PoseKind::Mixed,
+                        PoseKind::Grasp,
+                        PoseKind::Small,
+                        PoseKind::Extreme,
+                    ][i % 4];
                     let mut rng = Rng::fork(a.seed ^ 0xCA1B, (h as u64) << 16 | i as u64);
                     let (d, _) = draw_in_view(&sampler, pipe, kind, &mut rng)?;
                     pipe.observe(&true_model, &d.pose)?;
@@ -180,14 +220,27 @@ pub fn run(a: &RandomArgs, hands: usize, mode: Calibrate) -> Result<()> {
                         d.pose,
                     ));
                 }
-                let fields: Vec<CarvedField> = obs_data.iter().map(|(v, _, _)| CarvedField::new(v)).collect();
+                let fields: Vec<CarvedField> = obs_data
+                    .iter()
+                    .map(|(v, _, _)| CarvedField::new(v))
+                    .collect();
                 let obs: Vec<Observation> = fields
                     .iter()
                     .zip(&obs_data)
-                    .map(|(f, (_, s, _))| Observation { field: f, silhouettes: Some(s) })
+                    .map(|(f, (_, s, _))| Observation {
+                        field: f,
+                        silhouettes: Some(s),
+                    })
                     .collect();
                 let t = Instant::now();
-                let cal = calibrate(&start_model, &obs, &CalibrationOptions { fit: opts.clone(), ..Default::default() })?;
+                let cal = calibrate(
+                    &start_model,
+                    &obs,
+                    &CalibrationOptions {
+                        fit: opts.clone(),
+                        ..Default::default()
+                    },
+                )?;
                 let ms = t.elapsed().as_secs_f64() * 1e3;
                 let frame_errors: Vec<f64> = cal
                     .frames
@@ -199,8 +252,13 @@ pub fn run(a: &RandomArgs, hands: usize, mode: Calibrate) -> Result<()> {
             }
             _ => None,
         };
-        let cal_model = calibrated.as_ref().map(|(c, _, _)| start_model.with_spec(c.spec.clone()));
-        let cal_fitter = cal_model.as_ref().map(|m| Fitter::new(m, opts.clone())).transpose()?;
+        let cal_model = calibrated
+            .as_ref()
+            .map(|(c, _, _)| start_model.with_spec(c.spec.clone()));
+        let cal_fitter = cal_model
+            .as_ref()
+            .map(|m| Fitter::new(m, opts.clone()))
+            .transpose()?;
         let exact_fitter = match mode {
             Calibrate::None => None,
             _ => Some(Fitter::new(&true_model, opts.clone())?),
@@ -210,7 +268,10 @@ pub fn run(a: &RandomArgs, hands: usize, mode: Calibrate) -> Result<()> {
             for i in 0..a.count {
                 let pipe = &mut pipes[n % rigs.len()];
                 n += 1;
-                let mut rng = Rng::fork(a.seed ^ (h as u64 + 1) << 40, (kind as u64) << 32 | i as u64);
+                let mut rng = Rng::fork(
+                    a.seed ^ (h as u64 + 1) << 40,
+                    (kind as u64) << 32 | i as u64,
+                );
                 let (drawn, _) = draw_in_view(&sampler, pipe, kind, &mut rng)?;
                 let truth = drawn.pose;
                 pipe.observe(&true_model, &truth)?;
@@ -221,19 +282,26 @@ pub fn run(a: &RandomArgs, hands: usize, mode: Calibrate) -> Result<()> {
                     let (r, ms) = fit_scratch(pipe, f)?;
                     let e = mean_error(&c.spec, &r.pose, &true_spec, &truth);
                     let mut row = case_row(kind, i, h, "calibrated", &r, e, ms);
-                    row["keypoint_errors_mm"] = json!(keypoint_errors(&c.spec, &r.pose, &true_spec, &truth));
+                    row["keypoint_errors_mm"] =
+                        json!(keypoint_errors(&c.spec, &r.pose, &true_spec, &truth));
                     cases.push(row);
                 }
                 if let Some(f) = &exact_fitter {
                     let (r, ms) = fit_scratch(pipe, f)?;
                     let e = mean_error(&true_spec, &r.pose, &true_spec, &truth);
                     let mut row = case_row(kind, i, h, "exact", &r, e, ms);
-                    row["keypoint_errors_mm"] = json!(keypoint_errors(&true_spec, &r.pose, &true_spec, &truth));
+                    row["keypoint_errors_mm"] =
+                        json!(keypoint_errors(&true_spec, &r.pose, &true_spec, &truth));
                     cases.push(row);
                 }
             }
         }
-        let of = |m: &str| -> Vec<&Value> { cases.iter().filter(|c| c["hand"] == h && c["model"] == m).collect() };
+        let of = |m: &str| -> Vec<&Value> {
+            cases
+                .iter()
+                .filter(|c| c["hand"] == h && c["model"] == m)
+                .collect()
+        };
         let row = |m: &str| {
             let cs = of(m);
             if cs.is_empty() {
@@ -269,13 +337,17 @@ pub fn run(a: &RandomArgs, hands: usize, mode: Calibrate) -> Result<()> {
         }
         per_hand.push(hand);
     }
-    let by_model = |m: &str| -> Vec<Value> { cases.iter().filter(|c| c["model"] == m).cloned().collect() };
+    let by_model =
+        |m: &str| -> Vec<Value> { cases.iter().filter(|c| c["model"] == m).cloned().collect() };
     let summaries: BTreeMap<&str, Value> = ["start", "calibrated", "exact"]
         .into_iter()
         .filter(|m| !by_model(m).is_empty())
         .map(|m| {
             let (per_kind, all, confidence) = summarise(&by_model(m));
-            (m, json!({"per_kind": per_kind, "all": all, "confidence": confidence}))
+            (
+                m,
+                json!({"per_kind": per_kind, "all": all, "confidence": confidence}),
+            )
         })
         .collect();
     let doc = json!({
@@ -300,32 +372,78 @@ fn print_hands(doc: &Value) {
     let n = |v: &Value| v.as_f64().unwrap_or(f64::NAN);
     println!(
         "eval random --hands {}: seed {}, {} per kind, rigs {}, level {}{}",
-        doc["hands"], doc["seed"], doc["count"], doc["rigs"], doc["level"],
-        match doc["calibrate"].as_u64() { Some(k) => format!(", calibrated from {k} other frames of each hand"), None => String::new() }
+        doc["hands"],
+        doc["seed"],
+        doc["count"],
+        doc["rigs"],
+        doc["level"],
+        match doc["calibrate"].as_u64() {
+            Some(k) => format!(", calibrated from {k} other frames of each hand"),
+            None => String::new(),
+        }
     );
     println!(
         "{:>4} {:>6} | {:>16} | {:>16} | {:>16} | {:>8} {:>9} {:>9} {:>8}",
-        "hand", "scale", "start p50/p90 mm", "calib. p50/p90", "exact p50/p90", "scale %", "bone mm", "palm w mm", "calib s"
+        "hand",
+        "scale",
+        "start p50/p90 mm",
+        "calib. p50/p90",
+        "exact p50/p90",
+        "scale %",
+        "bone mm",
+        "palm w mm",
+        "calib s"
     );
     for h in doc["per_hand"].as_array().into_iter().flatten() {
         let pair = |v: &Value| {
             if v.is_null() {
                 "—".to_string()
             } else {
-                format!("{:.2} / {:.2} ({}/{})", n(&v["median_mm"]), n(&v["p90_mm"]), v["trusted"], v["n"])
+                format!(
+                    "{:.2} / {:.2} ({}/{})",
+                    n(&v["median_mm"]),
+                    n(&v["p90_mm"]),
+                    v["trusted"],
+                    v["n"]
+                )
             }
         };
         let c = &h["calibration"];
         println!(
             "{:>4} {:>6.3} | {:>16} | {:>16} | {:>16} | {:>8} {:>9} {:>9} {:>8}",
-            h["hand"], n(&h["true_scale"]), pair(&h["start"]), pair(&h["calibrated"]), pair(&h["exact"]),
-            if c.is_null() { "—".into() } else { format!("{:+.2}", n(&c["errors"]["scale_error_pct"])) },
-            if c.is_null() { "—".into() } else { format!("{:.2}", n(&c["errors"]["max_constrained_bone_error_mm"])) },
-            if c.is_null() { "—".into() } else { format!("{:+.2}", n(&c["errors"]["palm_width_error_mm"])) },
-            if c.is_null() { "—".into() } else { format!("{:.1}", n(&c["ms"]) / 1e3) },
+            h["hand"],
+            n(&h["true_scale"]),
+            pair(&h["start"]),
+            pair(&h["calibrated"]),
+            pair(&h["exact"]),
+            if c.is_null() {
+                "—".into()
+            } else {
+                format!("{:+.2}", n(&c["errors"]["scale_error_pct"]))
+            },
+            if c.is_null() {
+                "—".into()
+            } else {
+                format!("{:.2}", n(&c["errors"]["max_constrained_bone_error_mm"]))
+            },
+            if c.is_null() {
+                "—".into()
+            } else {
+                format!("{:+.2}", n(&c["errors"]["palm_width_error_mm"]))
+            },
+            if c.is_null() {
+                "—".into()
+            } else {
+                format!("{:.1}", n(&c["ms"]) / 1e3)
+            },
         );
         if !c.is_null() {
-            let u: Vec<&str> = c["unconstrained"].as_array().into_iter().flatten().filter_map(|v| v.as_str()).collect();
+            let u: Vec<&str> = c["unconstrained"]
+                .as_array()
+                .into_iter()
+                .flatten()
+                .filter_map(|v| v.as_str())
+                .collect();
             println!(
                 "       all bones within {:.2} mm (worst {}); not constrained by the frames (kept the start's proportion): {}",
                 n(&c["errors"]["max_bone_error_mm"]), c["errors"]["max_bone"].as_str().unwrap_or(""),
@@ -335,7 +453,10 @@ fn print_hands(doc: &Value) {
     }
     for (m, s) in doc["models"].as_object().into_iter().flatten() {
         println!("\n{m} hand model:");
-        let per_kind: BTreeMap<String, Value> = s["per_kind"].as_object().map(|o| o.iter().map(|(k, v)| (k.clone(), v.clone())).collect()).unwrap_or_default();
+        let per_kind: BTreeMap<String, Value> = s["per_kind"]
+            .as_object()
+            .map(|o| o.iter().map(|(k, v)| (k.clone(), v.clone())).collect())
+            .unwrap_or_default();
         print_summary(&per_kind, &s["all"], &s["confidence"]);
     }
 }

@@ -52,10 +52,26 @@ pub fn run(a: &RandomArgs, hands: usize) -> Result<()> {
         let sampler = PoseSampler::new(&true_model, ws);
         let rig = &rigs[h % rigs.len()];
         let cams = rig.cameras.clone();
-        let mut pipe = Pipeline::new(&true_model, cams.clone(), a.fit.level, a.fit.unknown_outside)?;
+        let mut pipe = Pipeline::new(
+            &true_model,
+            cams.clone(),
+            a.fit.level,
+            a.fit.unknown_outside,
+        )?;
         let step = 3.0;
-        let (motion, _) = random_motion(&sampler, &mut pipe, &kinds, 24, a.seed ^ (h as u64) << 20, step)?;
-        let frames: Vec<_> = motion.frames(step, 4.0).into_iter().take(MOTION_FRAMES).collect();
+        let (motion, _) = random_motion(
+            &sampler,
+            &mut pipe,
+            &kinds,
+            24,
+            a.seed ^ (h as u64) << 20,
+            step,
+        )?;
+        let frames: Vec<_> = motion
+            .frames(step, 4.0)
+            .into_iter()
+            .take(MOTION_FRAMES)
+            .collect();
         let mut tracker = Tracker::new(Fitter::new(&start_model, FitOptions::tracking(method))?);
         tracker.calibrate_online();
         let mut exact = Tracker::new(Fitter::new(
@@ -95,8 +111,15 @@ pub fn run(a: &RandomArgs, hands: usize) -> Result<()> {
                 "exact_error_mm": ex, "exact_trusted": x.lost.is_none(), "exact_fit_ms": exact_ms,
             }));
         }
-        let after: Vec<&Value> = rows.iter().filter(|r| r["frame"].as_u64().unwrap_or(0) as usize >= SETTLE_FRAMES).collect();
-        let col = |rs: &[&Value], k: &str| rs.iter().map(|r| r[k].as_f64().unwrap_or(f64::NAN)).collect::<Vec<f64>>();
+        let after: Vec<&Value> = rows
+            .iter()
+            .filter(|r| r["frame"].as_u64().unwrap_or(0) as usize >= SETTLE_FRAMES)
+            .collect();
+        let col = |rs: &[&Value], k: &str| {
+            rs.iter()
+                .map(|r| r[k].as_f64().unwrap_or(f64::NAN))
+                .collect::<Vec<f64>>()
+        };
         let all: Vec<&Value> = rows.iter().collect();
         let trusted_after = after.iter().filter(|r| r["trusted"] == true).count();
         let trusted_wrong = |lo: f64, hi: f64| {
@@ -109,7 +132,12 @@ pub fn run(a: &RandomArgs, hands: usize) -> Result<()> {
         let final_spec = cal.spec();
         let final_dims: Vec<Value> = {
             let cov = handclay_fit::shape::evidence::covariance(&cal.belief.info);
-            let d = handclay_fit::shape::dimensions::dimensions(&base, &cal.belief.mean, &cov, &cal.constrained);
+            let d = handclay_fit::shape::dimensions::dimensions(
+                &base,
+                &cal.belief.mean,
+                &cov,
+                &cal.constrained,
+            );
             let t = shape::dimensions(&base, &true_spec);
             d.iter()
                 .zip(t)
@@ -153,7 +181,17 @@ pub fn run(a: &RandomArgs, hands: usize) -> Result<()> {
     );
     println!(
         "{:>4} {:>6} {:>8} | {:>16} {:>9} | {:>16} {:>9} | {:>11} {:>9} | {:>8} {:>9}",
-        "hand", "scale", "settled", "error p50/p90 mm", "tracking", "exact p50/p90", "tracking", "fit ms p50", "exact ms", "scale %", "bone mm"
+        "hand",
+        "scale",
+        "settled",
+        "error p50/p90 mm",
+        "tracking",
+        "exact p50/p90",
+        "tracking",
+        "fit ms p50",
+        "exact ms",
+        "scale %",
+        "bone mm"
     );
     for h in doc["per_hand"].as_array().into_iter().flatten() {
         println!(

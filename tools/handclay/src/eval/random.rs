@@ -470,7 +470,8 @@ pub fn run(a: RandomArgs) -> Result<()> {
     };
     let true_model = match &a.true_hand {
         Some(p) => model.with_spec(
-            handclay_config::hand::HandSpec::load(p).with_context(|| format!("--true-hand {}", p.display()))?,
+            handclay_config::hand::HandSpec::load(p)
+                .with_context(|| format!("--true-hand {}", p.display()))?,
         ),
         None => model.clone(),
     };

@@ -24,7 +24,10 @@ pub struct HandDimension {
 }
 
 impl HandReport {
-    pub fn of(m: &handclay_ipc_types::HandShapeMsg, base: &handclay_config::hand::HandSpec) -> Self {
+    pub fn of(
+        m: &handclay_ipc_types::HandShapeMsg,
+        base: &handclay_config::hand::HandSpec,
+    ) -> Self {
         use handclay_geometry::hand::shape::{dimensions, SHAPE_NAMES};
         let start = dimensions(base, base);
         HandReport {
@@ -85,11 +88,18 @@ pub fn print(h: &HandReport) {
             format!("{c} {}", parts.join("/"))
         })
         .collect();
-    println!("      bones (metacarpal/proximal/middle/distal mm): {}", bones.join(", "));
+    println!(
+        "      bones (metacarpal/proximal/middle/distal mm): {}",
+        bones.join(", ")
+    );
     if h.settled {
         println!(
             "      not constrained by the frames (kept the hand file's proportion): {}",
-            if open.is_empty() { "none".into() } else { open.join(", ") }
+            if open.is_empty() {
+                "none".into()
+            } else {
+                open.join(", ")
+            }
         );
     }
 }
