@@ -46,6 +46,19 @@ run eval-poses-thesis eval poses --method thesis --csv "$out/poses-thesis.csv"
 run eval-poses-voxels eval poses --method lm-voxels
 run eval-poses-poly12-l9 eval poses --rig poly12 --level 9
 run eval-sweep eval sweep --out "$out/sweep"
+# Other people's hands (README: Your hand): the shipped model on them, calibrated offline from
+# 8 other frames, and online along a random motion; the four hands. Seeds 2026122x,
+# 201 and 202 were not used while developing (development used 7, 11 and 1901-1905).
+json hands-offline eval random --hands 5 --count 3 --calibrate 8 --seed 20261220
+json hands-offline-8cam eval random --hands 5 --count 3 --calibrate 8 --seed 20261223 --random-rigs 1 --cameras 8
+json hands-online eval random --hands 5 --calibrate online --seed 20261224
+json hands-online-8cam eval random --hands 3 --calibrate online --seed 20261225 --random-rigs 1 --cameras 8
+for s in 201 202; do json hands-uncalibrated-$s eval random --hands 6 --count 3 --seed $s; done
+for h in smaller12 larger10 long-fingers thick-sections; do
+  json true-hand-$h eval random --seed 20261226 --count 10 --true-hand tests/fixtures/hands/$h.toml
+done
+json true-hand-shipped eval random --seed 20261226 --count 10
+json rig-smaller-hand rig --duration 14 --sim-hand tests/fixtures/hands/smaller12.toml
 # Speed: each against its baseline in the same run.
 run bench-geometry bench geometry
 run bench-carve bench carve --repeat 31

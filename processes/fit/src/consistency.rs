@@ -43,6 +43,9 @@ pub struct Weights {
     /// (`Normal::jtr_marked`): a covered pixel's nearest outline edge may be an inner one (a
     /// finger over the palm), which biases the signed gradient; the one-sided one is not.
     pub two_sided: bool,
+    /// At most this many views, those whose silhouettes are largest (0: all): the shape's
+    /// evidence needs a few views, not twenty, and its cost grows with them.
+    pub max_views: usize,
 }
 
 /// Per view, what one evaluation found.
@@ -460,16 +463,44 @@ pub fn accumulate(
 ) {
     vs.resize_with(sil.views.len(), ViewScratch::default);
     let n = ctx.n_columns(s);
-    let body = |(view, vs): (&View, &mut ViewScratch)| {
+    let used = used_views(sil, w.max_views);
+    let body = |(k, (view, vs)): (usize, (&View, &mut ViewScratch))| {
         vs.acc.reset(n, n_terms, jacobian);
         vs.row.resize(n, 0.0);
-        accumulate_view(ctx, inside, cover, s, view, vs, w, jacobian);
+        if used.as_ref().is_none_or(|u| u[k]) {
+            accumulate_view(ctx, inside, cover, s, view, vs, w, jacobian);
+        } else {
+            vs.stats = ViewStats::default();
+        }
     };
     if sil.views.len() > 1 && rayon::current_num_threads() > 1 {
-        sil.views.par_iter().zip(vs.par_iter_mut()).for_each(body);
+        sil.views
+            .par_iter()
+            .zip(vs.par_iter_mut())
+            .enumerate()
+            .for_each(body);
     } else {
-        sil.views.iter().zip(vs.iter_mut()).for_each(body);
+        sil.views
+            .iter()
+            .zip(vs.iter_mut())
+            .enumerate()
+            .for_each(body);
     }
+}
+
+/// Which views an evaluation limited to `max` views reads: those with the largest
+/// silhouettes (None: every view).
+fn used_views(sil: &Silhouettes, max: usize) -> Option<Vec<bool>> {
+    if max == 0 || sil.views.len() <= max {
+        return None;
+    }
+    let mut order: Vec<usize> = (0..sil.views.len()).collect();
+    order.sort_by_key(|&k| std::cmp::Reverse(sil.views[k].area));
+    let mut used = vec![false; sil.views.len()];
+    for &k in &order[..max] {
+        used[k] = true;
+    }
+    Some(used)
 }
 
 /// One view's residuals (see [`accumulate`]).

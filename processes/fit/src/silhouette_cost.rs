@@ -44,6 +44,7 @@ impl Settings {
             slack_px: 0.0,
             max_rows: 1500,
             two_sided: false,
+            max_views: 0,
         },
         collision: 3.0,
         prior: PriorWeights {
@@ -57,6 +58,7 @@ impl Settings {
     pub const EVIDENCE: Settings = Settings {
         weights: Weights {
             two_sided: true,
+            max_views: 4,
             ..Settings::FINE.weights
         },
         ..Settings::FINE
@@ -69,7 +71,8 @@ impl Settings {
         cover: Points::Skin2,
         ..Settings::FINE
     };
-    /// `SHAPE` with the covered outline pixels' signed distances (the shape's information).
+    /// `SHAPE` with the covered outline pixels' signed distances, on the four largest views:
+    /// the model-mismatch test (`shape::evidence`), which runs while tracking.
     pub const SHAPE_EVIDENCE: Settings = Settings {
         cover: Points::Skin2,
         weights: Weights {
@@ -77,6 +80,14 @@ impl Settings {
             ..Settings::EVIDENCE.weights
         },
         ..Settings::EVIDENCE
+    };
+    /// The same on every view: what a calibration's frames say of the shape (its posterior).
+    pub const SHAPE_INFORMATION: Settings = Settings {
+        weights: Weights {
+            max_views: 0,
+            ..Settings::SHAPE_EVIDENCE.weights
+        },
+        ..Settings::SHAPE_EVIDENCE
     };
     /// For searching: a coarser skin and outline, fewer rows.
     pub const COARSE: Settings = Settings {
@@ -89,6 +100,7 @@ impl Settings {
             slack_px: 1.0,
             max_rows: 400,
             two_sided: false,
+            max_views: 0,
         },
         collision: 3.0,
         prior: PriorWeights {

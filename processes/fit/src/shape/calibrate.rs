@@ -491,7 +491,7 @@ fn posterior(
         &joint_frames(&s, &p, &p),
         &p,
         ctx.params.n_cols(),
-        Settings::SHAPE_EVIDENCE,
+        Settings::SHAPE_INFORMATION,
     ) * super::evidence::kappa();
     covariance(&(info + &belief.info))
 }

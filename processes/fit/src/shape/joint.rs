@@ -182,7 +182,7 @@ pub fn solve(
         }
     }
     let evidence = if opts.settings.cover == Points::Skin2 {
-        Settings::SHAPE_EVIDENCE
+        Settings::SHAPE_INFORMATION
     } else {
         Settings::EVIDENCE
     };
