@@ -132,7 +132,8 @@ fn track(rig: &str, bend: Option<f64>, start: usize, frames: usize, cut: bool) -
             })
             .unwrap();
         let ok = r.lost.is_none();
-        if ok {
+        // As carve: a pose followed while the hand's model is in doubt places the wrist too.
+        if handclay_fit::Lost::followable(&r.lost) {
             trusted = Some(r.pose);
         }
         let (mean, _) = keypoint_errors(&model, &r.pose, &model, &truth);

@@ -79,6 +79,7 @@ pub struct CalibrateHandArgs {
     /// The starting hand (default: the shipped adult hand).
     #[command(flatten)]
     pub hand: HandArgs,
+    /// Print the result as JSON (see below).
     #[arg(long)]
     pub json: bool,
 }

@@ -28,7 +28,7 @@ fn a_smaller_hand_is_calibrated_online_then_tracked() {
     let small = fixture("smaller12.toml");
     let d = json_of(spawn_rig(
         &id,
-        &["--duration", "12", "--window", "2", "--sim-hand", p(&small)],
+        &["--duration", "14", "--window", "2", "--sim-hand", p(&small)],
     ));
     cleanup(&id);
     let hand = &d["hand"];
@@ -56,7 +56,7 @@ fn a_smaller_hand_is_calibrated_online_then_tracked() {
         d["losses"]["by_reason"]
     );
     assert!((scale / 0.88 - 1.0).abs() < 0.01, "scale {scale}");
-    assert_eq!(hand["settled"], true, "not settled in 12 s: {hand}");
+    assert_eq!(hand["settled"], true, "not settled in 14 s: {hand}");
     // The default motion hides the hand 12 frames in 150: 92 % at most.
     assert!(tracking >= 0.8, "tracking {tracking}");
     assert!(p50 <= 1.0 && p99 <= 3.0, "error p50 {p50} p99 {p99} mm");

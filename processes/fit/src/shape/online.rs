@@ -34,9 +34,9 @@ pub const NOVEL_DEG: f64 = 25.0;
 pub const NOVEL_MM: f64 = 25.0;
 /// Batches run when this many keyframes are held; the last settles the shape…
 pub const BATCH_AT: [usize; 4] = [2, 4, 8, 12];
-/// …as does one run when no new keyframe has come for this many frames (5 s at 30 Hz: the
+/// …as does one run when no new keyframe has come for this many frames (4 s at 30 Hz: the
 /// user's poses have all been seen; a repeated motion shows no more), given two keyframes.
-pub const QUIET_FRAMES: u64 = 150;
+pub const QUIET_FRAMES: u64 = 120;
 /// LM steps of a batch's joint fit.
 pub const BATCH_ITERATIONS: usize = 20;
 
