@@ -36,7 +36,8 @@ def stream(f):
 def main():
     path = sys.argv[1]
     lenient = "--lenient" in sys.argv
-    out = {"channels": {}, "errors": [], "joints": {}, "last_log_time": {}}
+    out = {"channels": {}, "errors": [], "joints": {}, "joint_log_time": {},
+           "first_log_time": {}, "last_log_time": {}}
     proto = DecoderFactory()
     decoders = {}
     with open(path, "rb") as f:
@@ -57,6 +58,7 @@ def main():
                     "count": 0, "bytes": 0})
                 c["count"] += 1
                 out["last_log_time"][channel.topic] = max(message.log_time, out["last_log_time"].get(channel.topic, 0))
+                out["first_log_time"][channel.topic] = min(message.log_time, out["first_log_time"].get(channel.topic, message.log_time))
                 c["bytes"] += len(message.data)
                 enc = channel.message_encoding
                 if enc == "protobuf":
@@ -76,6 +78,7 @@ def main():
                     if len(j.get("dof", {})) != 31 or "observed" not in j or "state" not in j:
                         out["errors"].append(f"{channel.topic}: joints without 31 dof/observed/state")
                     out["joints"][str(j["sequence"])] = j["dof"]
+                    out["joint_log_time"][str(j["sequence"])] = message.log_time
                 elif enc == "handclay.repr-c":
                     size, elem = layout(schema)
                     n = len(message.data)

@@ -123,12 +123,22 @@ impl<'m> Tracker<'m> {
 
     /// The belief to bootstrap a shape against when a search finds a hand no fit agrees with:
     /// only while the calibration has not settled (a settled hand that disagrees is a pose
-    /// that was not found, not a hand that changed).
+    /// that was not found, not a hand that changed), and not right after one that failed
+    /// (`shape::online::BOOTSTRAP_BACKOFF`).
     pub fn bootstrap_belief(&self) -> Option<ShapeBelief> {
         self.calibration
             .as_ref()
-            .filter(|c| !c.is_settled())
+            .filter(|c| c.bootstrap_due())
             .map(|c| c.belief.clone())
+    }
+
+    /// A search ended (here or on a worker): `bootstrapped` if it was given the belief,
+    /// `adopted` if it returned a shape. A bootstrap that found no hand backs off.
+    pub fn searched(&mut self, bootstrapped: bool, result: &FitResult, adopted: bool) {
+        let failed = bootstrapped && !adopted && !Lost::followable(&result.lost);
+        if let Some(c) = &mut self.calibration {
+            c.searched(bootstrapped, failed);
+        }
     }
 
     /// Takes a shape bootstrapped elsewhere (`search`'s second result): the model follows it.
@@ -415,6 +425,7 @@ impl<'m> Tracker<'m> {
         }
         let belief = self.bootstrap_belief();
         let (r, shape) = self::search(f, obs, belief.as_ref())?;
+        self.searched(belief.is_some(), &r, shape.is_some());
         self.last_stage = 4;
         if let Some(b) = shape {
             self.adopt_shape(b);
@@ -478,6 +489,9 @@ pub fn search(
     else {
         return Ok((r, None));
     };
+    if !crate::shape::online::shows_whole_hand(sil) {
+        return Ok((r, None));
+    }
     let Some((pose, found)) = bootstrap(&fitter.ctx, sil, &r.pose, b) else {
         return Ok((r, None));
     };

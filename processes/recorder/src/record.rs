@@ -85,6 +85,11 @@ pub struct RecordReport {
     pub dropped: BTreeMap<String, u64>,
     /// Frame sets the recorder never saw (sequence gaps: overwritten in its buffer).
     pub frames_missed: u64,
+    /// Poses recorded whose frame set is not in the file (with frames recorded): those of
+    /// frame sets from before the first it received (in flight, or overwritten in its buffer
+    /// while it started) are `poses_before_frames`; the rest are of the sets it missed.
+    pub poses_without_frames: u64,
+    pub poses_before_frames: u64,
     /// Messages written per topic.
     pub logged: BTreeMap<String, u64>,
     pub bytes: u64,
@@ -393,6 +398,10 @@ fn receive(
         }
     };
     let mut last_frame: Option<u64> = None;
+    let mut first_frame: Option<u64> = None;
+    // Frame sets received lately, for the poses that follow them (a pose comes within a few
+    // frames of its set; 256 is 8 s at 30 Hz).
+    let mut frames_seen = std::collections::VecDeque::<u64>::with_capacity(256);
     let mut last_alive_check = Instant::now();
     loop {
         let mut rig_stopped = false;
@@ -420,6 +429,11 @@ fn receive(
                     report.frames_missed += h.sequence.saturating_sub(l + 1);
                 }
                 last_frame = Some(h.sequence);
+                first_frame.get_or_insert(h.sequence);
+                if frames_seen.len() == 256 {
+                    frames_seen.pop_front();
+                }
+                frames_seen.push_back(h.sequence);
                 let mut buf = recycle.try_recv().unwrap_or_default();
                 buf.clear();
                 buf.extend_from_slice(smp.payload());
@@ -448,6 +462,12 @@ fn receive(
             );
         }
         while let Some(smp) = pose.receive().map_err(iox("receive pose"))? {
+            if want_frames && !frames_seen.contains(&smp.sequence) {
+                report.poses_without_frames += 1;
+                if first_frame.is_none_or(|f| smp.sequence < f) {
+                    report.poses_before_frames += 1;
+                }
+            }
             send(Item::Pose(Box::new(*smp)), crate::topics::POSE, report);
         }
         if let Some(s) = &topology {

@@ -233,6 +233,7 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                     found = f.result.lost.is_none(),
                     "search done"
                 );
+                tracker.searched(f.bootstrapped, &f.result, f.shape.is_some());
                 if let Some(b) = f.shape {
                     tracker.adopt_shape(b);
                     publish_shape(&tracker, next_sequence)?;

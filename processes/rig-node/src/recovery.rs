@@ -48,6 +48,8 @@ pub struct Found {
     pub caught_up: bool,
     /// A hand shape bootstrapped from the search's frame (the tracker adopts it first).
     pub shape: Option<ShapeBelief>,
+    /// The search was given the belief to bootstrap against (`Job::bootstrap`).
+    pub bootstrapped: bool,
 }
 
 /// LM budget (coarse, exact) of the worker's catch-up from the search's frame to the newest
@@ -148,6 +150,7 @@ impl Recovery {
                                 ms: 0.0,
                                 caught_up: false,
                                 shape: found,
+                                bootstrapped: job.bootstrap,
                             }
                         })
                         .and_then(|f| catch_up(&fitter, &field, &offered, f));
@@ -247,6 +250,7 @@ fn catch_up(
             ms: 0.0,
             caught_up: true,
             shape: found.shape,
+            bootstrapped: found.bootstrapped,
         };
     }
     Ok(found)

@@ -309,13 +309,32 @@ fn record_view_bridge_attach_to_a_running_rig_and_the_recording_replays_identica
         "the shipped hand's scale {scale}"
     );
     assert_eq!(ch["/hand/joints"]["count"].as_u64().unwrap(), poses);
-    // Every frame set the recorder saw has its images; the poses of frames in flight when it
-    // attached (up to 3 with the history sample) and of frame sets it never saw have none.
+    // Every frame set the recorder saw has its images: the poses captured from its first image
+    // on are one per image, or of a frame set it never saw. The poses of frame sets from before
+    // its first (in flight when it attached, or overwritten in its 2-deep frame buffer while it
+    // started: 11 once under the suite's load) have none, and it says how many.
     let images = ch["/camera/0"]["count"].as_u64().unwrap();
     let unseen_frames = report["frames_missed"].as_u64().unwrap();
+    let without = report["poses_without_frames"].as_u64().unwrap();
+    let before = report["poses_before_frames"].as_u64().unwrap();
+    let first_image = got["first_log_time"]["/camera/0"].as_u64().unwrap();
+    let times = got["joint_log_time"].as_object().unwrap();
+    let before_first_image = times
+        .values()
+        .filter(|t| t.as_u64().unwrap() < first_image)
+        .count() as u64;
+    eprintln!(
+        "{images} images, {poses} poses ({before_first_image} before the first image), \
+         {unseen_frames} frame sets unseen"
+    );
+    assert_eq!(before, before_first_image, "{report}");
     assert!(
-        images + 3 + unseen_frames >= poses,
-        "{images} images, {poses} poses, {unseen_frames} frame sets unseen"
+        images + unseen_frames >= poses - before && without - before <= unseen_frames,
+        "{images} images, {poses} poses ({before} before the first image), {unseen_frames} frame sets unseen"
+    );
+    assert!(
+        before <= 15,
+        "{before} poses before the first image (0.5 s of frames)"
     );
     assert!(got["metadata"]["handclay.rig"]["config"]
         .as_str()
@@ -336,15 +355,15 @@ fn record_view_bridge_attach_to_a_running_rig_and_the_recording_replays_identica
     );
     let rp: Value = serde_json::from_slice(&rp.stdout).unwrap();
     assert_eq!(rp["different"], 0, "{rp}");
-    // Poses whose frame set is not in the file: the pose service's history sample and the
-    // frames in flight when the recorder attached (up to 4: two buffered for carve, carve's
-    // and fit's own; 4 seen once on a loaded machine), and frame sets the recorder never saw
-    // (overwritten in its buffer while it waited for CPU: counted in its report).
+    // Poses whose frame set is not in the file: exactly those the recorder counted (before its
+    // first frame set, and of the sets it never saw: overwritten in its buffer while it waited
+    // for CPU).
     let missing = rp["missing_frames"].as_u64().unwrap();
     let unseen = report["frames_missed"].as_u64().unwrap();
-    assert!(
-        missing <= 5 + unseen,
-        "{rp}; the recorder missed {unseen} frame sets"
+    assert_eq!(
+        missing,
+        report["poses_without_frames"].as_u64().unwrap(),
+        "{rp}; the recorder: {report}"
     );
     assert!(
         unseen <= 10,

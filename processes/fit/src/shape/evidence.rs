@@ -163,7 +163,7 @@ pub fn evidence(
     belief: &ShapeBelief,
 ) -> Option<ShapeEvidence> {
     let sh = ctx.shape.as_ref()?;
-    if sil.views.iter().any(|v| v.at_border) {
+    if !super::online::shows_whole_hand(sil) {
         return None;
     }
     let mut n = shaped_normal(ctx, sil, pose)?;

@@ -37,6 +37,12 @@ pub const BATCH_AT: [usize; 4] = [2, 4, 8, 12];
 /// …as does one run when no new keyframe has come for this many frames (4 s at 30 Hz: the
 /// user's poses have all been seen; a repeated motion shows no more), given two keyframes.
 pub const QUIET_FRAMES: u64 = 120;
+/// Searches that skip the bootstrap after one whose bootstrap failed, doubling with each
+/// failure in a row up to the last: a frame no hand explains (an arm's remnant beside the hand,
+/// a pose the search missed) would otherwise double every search's cost while it lasts (the rig
+/// with an arm in view tracked 7–26 % of frames instead of 36–50 %). A hand the bootstrap can
+/// fit is usually fitted at its first try.
+pub const BOOTSTRAP_BACKOFF: [u32; 4] = [2, 4, 8, 16];
 /// LM steps of a batch's joint fit.
 pub const BATCH_ITERATIONS: usize = 20;
 
@@ -92,6 +98,9 @@ pub struct OnlineCalibration {
     last_keyframe_at: u64,
     /// Keyframes the last batch used (the list is freed once settled).
     keyframes_used: usize,
+    /// Searches still to skip the bootstrap, and the failures in a row (`BOOTSTRAP_BACKOFF`).
+    bootstrap_wait: u32,
+    bootstrap_failures: usize,
 }
 
 impl OnlineCalibration {
@@ -110,6 +119,8 @@ impl OnlineCalibration {
             pending: false,
             last_keyframe_at: 0,
             keyframes_used: 0,
+            bootstrap_wait: 0,
+            bootstrap_failures: 0,
         }
     }
 
@@ -140,7 +151,10 @@ impl OnlineCalibration {
     /// A followed frame: kept as a keyframe when its pose is new (until the shape settles).
     pub fn offer(&mut self, sil: &Silhouettes, pose: &HandPose) {
         self.frames += 1;
-        if self.settled || self.keyframes.len() >= BATCH_AT[BATCH_AT.len() - 1] {
+        if self.settled
+            || self.keyframes.len() >= BATCH_AT[BATCH_AT.len() - 1]
+            || !shows_whole_hand(sil)
+        {
             return;
         }
         if self.is_novel(pose) {
@@ -216,6 +230,27 @@ impl OnlineCalibration {
     pub fn is_settled(&self) -> bool {
         self.settled
     }
+
+    /// The next search may bootstrap a shape: not settled, and not backing off.
+    pub fn bootstrap_due(&self) -> bool {
+        !self.settled && self.bootstrap_wait == 0
+    }
+
+    /// A search ended; `failed`: it bootstrapped and no hand it found agreed.
+    pub fn searched(&mut self, bootstrapped: bool, failed: bool) {
+        match (bootstrapped, failed) {
+            (true, true) => {
+                let last = BOOTSTRAP_BACKOFF.len() - 1;
+                self.bootstrap_wait = BOOTSTRAP_BACKOFF[self.bootstrap_failures.min(last)];
+                self.bootstrap_failures += 1;
+            }
+            (true, false) => {
+                self.bootstrap_wait = 0;
+                self.bootstrap_failures = 0;
+            }
+            (false, _) => self.bootstrap_wait = self.bootstrap_wait.saturating_sub(1),
+        }
+    }
 }
 
 /// Runs a batch: the joint fit of the shape and the keyframes' poses from the job's start
@@ -250,6 +285,17 @@ pub fn run_batch(template: &FitContext, job: &BatchJob) -> Result<BatchResult, F
         poses: r.poses,
         last: job.last,
     })
+}
+
+/// A frame whose every view shows the whole hand and nothing else: no silhouette reaches its
+/// image's edge, none has a region marked unknown (a forearm cut off at the wrist). What such
+/// a frame shows is shaped by more than the hand — the cut plane leaves a sliver of arm that
+/// reads as a longer palm (a bootstrap from one shrank the shipped hand 2 %) — so it neither
+/// becomes a keyframe nor bootstraps a shape; the shape test still judges it.
+pub fn shows_whole_hand(sil: &Silhouettes) -> bool {
+    sil.views
+        .iter()
+        .all(|v| !v.at_border && v.unknown.is_empty())
 }
 
 /// A hand too far from the model to be followed, fitted from one frame: the scale and palm,
