@@ -489,9 +489,6 @@ pub fn search(
     else {
         return Ok((r, None));
     };
-    if !crate::shape::online::shows_whole_hand(sil) {
-        return Ok((r, None));
-    }
     let Some((pose, found)) = bootstrap(&fitter.ctx, sil, &r.pose, b) else {
         return Ok((r, None));
     };

@@ -152,6 +152,16 @@ pub fn shaped_normal(ctx: &FitContext, sil: &Silhouettes, pose: &HandPose) -> Op
     Some(cost.evaluate(pose, true))
 }
 
+/// A frame whose every view shows the whole hand and nothing else: no silhouette reaches its
+/// image's edge, none has a region marked unknown (a forearm cut off at the wrist). Only such
+/// a frame is tested, becomes a keyframe or bootstraps a shape: elsewhere what a view cannot
+/// see, or the sliver of arm the cut plane leaves (read as a longer palm), shapes the outline.
+pub fn shows_whole_hand(sil: &Silhouettes) -> bool {
+    sil.views
+        .iter()
+        .all(|v| !v.at_border && v.unknown.is_empty())
+}
+
 /// The frame's evidence at `pose` and the step it asks for against `belief`. None without
 /// shape derivatives, when the pose's system is degenerate, or when a silhouette reaches its
 /// image's edge: what the view cannot see of the hand (or an arm leaving it) then shapes the
@@ -163,7 +173,7 @@ pub fn evidence(
     belief: &ShapeBelief,
 ) -> Option<ShapeEvidence> {
     let sh = ctx.shape.as_ref()?;
-    if !super::online::shows_whole_hand(sil) {
+    if !shows_whole_hand(sil) {
         return None;
     }
     let mut n = shaped_normal(ctx, sil, pose)?;

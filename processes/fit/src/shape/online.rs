@@ -17,7 +17,7 @@
 //! never followed) is bootstrapped from one frame by the joint fit (`bootstrap`).
 
 use super::calibrate::{refine, CONSTRAINED_RATIO};
-use super::evidence::{covariance, ShapeBelief};
+use super::evidence::{covariance, shows_whole_hand, ShapeBelief};
 use super::joint::{context_at, solve, JointFrame, JointOptions};
 use crate::context::FitContext;
 use crate::silhouette::Silhouettes;
@@ -287,27 +287,20 @@ pub fn run_batch(template: &FitContext, job: &BatchJob) -> Result<BatchResult, F
     })
 }
 
-/// A frame whose every view shows the whole hand and nothing else: no silhouette reaches its
-/// image's edge, none has a region marked unknown (a forearm cut off at the wrist). What such
-/// a frame shows is shaped by more than the hand — the cut plane leaves a sliver of arm that
-/// reads as a longer palm (a bootstrap from one shrank the shipped hand 2 %) — so it neither
-/// becomes a keyframe nor bootstraps a shape; the shape test still judges it.
-pub fn shows_whole_hand(sil: &Silhouettes) -> bool {
-    sil.views
-        .iter()
-        .all(|v| !v.at_border && v.unknown.is_empty())
-}
-
 /// A hand too far from the model to be followed, fitted from one frame: the scale and palm,
 /// then every parameter, with the pose, from `pose` (the search's best) against `belief`.
 /// Returns the pose and the belief after the frame (its two-sided information at the result)
-/// when the fitted hand then agrees with the silhouettes; None when it does not.
+/// when the fitted hand then agrees with the silhouettes; None when it does not, or when the
+/// frame does not show the whole hand (`evidence::shows_whole_hand`).
 pub fn bootstrap(
     template: &FitContext,
     sil: &Silhouettes,
     pose: &HandPose,
     belief: &ShapeBelief,
 ) -> Option<(HandPose, ShapeBelief)> {
+    if !shows_whole_hand(sil) {
+        return None;
+    }
     let frames = [JointFrame {
         silhouettes: sil,
         pose: *pose,
