@@ -367,6 +367,78 @@ pub fn coarse_plane(
     })
 }
 
+/// Less hull than this beyond [`ARM_PROBE_MM`] past the wrist is no arm (mm³). A seen
+/// forearm's 58 × 30 mm section is ~14 000 mm³ a centimetre; round a hand alone the hull
+/// ends within a few millimetres of the wrist (≤ 2 000 mm³ beyond it, poly8's motion; with an
+/// arm ≥ 68 000).
+pub const ARM_MIN_MM3: f64 = 8000.0;
+/// Where the arm test looks: this far past the wrist (mm).
+pub const ARM_PROBE_MM: f64 = 20.0;
+
+/// A seen forearm: where to cut it and what showed it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SeenArm {
+    pub plane: WristPlane,
+    /// Hull beyond the probe past the plane (mm³), ≥ [`ARM_MIN_MM3`].
+    pub beyond_mm3: f64,
+    /// The plane is a pose's (else the hull's guess).
+    pub from_pose: bool,
+}
+
+/// Whether `masks` may show an arm at all: some silhouette leaves its image, and none fills
+/// its image (an inverted mask, a lamp: the fit judges that `whole_view`).
+pub fn may_show_arm(cameras: &[Camera], masks: &[Mask]) -> bool {
+    masks.len() == cameras.len()
+        && masks.iter().any(touches_border)
+        && !masks
+            .iter()
+            .any(|m| !m.data.is_empty() && m.data.iter().all(|&v| v != 0))
+}
+
+/// Whether `masks` (carved as `octree`, the whole views) show a forearm, and where to cut it:
+/// at `pose_plane` (a pose's wrist, [`WristPlane::of_pose`] at [`POSE_MARGIN_MM`]), or with
+/// none at the hull's guess. The one test the offline fit, the
+/// evaluation and the rig's carve stage all make.
+///
+/// A seen arm leaves some image; but a hand partly out of a view reaches the border too. An
+/// arm goes on beyond the wrist, a hand alone ends there: with next to no hull a little way
+/// past the plane there is no arm, and nothing is cut (cutting a hand that crosses a border
+/// at a guessed wrist cost 0.3 → 4.1 mm median on `eval random --partial`, poly12 L9). A view
+/// that is silhouette edge to edge (an inverted mask, a lamp) is no arm either: the fit judges
+/// it `whole_view`, which a cut's unknown pixels would hide.
+pub fn seen_arm(
+    octree: &Octree,
+    cameras: &[Camera],
+    masks: &[Mask],
+    model: &HandModel,
+    pose_plane: Option<WristPlane>,
+) -> Option<SeenArm> {
+    if !may_show_arm(cameras, masks) {
+        return None;
+    }
+    let from_pose = pose_plane;
+    // How far the plane lies into the palm (the hull's plane is a guess, deeper in).
+    let margin = if from_pose.is_some() {
+        POSE_MARGIN_MM
+    } else {
+        WRIST_MARGIN_MM
+    };
+    let plane = match from_pose {
+        Some(p) => p,
+        None => coarse_plane(octree, cameras, masks, hand_length(model) + WRIST_MARGIN_MM)?,
+    };
+    let probe = WristPlane {
+        point: plane.point + plane.normal * (ARM_PROBE_MM - margin),
+        normal: plane.normal,
+    };
+    let beyond_mm3 = volume_beyond(octree, &probe);
+    (beyond_mm3 >= ARM_MIN_MM3).then_some(SeenArm {
+        plane,
+        beyond_mm3,
+        from_pose: from_pose.is_some(),
+    })
+}
+
 /// Volume of `octree`'s leaves whose centres lie beyond `plane` (mm³): what a cut there would
 /// take off.
 pub fn volume_beyond(octree: &Octree, plane: &WristPlane) -> f64 {

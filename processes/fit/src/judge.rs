@@ -74,6 +74,9 @@ pub struct Agreement {
     /// at their depth).
     pub outside: f64,
     pub mean_outside_mm: f64,
+    /// Share of the skin points inside the images of fewer than two views: a part of the hand
+    /// whose depth no two cameras fix (a hand partly out of view).
+    pub seen_once: f64,
 }
 
 impl Agreement {
@@ -223,6 +226,7 @@ pub fn agreement(ctx: &FitContext, sil: &Silhouettes, pose: &HandPose) -> Agreem
     let mut out = Agreement::default();
     // Skin points inside every silhouette, per link.
     let mut worst_out = vec![0.0f64; posed.surface.len()];
+    let mut views_in = vec![0u8; posed.surface.len()];
     let mut chain_px = [0usize; 5];
     let mut chain_spurious = [0usize; 5];
     let tol = (TOLERANCE_PX / CELL) as usize;
@@ -235,10 +239,13 @@ pub fn agreement(ctx: &FitContext, sil: &Silhouettes, pose: &HandPose) -> Agreem
                 [h.x / h.z, h.y / h.z, h.z]
             })
             .collect();
-        let in_image = pts
-            .iter()
-            .filter(|q| q[2] > 0.0 && view.in_image(q[0], q[1]))
-            .count();
+        let mut in_image = 0;
+        for (k, q) in pts.iter().enumerate() {
+            if q[2] > 0.0 && view.in_image(q[0], q[1]) {
+                in_image += 1;
+                views_in[k] = views_in[k].saturating_add(1);
+            }
+        }
         for (k, q) in pts.iter().enumerate() {
             if let Some((d, _)) = view.distance(q[0], q[1]) {
                 let mm = (d - 1.0).max(0.0) * q[2] / view.focal;
@@ -345,6 +352,8 @@ pub fn agreement(ctx: &FitContext, sil: &Silhouettes, pose: &HandPose) -> Agreem
         };
     }
     out.outside = n_out as f64 / worst_out.len().max(1) as f64;
+    out.seen_once =
+        views_in.iter().filter(|&&n| n < 2).count() as f64 / views_in.len().max(1) as f64;
     out.mean_outside_mm = if n_out > 0 {
         sum_out / n_out as f64
     } else {

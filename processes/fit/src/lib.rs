@@ -35,6 +35,7 @@ pub mod coverage;
 pub mod distance_transform;
 pub mod fingers;
 pub mod fitter;
+pub mod forearm;
 pub mod init;
 pub mod judge;
 pub mod kinematics;

@@ -16,7 +16,7 @@ use anyhow::Result;
 use handclay_carve::{Leaf, Octree};
 use handclay_geometry::hand::{HandModel, HandPose};
 use handclay_ipc_types::{
-    lost_reason, service, silhouette_flags, LeafRecord, OctreeHeader, PixelFormat,
+    lost_reason, service, silhouette_flags, start_flags, LeafRecord, OctreeHeader, PixelFormat,
     SilhouetteSetHeader, Stage, TrackingState, EVENT_FRAME_WANTED, EVENT_OCTREE_TAKEN,
     EVENT_SAMPLE_SENT, EVENT_SILHOUETTES_SENT, MAX_CAMERAS,
 };
@@ -138,6 +138,13 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                     let followed = p.tracking_state == TrackingState::Following as u32;
                     if (p.is_tracking() && p.lost_reason == lost_reason::NONE) || followed {
                         trusted.push(p.capture_ns, HandPose { dof: p.dof });
+                    } else if p.start_flags & start_flags::CATCH_UP != 0
+                        && p.start_flags & start_flags::LAST != 0
+                    {
+                        // A search found the hand (its pose is the tracker's start) but the
+                        // frame, cut at the hull's guess, still disagreed: cut the next ones
+                        // at the found wrist (a static hand would otherwise never be tracked).
+                        trusted.push(p.capture_ns, HandPose { dof: p.start_last });
                     }
                 }
             }

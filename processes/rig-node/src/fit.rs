@@ -10,7 +10,7 @@
 
 use crate::config::RigConfig;
 use crate::ports;
-use crate::recovery::{Job, Recovery};
+use crate::recovery::{Job, Recovery, WholeViews};
 use crate::runtime::{event_loop, NodeContext, StatsPublisher};
 use crate::shape_worker::{shape_message, ShapeWorker};
 use crate::views;
@@ -93,15 +93,17 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
         None
     };
     // Searches run beside the tracker: a loss never stalls the pose stream.
+    let cams = cfg.cameras()?;
     let mut recovery = Recovery::start(
         FitOptions {
             method,
             ..FitOptions::default()
         },
         model.clone(),
+        cams.clone(),
+        cfg.carve_config(),
     )?;
     let on_silhouettes = cfg.fit.silhouettes && method == Method::Lm;
-    let cams = cfg.cameras()?;
     let node = ctx.node(Stage::Fit)?;
     let silhouettes_sub = ports::silhouettes(&node, &ctx.run_id)?
         .subscriber_builder()
@@ -159,7 +161,7 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
     // Silhouette sets kept for the frames fitted on the voxels (by sequence).
     let mut sets: Vec<(SilhouetteSetHeader, Vec<u8>)> = Vec::new();
     // A loss on silhouettes whose search waits for that frame's octree.
-    let mut pending: Option<(u64, Silhouettes)> = None;
+    let mut pending: Option<(u64, Silhouettes, Option<WholeViews>)> = None;
     // The last loss's octree was empty (a view sees nothing): no search can place a hand on
     // it, so until one can, "searching" is published as what it is, an empty model.
     let mut unsearchable = false;
@@ -326,7 +328,7 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                             && pending.is_none()
                             && tracker.fitter.empty(&obs).is_none()
                         {
-                            pending = Some((g.sequence, sil));
+                            pending = Some((g.sequence, sil, whole_views(&cams, &g, &px)));
                         }
                         let mut r = say_unsearchable(r, unsearchable);
                         views::lost_in_rig_order(&mut r.lost, cams.len(), g.missing_views);
@@ -349,13 +351,15 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                 }
             }
             // The search of a loss starts once its frame's octree is here (or a newer one).
-            if let (Some((seq, _)), Some(h)) = (&pending, &octree_hdr) {
+            if let (Some((seq, _, _)), Some(h)) = (&pending, &octree_hdr) {
                 if h.sequence >= *seq {
-                    let (seq, sil) = pending.take().expect("checked");
+                    let (seq, sil, whole) = pending.take().expect("checked");
                     voxels.update(octree.clone(), DEFAULT_MAX_GRID_CELLS)?;
                     unsearchable = voxels.is_empty();
                     if !voxels.is_empty() && !recovery.busy {
-                        recovery.submit(search_job(seq, voxels.clone(), Some(sil), &tracker));
+                        let mut job = search_job(seq, voxels.clone(), Some(sil), &tracker);
+                        job.whole = whole;
+                        recovery.submit(job);
                     }
                 }
             }
@@ -394,12 +398,9 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                     && sil.as_ref().is_none_or(|s| !s.is_empty())
                     && !voxels.is_empty()
                 {
-                    recovery.submit(search_job(
-                        hdr.sequence,
-                        voxels.clone(),
-                        sil.clone(),
-                        &tracker,
-                    ));
+                    let mut job = search_job(hdr.sequence, voxels.clone(), sil.clone(), &tracker);
+                    job.whole = set.and_then(|(g, px)| whole_views(&cams, g, px));
+                    recovery.submit(job);
                 }
                 let mut r = say_unsearchable(r, voxels.is_empty());
                 views::lost_in_rig_order(&mut r.lost, cams.len(), missing);
@@ -640,7 +641,47 @@ fn search_job(
             .unwrap_or_default(),
         belief: tracker.fitter.belief.clone(),
         bootstrap: tracker.bootstrap_belief().is_some(),
+        whole: None,
     }
+}
+
+/// A set's whole views (its silhouettes before any cut, one mask per camera present) when
+/// they may show a forearm (some view leaves its image): the search then cuts it itself, as
+/// the offline fit does (handclay_fit::forearm). None otherwise, or for a malformed set.
+pub fn whole_views(
+    cams: &[handclay_geometry::camera::Camera],
+    g: &SilhouetteSetHeader,
+    px: &[u8],
+) -> Option<WholeViews> {
+    if g.cameras as usize != cams.len() || px.len() != g.payload_len() {
+        return None;
+    }
+    let mut masks = Vec::new();
+    let mut at = 0;
+    for (c, cam) in cams.iter().enumerate() {
+        let n = g.box_len(c);
+        let [x0, y0, x1, y1] = g.boxes[c];
+        if n > 0
+            && (x1 >= g.width || y1 >= g.height || (cam.width, cam.height) != (g.width, g.height))
+        {
+            return None;
+        }
+        let crop = Crop {
+            width: g.width,
+            height: g.height,
+            bounds: (n > 0).then_some((x0, y0, x1, y1)),
+            pixels: &px[at..at + n],
+        };
+        at += n;
+        if !g.is_missing(c) {
+            masks.push(unmark(&crop).0);
+        }
+    }
+    let present = views::present_cameras(cams, g.missing_views);
+    handclay_carve::forearm::may_show_arm(&present, &masks).then_some(WholeViews {
+        missing: g.missing_views,
+        masks,
+    })
 }
 
 /// Mean and max keypoint distance (mm) between a pose of hand `model_a` and one of `model_b`.

@@ -12,9 +12,7 @@
 
 use crate::views::{self, Carvers};
 use anyhow::Result;
-use handclay_carve::forearm::{
-    coarse_plane, cut, hand_length, volume_beyond, WristPlane, POSE_MARGIN_MM, WRIST_MARGIN_MM,
-};
+use handclay_carve::forearm::{cut, seen_arm, WristPlane, POSE_MARGIN_MM};
 use handclay_carve::{Carver, Octree};
 use handclay_fit::silhouette::Silhouettes;
 use handclay_geometry::hand::{HandModel, HandPose};
@@ -66,13 +64,7 @@ impl TrustedPoses {
     }
 }
 
-/// Less hull than this beyond [`ARM_PROBE_MM`] past the wrist is no arm (mm³). A seen
-/// forearm's 58 × 30 mm section is ~14 000 mm³ a centimetre; round a hand alone the hull
-/// ends within a few millimetres of the wrist (≤ 2 000 mm³ beyond it, poly8's motion; with an
-/// arm ≥ 68 000).
-pub const ARM_MIN_MM3: f64 = 8000.0;
-/// Where the arm test looks: this far past the wrist (mm).
-pub const ARM_PROBE_MM: f64 = 20.0;
+pub use handclay_carve::forearm::{ARM_MIN_MM3, ARM_PROBE_MM};
 
 /// What a cut did to one frame's views (the cameras of the carver, in its order).
 #[derive(Clone, Debug)]
@@ -178,39 +170,18 @@ impl Cutter {
             .iter()
             .zip(&cams)
             .any(|(px, c)| touches_border(px, c.width as usize, c.height as usize));
-        // A view that is silhouette edge to edge (an inverted mask, a lamp) is no arm: fit
-        // judges it whole_view, which a cut's unknown pixels would hide.
-        let whole_view = images.iter().any(|px| px.iter().all(|&v| v != 0));
-        if !seen || whole_view || images.len() != cams.len() {
+        if !seen || images.len() != cams.len() {
             return Ok(None);
         }
         carver.carve_into(&mut self.scratch)?;
         let masks = masks_of(images, &cams);
-        let hand = hand_length(&self.model) + WRIST_MARGIN_MM;
-        let from_pose = plane.is_some();
-        // How far the plane lies into the palm (the hull's plane is a guess, deeper in).
-        let plane_margin = if from_pose {
-            POSE_MARGIN_MM
-        } else {
-            WRIST_MARGIN_MM
-        };
-        let Some(plane) = plane.or_else(|| coarse_plane(&self.scratch, &cams, &masks, hand)) else {
-            return Ok(None);
-        };
-        // A hand partly out of a view reaches the border too. An arm goes on beyond the
-        // wrist; a hand alone ends there: with next to no hull a little way past the plane
-        // there is no arm to cut (a cut costs ~10 ms and would cut at a guess; on poly8 it
-        // ran on a tenth of the frames).
-        let probe = WristPlane {
-            point: plane.point + plane.normal * (ARM_PROBE_MM - plane_margin),
-            normal: plane.normal,
-        };
-        let beyond = volume_beyond(&self.scratch, &probe);
-        tracing::trace!(beyond_mm3 = beyond, from_pose, "forearm cut");
-        if beyond < ARM_MIN_MM3 {
+        let Some(arm) = seen_arm(&self.scratch, &cams, &masks, &self.model, plane) else {
+            // No arm (or no plane): the whole views' octree is the frame's.
             self.whole = true;
             return Ok(None);
-        }
+        };
+        tracing::trace!(beyond_mm3 = arm.beyond_mm3, arm.from_pose, "forearm cut");
+        let plane = arm.plane;
         let c = cut(&self.scratch, &cams, &plane, &masks);
         carver.set_silhouettes(&c.kept)?;
         Ok(Some(ArmCut {

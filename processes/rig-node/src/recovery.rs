@@ -9,16 +9,20 @@
 //! during the search), so that catch-up is off the pose path too, and hands back the pose of a
 //! frame at most a few frames old; the tracker resumes from it on the next frame.
 
+use crate::views::{self, Carvers};
 use anyhow::Result;
-use handclay_carve::VoxelModel;
+use handclay_carve::{CarveConfig, VoxelModel};
 use handclay_fit::fitter::Fitter;
+use handclay_fit::forearm::{fit_cutting_arm, Pass};
 use handclay_fit::shape::evidence::ShapeBelief;
 use handclay_fit::shape::joint::context_at;
 use handclay_fit::silhouette::Silhouettes;
 use handclay_fit::voxels::CarvedField;
 use handclay_fit::{FitOptions, FitResult, Lost, Observation};
+use handclay_geometry::camera::Camera;
 use handclay_geometry::hand::shape::Shape;
 use handclay_geometry::hand::HandModel;
+use handclay_geometry::image::Mask;
 use std::sync::mpsc::{self, Receiver, SyncSender, TryRecvError};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
@@ -37,6 +41,16 @@ pub struct Job {
     /// While the online calibration has not settled: a hand no fit agrees with is
     /// bootstrapped from the frame (`handclay_fit::tracking::search`).
     pub bootstrap: bool,
+    /// The frame's whole views when they may show a forearm: the search cuts it off itself
+    /// and fits again at the found wrist (handclay_fit::forearm, as `handclay fit` does),
+    /// rather than searching the views carve cut at the hull's guess.
+    pub whole: Option<WholeViews>,
+}
+
+/// A frame's silhouettes before any cut: one mask per camera present under `missing`.
+pub struct WholeViews {
+    pub missing: u32,
+    pub masks: Vec<Mask>,
 }
 
 pub struct Found {
@@ -92,7 +106,12 @@ pub fn background_thread() {
 
 impl Recovery {
     /// Starts the worker with the fit stage's options and the rig's hand.
-    pub fn start(options: FitOptions, hand: HandModel) -> Result<Self> {
+    pub fn start(
+        options: FitOptions,
+        hand: HandModel,
+        cameras: Vec<Camera>,
+        carve: CarveConfig,
+    ) -> Result<Self> {
         let (jobs, rx) = mpsc::sync_channel::<Box<Job>>(1);
         let (tx, done) = mpsc::channel();
         let latest: Latest = Arc::new(Mutex::new(None));
@@ -120,6 +139,8 @@ impl Recovery {
                     }
                 };
                 let mut shape = Shape::default();
+                // Built on the first search that needs it (tables of every camera).
+                let mut carvers: Option<Carvers> = None;
                 while let Ok(job) = rx.recv() {
                     let t = Instant::now();
                     // The tracker's hand, as the online calibration has it now.
@@ -135,7 +156,17 @@ impl Recovery {
                     };
                     let belief = job.bootstrap.then_some(&job.belief);
                     let r = pool
-                        .install(|| handclay_fit::tracking::search(&fitter, &obs, belief))
+                        .install(|| {
+                            search_cutting_arm(
+                                &fitter,
+                                &obs,
+                                belief,
+                                job.whole.as_ref(),
+                                &cameras,
+                                &carve,
+                                &mut carvers,
+                            )
+                        })
                         .map_err(|e| e.to_string())
                         .map(|(result, found)| {
                             // Catch up with the bootstrapped hand, as the tracker will fit.
@@ -214,6 +245,62 @@ impl Recovery {
             Err(TryRecvError::Disconnected) => Err(anyhow::anyhow!("the recovery worker ended")),
         }
     }
+}
+
+/// The search of one frame: from nothing on the frame as fit received it, or — when its whole
+/// views may show a forearm — through the offline fit's cut (handclay_fit::forearm): whether an
+/// arm is there, the cut at the hull's wrist, the search, the cut at the found wrist, a local
+/// refit.
+fn search_cutting_arm(
+    fitter: &Fitter<'_>,
+    obs: &Observation,
+    belief: Option<&ShapeBelief>,
+    whole: Option<&WholeViews>,
+    cameras: &[Camera],
+    carve: &CarveConfig,
+    carvers: &mut Option<Carvers>,
+) -> Result<(FitResult, Option<ShapeBelief>)> {
+    let Some(w) = whole else {
+        return Ok(handclay_fit::tracking::search(fitter, obs, belief)?);
+    };
+    if carvers.is_none() {
+        *carvers = Some(Carvers::new(cameras, carve.clone())?);
+    }
+    let carvers = carvers.as_mut().expect("built above");
+    let present = views::present_cameras(cameras, w.missing);
+    let Some(carver) = carvers.carver(w.missing)? else {
+        return Ok(handclay_fit::tracking::search(fitter, obs, belief)?);
+    };
+    carver.set_silhouettes(&w.masks)?;
+    let mut octree = handclay_carve::Octree::default();
+    carver.carve_into(&mut octree)?;
+    let mut voxels = VoxelModel::default();
+    voxels.update(octree, handclay_carve::DEFAULT_MAX_GRID_CELLS)?;
+    voxels.build_field(handclay_fit::forearm::FIELD_BAND);
+    let mut shape = None;
+    let cut = fit_cutting_arm(
+        &fitter.ctx.model,
+        carver,
+        &present,
+        &w.masks,
+        &voxels,
+        None,
+        |o, pass| match pass {
+            Pass::First => {
+                let (r, s) = handclay_fit::tracking::search(fitter, o, belief)?;
+                shape = s;
+                Ok(r)
+            }
+            Pass::From(p) => fitter.fit(o, p),
+        },
+    )?;
+    tracing::debug!(
+        arm = cut.arm.is_some(),
+        removed_px = cut.removed_px,
+        lost = ?cut.fit.lost,
+        "search with the whole views"
+    );
+    Ok((cut.fit, shape))
 }
 
 /// From a trusted search result, local fits to the newest frames offered meanwhile: the

@@ -7,7 +7,7 @@ use crate::inputs::{load_rig, HandArgs};
 use crate::segment::SegmentFlags;
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use handclay_carve::forearm::{coarse_plane, cut, hand_length, touches_border};
+use handclay_carve::forearm::{cut, seen_arm};
 use handclay_carve::{CarveConfig, Carver, Octree, VoxelModel};
 use handclay_config::hand::HandSpec;
 use handclay_fit::shape::calibrate::{calibrate, Calibration, CalibrationOptions};
@@ -127,7 +127,6 @@ pub fn run(a: CalibrateHandArgs) -> Result<()> {
     )
     .context("setting up the carver")?;
     let t = Instant::now();
-    let arm_length = hand_length(&model) + crate::wrist_cut::WRIST_MARGIN_MM;
     let mut voxels = Vec::new();
     let mut sils = Vec::new();
     for f in &frames {
@@ -149,14 +148,9 @@ pub fn run(a: CalibrateHandArgs) -> Result<()> {
             };
         let whole = carve(&mut carver, &masks).with_context(|| format!("frame {name}"))?;
         // A seen forearm cut at the wrist the hull suggests (no pose is known yet).
-        let plane = masks
-            .iter()
-            .any(touches_border)
-            .then(|| coarse_plane(&whole.octree, &cams, &masks, arm_length))
-            .flatten();
-        match plane {
-            Some(p) => {
-                let c = cut(&whole.octree, &cams, &p, &masks);
+        match seen_arm(&whole.octree, &cams, &masks, &model, None) {
+            Some(arm) => {
+                let c = cut(&whole.octree, &cams, &arm.plane, &masks);
                 voxels.push(carve(&mut carver, &c.kept)?);
                 sils.push(Silhouettes::with_unknown(&cams, &masks, &c.known));
             }

@@ -26,7 +26,6 @@ mod sim_target;
 mod snapshot;
 mod timing;
 mod topics;
-mod wrist_cut;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};

@@ -151,3 +151,79 @@ fn a_rig_that_sees_the_forearm_cuts_it_at_the_wrist_and_tracks() {
     let _ = std::fs::remove_file(&rec);
     cleanup(&id);
 }
+
+/// A static hand with its forearm in front of the cameras, from camera images (issue 20's
+/// case): the rig must find it from nothing and then track every frame. The search on the
+/// worker cuts the arm as the offline fit does (handclay_fit::forearm); carve then cuts at the
+/// found wrist. Before, the worker searched the views carve had cut at the hull's guess, and
+/// the rig tracked none of 172 poses in 6 s (every search "found = false"), while `handclay
+/// fit` on the same images was trusted at once.
+#[test]
+fn a_rig_over_a_static_armed_scene_finds_the_hand_within_a_second_and_tracks_it() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let id = run_id("armimg");
+    let dir = std::env::temp_dir().join(format!("{id}-scene"));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = Command::new(handclay())
+        .args([
+            "sim",
+            "--pose",
+            "Pose-H",
+            "--forearm",
+            "12",
+            "--images",
+            "--out",
+        ])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "sim: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let cfg = std::env::temp_dir().join(format!("{id}.toml"));
+    std::fs::write(
+        &cfg,
+        format!(
+            "[capture]\nsource = \"images\"\nfolder = \"{}\"\n\n[capture.segment]\nbackground = \"{}\"\n\n[clay]\nenabled = false\n",
+            dir.display(),
+            dir.join("background").display()
+        ),
+    )
+    .unwrap();
+    let d = json_of(spawn_rig(&id, &["--duration", "5", cfg.to_str().unwrap()]));
+    let poses = d["poses"].as_u64().unwrap();
+    let by_reason = &d["losses"]["by_reason"];
+    let untrusted: u64 = by_reason
+        .as_object()
+        .map(|m| m.values().filter_map(|v| v.as_u64()).sum())
+        .unwrap_or(0);
+    eprintln!(
+        "{poses} poses, {:.1} Hz, tracking {:.0} %, untrusted {untrusted} ({by_reason}), \
+         before the first trusted {}, e2e p50 {:.1} ms",
+        d["throughput_hz"].as_f64().unwrap(),
+        d["tracking_fraction"].as_f64().unwrap() * 100.0,
+        d["losses"]["before_first_trusted"],
+        d["latency_ms"]["end_to_end"]["p50"].as_f64().unwrap(),
+    );
+    assert!(poses >= 60, "only {poses} poses");
+    // Found within a second (30 poses at 30 Hz), then never lost again.
+    let before = d["losses"]["before_first_trusted"].as_u64();
+    assert!(
+        before.is_some_and(|b| b <= 30),
+        "never found, or found late: {}",
+        d["losses"]
+    );
+    assert_eq!(
+        Some(untrusted),
+        before,
+        "lost after it was found: {}",
+        d["losses"]
+    );
+    assert!(d["failure"].is_null(), "{}", d["failure"]);
+    assert!(run_files(&id).is_empty(), "{:?}", run_files(&id));
+    let _ = std::fs::remove_file(&cfg);
+    let _ = std::fs::remove_dir_all(&dir);
+    cleanup(&id);
+}

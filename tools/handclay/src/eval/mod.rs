@@ -2,6 +2,7 @@
 
 pub mod hands;
 pub mod online_hands;
+pub mod partial;
 pub mod pictures;
 pub mod pipeline;
 pub mod poses;

@@ -28,7 +28,7 @@ pub struct Pipeline {
     pub voxels: VoxelModel,
     /// Boundary noise added to each rendered silhouette: (passes of one pixel, random stream).
     pub noise: Option<(u32, handclay_geometry::rng::Rng)>,
-    /// A forearm rendered behind the hand (cut off again by `wrist_cut`).
+    /// A forearm rendered behind the hand (cut off again by handclay_fit::forearm).
     pub forearm: Option<handclay_geometry::forearm::Forearm>,
 }
 

@@ -7,10 +7,10 @@ use super::pipeline::{errors, Pipeline};
 use super::FitArgs;
 use crate::inputs::{load_rig, HandArgs};
 use crate::timing::{median, percentile};
-use crate::wrist_cut::fit_without_forearm;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use handclay_fit::fitter::Fitter;
+use handclay_fit::forearm::{fit_cutting_arm, Pass};
 use handclay_fit::voxels::CarvedField;
 use handclay_fit::{FitResult, Observation};
 use handclay_geometry::camera::{rig_cameras, Camera};
@@ -77,10 +77,15 @@ pub struct RandomArgs {
     /// case) and fit with the forearm cut at the wrist.
     #[arg(long, value_name = "BEND_DEG")]
     pub forearm: Option<f64>,
-    /// With --forearm: fit the silhouettes as they are, arm and all (the baseline the cut is
-    /// measured against).
-    #[arg(long, requires = "forearm")]
+    /// Fit the silhouettes as they are, arm and all: no forearm test, no cut (the baseline
+    /// the cut is measured against).
+    #[arg(long)]
     pub no_cut: bool,
+    /// Partial views: each pose, drawn wholly in view, is slid across one camera's image
+    /// border so that 1–3 views see only 2/3 to 92 % of the hand (every view keeps at least
+    /// 2/3 of it); each case reports the share of the hand inside each image (`view_shares`).
+    #[arg(long)]
+    pub partial: bool,
     /// Workspace: ± translation of the hand's centre from home (mm, per axis).
     #[arg(long, default_value_t = 60.0)]
     pub workspace_mm: f64,
@@ -514,7 +519,20 @@ pub fn run(a: RandomArgs) -> Result<()> {
             let pipe = &mut pipes[ri];
             let mut rng = Rng::fork(a.seed, (kind as u64) << 32 | i as u64);
             let (drawn, refused) = draw_in_view(&sampler, pipe, kind, &mut rng)?;
-            let truth = drawn.pose;
+            let mut truth = drawn.pose;
+            let mut view_shares = None;
+            if a.partial {
+                // Its own stream: the poses are those of the same seed without --partial.
+                let mut slide = Rng::fork(a.seed ^ 0x9A57, (kind as u64) << 32 | i as u64);
+                let (p, s) = super::partial::slide_across_border(
+                    &true_model,
+                    &pipe.sim.cameras,
+                    &truth,
+                    &mut slide,
+                )?;
+                truth = p;
+                view_shares = Some(s);
+            }
             if let Some(bend) = a.forearm {
                 // Its own stream: the poses drawn are those of the same seed without --forearm.
                 let mut arm = Rng::fork(a.seed ^ 0xF0AE, (kind as u64) << 32 | i as u64);
@@ -529,19 +547,22 @@ pub fn run(a: RandomArgs) -> Result<()> {
                 _ => None,
             };
             let mut cut_px = None;
-            let r = if a.forearm.is_some() && !a.no_cut {
-                let octree = pipe.voxels.octree.clone();
+            let r = if !a.no_cut {
+                // The offline fit's and the rig's search's own path (handclay_fit::forearm).
                 let masks = pipe.masks.clone();
-                let cut = fit_without_forearm(
+                let cut = fit_cutting_arm(
                     &model,
-                    &fitter,
                     &mut pipe.carver,
                     &pipe.fit_cameras,
                     &masks,
-                    &octree,
+                    &pipe.voxels,
                     start,
+                    |obs, pass| match (pass, start) {
+                        (Pass::From(p), _) | (Pass::First, Some(p)) => fitter.fit(obs, p),
+                        (Pass::First, None) => fitter.fit_from_scratch(obs),
+                    },
                 )?;
-                pipe.masks = cut.masks;
+                pipe.masks = cut.known;
                 cut_px = cut.removed_px;
                 cut.fit
             } else {
@@ -585,6 +606,7 @@ pub fn run(a: RandomArgs) -> Result<()> {
                 "field_ms": field_ms,
                 "refused": refused,
                 "forearm_cut_px": cut_px,
+                "view_shares": view_shares,
                 "observed": r.observed,
                 "agreement": r.agreement.as_ref().map(|a| json!({
                     "unexplained": a.views.iter().map(|v| v.unexplained).collect::<Vec<_>>(),
@@ -592,6 +614,7 @@ pub fn run(a: RandomArgs) -> Result<()> {
                     "visible": a.chains.iter().map(|c| c.visible).collect::<Vec<_>>(),
                     "visible_px": a.chains.iter().map(|c| c.visible_px).collect::<Vec<_>>(),
                     "chain_spurious": a.chains.iter().map(|c| c.spurious).collect::<Vec<_>>(),
+                    "seen_once": a.seen_once,
                 })),
                 "truth_dof": dof_map(&truth),
                 "fitted_dof": dof_map(&r.pose),

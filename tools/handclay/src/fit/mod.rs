@@ -9,14 +9,13 @@ mod start;
 use crate::eval::pipeline::FIELD_BAND;
 use crate::inputs::{load_rig, HandArgs};
 use crate::segment::SegmentFlags;
-use crate::wrist_cut::{POSE_MARGIN_MM, WRIST_MARGIN_MM};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use frames::{sequence_frames, Frame, SilhouetteSource};
-use handclay_carve::forearm::{coarse_plane, cut, hand_length, touches_border, WristPlane};
 use handclay_carve::{CarveConfig, Carver, Octree, VoxelModel};
 use handclay_config::pose::DOF_NAMES;
 use handclay_fit::fitter::Fitter;
+use handclay_fit::forearm::{fit_cutting_arm, Pass};
 use handclay_fit::init::initial_pose;
 use handclay_fit::silhouette::Silhouettes;
 use handclay_fit::tracking::Tracker;
@@ -284,8 +283,7 @@ fn fit_frame(
         }
         Some(Start::Search) | None => {}
     }
-    let seen_arm = empty.is_none() && masks.iter().any(touches_border);
-    let fit = if seen_arm {
+    let fit = if empty.is_none() {
         fit_cut_arm(model, cams, carving, tracker, masks)?
     } else {
         tracker.step(&obs)?
@@ -304,9 +302,9 @@ fn fit_frame(
     })
 }
 
-/// A silhouette leaves its image: a forearm is seen. Cut it at the prediction's wrist (or one
-/// found from the hull alone), track, then cut again at the fitted wrist and refit locally
-/// (`wrist_cut`, which `eval random --forearm` measures).
+/// Tracks the frame, cutting a seen forearm off at the prediction's wrist (or one the hull
+/// suggests) and again at the fitted wrist (handclay_fit::forearm, which `eval random
+/// --forearm` measures and the rig's search runs).
 fn fit_cut_arm(
     model: &HandModel,
     cams: &[Camera],
@@ -314,49 +312,24 @@ fn fit_cut_arm(
     tracker: &mut Tracker,
     masks: &[Mask],
 ) -> Result<FitResult> {
-    let whole = carving.voxels.octree.clone();
-    let plane = tracker
-        .prediction()
-        .and_then(|p| WristPlane::of_pose(model, &p, POSE_MARGIN_MM))
-        .or_else(|| coarse_plane(&whole, cams, masks, hand_length(model) + WRIST_MARGIN_MM));
-    let Some(plane) = plane else {
-        let sil = Silhouettes::new(cams, masks);
-        let field = CarvedField::new(&carving.voxels);
-        return Ok(tracker.step(&Observation {
-            field: &field,
-            silhouettes: Some(&sil),
-        })?);
-    };
-    let c = cut(&whole, cams, &plane, masks);
-    carving.carve(&c.kept)?;
-    let sil = Silhouettes::with_unknown(cams, masks, &c.known);
-    let field = CarvedField::new(&carving.voxels);
-    let first = tracker.step(&Observation {
-        field: &field,
-        silhouettes: Some(&sil),
-    })?;
-    let Some(plane) = WristPlane::of_pose(model, &first.pose, POSE_MARGIN_MM) else {
-        return Ok(first);
-    };
-    let c = cut(&whole, cams, &plane, masks);
-    carving.carve(&c.kept)?;
-    let sil = Silhouettes::with_unknown(cams, masks, &c.known);
-    let field = CarvedField::new(&carving.voxels);
-    let refit = tracker.fitter.fit(
-        &Observation {
-            field: &field,
-            silhouettes: Some(&sil),
+    let prediction = tracker.prediction();
+    let cut = fit_cutting_arm(
+        model,
+        &mut carving.carver,
+        cams,
+        masks,
+        &carving.voxels,
+        prediction.as_ref(),
+        |obs, pass| match pass {
+            Pass::First => tracker.step(obs),
+            Pass::From(p) => tracker.fitter.fit(obs, p),
         },
-        &first.pose,
     )?;
-    if refit.lost.is_none() {
-        tracker.resume(refit.pose);
+    // The refit replaced the tracker's own result: it resumes from it.
+    if cut.arm.is_some() && cut.fit.lost.is_none() {
+        tracker.resume(cut.fit.pose);
     }
-    Ok(if refit.lost.is_none() || first.lost.is_some() {
-        refit
-    } else {
-        first
-    })
+    Ok(cut.fit)
 }
 
 /// `Lost::OutOfView { .. }` → "out_of_view": the variant's name in snake case, as the rig's

@@ -155,6 +155,9 @@ pub struct Losses {
     pub longest_ms: f64,
     /// Episode lengths (ms, as `longest_ms`).
     pub recovery_ms: Quantiles,
+    /// Untrusted poses before the first trusted one (the hand found from nothing; None:
+    /// never trusted). Counted from any source, truth or not.
+    pub before_first_trusted: Option<u64>,
 }
 
 #[cfg(test)]
@@ -174,6 +177,8 @@ pub struct LossTracker {
     /// (first pose's capture stamp, poses) of the episode under way.
     open: Option<(u64, u64)>,
     last_capture_ns: u64,
+    /// Untrusted poses so far while none was trusted yet.
+    before_first: u64,
 }
 
 impl LossTracker {
@@ -184,6 +189,11 @@ impl LossTracker {
             *l.by_reason
                 .entry(lost_reason::name(p.lost_reason))
                 .or_default() += 1;
+        }
+        if p.tracking && l.before_first_trusted.is_none() {
+            l.before_first_trusted = Some(self.before_first);
+        } else if !p.tracking && l.before_first_trusted.is_none() {
+            self.before_first += 1;
         }
         if p.tracking {
             if let Some((t0, n)) = self.open.take() {
