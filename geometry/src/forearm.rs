@@ -27,8 +27,10 @@ pub struct Forearm {
     /// Half width (wrist y) and half thickness (wrist z) at the wrist and at the far end (mm).
     pub wrist_half: [f64; 2],
     pub elbow_half: [f64; 2],
-    /// Flexion of the forearm relative to the hand's axis (degrees).
+    /// Flexion of the forearm relative to the hand's axis (degrees, about the wrist's y).
     pub bend_deg: f64,
+    /// Deviation: the forearm turned sideways about the wrist's z (degrees).
+    pub turn_deg: f64,
     /// The hand's proximal end along the wrist frame's x (mm), from the model.
     start_x: f64,
     points: Vec<Point>,
@@ -50,11 +52,17 @@ pub fn proximal_end(model: &HandModel) -> f64 {
 impl Forearm {
     /// An adult forearm (~250 mm seen, 58 × 30 mm at the wrist) for `model`.
     pub fn adult(model: &HandModel, bend_deg: f64) -> Self {
+        Forearm::adult_turned(model, bend_deg, 0.0)
+    }
+
+    /// As [`Forearm::adult`], also turned sideways by `turn_deg` (radial/ulnar deviation).
+    pub fn adult_turned(model: &HandModel, bend_deg: f64, turn_deg: f64) -> Self {
         let mut f = Forearm {
             length_mm: 250.0,
             wrist_half: [29.0, 15.0],
             elbow_half: [36.0, 26.0],
             bend_deg,
+            turn_deg,
             start_x: proximal_end(model),
             points: Vec::new(),
             triangles: Vec::new(),
@@ -64,7 +72,8 @@ impl Forearm {
     }
 
     fn build(&mut self) {
-        let bend = Rotation3::from_axis_angle(&Vector3::y_axis(), self.bend_deg.to_radians());
+        let bend = Rotation3::from_axis_angle(&Vector3::z_axis(), self.turn_deg.to_radians())
+            * Rotation3::from_axis_angle(&Vector3::y_axis(), self.bend_deg.to_radians());
         let x0 = self.start_x + OVERLAP_MM;
         let pivot = Vector3::new(self.start_x, 0.0, 0.0);
         self.points.clear();

@@ -38,7 +38,7 @@ pub struct SearchBudget {
 impl Default for SearchBudget {
     fn default() -> Self {
         SearchBudget {
-            hypotheses: 24,
+            hypotheses: 32,
             finalists: 2,
             final_iterations: 20,
             retries: 2,
@@ -65,8 +65,16 @@ fn principal_axes(cov: &Matrix3<f64>) -> Matrix3<f64> {
     ])
 }
 
-/// Wrist orientations to try: the grid, and the principal axes with both signs of the long
-/// axis that keep the back of the hand up, each turned about the axes.
+/// Rolls (degrees) about the fingers' axis beyond the home grid, each with `ROLL_TILTS_DEG`
+/// of flexion and deviation: a palm turned sideways, up, or anywhere between.
+const ROLLS_DEG: [f64; 9] = [60.0, 90.0, 120.0, 150.0, 180.0, -150.0, -120.0, -90.0, -60.0];
+const ROLL_TILTS_DEG: [f64; 3] = [-30.0, 0.0, 30.0];
+/// Rolls of the principal-axis frames (degrees, 30° apart round the whole turn).
+const AXIS_ROLL_STEP_DEG: f64 = 30.0;
+
+/// Wrist orientations to try: the grid about home, a coarser one over every roll of the palm
+/// about the fingers' axis, and the voxel model's principal axes — the long axis either way,
+/// rolled round the whole turn, tilted about the other two.
 fn orientations(field: &dyn VoxelField) -> Vec<Matrix3<f64>> {
     let mut out = Vec::new();
     let n = (2.0 * GRID_DEG / GRID_STEP_DEG).round() as i32;
@@ -80,8 +88,30 @@ fn orientations(field: &dyn VoxelField) -> Vec<Matrix3<f64>> {
             }
         }
     }
+    for &rx in &ROLLS_DEG {
+        for &ry in &ROLL_TILTS_DEG {
+            for &rz in &ROLL_TILTS_DEG {
+                out.push(wrist_frame(rx, ry, rz, [0.0; 3]).r);
+            }
+        }
+    }
     if let Some(cov) = field.inner_covariance() {
         let a = principal_axes(&cov);
+        // Every roll of either direction of the long axis (the home-up frames below are two
+        // of these, kept with their tilts).
+        let x0: Vector3<f64> = a.column(0).into_owned();
+        for sign in [1.0, -1.0] {
+            let x = x0 * sign;
+            let z0: Vector3<f64> = a.column(2).into_owned();
+            let y = z0.cross(&x).normalize();
+            let z = x.cross(&y);
+            let base = Matrix3::from_columns(&[x, y, z]);
+            let n = (360.0 / AXIS_ROLL_STEP_DEG).round() as i32;
+            for k in 0..n {
+                let roll = k as f64 * AXIS_ROLL_STEP_DEG;
+                out.push(base * Rotation3::new(Vector3::x() * roll.to_radians()).into_inner());
+            }
+        }
         let mut x: Vector3<f64> = a.column(0).into_owned();
         let mut z: Vector3<f64> = a.column(2).into_owned();
         // Fingers towards +x and the back of the hand up (the workspace's home), within it.

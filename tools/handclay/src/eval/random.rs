@@ -75,8 +75,22 @@ pub struct RandomArgs {
     pub calibration_px: f64,
     /// Render a forearm behind the hand (bent by up to ± this many degrees at random, per
     /// case) and fit with the forearm cut at the wrist.
-    #[arg(long, value_name = "BEND_DEG")]
+    #[arg(long, value_name = "BEND_DEG", conflicts_with = "forearm_deg")]
     pub forearm: Option<f64>,
+    /// Render a forearm behind the hand, its bend (flexion) drawn in LO..HI degrees and its
+    /// sideways turn (deviation) in ±30°, per case; fitted as `handclay fit` fits (the arm
+    /// found and cut at the wrist).
+    #[arg(long, value_name = "LO..HI")]
+    pub forearm_deg: Option<String>,
+    /// Real cameras' conditions all at once: `--forearm-deg -30..30 --partial --wrist-deg
+    /// 135,70,30 --noise-px 1 --calibration-px 0.5` (each overridable by its own flag).
+    #[arg(long)]
+    pub realistic: bool,
+    /// Wrist rotation per axis about the hand's centre, `RX,RY,RZ` (± degrees, up to 180;
+    /// rx turns about the fingers' axis: palm down to palm up; ry flexes; rz deviates):
+    /// instead of `--workspace-deg` on all three.
+    #[arg(long, value_name = "RX,RY,RZ")]
+    pub wrist_deg: Option<String>,
     /// Fit the silhouettes as they are, arm and all: no forearm test, no cut (the baseline
     /// the cut is measured against).
     #[arg(long)]
@@ -122,6 +136,53 @@ pub struct RandomArgs {
     /// Write a picture per case (silhouettes, voxels with fitted and true skeletons) here.
     #[arg(long)]
     pub png: Option<PathBuf>,
+}
+
+impl RandomArgs {
+    /// `--realistic`'s settings, where no flag of their own was given.
+    fn with_realistic(mut self) -> Self {
+        if self.realistic {
+            if self.forearm.is_none() && self.forearm_deg.is_none() {
+                self.forearm_deg = Some("-30..30".into());
+            }
+            self.partial = true;
+            if self.wrist_deg.is_none() {
+                self.wrist_deg = Some("135,70,30".into());
+            }
+            if self.noise_px == 0 {
+                self.noise_px = 1;
+            }
+            if self.calibration_px == 0.0 {
+                self.calibration_px = 0.5;
+            }
+        }
+        self
+    }
+}
+
+/// "LO..HI" (degrees).
+fn parse_range(s: &str) -> Result<(f64, f64)> {
+    let (lo, hi) = s
+        .split_once("..")
+        .ok_or_else(|| anyhow::anyhow!("'{s}': expected LO..HI, e.g. -30..30"))?;
+    let (lo, hi): (f64, f64) = (lo.trim().parse()?, hi.trim().parse()?);
+    if !(lo.is_finite() && hi.is_finite() && lo <= hi && lo >= -90.0 && hi <= 90.0) {
+        bail!("'{s}': expected finite LO ≤ HI within ±90");
+    }
+    Ok((lo, hi))
+}
+
+/// "RX,RY,RZ" (± degrees, each in 0..=180).
+fn parse_wrist_deg(s: &str) -> Result<[f64; 3]> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<std::result::Result<_, _>>()
+        .with_context(|| format!("--wrist-deg '{s}': expected RX,RY,RZ in degrees"))?;
+    match v[..] {
+        [x, y, z] if [x, y, z].iter().all(|d| (0.0..=180.0).contains(d)) => Ok([x, y, z]),
+        _ => bail!("--wrist-deg '{s}': expected three numbers in 0..=180"),
+    }
 }
 
 /// A rig a case runs on.
@@ -463,15 +524,25 @@ pub fn run(a: RandomArgs) -> Result<()> {
     if a.count == 0 {
         bail!("--count 0: expected at least one pose per kind");
     }
-    if !(a.workspace_mm >= 0.0 && a.workspace_deg >= 0.0 && a.workspace_deg <= 90.0) {
-        bail!("--workspace-mm must be ≥ 0 and --workspace-deg in 0..=90");
+    let a = a.with_realistic();
+    if !(a.workspace_mm >= 0.0 && a.workspace_deg >= 0.0 && a.workspace_deg <= 180.0) {
+        bail!("--workspace-mm must be ≥ 0 and --workspace-deg in 0..=180");
     }
+    let rotation_deg = match &a.wrist_deg {
+        Some(w) => parse_wrist_deg(w)?,
+        None => [a.workspace_deg; 3],
+    };
+    let forearm_range = match (&a.forearm_deg, a.forearm) {
+        (Some(r), _) => Some((parse_range(r).context("--forearm-deg")?, 30.0)),
+        (None, Some(b)) => Some(((-b, b), 0.0)),
+        (None, None) => None,
+    };
     if !(a.calibration_px >= 0.0 && a.calibration_px.is_finite()) {
         bail!("--calibration-px must be a finite number ≥ 0");
     }
     let ws = Workspace {
         translation_mm: [a.workspace_mm; 3],
-        rotation_deg: [a.workspace_deg; 3],
+        rotation_deg,
     };
     let true_model = match &a.true_hand {
         Some(p) => model.with_spec(
@@ -533,10 +604,12 @@ pub fn run(a: RandomArgs) -> Result<()> {
                 truth = p;
                 view_shares = Some(s);
             }
-            if let Some(bend) = a.forearm {
+            if let Some(((lo, hi), turn)) = forearm_range {
                 // Its own stream: the poses drawn are those of the same seed without --forearm.
                 let mut arm = Rng::fork(a.seed ^ 0xF0AE, (kind as u64) << 32 | i as u64);
-                pipe.forearm = Some(Forearm::adult(&true_model, arm.range(-bend, bend)));
+                let bend = arm.range(lo, hi);
+                let turn = if turn > 0.0 { arm.range(-turn, turn) } else { 0.0 };
+                pipe.forearm = Some(Forearm::adult_turned(&true_model, bend, turn));
             }
             let (_, carve_ms, field_ms) = pipe.observe(&true_model, &truth)?;
             let t = Instant::now();
@@ -654,7 +727,9 @@ pub fn run(a: RandomArgs) -> Result<()> {
         "start": a.start,
         "noise_px": a.noise_px,
         "calibration_px": a.calibration_px,
-        "workspace": {"translation_mm": a.workspace_mm, "rotation_deg": a.workspace_deg},
+        "workspace": {"translation_mm": a.workspace_mm, "rotation_deg": rotation_deg},
+        "partial": a.partial,
+        "forearm_deg": forearm_range.map(|((lo, hi), turn)| json!({"bend": [lo, hi], "turn": turn})),
         "per_kind": per_kind,
         "all": all,
         "confidence": confidence,
@@ -665,7 +740,7 @@ pub fn run(a: RandomArgs) -> Result<()> {
         return Ok(());
     }
     println!(
-        "eval random: seed {}, {} per kind, {} ({}), level {}, method {}, from {}{}{}; workspace ±{} mm, ±{}°",
+        "eval random: seed {}, {} per kind, {} ({}), level {}, method {}, from {}{}{}; workspace ±{} mm, wrist ±{:?}°{}{}",
         a.seed,
         a.count,
         if rigs.len() == 1 { rig_names[0].to_string() } else { format!("{} random rigs", rigs.len()) },
@@ -680,7 +755,12 @@ pub fn run(a: RandomArgs) -> Result<()> {
         if a.noise_px > 0 { format!(", silhouette noise {} px", a.noise_px) } else { String::new() },
         if a.calibration_px > 0.0 { format!(", calibration error {} px", a.calibration_px) } else { String::new() },
         a.workspace_mm,
-        a.workspace_deg,
+        rotation_deg,
+        if a.partial { ", partial views" } else { "" },
+        match forearm_range {
+            Some(((lo, hi), t)) => format!(", forearm bent {lo}..{hi}°, turned ±{t}°"),
+            None => String::new(),
+        },
     );
     print_summary(
         doc["per_kind"]
