@@ -67,7 +67,9 @@ fn principal_axes(cov: &Matrix3<f64>) -> Matrix3<f64> {
 
 /// Rolls (degrees) about the fingers' axis beyond the home grid, each with `ROLL_TILTS_DEG`
 /// of flexion and deviation: a palm turned sideways, up, or anywhere between.
-const ROLLS_DEG: [f64; 9] = [60.0, 90.0, 120.0, 150.0, 180.0, -150.0, -120.0, -90.0, -60.0];
+const ROLLS_DEG: [f64; 9] = [
+    60.0, 90.0, 120.0, 150.0, 180.0, -150.0, -120.0, -90.0, -60.0,
+];
 const ROLL_TILTS_DEG: [f64; 3] = [-30.0, 0.0, 30.0];
 /// Rolls of the principal-axis frames (degrees, 30° apart round the whole turn).
 const AXIS_ROLL_STEP_DEG: f64 = 30.0;

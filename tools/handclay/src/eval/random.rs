@@ -80,7 +80,7 @@ pub struct RandomArgs {
     /// Render a forearm behind the hand, its bend (flexion) drawn in LO..HI degrees and its
     /// sideways turn (deviation) in ±30°, per case; fitted as `handclay fit` fits (the arm
     /// found and cut at the wrist).
-    #[arg(long, value_name = "LO..HI")]
+    #[arg(long, value_name = "LO..HI", allow_hyphen_values = true)]
     pub forearm_deg: Option<String>,
     /// Real cameras' conditions all at once: `--forearm-deg -30..30 --partial --wrist-deg
     /// 135,70,30 --noise-px 1 --calibration-px 0.5` (each overridable by its own flag).
@@ -608,7 +608,11 @@ pub fn run(a: RandomArgs) -> Result<()> {
                 // Its own stream: the poses drawn are those of the same seed without --forearm.
                 let mut arm = Rng::fork(a.seed ^ 0xF0AE, (kind as u64) << 32 | i as u64);
                 let bend = arm.range(lo, hi);
-                let turn = if turn > 0.0 { arm.range(-turn, turn) } else { 0.0 };
+                let turn = if turn > 0.0 {
+                    arm.range(-turn, turn)
+                } else {
+                    0.0
+                };
                 pipe.forearm = Some(Forearm::adult_turned(&true_model, bend, turn));
             }
             let (_, carve_ms, field_ms) = pipe.observe(&true_model, &truth)?;
