@@ -243,7 +243,28 @@ pub fn cut(octree: &Octree, cameras: &[Camera], plane: &WristPlane, masks: &[Mas
     };
     let (mut keep, mut arm) = (blank(), blank());
     let views = View::of(cameras);
-    for cell in leaf_cells(octree) {
+    // Only the hull's surface decides which side a ray meets: a ray through an inner (BLACK)
+    // leaf entered the hull through a GRAY one, or through the carving cube's face, or crossed
+    // the plane near it (cells there are always split and splatted). Skipping the rest leaves
+    // the cut's pixels as they were and its work at about a third.
+    let n = (1u32 << octree.level) as f64;
+    let o = Point::from(octree.origin);
+    for (cell, leaf) in leaf_cells(octree).zip(&octree.leaves) {
+        if leaf.is_black() {
+            let b0 = plane.beyond(&cell.min);
+            let nn = plane.normal * cell.side;
+            let lo = b0 + nn.iter().map(|v| v.min(0.0)).sum::<f64>();
+            let hi = b0 + nn.iter().map(|v| v.max(0.0)).sum::<f64>();
+            let near = hi > -cell.side * 1.8 && lo < cell.side * 1.8;
+            let f = |k: usize| (cell.min[k] - o[k]) / octree.side * n;
+            let at_face = (0..3).any(|k| {
+                let a = f(k);
+                a < 0.5 || a + cell.side / octree.side * n > n - 0.5
+            });
+            if !near && !at_face {
+                continue;
+            }
+        }
         split_cell(cell, octree.level, plane, &views, &mut keep, &mut arm);
     }
     let mut out = Cut {

@@ -683,6 +683,7 @@ pub fn run(a: RandomArgs) -> Result<()> {
                 "field_ms": field_ms,
                 "refused": refused,
                 "forearm_cut_px": cut_px,
+                "forearm_deg": pipe.forearm.as_ref().map(|f| [f.bend_deg, f.turn_deg]),
                 "view_shares": view_shares,
                 "observed": r.observed,
                 "agreement": r.agreement.as_ref().map(|a| json!({
