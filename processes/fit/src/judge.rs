@@ -54,11 +54,20 @@ pub struct ChainAgreement {
     pub visible_px: usize,
     /// Share of the chain's drawn pixels (all views) that are spurious.
     pub spurious: f64,
+    /// Share of the chain's skin points inside the images of fewer than two views: a finger
+    /// out of all views but one has no depth from the cameras.
+    pub seen_once: f64,
 }
+
+/// A chain with more than this share of its skin inside fewer than two views' images is
+/// unobserved (a hand partly out of view).
+pub const SEEN_ONCE_MAX: f64 = 0.5;
 
 impl ChainAgreement {
     pub fn observed(&self) -> bool {
-        self.visible >= VISIBLE_SHARE && self.visible_px >= VISIBLE_MIN_PX
+        self.visible >= VISIBLE_SHARE
+            && self.visible_px >= VISIBLE_MIN_PX
+            && self.seen_once <= SEEN_ONCE_MAX
     }
 }
 
@@ -354,6 +363,21 @@ pub fn agreement(ctx: &FitContext, sil: &Silhouettes, pose: &HandPose) -> Agreem
     out.outside = n_out as f64 / worst_out.len().max(1) as f64;
     out.seen_once =
         views_in.iter().filter(|&&n| n < 2).count() as f64 / views_in.len().max(1) as f64;
+    let (mut once, mut all) = ([0usize; 5], [0usize; 5]);
+    for (k, &n) in views_in.iter().enumerate() {
+        if let Some(c) = link_chain(links[k] as usize) {
+            all[c] += 1;
+            once[c] += (n < 2) as usize;
+        }
+    }
+    // A rig of one camera has no second view to ask (as `out_of_view`).
+    if sil.views.len() >= 2 {
+        for c in 0..5 {
+            out.chains[c].seen_once = once[c] as f64 / all[c].max(1) as f64;
+        }
+    } else {
+        out.seen_once = 0.0;
+    }
     out.mean_outside_mm = if n_out > 0 {
         sum_out / n_out as f64
     } else {
