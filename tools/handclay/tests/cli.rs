@@ -259,6 +259,18 @@ fn eval_random_reports_kinds_confidence_and_cases_and_refuses_bad_arguments() {
         vec!["eval", "random", "--count", "0"],
         vec!["eval", "random", "--random-rigs", "2", "--cameras", "9-3"],
         vec!["eval", "random", "--calibration-px", "nan"],
+        vec!["eval", "random", "--forearm-deg", "30..-30"],
+        vec!["eval", "random", "--forearm-deg", "-30"],
+        vec!["eval", "random", "--wrist-deg", "200,0,0"],
+        vec!["eval", "random", "--wrist-deg", "90,0"],
+        vec![
+            "eval",
+            "random",
+            "--forearm",
+            "10",
+            "--forearm-deg",
+            "-5..5",
+        ],
     ] {
         let o = handclay(&bad);
         let err = String::from_utf8_lossy(&o.stderr);
@@ -266,6 +278,53 @@ fn eval_random_reports_kinds_confidence_and_cases_and_refuses_bad_arguments() {
         assert!(err.contains("error"), "{bad:?}: {err}");
         assert!(!err.contains("panicked"), "{bad:?}: {err}");
     }
+}
+
+/// `--realistic` turns every real-camera axis on: an arm, a hand across image borders, any
+/// wrist orientation, noise and calibration error; each case says what it drew.
+#[test]
+fn eval_random_realistic_draws_every_axis_and_says_so() {
+    let o = handclay(&[
+        "eval",
+        "random",
+        "--seed",
+        "9",
+        "--count",
+        "1",
+        "--kinds",
+        "small",
+        "--realistic",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(j["partial"], true, "{}", j["partial"]);
+    assert_eq!(j["noise_px"], 1);
+    assert_eq!(j["calibration_px"], 0.5);
+    assert_eq!(
+        j["workspace"]["rotation_deg"],
+        serde_json::json!([135.0, 70.0, 30.0])
+    );
+    assert_eq!(j["forearm_deg"]["bend"], serde_json::json!([-30.0, 30.0]));
+    let case = &j["cases"][0];
+    let shares: Vec<f64> = case["view_shares"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert!(
+        shares.iter().any(|&s| s < 1.0),
+        "not across a border: {shares:?}"
+    );
+    assert!(shares.iter().all(|&s| s >= 2.0 / 3.0), "{shares:?}");
+    let arm = case["forearm_deg"].as_array().unwrap();
+    assert!(arm[0].as_f64().unwrap().abs() <= 30.0 && arm[1].as_f64().unwrap().abs() <= 30.0);
+    let e = case["mean_joint_error_mm"].as_f64().unwrap();
+    assert!(
+        e < 8.0 || case["flagged"] == true,
+        "{e:.1} mm off, trusted: {case}"
+    );
 }
 
 #[test]
