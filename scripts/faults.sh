@@ -5,6 +5,10 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
+# The stage binaries and the slow consumer the tests start (`cargo test` builds neither in
+# release by itself; from a fresh clone one test failed for want of the example).
+cargo build --release --locked --workspace --quiet
+cargo build --release --locked -p handclay-ipc-types --example slow_consumer --quiet
 cycles="${1:-100}"
 seed="${HANDCLAY_KILL_SEED:-$(date +%s)}"
 echo "random kills: $cycles cycles, seed $seed"
