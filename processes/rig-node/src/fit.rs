@@ -10,7 +10,7 @@
 
 use crate::config::RigConfig;
 use crate::ports;
-use crate::recovery::{Job, Recovery, WholeViews};
+use crate::recovery::{whole_views, Job, Recovery, WholeViews};
 use crate::runtime::{event_loop, NodeContext, StatsPublisher};
 use crate::shape_worker::{shape_message, ShapeWorker};
 use crate::views;
@@ -518,7 +518,7 @@ pub fn silhouettes_from_set(
 }
 
 /// A cut view's crop as whole-image masks: the silhouette, and its pixels surely hand.
-fn unmark(c: &Crop) -> (Mask, Mask) {
+pub(crate) fn unmark(c: &Crop) -> (Mask, Mask) {
     let blank = || Mask {
         width: c.width,
         height: c.height,
@@ -643,45 +643,6 @@ fn search_job(
         bootstrap: tracker.bootstrap_belief().is_some(),
         whole: None,
     }
-}
-
-/// A set's whole views (its silhouettes before any cut, one mask per camera present) when
-/// they may show a forearm (some view leaves its image): the search then cuts it itself, as
-/// the offline fit does (handclay_fit::forearm). None otherwise, or for a malformed set.
-pub fn whole_views(
-    cams: &[handclay_geometry::camera::Camera],
-    g: &SilhouetteSetHeader,
-    px: &[u8],
-) -> Option<WholeViews> {
-    if g.cameras as usize != cams.len() || px.len() != g.payload_len() {
-        return None;
-    }
-    let mut masks = Vec::new();
-    let mut at = 0;
-    for (c, cam) in cams.iter().enumerate() {
-        let n = g.box_len(c);
-        let [x0, y0, x1, y1] = g.boxes[c];
-        if n > 0
-            && (x1 >= g.width || y1 >= g.height || (cam.width, cam.height) != (g.width, g.height))
-        {
-            return None;
-        }
-        let crop = Crop {
-            width: g.width,
-            height: g.height,
-            bounds: (n > 0).then_some((x0, y0, x1, y1)),
-            pixels: &px[at..at + n],
-        };
-        at += n;
-        if !g.is_missing(c) {
-            masks.push(unmark(&crop).0);
-        }
-    }
-    let present = views::present_cameras(cams, g.missing_views);
-    handclay_carve::forearm::may_show_arm(&present, &masks).then_some(WholeViews {
-        missing: g.missing_views,
-        masks,
-    })
 }
 
 /// Mean and max keypoint distance (mm) between a pose of hand `model_a` and one of `model_b`.

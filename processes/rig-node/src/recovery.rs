@@ -16,13 +16,14 @@ use handclay_fit::fitter::Fitter;
 use handclay_fit::forearm::{fit_cutting_arm, Pass};
 use handclay_fit::shape::evidence::ShapeBelief;
 use handclay_fit::shape::joint::context_at;
-use handclay_fit::silhouette::Silhouettes;
+use handclay_fit::silhouette::{Crop, Silhouettes};
 use handclay_fit::voxels::CarvedField;
 use handclay_fit::{FitOptions, FitResult, Lost, Observation};
 use handclay_geometry::camera::Camera;
 use handclay_geometry::hand::shape::Shape;
 use handclay_geometry::hand::HandModel;
 use handclay_geometry::image::Mask;
+use handclay_ipc_types::SilhouetteSetHeader;
 use std::sync::mpsc::{self, Receiver, SyncSender, TryRecvError};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
@@ -45,6 +46,45 @@ pub struct Job {
     /// and fits again at the found wrist (handclay_fit::forearm, as `handclay fit` does),
     /// rather than searching the views carve cut at the hull's guess.
     pub whole: Option<WholeViews>,
+}
+
+/// A set's whole views (its silhouettes before any cut, one mask per camera present) when
+/// they may show a forearm (some view leaves its image): the search then cuts it itself, as
+/// the offline fit does (handclay_fit::forearm). None otherwise, or for a malformed set.
+pub fn whole_views(
+    cams: &[handclay_geometry::camera::Camera],
+    g: &SilhouetteSetHeader,
+    px: &[u8],
+) -> Option<WholeViews> {
+    if g.cameras as usize != cams.len() || px.len() != g.payload_len() {
+        return None;
+    }
+    let mut masks = Vec::new();
+    let mut at = 0;
+    for (c, cam) in cams.iter().enumerate() {
+        let n = g.box_len(c);
+        let [x0, y0, x1, y1] = g.boxes[c];
+        if n > 0
+            && (x1 >= g.width || y1 >= g.height || (cam.width, cam.height) != (g.width, g.height))
+        {
+            return None;
+        }
+        let crop = Crop {
+            width: g.width,
+            height: g.height,
+            bounds: (n > 0).then_some((x0, y0, x1, y1)),
+            pixels: &px[at..at + n],
+        };
+        at += n;
+        if !g.is_missing(c) {
+            masks.push(crate::fit::unmark(&crop).0);
+        }
+    }
+    let present = views::present_cameras(cams, g.missing_views);
+    handclay_carve::forearm::may_show_arm(&present, &masks).then_some(WholeViews {
+        missing: g.missing_views,
+        masks,
+    })
 }
 
 /// A frame's silhouettes before any cut: one mask per camera present under `missing`.
