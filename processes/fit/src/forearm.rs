@@ -66,9 +66,23 @@ pub fn fit_cutting_arm(
     masks: &[Mask],
     whole: &VoxelModel,
     pose: Option<&HandPose>,
+    fit: impl FnMut(&Observation, Pass) -> Result<FitResult, FitError>,
+) -> Result<CutFit, ArmFitError> {
+    let plane = pose.and_then(|p| WristPlane::of_pose(model, p, POSE_MARGIN_MM));
+    fit_cutting_arm_at(model, carver, cameras, masks, whole, plane, fit)
+}
+
+/// As [`fit_cutting_arm`], the first cut at `pose_plane` when one is known (the rig's search
+/// takes the plane carve cut the frame at: a recent pose's wrist, or the hull's guess).
+pub fn fit_cutting_arm_at(
+    model: &HandModel,
+    carver: &mut Carver,
+    cameras: &[Camera],
+    masks: &[Mask],
+    whole: &VoxelModel,
+    pose_plane: Option<WristPlane>,
     mut fit: impl FnMut(&Observation, Pass) -> Result<FitResult, FitError>,
 ) -> Result<CutFit, ArmFitError> {
-    let pose_plane = pose.and_then(|p| WristPlane::of_pose(model, p, POSE_MARGIN_MM));
     let mut views = Views {
         carver,
         cameras,

@@ -368,7 +368,12 @@ impl<'m> Tracker<'m> {
                 self.losses += 1;
             }
             self.state = TrackState::Searching;
-            self.last = None;
+            // Nothing seen (the hand hidden, or out of every view for a moment): the last pose
+            // is kept, so that when the hand shows again its first frame is fitted locally
+            // from where it vanished before anything is searched. Any other loss forgets it.
+            if !matches!(r.lost, Some(Lost::EmptyModel)) {
+                self.last = None;
+            }
             self.previous = None;
         } else {
             if was == TrackState::Searching && self.last_stage > 0 && self.losses > 0 {

@@ -11,9 +11,10 @@
 
 use crate::views::{self, Carvers};
 use anyhow::Result;
+use handclay_carve::forearm::WristPlane;
 use handclay_carve::{CarveConfig, VoxelModel};
 use handclay_fit::fitter::Fitter;
-use handclay_fit::forearm::{fit_cutting_arm, Pass};
+use handclay_fit::forearm::{fit_cutting_arm_at, Pass};
 use handclay_fit::shape::evidence::ShapeBelief;
 use handclay_fit::shape::joint::context_at;
 use handclay_fit::silhouette::{Crop, Silhouettes};
@@ -84,13 +85,16 @@ pub fn whole_views(
     handclay_carve::forearm::may_show_arm(&present, &masks).then_some(WholeViews {
         missing: g.missing_views,
         masks,
+        plane: crate::forearm::plane_of(&g.wrist_cut),
     })
 }
 
-/// A frame's silhouettes before any cut: one mask per camera present under `missing`.
+/// A frame's silhouettes before any cut: one mask per camera present under `missing`, and
+/// where carve cut them (a recent pose's wrist, or the hull's guess; None: not cut).
 pub struct WholeViews {
     pub missing: u32,
     pub masks: Vec<Mask>,
+    pub plane: Option<WristPlane>,
 }
 
 pub struct Found {
@@ -318,13 +322,16 @@ fn search_cutting_arm(
     voxels.update(octree, handclay_carve::DEFAULT_MAX_GRID_CELLS)?;
     voxels.build_field(handclay_fit::forearm::FIELD_BAND);
     let mut shape = None;
-    let cut = fit_cutting_arm(
+    // Carve's plane first: through a short loss it is the last pose's wrist, which places
+    // the cut better than the hull (the tracked motion with an arm lost a third of its trusted
+    // frames when the search always started from the hull's guess).
+    let cut = fit_cutting_arm_at(
         &fitter.ctx.model,
         carver,
         &present,
         &w.masks,
         &voxels,
-        None,
+        w.plane,
         |o, pass| match pass {
             Pass::First => {
                 let (r, s) = handclay_fit::tracking::search(fitter, o, belief)?;

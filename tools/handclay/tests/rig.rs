@@ -63,10 +63,13 @@ fn embedded_default_tracks_the_simulated_hand() {
 }
 
 /// The hand leaves every view for 6 frames of every 45 and comes back where the motion has
-/// gone on: each return is a loss the fit must recover from. The search runs beside the
-/// tracker, so poses keep coming while it runs (marked searching, not trusted) — a search
-/// inside the pose path would give one late pose per loss instead — and every pose marked
-/// trusted after a recovery is as accurate as tracking elsewhere.
+/// gone on. Nothing seen is not a loss of the pose: the tracker keeps the last one through the
+/// empty frames and fits the hand's first frame back locally from it, so most returns need no
+/// search (before, every return was a loss searched for: ≥ 3 of the ~5 in sight). A return
+/// the local fit misses is searched beside the tracker, so poses keep coming while it runs
+/// (marked searching, not trusted) — a search inside the pose path would give one late pose
+/// per loss instead — and every pose marked trusted after a recovery is as accurate as
+/// tracking elsewhere.
 #[test]
 fn losses_are_recovered_while_poses_keep_coming() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
@@ -79,8 +82,9 @@ fn losses_are_recovered_while_poses_keep_coming() {
     eprintln!("losses {l}");
     let episodes = l["episodes"].as_u64().unwrap();
     let recovered = l["recovered"].as_u64().unwrap();
-    // ~8 s after warm-up at 30 frames a second: 5 returns of the hand.
-    assert!(episodes >= 3, "{episodes} losses in sight: {l}");
+    // ~8 s after warm-up at 30 frames a second: 5 returns of the hand, at most two of them
+    // searched for.
+    assert!(episodes <= 2, "{episodes} returns searched for: {l}");
     assert!(
         recovered + 1 >= episodes,
         "{recovered} of {episodes} recovered"
