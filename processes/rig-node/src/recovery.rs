@@ -323,8 +323,7 @@ fn search_cutting_arm(
     voxels.build_field(handclay_fit::forearm::FIELD_BAND);
     let mut shape = None;
     // Carve's plane first: through a short loss it is the last pose's wrist, which places
-    // the cut better than the hull (the tracked motion with an arm lost a third of its trusted
-    // frames when the search always started from the hull's guess).
+    // the cut better than the hull's guess; with nothing recent it is that guess.
     let cut = fit_cutting_arm_at(
         &fitter.ctx.model,
         carver,
