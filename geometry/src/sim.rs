@@ -53,6 +53,25 @@ impl SimRig {
     }
 }
 
+/// Per camera, the share of `points` that project inside its image (in front of it): how much
+/// of a hand's surface lies in each camera's field, occlusion aside.
+pub fn image_shares(cameras: &[Camera], points: &[crate::Point]) -> Vec<f64> {
+    cameras
+        .iter()
+        .map(|c| {
+            let n = points
+                .iter()
+                .filter(|p| {
+                    c.project(p).is_some_and(|(u, v, _)| {
+                        u >= 0.0 && v >= 0.0 && u < c.width as f64 && v < c.height as f64
+                    })
+                })
+                .count();
+            n as f64 / points.len().max(1) as f64
+        })
+        .collect()
+}
+
 /// Whether every view sees the whole hand: each silhouette non-empty and at least `margin`
 /// pixels from every image border (a hand cut by an image edge is outside the workspace).
 pub fn fully_in_view(masks: &[Mask], margin: u32) -> bool {

@@ -21,7 +21,8 @@ use handclay_geometry::camera::Camera;
 use handclay_geometry::hand::{HandModel, HandPose};
 use handclay_geometry::image::Mask;
 
-/// Cells of band around the outer model in which distances are exact (the evaluation's).
+/// Cells of band around the outer model in which distances are exact: the one value the
+/// offline fit, the evaluation and the rig build their distance fields with.
 pub const FIELD_BAND: u32 = 16;
 
 #[derive(Debug, thiserror::Error)]
@@ -39,8 +40,6 @@ pub struct CutFit {
     pub known: Vec<Mask>,
     /// The arm seen (its first plane), None when none was: nothing was cut.
     pub arm: Option<SeenArm>,
-    /// The plane of the last cut.
-    pub plane: Option<WristPlane>,
     /// Silhouette pixels the last cut removed.
     pub removed_px: Option<usize>,
 }
@@ -103,7 +102,6 @@ pub fn fit_cutting_arm_at(
         fit: (views.fit)(&obs, Pass::First)?,
         known: masks.to_vec(),
         arm: None,
-        plane: None,
         removed_px: None,
     };
     // The hull's test misses an arm that soon leaves the views, or one behind a curled hand
@@ -192,7 +190,6 @@ impl<F: FnMut(&Observation, Pass) -> Result<FitResult, FitError>> Views<'_, F> {
                 fit: first,
                 known,
                 arm: Some(arm),
-                plane: Some(arm.plane),
                 removed_px: Some(removed),
             });
         };
@@ -203,7 +200,6 @@ impl<F: FnMut(&Observation, Pass) -> Result<FitResult, FitError>> Views<'_, F> {
                 fit: refit,
                 known: known2,
                 arm: Some(arm),
-                plane: Some(second),
                 removed_px: Some(removed2),
             }
         } else {
@@ -211,7 +207,6 @@ impl<F: FnMut(&Observation, Pass) -> Result<FitResult, FitError>> Views<'_, F> {
                 fit: first,
                 known,
                 arm: Some(arm),
-                plane: Some(arm.plane),
                 removed_px: Some(removed),
             }
         })

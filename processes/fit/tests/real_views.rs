@@ -17,7 +17,7 @@ use handclay_geometry::hand::random::{PoseKind, PoseSampler, Workspace};
 use handclay_geometry::hand::{HandModel, HandPose};
 use handclay_geometry::image::Mask;
 use handclay_geometry::rng::Rng;
-use handclay_geometry::sim::SimRig;
+use handclay_geometry::sim::{image_shares, SimRig};
 use handclay_geometry::Point;
 
 struct Scene {
@@ -109,21 +109,7 @@ impl Scene {
 
     /// Per camera, the share of the hand's skin points inside its image.
     fn shares(&self, pose: &HandPose) -> Vec<f64> {
-        let pts = self.model.pose(pose, 2).surface;
-        self.cams
-            .iter()
-            .map(|c| {
-                let n = pts
-                    .iter()
-                    .filter(|p| {
-                        c.project(p).is_some_and(|(u, v, _)| {
-                            u >= 0.0 && v >= 0.0 && u < c.width as f64 && v < c.height as f64
-                        })
-                    })
-                    .count();
-                n as f64 / pts.len() as f64
-            })
-            .collect()
+        image_shares(&self.cams, &self.model.pose(pose, 2).surface)
     }
 }
 

@@ -31,7 +31,7 @@ use iceoryx2::prelude::*;
 use std::time::Duration;
 
 /// Cells of band around the outer model in which distances are exact (as `handclay eval`).
-pub const FIELD_BAND: u32 = 16;
+pub use handclay_fit::forearm::FIELD_BAND;
 
 /// A frame's stamps and truth, from its silhouettes or its octree (whichever fit fitted).
 #[derive(Clone, Copy, Debug)]
@@ -479,6 +479,22 @@ pub fn silhouettes_from_set(
     g: &SilhouetteSetHeader,
     px: &[u8],
 ) -> Option<Silhouettes> {
+    let (crops, present) = present_crops(cams, g, px)?;
+    if g.flags & silhouette_flags::UNKNOWN_MARKED != 0 {
+        let (whole, known): (Vec<Mask>, Vec<Mask>) = crops.iter().map(unmark).unzip();
+        return Some(Silhouettes::with_unknown(&present, &whole, &known));
+    }
+    Some(Silhouettes::from_crops(&present, &crops))
+}
+
+/// A received set's crops of the cameras present (`missing_views` skipped) and those cameras,
+/// checked against the rig's cameras (None: wrong count or size, a box outside the image, or
+/// a payload of the wrong length).
+pub(crate) fn present_crops<'a>(
+    cams: &[handclay_geometry::camera::Camera],
+    g: &SilhouetteSetHeader,
+    px: &'a [u8],
+) -> Option<(Vec<Crop<'a>>, Vec<handclay_geometry::camera::Camera>)> {
     if g.cameras as usize != cams.len()
         || cams.len() > handclay_ipc_types::MAX_CAMERAS
         || cams
@@ -510,11 +526,7 @@ pub fn silhouettes_from_set(
         });
         present.push(cam.clone());
     }
-    if g.flags & silhouette_flags::UNKNOWN_MARKED != 0 {
-        let (whole, known): (Vec<Mask>, Vec<Mask>) = crops.iter().map(unmark).unzip();
-        return Some(Silhouettes::with_unknown(&present, &whole, &known));
-    }
-    Some(Silhouettes::from_crops(&present, &crops))
+    Some((crops, present))
 }
 
 /// A cut view's crop as whole-image masks: the silhouette, and its pixels surely hand.

@@ -17,7 +17,7 @@ use handclay_fit::fitter::Fitter;
 use handclay_fit::forearm::{fit_cutting_arm_at, Pass};
 use handclay_fit::shape::evidence::ShapeBelief;
 use handclay_fit::shape::joint::context_at;
-use handclay_fit::silhouette::{Crop, Silhouettes};
+use handclay_fit::silhouette::Silhouettes;
 use handclay_fit::voxels::CarvedField;
 use handclay_fit::{FitOptions, FitResult, Lost, Observation};
 use handclay_geometry::camera::Camera;
@@ -57,31 +57,8 @@ pub fn whole_views(
     g: &SilhouetteSetHeader,
     px: &[u8],
 ) -> Option<WholeViews> {
-    if g.cameras as usize != cams.len() || px.len() != g.payload_len() {
-        return None;
-    }
-    let mut masks = Vec::new();
-    let mut at = 0;
-    for (c, cam) in cams.iter().enumerate() {
-        let n = g.box_len(c);
-        let [x0, y0, x1, y1] = g.boxes[c];
-        if n > 0
-            && (x1 >= g.width || y1 >= g.height || (cam.width, cam.height) != (g.width, g.height))
-        {
-            return None;
-        }
-        let crop = Crop {
-            width: g.width,
-            height: g.height,
-            bounds: (n > 0).then_some((x0, y0, x1, y1)),
-            pixels: &px[at..at + n],
-        };
-        at += n;
-        if !g.is_missing(c) {
-            masks.push(crate::fit::unmark(&crop).0);
-        }
-    }
-    let present = views::present_cameras(cams, g.missing_views);
+    let (crops, present) = crate::fit::present_crops(cams, g, px)?;
+    let masks: Vec<Mask> = crops.iter().map(|c| crate::fit::unmark(c).0).collect();
     handclay_carve::forearm::may_show_arm(&present, &masks).then_some(WholeViews {
         missing: g.missing_views,
         masks,
@@ -320,7 +297,7 @@ fn search_cutting_arm(
     carver.carve_into(&mut octree)?;
     let mut voxels = VoxelModel::default();
     voxels.update(octree, handclay_carve::DEFAULT_MAX_GRID_CELLS)?;
-    voxels.build_field(handclay_fit::forearm::FIELD_BAND);
+    voxels.build_field(crate::fit::FIELD_BAND);
     let mut shape = None;
     // Carve's plane first: through a short loss it is the last pose's wrist, which places
     // the cut better than the hull's guess; with nothing recent it is that guess.

@@ -20,23 +20,7 @@ pub const MAX_CUT_VIEWS: usize = 3;
 /// Share of the slid camera's view drawn in this range.
 pub const SLID_SHARE: (f64, f64) = (MIN_SHARE, 0.92);
 
-/// Per camera, the share of `points` that project inside its image.
-pub fn shares(cameras: &[Camera], points: &[Point]) -> Vec<f64> {
-    cameras
-        .iter()
-        .map(|c| {
-            let n = points
-                .iter()
-                .filter(|p| {
-                    c.project(p).is_some_and(|(u, v, _)| {
-                        u >= 0.0 && v >= 0.0 && u < c.width as f64 && v < c.height as f64
-                    })
-                })
-                .count();
-            n as f64 / points.len().max(1) as f64
-        })
-        .collect()
-}
+pub use handclay_geometry::sim::image_shares as shares;
 
 /// The hand's surface points (level 2) in `pose`.
 fn surface(model: &HandModel, pose: &HandPose) -> Vec<Point> {

@@ -14,8 +14,8 @@ use handclay_geometry::sim::SimRig;
 use handclay_geometry::Point;
 use std::time::Instant;
 
-/// Cells of band around the outer model in which distances are exact.
-pub const FIELD_BAND: u32 = 16;
+/// Cells of band around the outer model in which distances are exact (the fit's one value).
+pub use handclay_fit::forearm::FIELD_BAND;
 
 pub struct Pipeline {
     pub sim: SimRig,
