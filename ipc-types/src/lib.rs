@@ -329,6 +329,9 @@ pub mod start_flags {
     pub const CATCH_UP: u32 = 4;
     /// The pose was fitted on the frame's octree (voxel path), not its silhouettes alone.
     pub const ON_VOXELS: u32 = 8;
+    /// `start_last` was found by a search and not yet confirmed by a trusted fit
+    /// (`handclay_fit::tracking::FOUND_HOLD_FRAMES`): carve cuts a seen forearm at its wrist.
+    pub const FOUND: u32 = 16;
 }
 
 /// The fitted hand of one frame, with the stamps of every stage for latency per stage, and

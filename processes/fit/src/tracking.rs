@@ -38,6 +38,11 @@ pub struct Tracker<'m> {
     /// The last pose came from a search on an older frame: the next fit catches up with a
     /// larger budget (`CATCH_UP_ITERATIONS`).
     catch_up: bool,
+    /// Frames left in which a pose found by a search is kept through a `Lost::Mismatch`
+    /// ([`FOUND_HOLD_FRAMES`]).
+    hold: u8,
+    /// Near misses the track may still follow ([`NEAR_MISS_FRAMES`]).
+    near_miss: u8,
     /// The hand's shape refined from the frames followed (None: the model's hand is kept).
     pub calibration: Option<OnlineCalibration>,
     /// Frames stepped, and the last shape test's shift (`Lost::ModelMismatch`): the test runs
@@ -58,12 +63,34 @@ pub const SETTLED_CHECK_EVERY: u64 = 9;
 /// has moved on by several frames meanwhile.
 pub const CATCH_UP_ITERATIONS: (usize, usize) = (12, 12);
 
+/// Frames after a pose found by a search (on a worker, of an older frame) in which a
+/// `Lost::Mismatch` does not forget it. The frames in flight when it was found were prepared
+/// without it — in a rig whose cameras see the forearm, cut at the hull's guess of the wrist
+/// rather than at the found one — and one of them disagreeing says little about the pose. Up
+/// to this many are fitted from it (each published untrusted) until frames prepared with it
+/// arrive; on a loaded machine the pipeline held 4–6 frames in flight, and without the hold a
+/// static armed hand was found again and again (every search "found = true") but never
+/// tracked.
+pub const FOUND_HOLD_FRAMES: u8 = 10;
+
+/// A tracked hand whose fit only just fails the silhouette test (`Lost::Mismatch`, both shares
+/// within [`NEAR_MISS_FACTOR`] × the judge's limits) is followed from that fit, untrusted, for
+/// up to this many frames in a row, rather than forgotten and searched for from nothing: with a
+/// forearm in view the scripted motion passes through poses the cut leaves poorly constrained
+/// (3–4 mm off, 3–4 % of the model outside a silhouette), where a search from nothing fails
+/// too, and the track was lost for a second each time. Trust still comes only from the judge.
+pub const NEAR_MISS_FRAMES: u8 = 15;
+pub const NEAR_MISS_FACTOR: f64 = 2.0;
+
 /// What the next fit starts from (a replay restores it to refit a frame exactly as live).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StartState {
     pub last: Option<HandPose>,
     pub previous: Option<HandPose>,
     pub catch_up: bool,
+    /// The start pose came from a search and has not yet been confirmed by a trusted fit
+    /// ([`FOUND_HOLD_FRAMES`]): a stage preparing frames may use it as it would a trusted pose.
+    pub found: bool,
     /// Frames stepped so far and the shape test's last shift (`SHAPE_CHECK_EVERY`).
     pub frames: u64,
     pub last_shift: Option<f64>,
@@ -76,6 +103,7 @@ impl<'m> Tracker<'m> {
             last: self.last,
             previous: self.previous,
             catch_up: self.catch_up,
+            found: self.hold > 0,
             frames: self.frames,
             last_shift: self.last_shift,
         }
@@ -86,6 +114,7 @@ impl<'m> Tracker<'m> {
         self.last = s.last;
         self.previous = s.previous;
         self.catch_up = s.catch_up;
+        self.hold = if s.found { FOUND_HOLD_FRAMES } else { 0 };
         self.frames = s.frames;
         self.last_shift = s.last_shift;
         self.state = if s.last.is_some() {
@@ -105,6 +134,8 @@ impl<'m> Tracker<'m> {
             recoveries: 0,
             last_stage: 0,
             catch_up: false,
+            hold: 0,
+            near_miss: 0,
             calibration: None,
             frames: 0,
             last_shift: None,
@@ -358,12 +389,32 @@ impl<'m> Tracker<'m> {
         self.previous = None;
         self.state = TrackState::Tracking;
         self.catch_up = true;
+        self.hold = FOUND_HOLD_FRAMES;
     }
 
     fn update(&mut self, r: &FitResult) {
         let was = self.state.clone();
+        // A found pose not yet confirmed is kept through a disagreeing frame (FOUND_HOLD_FRAMES).
+        if self.hold > 0 && self.last.is_some() && matches!(r.lost, Some(Lost::Mismatch { .. })) {
+            self.hold -= 1;
+            return;
+        }
+        self.hold = 0;
+        let near = matches!(r.lost, Some(Lost::Mismatch { unexplained, spurious })
+            if unexplained <= NEAR_MISS_FACTOR * crate::judge::MISMATCH_UNEXPLAINED
+                && spurious <= NEAR_MISS_FACTOR * crate::judge::MISMATCH_SPURIOUS);
+        if near && self.near_miss > 0 && self.last.is_some() {
+            self.near_miss -= 1;
+            self.previous = self.last;
+            self.last = Some(r.pose);
+            return;
+        }
+        if r.lost.is_none() {
+            self.near_miss = NEAR_MISS_FRAMES;
+        }
         // A pose lost only for the hand's model (`ModelMismatch`) still follows the hand.
         if !Lost::followable(&r.lost) {
+            self.near_miss = 0;
             if was == TrackState::Tracking {
                 self.losses += 1;
             }
@@ -505,4 +556,76 @@ pub fn search(
     } else {
         (r, None)
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::FitOptions;
+    use handclay_geometry::hand::HandModel;
+
+    fn result(t: &Tracker, x: f64, lost: Option<Lost>) -> FitResult {
+        let mut p = t.fitter.ctx.model.flat_pose();
+        p.dof[0] = x;
+        FitResult {
+            lost,
+            ..t.fitter.lost_result(p, Lost::Searching)
+        }
+    }
+
+    fn mismatch(share: f64) -> Option<Lost> {
+        Some(Lost::Mismatch {
+            unexplained: share,
+            spurious: share,
+        })
+    }
+
+    #[test]
+    fn a_found_pose_is_held_through_frames_prepared_without_it() {
+        let model = HandModel::default_adult();
+        let mut t = Tracker::new(Fitter::new(&model, FitOptions::tracking(Method::Lm)).unwrap());
+        let found = result(&t, 7.0, None).pose;
+        t.found(found);
+        assert!(t.start_state().found);
+        // Far-off disagreements (a frame cut at the hull's guess) keep the found pose…
+        for _ in 0..FOUND_HOLD_FRAMES {
+            t.update(&result(&t, 50.0, mismatch(0.4)));
+            assert_eq!(t.last, Some(found));
+        }
+        // …for so many frames only: then it is forgotten and searched for.
+        t.update(&result(&t, 50.0, mismatch(0.4)));
+        assert_eq!(t.last, None);
+        assert!(!t.start_state().found);
+        // A trusted frame confirms a found pose: the hold ends.
+        t.found(found);
+        t.update(&result(&t, 8.0, None));
+        assert!(!t.start_state().found);
+        // Any other loss forgets it at once.
+        t.found(found);
+        t.update(&result(&t, 8.0, Some(Lost::NotFinite)));
+        assert_eq!(t.last, None);
+    }
+
+    #[test]
+    fn a_near_miss_is_followed_a_while_and_a_far_one_forgotten() {
+        let model = HandModel::default_adult();
+        let mut t = Tracker::new(Fitter::new(&model, FitOptions::tracking(Method::Lm)).unwrap());
+        // Before anything was trusted there is no track to follow.
+        t.update(&result(&t, 1.0, mismatch(0.03)));
+        assert_eq!(t.last, None);
+        t.update(&result(&t, 1.0, None));
+        for k in 0..NEAR_MISS_FRAMES {
+            let r = result(&t, 2.0 + k as f64, mismatch(0.03));
+            t.update(&r);
+            assert_eq!(t.last, Some(r.pose), "near miss {k} followed");
+        }
+        t.update(&result(&t, 100.0, mismatch(0.03)));
+        assert_eq!(t.last, None, "too many near misses in a row");
+        // A trusted frame renews the allowance; a clear mismatch is never followed.
+        t.update(&result(&t, 1.0, None));
+        t.update(&result(&t, 1.0, mismatch(0.03)));
+        assert!(t.last.is_some());
+        t.update(&result(&t, 1.0, mismatch(0.2)));
+        assert_eq!(t.last, None);
+    }
 }

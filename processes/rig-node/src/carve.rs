@@ -138,12 +138,13 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                     let followed = p.tracking_state == TrackingState::Following as u32;
                     if (p.is_tracking() && p.lost_reason == lost_reason::NONE) || followed {
                         trusted.push(p.capture_ns, HandPose { dof: p.dof });
-                    } else if p.start_flags & start_flags::CATCH_UP != 0
+                    } else if p.start_flags & (start_flags::CATCH_UP | start_flags::FOUND) != 0
                         && p.start_flags & start_flags::LAST != 0
                     {
                         // A search found the hand (its pose is the tracker's start) but the
                         // frame, cut at the hull's guess, still disagreed: cut the next ones
-                        // at the found wrist (a static hand would otherwise never be tracked).
+                        // at the found wrist (a static hand would otherwise never be tracked;
+                        // the tracker keeps the found pose meanwhile, FOUND_HOLD_FRAMES).
                         trusted.push(p.capture_ns, HandPose { dof: p.start_last });
                     }
                 }

@@ -273,6 +273,7 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                 tracing::trace!(
                     sequence = frame.sequence,
                     trusted = r.lost.is_none(),
+                    lost = ?r.lost,
                     stage = tracker.last_stage,
                     error_mm = msg.truth_mean_error_mm,
                     "pose"
@@ -615,6 +616,9 @@ pub fn set_start(m: &mut HandPoseMsg, s: &StartState, on_voxels: bool) {
     if s.catch_up {
         m.start_flags |= start_flags::CATCH_UP;
     }
+    if s.found {
+        m.start_flags |= start_flags::FOUND;
+    }
     if on_voxels {
         m.start_flags |= start_flags::ON_VOXELS;
     }
@@ -630,6 +634,7 @@ pub fn start_of(m: &HandPoseMsg) -> StartState {
             dof: m.start_previous,
         }),
         catch_up: m.start_flags & start_flags::CATCH_UP != 0,
+        found: m.start_flags & start_flags::FOUND != 0,
         frames: m.start_frames,
         last_shift: m.start_shift_mm.is_finite().then_some(m.start_shift_mm),
     }

@@ -3,8 +3,10 @@
 //! When the tracker's local fits fail, the fit stage hands the frame (its voxel model and
 //! silhouettes) to this worker and goes on publishing a pose per frame, marked searching. The
 //! worker runs the search from nothing (`Fitter::fit_from_scratch`, 70–90 ms on two cores) on
-//! its own threads — niced, and allowed on every core, so they take what the pipeline leaves
-//! idle. Meanwhile the stage offers it each new frame's silhouettes; once the hand is found,
+//! its own threads, allowed on every core and at the pipeline's priority: while the hand is
+//! lost the search is the rig's most urgent work (niced, it starved on a loaded machine — one
+//! busy process beside the rig, or CI's slower cores — and a static armed hand was never found
+//! in 5 s, 0 of 141 poses tracked). Meanwhile the stage offers it each new frame's silhouettes; once the hand is found,
 //! the worker catches up with the newest of them (a larger LM budget: the hand has moved on
 //! during the search), so that catch-up is off the pose path too, and hands back the pose of a
 //! frame at most a few frames old; the tracker resumes from it on the next frame.
@@ -29,9 +31,6 @@ use std::sync::mpsc::{self, Receiver, SyncSender, TryRecvError};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::Instant;
-
-/// Niceness of the worker's threads: the pipeline's threads run first.
-pub const NICE: i32 = 10;
 
 pub struct Job {
     pub sequence: u64,
@@ -109,13 +108,10 @@ pub struct Recovery {
     pub finished: u64,
 }
 
-/// Lowers the calling thread's priority and lets it run on every CPU (the fit stage itself is
-/// pinned to one).
-pub fn background_thread() {
-    // SAFETY: plain syscalls on the calling thread; failures only leave the defaults.
+/// Lets the calling thread run on every CPU (the fit stage itself is pinned to one).
+pub fn any_core_thread() {
+    // SAFETY: a plain syscall on the calling thread; a failure only leaves the default.
     unsafe {
-        let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
-        libc::setpriority(libc::PRIO_PROCESS, tid, NICE);
         let mut set: libc::cpu_set_t = std::mem::zeroed();
         let n = libc::sysconf(libc::_SC_NPROCESSORS_ONLN).clamp(1, libc::CPU_SETSIZE as i64);
         for c in 0..n as usize {
@@ -140,10 +136,10 @@ impl Recovery {
         let handle = std::thread::Builder::new()
             .name("fit-recovery".into())
             .spawn(move || {
-                background_thread();
+                any_core_thread();
                 let pool = match rayon::ThreadPoolBuilder::new()
                     .num_threads(2)
-                    .start_handler(|_| background_thread())
+                    .start_handler(|_| any_core_thread())
                     .build()
                 {
                     Ok(p) => p,

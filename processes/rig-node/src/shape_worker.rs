@@ -5,14 +5,14 @@
 //! The worker refits the shape and the keyframes' poses together (~0.3–1 s of CPU) and hands
 //! the result back; the stage adopts it at the next frame, publishes the new shape and fits
 //! with it from then on. Its threads run under SCHED_IDLE on every core: only on what the
-//! pipeline and the search leave idle (niced like the search, its second of CPU had put the
-//! fit's p99 at 40–70 ms while it ran).
+//! pipeline and the search leave idle (niced, its second of CPU had put the fit's p99 at
+//! 40–70 ms while it ran).
 
-use crate::recovery::background_thread;
+use crate::recovery::any_core_thread;
 
-/// `background_thread`, then SCHED_IDLE: a batch is never urgent.
+/// `any_core_thread`, then SCHED_IDLE: a batch is never urgent.
 fn idle_thread() {
-    background_thread();
+    any_core_thread();
     let p = libc::sched_param { sched_priority: 0 };
     // SAFETY: a plain syscall on the calling thread; a failure leaves it niced.
     unsafe {

@@ -119,9 +119,12 @@ fn a_rig_that_sees_the_forearm_cuts_it_at_the_wrist_and_tracks() {
         d["latency_ms"]["end_to_end"]["p50"].as_f64().unwrap(),
         d["losses"]["by_reason"]
     );
-    // The default motion hides the hand 12 frames in 150 (and a search takes ~0.2 s): most,
-    // not all, poses are tracked.
-    assert!(tracking >= 0.3, "tracking {tracking}");
+    // The default motion hides the hand 12 frames in 150, and passes through poses the cut
+    // leaves poorly constrained (followed untrusted, `tracking::NEAR_MISS_FRAMES`): most, not
+    // all, poses are tracked. Measured 79–83 % (one run beside a busy process); before the near
+    // misses were followed and a found pose held (`FOUND_HOLD_FRAMES`), 27–51 %, and CI's run
+    // fell below the 30 % this test then asked for.
+    assert!(tracking >= 0.6, "tracking {tracking}");
     assert!(p50 < 3.0 && p99 < 8.0, "error p50 {p50} p99 {p99}");
     assert!(d["failure"].is_null(), "{}", d["failure"]);
     assert!(run_files(&id).is_empty(), "{:?}", run_files(&id));
@@ -208,9 +211,11 @@ fn a_rig_over_a_static_armed_scene_finds_the_hand_and_tracks_every_pose() {
         d["latency_ms"]["end_to_end"]["p50"].as_f64().unwrap(),
     );
     assert!(poses >= 60, "only {poses} poses");
-    // The target is a second (30 poses at 30 Hz); runs here took 16–35 poses (the search
-    // runs niced beside the pipeline on a shared 2-core machine), so the test allows two
-    // seconds and prints the figure. Then never lost again.
+    // The target is a second (30 poses at 30 Hz); runs here took 8–20 poses, one of them
+    // beside a busy process, so the test allows two seconds and prints the figure. Then never
+    // lost again. (With the search niced, and the found pose forgotten on the first frame
+    // carve had cut at the hull's guess, a loaded machine — CI's run, or one busy process
+    // here — never found it: 0 of 103–141 poses.)
     let before = d["losses"]["before_first_trusted"].as_u64();
     assert!(
         before.is_some_and(|b| b <= 60),
