@@ -13,6 +13,7 @@ pub mod raster;
 pub mod rigs;
 pub mod rng;
 pub mod sim;
+pub mod solid;
 pub mod sparse;
 pub mod subdivision;
 

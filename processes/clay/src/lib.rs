@@ -16,6 +16,7 @@ pub mod export;
 pub mod ffd;
 pub mod guard;
 pub mod history;
+pub mod import;
 pub mod journal;
 pub mod sequence;
 pub mod session;

@@ -24,6 +24,18 @@ pub enum ClayCmd {
     Export(ExportArgs),
     /// A PNG of a clay mesh (an exported OBJ, e.g. the rig's): two shaded views.
     Render(RenderArgs),
+    /// Is a mesh (OBJ, PLY or STL, any exporter's) a solid: closed, 2-manifold, oriented, free
+    /// of self-intersection? With its volume, folds and thinnest wall. Exits 1 when it is not.
+    Check(CheckArgs),
+}
+
+#[derive(clap::Args)]
+pub struct CheckArgs {
+    /// The mesh: .obj, .ply or .stl.
+    mesh: PathBuf,
+    /// One JSON document on stdout instead of the text report.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(clap::Args)]
@@ -88,6 +100,60 @@ pub struct BenchArgs {
     repeat: usize,
 }
 
+fn check(a: CheckArgs) -> Result<()> {
+    let mesh = handclay_clay::import::read(&a.mesh)?;
+    let c = handclay_geometry::solid::check(&mesh);
+    if a.json {
+        let mut v = serde_json::to_value(&c)?;
+        v["solid"] = c.is_solid().into();
+        println!("{v}");
+    } else {
+        let yes = |b: bool| if b { "yes" } else { "NO" };
+        println!(
+            "{}: {} vertices, {} faces ({} triangles)",
+            a.mesh.display(),
+            c.vertices,
+            c.faces,
+            c.triangles
+        );
+        if c.invalid > 0 {
+            println!(
+                "  {} vertices or faces are not valid (non-finite, or an index out of range)",
+                c.invalid
+            );
+        } else {
+            println!(
+                "  closed {} ({} boundary, {} non-manifold edges) | 2-manifold vertices {} ({} not) | oriented {}",
+                yes(c.closed),
+                c.boundary_edges,
+                c.non_manifold_edges,
+                yes(c.non_manifold_vertices == 0),
+                c.non_manifold_vertices,
+                yes(c.oriented)
+            );
+            println!(
+                "  self-intersecting triangles {} | folded edges (> {:.0}°) {}, largest turn {:.0}°",
+                c.self_intersecting_triangles,
+                handclay_geometry::solid::FOLD_DEG,
+                c.folded_edges,
+                c.max_fold_deg
+            );
+            let wall = c
+                .thinnest_wall
+                .map_or("—".to_string(), |w| format!("{w:.2}"));
+            println!(
+                "  volume {:.1} cm³ | thinnest wall {wall} mm | shortest edge {:.3} mm",
+                c.volume / 1000.0,
+                c.shortest_edge
+            );
+        }
+    }
+    if !c.is_solid() {
+        bail!("{}: not a valid solid", a.mesh.display());
+    }
+    Ok(())
+}
+
 pub fn run(cmd: ClayCmd) -> Result<()> {
     match cmd {
         ClayCmd::Demo(a) => demo(a),
@@ -103,6 +169,7 @@ pub fn run(cmd: ClayCmd) -> Result<()> {
             );
             Ok(())
         }
+        ClayCmd::Check(a) => check(a),
         ClayCmd::Render(a) => {
             let mesh = handclay_geometry::mesh::QuadMesh::read_obj(&a.mesh)
                 .with_context(|| format!("reading {}", a.mesh.display()))?;

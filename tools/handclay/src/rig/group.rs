@@ -133,9 +133,32 @@ pub struct GroupReport {
     pub consumers: BTreeMap<String, String>,
     /// The hand's shape as fit's online calibration left it (None: none published).
     pub hand: Option<super::hand::HandReport>,
+    /// The exported clay checked as a solid (`handclay clay check`; None: no clay exported).
+    pub clay_check: Option<handclay_geometry::solid::SolidCheck>,
     pub failure: Option<String>,
     #[serde(skip)]
     pub log_dir: PathBuf,
+}
+
+/// The clay the clay stage exported at its stop, checked as a solid (None: clay off, no
+/// export, a file older than the run, or one that could not be read — said in the log).
+fn exported_clay_check(
+    cfg: &RigConfig,
+    started: std::time::SystemTime,
+) -> Option<handclay_geometry::solid::SolidCheck> {
+    let path = cfg.clay.export.as_ref().filter(|_| cfg.clay.enabled)?;
+    let written = std::fs::metadata(path).and_then(|m| m.modified()).ok()?;
+    if written < started {
+        tracing::warn!("{}: not written by this run; not checked", path.display());
+        return None;
+    }
+    match handclay_clay::import::read(path) {
+        Ok(m) => Some(handclay_geometry::solid::check(&m)),
+        Err(e) => {
+            tracing::warn!("the exported clay could not be checked: {e}");
+            None
+        }
+    }
 }
 
 /// Runs the group until `duration`, `frames`, `stop` (Ctrl-C) or a failure beyond the restart
@@ -236,6 +259,7 @@ pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Res
     let mut consumers = processes::spawn_consumers(&opts.consumers, &opts.run_id, &run_dir)?;
 
     let t0 = Instant::now();
+    let started = std::time::SystemTime::now();
     let mut first_pose: Option<Instant> = None;
     // Bounded memory however long the run: the measured poses go into a summary, the current
     // window's and status period's into buffers cleared as they end.
@@ -488,6 +512,7 @@ pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Res
             _ => None,
         },
         dead_runs_cleaned: dead_runs,
+        clay_check: exported_clay_check(cfg, started),
         clay_steps_lost,
         recovery: Recovery::of(procs.iter().flat_map(|p| p.recoveries_ms.iter().copied())),
         clay_resumed: std::fs::read_to_string(&resumed_log)

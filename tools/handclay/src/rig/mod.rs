@@ -280,6 +280,20 @@ fn print_summary(r: &GroupReport, cfg: &RigConfig) {
     if let (true, Some(p)) = (cfg.clay.enabled, &cfg.clay.export) {
         println!("clay exported to {}", p.display());
     }
+    if let Some(c) = &r.clay_check {
+        println!(
+            "clay as a solid: {} — closed {}, 2-manifold {}, {} of {} triangles self-intersecting, {} folded edges (largest turn {:.0}°), volume {:.1} cm³, thinnest wall {} (`handclay clay check`)",
+            if c.is_solid() { "valid" } else { "NOT valid" },
+            c.closed,
+            c.non_manifold_vertices == 0,
+            c.self_intersecting_triangles,
+            c.triangles,
+            c.folded_edges,
+            c.max_fold_deg,
+            c.volume / 1000.0,
+            c.thinnest_wall.map_or("—".into(), |w| format!("{w:.2} mm"))
+        );
+    }
     for line in &r.clay_resumed {
         println!("{line} (the clay process was restarted)");
     }
