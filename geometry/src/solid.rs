@@ -154,7 +154,7 @@ pub fn check(mesh: &Polygons) -> SolidCheck {
 }
 
 /// A polygon's area-weighted normal (Newell's method: any planar or near-planar loop).
-fn newell(p: &[Point], f: &[u32]) -> Vector3<f64> {
+pub fn newell(p: &[Point], f: &[u32]) -> Vector3<f64> {
     let mut n = Vector3::zeros();
     for k in 0..f.len() {
         let (a, b) = (p[f[k] as usize], p[f[(k + 1) % f.len()] as usize]);
@@ -264,23 +264,24 @@ impl Grid {
     }
 }
 
+#[inline]
 fn bounds(p: &[Point], t: &[u32; 3]) -> (Point, Point) {
-    let [a, b, c] = t.map(|i| p[i as usize]);
-    (a.inf(&b).inf(&c), a.sup(&b).sup(&c))
+    let (a, b, c) = (&p[t[0] as usize], &p[t[1] as usize], &p[t[2] as usize]);
+    (a.inf(b).inf(c), a.sup(b).sup(c))
 }
 
-/// Triangles that cross another with which they share no edge. Pairs sharing one corner
-/// are tested beyond it (each triangle's edge opposite the corner against the other).
+/// Triangles that cross another with which they share no edge (see [`crosses`]).
 fn self_intersections(p: &[Point], tris: &[[u32; 3]], grid: &Grid) -> usize {
+    flag_crossings(p, tris, grid).iter().filter(|&&h| h).count()
+}
+
+/// Which triangles cross another.
+fn flag_crossings(p: &[Point], tris: &[[u32; 3]], grid: &Grid) -> Vec<bool> {
     let mut hit = vec![false; tris.len()];
     for (key, members) in &grid.cells {
         for (x, &i) in members.iter().enumerate() {
             for &j in &members[x + 1..] {
                 let (ti, tj) = (&tris[i as usize], &tris[j as usize]);
-                let shared: Vec<u32> = ti.iter().copied().filter(|v| tj.contains(v)).collect();
-                if shared.len() >= 2 {
-                    continue;
-                }
                 // Each pair once: in the cell holding the low corner of their boxes' overlap.
                 let (ai, bi) = bounds(p, ti);
                 let (aj, bj) = bounds(p, tj);
@@ -288,21 +289,156 @@ fn self_intersections(p: &[Point], tris: &[[u32; 3]], grid: &Grid) -> usize {
                 if (0..3).any(|k| olo[k] > ohi[k]) || grid.index(&olo) != *key {
                     continue;
                 }
-                let crossed = if let [v] = shared[..] {
-                    let opposite = |t: &[u32; 3]| -> [u32; 2] {
-                        let k = t.iter().position(|&u| u == v).expect("shared");
-                        [t[(k + 1) % 3], t[(k + 2) % 3]]
-                    };
-                    let [a, b] = opposite(ti);
-                    let [c, d] = opposite(tj);
-                    segment_hits(p, a, b, tj) || segment_hits(p, c, d, ti)
-                } else {
-                    (0..3).any(|k| segment_hits(p, ti[k], ti[(k + 1) % 3], tj))
-                        || (0..3).any(|k| segment_hits(p, tj[k], tj[(k + 1) % 3], ti))
-                };
-                if crossed {
+                if crosses(p, ti, tj) {
                     hit[i as usize] = true;
                     hit[j as usize] = true;
+                }
+            }
+        }
+    }
+    hit
+}
+
+/// Whether two triangles of one mesh cross: never when they share an edge; when they share
+/// one corner, beyond it (each one's edge opposite the corner against the other); otherwise
+/// when an edge of either pierces the other.
+pub fn crosses(p: &[Point], ti: &[u32; 3], tj: &[u32; 3]) -> bool {
+    let mut shared = [0u32; 3];
+    let mut n = 0;
+    for &v in ti {
+        if tj.contains(&v) {
+            shared[n] = v;
+            n += 1;
+        }
+    }
+    // Separated by either's plane (the corners off the shared one strictly on one side of
+    // it): no crossing. Most neighbours on a smooth surface end here.
+    let off_plane = |a: &[u32; 3], b: &[u32; 3]| {
+        let [a0, a1, a2] = a.map(|i| p[i as usize]);
+        let nrm = (a1 - a0).cross(&(a2 - a0));
+        let tol = 1e-12 * nrm.norm() * (a1 - a0).norm().max((a2 - a0).norm());
+        let mut sides = b
+            .iter()
+            .filter(|v| !shared[..n].contains(v))
+            .map(|&v| nrm.dot(&(p[v as usize] - a0)));
+        let first = sides.next().unwrap_or(0.0);
+        first.abs() > tol && sides.all(|d| d.abs() > tol && (d > 0.0) == (first > 0.0))
+    };
+    if n < 2 && (off_plane(ti, tj) || off_plane(tj, ti)) {
+        return false;
+    }
+    match shared[..n] {
+        [] => {
+            (0..3).any(|k| segment_hits(p, ti[k], ti[(k + 1) % 3], tj))
+                || (0..3).any(|k| segment_hits(p, tj[k], tj[(k + 1) % 3], ti))
+        }
+        [v] => {
+            let opposite = |t: &[u32; 3]| -> [u32; 2] {
+                let k = t.iter().position(|&u| u == v).expect("shared");
+                [t[(k + 1) % 3], t[(k + 2) % 3]]
+            };
+            let [a, b] = opposite(ti);
+            let [c, d] = opposite(tj);
+            segment_hits(p, a, b, tj) || segment_hits(p, c, d, ti)
+        }
+        _ => false,
+    }
+}
+
+/// How many of `tris` cross another, testing only pairs with a triangle flagged in `probe`
+/// (and only the triangles near the probed ones): a local edit checked without the whole mesh.
+pub fn crossings_near(p: &[Point], tris: &[[u32; 3]], probe: &[bool]) -> usize {
+    let boxes: Vec<(Point, Point)> = tris.iter().map(|t| bounds(p, t)).collect();
+    let (mut lo, mut hi) = (
+        Point::repeat(f64::INFINITY),
+        Point::repeat(f64::NEG_INFINITY),
+    );
+    let mut size = 0.0;
+    let mut probed = 0usize;
+    for (b, _) in boxes.iter().zip(probe).filter(|(_, &q)| q) {
+        lo = lo.inf(&b.0);
+        hi = hi.sup(&b.1);
+        size += (b.1 - b.0).norm();
+        probed += 1;
+    }
+    if probed == 0 {
+        return 0;
+    }
+    let near: Vec<u32> = (0..tris.len() as u32)
+        .filter(|&i| {
+            let b = &boxes[i as usize];
+            (0..3).all(|k| b.0[k] <= hi[k] && lo[k] <= b.1[k])
+        })
+        .collect();
+    // Cells about twice a probed triangle's size; the triangles of each cell counting-sorted.
+    let cell = (2.0 * size / probed as f64)
+        .max((hi - lo).max() / 64.0)
+        .max(1e-9);
+    let dims = [
+        ((hi.x - lo.x) / cell) as usize + 1,
+        ((hi.y - lo.y) / cell) as usize + 1,
+        ((hi.z - lo.z) / cell) as usize + 1,
+    ];
+    let axis = |v: f64, k: usize| (((v - lo[k]) / cell).max(0.0) as usize).min(dims[k] - 1);
+    let range = |b: &(Point, Point)| {
+        (
+            [axis(b.0.x, 0), axis(b.0.y, 1), axis(b.0.z, 2)],
+            [axis(b.1.x, 0), axis(b.1.y, 1), axis(b.1.z, 2)],
+        )
+    };
+    let id = |x: usize, y: usize, z: usize| (z * dims[1] + y) * dims[0] + x;
+    let mut start = vec![0u32; dims[0] * dims[1] * dims[2] + 1];
+    let each = |b: &(Point, Point), f: &mut dyn FnMut(usize)| {
+        let (c0, c1) = range(b);
+        for z in c0[2]..=c1[2] {
+            for y in c0[1]..=c1[1] {
+                for x in c0[0]..=c1[0] {
+                    f(id(x, y, z));
+                }
+            }
+        }
+    };
+    for &i in &near {
+        each(&boxes[i as usize], &mut |c| start[c + 1] += 1);
+    }
+    for c in 1..start.len() {
+        start[c] += start[c - 1];
+    }
+    let mut fill = start.clone();
+    let mut members = vec![0u32; *start.last().unwrap_or(&0) as usize];
+    for &i in &near {
+        each(&boxes[i as usize], &mut |c| {
+            members[fill[c] as usize] = i;
+            fill[c] += 1;
+        });
+    }
+    let mut hit = vec![false; tris.len()];
+    let mut stamp = vec![u32::MAX; tris.len()];
+    for &i in &near {
+        if !probe[i as usize] {
+            continue;
+        }
+        let b = &boxes[i as usize];
+        let (c0, c1) = range(b);
+        for z in c0[2]..=c1[2] {
+            for y in c0[1]..=c1[1] {
+                for x in c0[0]..=c1[0] {
+                    let c = id(x, y, z);
+                    for &j in &members[start[c] as usize..start[c + 1] as usize] {
+                        // Each pair once: a probed pair from its lower triangle.
+                        if j == i || stamp[j as usize] == i || (probe[j as usize] && j < i) {
+                            continue;
+                        }
+                        stamp[j as usize] = i;
+                        let bj = &boxes[j as usize];
+                        if (0..3).any(|k| b.0[k] > bj.1[k] || bj.0[k] > b.1[k]) {
+                            continue;
+                        }
+                        if crosses(p, &tris[i as usize], &tris[j as usize]) {
+                            hit[i as usize] = true;
+                            hit[j as usize] = true;
+                        }
+                    }
                 }
             }
         }
@@ -519,6 +655,24 @@ mod tests {
             c.closed && c.self_intersecting_triangles > 0 && !c.is_solid(),
             "{c:?}"
         );
+        // The local test agrees: all probed, or one box (every crossing involves both).
+        let tris: Vec<[u32; 3]> = two
+            .faces
+            .iter()
+            .flat_map(|f| [[f[0], f[1], f[2]], [f[0], f[2], f[3]]])
+            .collect();
+        let all = vec![true; tris.len()];
+        assert_eq!(
+            crossings_near(&two.positions, &tris, &all),
+            c.self_intersecting_triangles
+        );
+        let first: Vec<bool> = (0..tris.len()).map(|i| i < 12).collect();
+        assert_eq!(
+            crossings_near(&two.positions, &tris, &first),
+            c.self_intersecting_triangles
+        );
+        let none = vec![false; tris.len()];
+        assert_eq!(crossings_near(&two.positions, &tris, &none), 0);
 
         // A corner pushed through the opposite face: folded and self-intersecting.
         let mut dented = cube(10.0);

@@ -4,6 +4,7 @@ use crate::config::ClayConfig;
 use crate::contact::{swept_contact, Moved, Push};
 use crate::ffd::{DirectFfd, System};
 use crate::history::History;
+use crate::solid_guard::{SolidGuard, HALVINGS};
 use crate::surface::ClaySurface;
 use crate::tools::Primitive;
 use crate::ClayError;
@@ -32,6 +33,9 @@ pub struct Clay {
     /// FFD); false recomputes the whole surface after each solve, as a baseline.
     pub local_update: bool,
     pub ffd: DirectFfd,
+    /// Keeps each step from folding the surface or passing it through itself
+    /// (`config.solver.keep_solid`).
+    pub guard: SolidGuard,
 }
 
 /// What one step did.
@@ -51,6 +55,11 @@ pub struct StepReport {
     /// Constant-volume correction: iterations used and the relative volume error left.
     pub volume_iterations: usize,
     pub volume_error: f64,
+    /// The share of the step kept (1: all; less: scaled back so as not to fold or cross; 0:
+    /// dropped), and the crossing triangles and folded edges the full step would have made.
+    pub kept: f64,
+    pub refused_crossing: usize,
+    pub refused_folded: usize,
 }
 
 impl Clay {
@@ -62,6 +71,7 @@ impl Clay {
 
     pub fn from_surface(config: ClayConfig, surface: ClaySurface) -> Self {
         let target_volume = surface.volume();
+        let guard = SolidGuard::new(surface.faces(), surface.data.len());
         let c = config.lattice.centre;
         Clay {
             config: config.clone(),
@@ -73,6 +83,7 @@ impl Clay {
             passes: config.solver.passes,
             local_update: true,
             ffd: DirectFfd::with_truncate(config.solver.truncate),
+            guard,
         }
     }
 
@@ -118,6 +129,8 @@ impl Clay {
         }
         let push = self.push();
         let moved = swept_contact(&self.surface.data, self.surface.bounds(), prev, cur, push);
+        let keep = (self.config.solver.keep_solid && !moved.rows.is_empty())
+            .then(|| (self.surface.data.clone(), self.surface.control.clone()));
         let (mut report, mut edited) = self.solve_moved(&moved)?;
         // The lattice often cannot take the tool's exact shape (a fingertip is smaller than a
         // lattice cell), so the fit leaves some points inside: push those again, tool at rest.
@@ -137,7 +150,56 @@ impl Clay {
             report.passes += 1;
             self.hold_volume(&mut report, &edited);
         }
+        report.kept = 1.0;
+        if let Some((data, control)) = keep {
+            self.keep_solid(&data, &control, &mut report);
+        }
         Ok(report)
+    }
+
+    /// Scales the step back from `control0` (whose surface was `data0`) until the faces it
+    /// moved fold and cross no more than they did before it (`solid_guard`).
+    fn keep_solid(&mut self, data0: &[Point], control0: &[Point], report: &mut StepReport) {
+        let moved = self.guard.moved_faces(data0, &self.surface.data);
+        let full = self.guard.damage(&self.surface.data, &moved);
+        if full.crossing == 0 && full.folded == 0 {
+            return;
+        }
+        let before = self.guard.damage(data0, &moved);
+        if full.within(&before) {
+            return;
+        }
+        report.refused_crossing = full.crossing - before.crossing.min(full.crossing);
+        report.refused_folded = full.folded - before.folded.min(full.folded);
+        let control1 = self.surface.control.clone();
+        let changed: Vec<u32> = (0..control1.len() as u32)
+            .filter(|&c| control1[c as usize] != control0[c as usize])
+            .collect();
+        for k in 1..=HALVINGS + 1 {
+            let t = if k > HALVINGS {
+                0.0
+            } else {
+                0.5f64.powi(k as i32)
+            };
+            for &c in &changed {
+                let c = c as usize;
+                self.surface.control[c] = if t == 0.0 {
+                    control0[c]
+                } else {
+                    control0[c] + (control1[c] - control0[c]) * t
+                };
+            }
+            self.surface.update_local(&changed);
+            report.kept = t;
+            if t == 0.0
+                || self
+                    .guard
+                    .damage(&self.surface.data, &moved)
+                    .within(&before)
+            {
+                break;
+            }
+        }
     }
 
     fn hold_volume(&mut self, report: &mut StepReport, edited: &[u32]) {

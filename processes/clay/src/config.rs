@@ -21,6 +21,14 @@ pub struct SolverConfig {
     /// Relative singular-value cut-off of the pseudo-inverse.
     pub truncate: f64,
     pub passes: usize,
+    /// Scale back a step that would make the surface cross itself or fold
+    /// (`solid_guard`); false: every push is taken as the lattice fits it, as before.
+    #[serde(default = "keep_solid")]
+    pub keep_solid: bool,
+}
+
+fn keep_solid() -> bool {
+    true
 }
 
 #[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]

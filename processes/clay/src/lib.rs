@@ -20,6 +20,7 @@ pub mod import;
 pub mod journal;
 pub mod sequence;
 pub mod session;
+pub mod solid_guard;
 pub mod surface;
 pub mod tools;
 

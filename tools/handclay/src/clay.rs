@@ -384,8 +384,11 @@ struct BenchRow {
     quads: usize,
     control_points: usize,
     moved: usize,
-    /// The default step (config solver.passes passes).
+    /// The default step (config solver.passes passes, kept a solid).
     step_ms: f64,
+    /// The same step without the solid guard (`solver.keep_solid = false`), and step / it.
+    unguarded_ms: f64,
+    guard_ratio: f64,
     passes: usize,
     /// One pass, local update: what the baselines are compared with.
     local_ms: f64,
@@ -429,7 +432,10 @@ pub fn bench(a: BenchArgs) -> Result<()> {
                 bail!("{per_face}×{per_face}/{levels}: the benchmark press touches nothing");
             }
             let step = time_on_copies(&sc, a.repeat, |s| s.run().expect("step"));
-            let one = sc.with_passes(1);
+            let mut raw = sc.clone();
+            raw.clay.config.solver.keep_solid = false;
+            let unguarded = time_on_copies(&raw, a.repeat, |s| s.run().expect("step"));
+            let one = raw.with_passes(1);
             let local = time_on_copies(&one, a.repeat, |s| s.run().expect("step"));
             let full = time_on_copies(&one, a.repeat, |s| s.run_full_update().expect("step"));
             let t = Instant::now();
@@ -449,6 +455,8 @@ pub fn bench(a: BenchArgs) -> Result<()> {
                 control_points: sc.clay.surface.control.len(),
                 moved,
                 step_ms: step,
+                unguarded_ms: unguarded,
+                guard_ratio: step / unguarded,
                 passes: sc.clay.passes,
                 local_ms: local,
                 full_update_ms: full,
@@ -474,20 +482,23 @@ pub fn bench(a: BenchArgs) -> Result<()> {
     }
     println!(
         "One deformation step (fingertip press: contact + direct FFD + surface update), one core,\n\
-         median of {} runs. `step` is the default step ({} contact + FFD passes); the baselines,\n\
-         in the same run, are compared with one local pass: the same solve with the whole\n\
-         surface recomputed, and the thesis's dense global pseudo-inverse p = A⁺d, d = Ap.",
+         median of {} runs. `step` is the default step ({} contact + FFD passes, then the check\n\
+         that it neither folds nor crosses the surface), `no guard` the same without that check;\n\
+         the baselines, in the same run, are compared with one local pass: the same solve with\n\
+         the whole surface recomputed, and the thesis's dense global pseudo-inverse p = A⁺d.",
         a.repeat,
         report.rows.first().map(|r| r.passes).unwrap_or(1)
     );
     println!(
-        "{:>8} {:>6} {:>6} {:>7} {:>6} {:>8} {:>9} {:>11} {:>6} {:>11} {:>7}",
+        "{:>8} {:>6} {:>6} {:>7} {:>6} {:>8} {:>9} {:>6} {:>9} {:>11} {:>6} {:>11} {:>7}",
         "lattice",
         "levels",
         "quads",
         "control",
         "moved",
         "step ms",
+        "no guard",
+        "ratio",
         "1-pass ms",
         "full-upd ms",
         "ratio",
@@ -500,13 +511,15 @@ pub fn bench(a: BenchArgs) -> Result<()> {
             _ => ("—".into(), "—".into()),
         };
         println!(
-            "{:>8} {:>6} {:>6} {:>7} {:>6} {:>8.3} {:>9.3} {:>11.3} {:>5.1}× {:>11} {:>7}",
+            "{:>8} {:>6} {:>6} {:>7} {:>6} {:>8.3} {:>9.3} {:>5.1}× {:>9.3} {:>11.3} {:>5.1}× {:>11} {:>7}",
             format!("{0}×{0}", r.per_face),
             r.levels,
             r.quads,
             r.control_points,
             r.moved,
             r.step_ms,
+            r.unguarded_ms,
+            r.guard_ratio,
             r.local_ms,
             r.full_update_ms,
             r.full_update_ratio,
