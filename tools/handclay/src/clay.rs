@@ -102,6 +102,9 @@ pub struct BenchArgs {
 
 fn check(a: CheckArgs) -> Result<()> {
     let mesh = handclay_clay::import::read(&a.mesh)?;
+    if mesh.faces.is_empty() {
+        bail!("{}: no faces: not a mesh", a.mesh.display());
+    }
     let c = handclay_geometry::solid::check(&mesh);
     if a.json {
         let mut v = serde_json::to_value(&c)?;

@@ -148,6 +148,15 @@ fn the_check_agrees_with_meshlab_and_trimesh() {
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("not-a-mesh.stl"), "{err}");
+    let empty = dir.join("empty.obj");
+    std::fs::write(&empty, b"").unwrap();
+    let o = Command::new(handclay())
+        .args(["clay", "check"])
+        .arg(&empty)
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no faces"));
     let o = Command::new(handclay())
         .args(["clay", "check", "mesh.txt"])
         .output()
