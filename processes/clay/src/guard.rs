@@ -81,9 +81,16 @@ pub enum NoContact {
 #[derive(Default)]
 pub struct Contact {
     last: Option<PoseIn>,
+    /// The steps' tool (`journal::KIND_FINGERS` or `KIND_PALM`).
+    kind: u8,
 }
 
 impl Contact {
+    /// Steps with the tool `kind` (`journal::KIND_*`); `default()` is the fingers.
+    pub fn with_kind(kind: u8) -> Self {
+        Contact { last: None, kind }
+    }
+
     pub fn next(&mut self, p: &PoseIn) -> Result<Step, NoContact> {
         if !p.trusted {
             self.last = None;
@@ -101,7 +108,7 @@ impl Contact {
             cur: p.dof,
             observed_prev: q.observed,
             observed_cur: p.observed,
-            kind: 0,
+            kind: self.kind,
             shape: p.shape,
         })
     }

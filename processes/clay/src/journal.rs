@@ -75,9 +75,13 @@ impl Hands {
     }
 }
 
+/// `Step::kind`: the finger tools, or the palm as a spatula.
+pub const KIND_FINGERS: u8 = 0;
+pub const KIND_PALM: u8 = 1;
+
 /// Applies a step: the tools of its two poses, those of fingers unseen in either left out.
 pub fn apply_step(hands: &mut Hands, clay: &mut Clay, s: &Step) -> Result<StepReport, ClayError> {
-    let kind = if s.kind == 1 {
+    let kind = if s.kind == KIND_PALM {
         ToolKind::Palm
     } else {
         ToolKind::Fingers

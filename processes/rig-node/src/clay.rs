@@ -7,9 +7,8 @@ use crate::ports;
 use crate::runtime::{event_loop, NodeContext, StatsPublisher};
 use anyhow::{Context, Result};
 use handclay_clay::export::{self, Format};
-use handclay_clay::guard::{Contact, PoseIn};
+use handclay_clay::guard::PoseIn;
 use handclay_clay::journal::{apply_step, Hands, Journal};
-use handclay_clay::Clay;
 use handclay_geometry::hand::HandModel;
 use handclay_ipc_types::running;
 use handclay_ipc_types::{
@@ -24,8 +23,7 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
     // The rig's hand, changed by the shape each pose was fitted with (fit's online
     // calibration publishes its shapes; each step journals the one its tools were built with).
     let mut hands = Hands::new(HandModel::new(cfg.hand_spec()?));
-    let clay_cfg = cfg.clay_config()?;
-    let mut clay = Clay::new(clay_cfg)?;
+    let (mut clay, mut contact) = cfg.new_clay()?;
     // The clay survives this process: a restarted clay resumes from the run's journal.
     let dir = running::run_dir(&ctx.run_id).join("clay");
     let (mut journal, resumed) = Journal::open(&dir, &mut clay, |c, s| {
@@ -95,7 +93,6 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
     let mut stats = StatsPublisher::new(&node, ctx, Stage::Clay)?;
     let clock = ctx.clock.clone();
     // Contact sweeps from the last trusted pose to the next, guarded (handclay_clay::guard).
-    let mut contact = Contact::default();
     let mut last_stats_ns = 0u64;
 
     event_loop(

@@ -270,6 +270,22 @@ pub struct ClaySection {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub cpu: Option<usize>,
     pub restart: RestartPolicy,
+    /// What of the hand works the clay: the finger tools (fingertip spheres and finger
+    /// capsules) or the palm as a spatula (thesis §6.4.3).
+    pub tool: ClayTool,
+    /// The potter's wheel (thesis §6.4.2): degrees per second, counter-clockwise seen from
+    /// above, about the vertical axis through the clay's centre; 0 = off. The clay turns by
+    /// `wheel_deg_per_s / capture.rate_hz` at each step (one per followed frame), so that a
+    /// journal or a recording replays it exactly.
+    pub wheel_deg_per_s: f64,
+}
+
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum ClayTool {
+    #[default]
+    Fingers,
+    Palm,
 }
 
 impl Default for ClaySection {
@@ -281,6 +297,8 @@ impl Default for ClaySection {
             export: None,
             cpu: None,
             restart: RestartPolicy::default(),
+            tool: ClayTool::Fingers,
+            wheel_deg_per_s: 0.0,
         }
     }
 }
@@ -412,6 +430,23 @@ impl RigConfig {
         rig_cameras(&rig).map_err(|(i, e)| {
             ConfigError::invalid(&self.rig.cameras, format!("camera[{i}]"), e.to_string())
         })
+    }
+
+    /// The clay the rig sculpts — its config, its wheel — and the contact guard that turns poses
+    /// into its steps with the rig's tool: one place for the clay stage, replay and snapshot.
+    pub fn new_clay(
+        &self,
+    ) -> Result<(handclay_clay::Clay, handclay_clay::guard::Contact), ConfigError> {
+        let mut clay = handclay_clay::Clay::new(self.clay_config()?)
+            .map_err(|e| ConfigError::invalid("[clay]", "clay.config", e.to_string()))?;
+        if self.capture.rate_hz > 0.0 {
+            clay.wheel_deg_per_step = self.clay.wheel_deg_per_s / self.capture.rate_hz;
+        }
+        let kind = match self.clay.tool {
+            ClayTool::Fingers => handclay_clay::journal::KIND_FINGERS,
+            ClayTool::Palm => handclay_clay::journal::KIND_PALM,
+        };
+        Ok((clay, handclay_clay::guard::Contact::with_kind(kind)))
     }
 
     /// The clay's config: its file (or the embedded default) with the rig's `centre`.
@@ -563,6 +598,15 @@ impl RigConfig {
             return bad(
                 "clay.centre",
                 format!("{c:?}: expected three finite numbers (mm)"),
+            );
+        }
+        if !(self.clay.wheel_deg_per_s.is_finite() && self.clay.wheel_deg_per_s.abs() <= 720.0) {
+            return bad(
+                "clay.wheel_deg_per_s",
+                format!(
+                    "{}: expected degrees per second within ±720",
+                    self.clay.wheel_deg_per_s
+                ),
             );
         }
         if let Some(p) = &self.clay.export {

@@ -6,9 +6,7 @@
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use handclay_carve::{Octree, VoxelModel};
-use handclay_clay::guard::Contact;
 use handclay_clay::journal::{apply_step, Hands};
-use handclay_clay::Clay;
 use handclay_fit::fitter::Fitter;
 use handclay_fit::shape::evidence::ShapeBelief;
 use handclay_fit::tracking::Tracker;
@@ -152,9 +150,8 @@ pub fn replay(rec: &Recording, out: Option<&PathBuf>, realtime: bool) -> Result<
     let mut carvers = rig_carvers(&cfg, &cams)?;
     let mut cutter = handclay_rig_node::forearm::Cutter::new(model.clone());
     let mut hands = Hands::new(model.clone());
-    let clay_cfg = cfg.clay_config()?;
-    let mut clay = cfg.clay.enabled.then(|| Clay::new(clay_cfg)).transpose()?;
-    let mut contact = Contact::default();
+    let (clay, mut contact) = cfg.new_clay()?;
+    let mut clay = cfg.clay.enabled.then_some(clay);
 
     // Frame sets by sequence (the index of their message).
     let mut frames: HashMap<u64, usize> = HashMap::new();

@@ -7,7 +7,7 @@ use crate::preview::{centroid, draw_hand, draw_skeleton, view_camera};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use handclay_carve::Octree;
-use handclay_clay::guard::{Contact, PoseIn};
+use handclay_clay::guard::PoseIn;
 use handclay_clay::journal::{apply_step, Hands};
 use handclay_clay::Clay;
 use handclay_geometry::hand::{HandModel, HandPose};
@@ -151,9 +151,7 @@ fn clay_at(
     poses: &[HandPoseMsg],
     seq: u64,
 ) -> Result<Clay> {
-    let clay_cfg = cfg.clay_config()?;
-    let mut clay = Clay::new(clay_cfg)?;
-    let mut contact = Contact::default();
+    let (mut clay, mut contact) = cfg.new_clay()?;
     let mut hands = Hands::new(model.clone());
     for p in poses.iter().filter(|p| p.sequence <= seq) {
         let shape = crate::replay::shape_of(shapes, p.shape_version);
