@@ -327,7 +327,14 @@ fn record_view_bridge_attach_to_a_running_rig_and_the_recording_replays_identica
         "{images} images, {poses} poses ({before_first_image} before the first image), \
          {unseen_frames} frame sets unseen"
     );
-    assert_eq!(before, before_first_image, "{report}");
+    // The recorder counts a pose as before its frames by sequence (older than the first frame
+    // set it saw), the reader by log time (logged before the first image): a pose of an older
+    // set may arrive just after that image, so the two differ by the frames in flight at the
+    // attach at most (history 1 + up to 4; once 1 apart here).
+    assert!(
+        before_first_image <= before && before <= before_first_image + 5,
+        "{before} poses before the recorder's first frame set, {before_first_image} logged before its first image: {report}"
+    );
     assert!(
         images + unseen_frames >= poses - before && without - before <= unseen_frames,
         "{images} images, {poses} poses ({before} before the first image), {unseen_frames} frame sets unseen"
