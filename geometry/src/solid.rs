@@ -145,8 +145,9 @@ pub fn check(mesh: &Polygons) -> SolidCheck {
         })
         .sum::<f64>()
         / 6.0;
+    // Every triangle probed: the local test over the whole mesh.
+    out.self_intersecting_triangles = crossings_near(p, &tris, &vec![true; tris.len()]);
     let grid = Grid::new(p, &tris);
-    out.self_intersecting_triangles = self_intersections(p, &tris, &grid);
     if out.closed {
         out.thinnest_wall = thinnest_wall(p, mesh, &normals, &tris, &grid);
     }
@@ -268,35 +269,6 @@ impl Grid {
 fn bounds(p: &[Point], t: &[u32; 3]) -> (Point, Point) {
     let (a, b, c) = (&p[t[0] as usize], &p[t[1] as usize], &p[t[2] as usize]);
     (a.inf(b).inf(c), a.sup(b).sup(c))
-}
-
-/// Triangles that cross another with which they share no edge (see [`crosses`]).
-fn self_intersections(p: &[Point], tris: &[[u32; 3]], grid: &Grid) -> usize {
-    flag_crossings(p, tris, grid).iter().filter(|&&h| h).count()
-}
-
-/// Which triangles cross another.
-fn flag_crossings(p: &[Point], tris: &[[u32; 3]], grid: &Grid) -> Vec<bool> {
-    let mut hit = vec![false; tris.len()];
-    for (key, members) in &grid.cells {
-        for (x, &i) in members.iter().enumerate() {
-            for &j in &members[x + 1..] {
-                let (ti, tj) = (&tris[i as usize], &tris[j as usize]);
-                // Each pair once: in the cell holding the low corner of their boxes' overlap.
-                let (ai, bi) = bounds(p, ti);
-                let (aj, bj) = bounds(p, tj);
-                let (olo, ohi) = (ai.sup(&aj), bi.inf(&bj));
-                if (0..3).any(|k| olo[k] > ohi[k]) || grid.index(&olo) != *key {
-                    continue;
-                }
-                if crosses(p, ti, tj) {
-                    hit[i as usize] = true;
-                    hit[j as usize] = true;
-                }
-            }
-        }
-    }
-    hit
 }
 
 /// Whether two triangles of one mesh cross: never when they share an edge; when they share
