@@ -332,6 +332,9 @@ pub mod start_flags {
     /// `start_last` was found by a search and not yet confirmed by a trusted fit
     /// (`handclay_fit::tracking::FOUND_HOLD_FRAMES`): carve cuts a seen forearm at its wrist.
     pub const FOUND: u32 = 16;
+    /// The tracker's last shape test found a mismatch not yet confirmed by a second one
+    /// (`handclay_fit::tracking::StartState::unconfirmed`).
+    pub const SHAPE_UNCONFIRMED: u32 = 32;
 }
 
 /// The fitted hand of one frame, with the stamps of every stage for latency per stage, and
@@ -527,7 +530,7 @@ const _: () = assert!(core::mem::size_of::<Quad>() == 16);
 /// User header of the clay surface; payload: `vertices` [`Vertex`] records.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
-#[type_name("handclay.ClaySurfaceHeader.v2")]
+#[type_name("handclay.ClaySurfaceHeader.v3")]
 pub struct ClaySurfaceHeader {
     /// Pose sequence that drove this step.
     pub sequence: u64,
@@ -545,8 +548,58 @@ pub struct ClaySurfaceHeader {
     /// clay resumes at the step of its last published surface or later — nothing lost.
     pub step: u32,
     pub volume_mm3: f64,
+    /// v3: the step's tool ([`clay_tool`]) and the wheel's turn in it (degrees): the settings
+    /// `handclay clay set` changes while the rig runs, so that a replay steps the same way.
+    pub tool: u32,
+    pub _reserved: u32,
+    pub wheel_deg: f64,
+    /// v3: the pose the step swept from (to `sequence`): a replay steps between the same two.
+    pub prev_sequence: u64,
+    /// v3: [`vertices_fnv`] of the surface sent with it: a replay compares its clay with the
+    /// live one from the headers alone (recorded with the poses; the surfaces are large).
+    pub surface_fnv: u64,
 }
-const _: () = assert!(core::mem::size_of::<ClaySurfaceHeader>() == 64);
+const _: () = assert!(core::mem::size_of::<ClaySurfaceHeader>() == 96);
+
+/// FNV-1a over the vertices' little-endian bytes.
+pub fn vertices_fnv(vertices: &[Vertex]) -> u64 {
+    let mut h = 0xcbf2_9ce4_8422_2325u64;
+    for v in vertices {
+        for c in [v.x, v.y, v.z] {
+            for b in c.to_le_bytes() {
+                h = (h ^ b as u64).wrapping_mul(0x0100_0000_01b3);
+            }
+        }
+    }
+    h
+}
+
+/// [`ClaySurfaceHeader::tool`] and [`ClaySettingsMsg::tool`].
+pub mod clay_tool {
+    pub const FINGERS: u32 = 0;
+    pub const PALM: u32 = 1;
+}
+
+/// The clay's tool and wheel, changed while the rig runs (`handclay clay set`): the clay
+/// publishes the config's at start and applies any newer version from its next step on, and
+/// publishes it again with `from_sequence` (history 1: a setter reads the current settings
+/// before changing one of them; the recorder keeps every version for replay).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("handclay.ClaySettingsMsg.v1")]
+pub struct ClaySettingsMsg {
+    /// Increases with every change (the clay's own start: 1).
+    pub version: u64,
+    pub tool: u32,
+    /// 1: published by the clay as applied (from `from_sequence` on); 0: asked for by a setter.
+    pub applied: u32,
+    pub wheel_deg_per_s: f64,
+    /// Set by the clay when it applies them: the first pose (sequence) it stepped with them
+    /// (0 from a setter, or for the settings the clay started with); a replay applies each
+    /// from there on.
+    pub from_sequence: u64,
+}
+const _: () = assert!(core::mem::size_of::<ClaySettingsMsg>() == 32);
 
 /// User header of the clay's topology; payload: `quads` [`Quad`] records.
 #[repr(C)]
@@ -589,7 +642,7 @@ impl Stage {
 /// Counters a process publishes a few times a second (cumulative since it started).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
-#[type_name("handclay.NodeStats.v1")]
+#[type_name("handclay.NodeStats.v2")]
 pub struct NodeStats {
     /// [`Stage`] as u32.
     pub stage: u32,
@@ -604,13 +657,24 @@ pub struct NodeStats {
     /// Time spent working (not waiting), and in the last step (ns).
     pub busy_ns: u64,
     pub last_step_ns: u64,
+    /// Capture from colour images: time spent segmenting them (ns) and views segmented, both
+    /// cumulative; 0 for the other stages and sources.
+    pub segment_ns: u64,
+    pub segment_views: u64,
+    /// …and the lowest view confidence of the last frame set, in ‰ (1000: every pixel told
+    /// apart; see handclay_capture::segment::adaptive::ViewReport).
+    pub segment_min_confidence_permille: u32,
+    pub reserved: u32,
 }
-const _: () = assert!(core::mem::size_of::<NodeStats>() == 56);
+const _: () = assert!(core::mem::size_of::<NodeStats>() == 80);
 
 /// Event ids on a rig's control event service.
 pub mod control {
     /// Every process finishes its current step, cleans up and exits 0.
     pub const STOP: usize = 1;
+    /// The capture stage learns its background again from the next frame sets (the hand out
+    /// of view; `[capture.segment] relearn_frames` of them).
+    pub const RELEARN_BACKGROUND: usize = 2;
 }
 
 /// Event ids on a data service's "ready" event: a new sample was sent.
@@ -667,6 +731,9 @@ pub mod service {
     pub fn control(prefix: &str) -> String {
         format!("handclay/{prefix}/control")
     }
+    pub fn clay_settings(prefix: &str) -> String {
+        format!("handclay/{prefix}/clay/settings")
+    }
 }
 
 #[cfg(test)]
@@ -710,6 +777,7 @@ mod tests {
                 NodeStats::type_name(),
                 SilhouetteSetHeader::type_name(),
                 HandShapeMsg::type_name(),
+                ClaySettingsMsg::type_name(),
             ]
         };
         for n in names {

@@ -8,8 +8,8 @@
 //!   never meet, and after a stop the supervisor can check that no file of the run is left.
 
 use crate::{
-    service, ClaySurfaceHeader, ClayTopologyHeader, FrameSetHeader, HandPoseMsg, HandShapeMsg,
-    LeafRecord, NodeStats, OctreeHeader, Quad, SilhouetteSetHeader, Vertex,
+    service, ClaySettingsMsg, ClaySurfaceHeader, ClayTopologyHeader, FrameSetHeader, HandPoseMsg,
+    HandShapeMsg, LeafRecord, NodeStats, OctreeHeader, Quad, SilhouetteSetHeader, Vertex,
 };
 use iceoryx2::config::Config;
 use iceoryx2::prelude::*;
@@ -23,6 +23,7 @@ pub type PoseService = publish_subscribe::PortFactory<Srv, HandPoseMsg, ()>;
 pub type ShapeService = publish_subscribe::PortFactory<Srv, HandShapeMsg, ()>;
 pub type SurfaceService = publish_subscribe::PortFactory<Srv, [Vertex], ClaySurfaceHeader>;
 pub type TopologyService = publish_subscribe::PortFactory<Srv, [Quad], ClayTopologyHeader>;
+pub type ClaySettingsService = publish_subscribe::PortFactory<Srv, ClaySettingsMsg, ()>;
 pub type StatsService = publish_subscribe::PortFactory<Srv, NodeStats, ()>;
 pub type EventService = event::PortFactory<Srv>;
 
@@ -193,6 +194,21 @@ pub fn clay_topology(node: &Node<Srv>, prefix: &str) -> Result<TopologyService> 
         .map_err(|e| PortError::new(format!("clay topology service: {e:?}")))
 }
 
+pub fn clay_settings(node: &Node<Srv>, prefix: &str) -> Result<ClaySettingsService> {
+    node.service_builder(&name(&service::clay_settings(prefix))?)
+        .publish_subscribe::<ClaySettingsMsg>()
+        .enable_safe_overflow(true)
+        .max_publishers(8)
+        .max_subscribers(MAX_SMALL_SUBSCRIBERS)
+        .max_nodes(MAX_NODES)
+        .subscriber_max_buffer_size(8)
+        .subscriber_max_borrowed_samples(2)
+        // A setter (or a late clay) reads the current settings from the history.
+        .history_size(1)
+        .open_or_create()
+        .map_err(|e| PortError::new(format!("clay settings service: {e:?}")))
+}
+
 pub fn stats(node: &Node<Srv>, prefix: &str) -> Result<StatsService> {
     node.service_builder(&name(&service::stats(prefix))?)
         .publish_subscribe::<NodeStats>()
@@ -228,6 +244,7 @@ pub struct AllServices {
     pub clay_topology: TopologyService,
     pub stats: StatsService,
     pub hand_shape: ShapeService,
+    pub clay_settings: ClaySettingsService,
     pub events: Vec<EventService>,
 }
 
@@ -253,6 +270,7 @@ pub fn create_all(node: &Node<Srv>, prefix: &str) -> Result<AllServices> {
         clay_topology: clay_topology(node, prefix)?,
         stats: stats(node, prefix)?,
         hand_shape: hand_shape(node, prefix)?,
+        clay_settings: clay_settings(node, prefix)?,
         events,
     })
 }

@@ -5,8 +5,11 @@ the mesh is watertight and consistently wound, and its volume."""
 import json
 import sys
 
+import numpy as np
 import pymeshlab
 import trimesh
+
+from exact_intersections import confirmed
 
 
 def main(path):
@@ -15,9 +18,13 @@ def main(path):
     ms.compute_selection_by_self_intersections_per_face()
     m = ms.current_mesh()
     t = trimesh.load(path, force="mesh", process=True)
+    flagged = [int(i) for i in np.where(m.face_selection_array())[0]]
     print(json.dumps({
         "triangles": m.face_number(),
         "self_intersecting": m.selected_face_number(),
+        # MeshLab's flagged triangles that cross another in exact arithmetic (its float test
+        # also flags coplanar neighbours that only touch).
+        "self_intersecting_exact": confirmed(m.vertex_matrix(), m.face_matrix(), flagged),
         "watertight": bool(t.is_watertight),
         "winding_consistent": bool(t.is_winding_consistent),
         "volume": float(t.volume),

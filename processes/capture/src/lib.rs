@@ -52,6 +52,14 @@ impl CaptureError {
     }
 }
 
+/// Cumulative segmentation cost of a colour source, and the last set's lowest view confidence.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SegmentTotals {
+    pub ns: u64,
+    pub views: u64,
+    pub min_confidence: f64,
+}
+
 /// What a source produced for one frame set (the images are in the caller's masks).
 #[derive(Clone, Copy, Debug)]
 pub struct FrameInfo {
@@ -104,6 +112,13 @@ pub trait FrameSource {
         None
     }
     /// Things to report once (a camera unplugged, its first bad frame).
+    /// Colour sources: what segmenting them has cost and shown so far.
+    fn segmentation(&self) -> Option<SegmentTotals> {
+        None
+    }
+    /// Colour sources: learn the background again from the next `frames` frame sets (the
+    /// hand out of view). Others ignore it.
+    fn relearn_background(&mut self, _frames: usize) {}
     fn take_events(&mut self) -> Vec<String> {
         Vec::new()
     }

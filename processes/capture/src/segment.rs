@@ -13,6 +13,8 @@
 
 use handclay_geometry::image::{Mask, Rgb};
 
+pub mod adaptive;
+
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum SegmentError {
     #[error("the background model needs at least one empty frame, got none")]
@@ -62,6 +64,20 @@ fn check_data(img: &Rgb) -> Result<(), SegmentError> {
             height: img.height,
             got: img.data.len(),
             want,
+        });
+    }
+    Ok(())
+}
+
+/// `img`'s bytes are whole and it is `width` × `height` (the background's size).
+fn check_image(img: &Rgb, width: u32, height: u32) -> Result<(), SegmentError> {
+    check_data(img)?;
+    if (img.width, img.height) != (width, height) {
+        return Err(SegmentError::ImageSize {
+            got_w: img.width,
+            got_h: img.height,
+            want_w: width,
+            want_h: height,
         });
     }
     Ok(())
@@ -185,15 +201,7 @@ impl BackgroundModel {
     /// Foreground (255) where the image differs from the background by more than its noise
     /// and more than a shadow would make it.
     pub fn foreground(&self, img: &Rgb, t: &BackgroundThresholds) -> Result<Mask, SegmentError> {
-        check_data(img)?;
-        if (img.width, img.height) != (self.width, self.height) {
-            return Err(SegmentError::ImageSize {
-                got_w: img.width,
-                got_h: img.height,
-                want_w: self.width,
-                want_h: self.height,
-            });
-        }
+        check_image(img, self.width, self.height)?;
         positive("max_chroma", t.max_chroma)?;
         positive("max_brighter", t.max_brighter)?;
         let mut m = Mask::new(img.width, img.height);
@@ -302,40 +310,49 @@ impl Default for Cleanup {
     }
 }
 
-/// Dilation (`grow`) or erosion of a mask by a (2r+1)² square, separably. Outside the image
-/// counts as background for dilation and as foreground for erosion, so that a hand cut by the
-/// image border is not eaten from there.
+/// Dilation (`grow`) or erosion of a mask by a (2r+1)² square: r passes of the 3×3 square
+/// (their Minkowski sum), each a row then a column pass of byte-wise OR / AND over whole rows
+/// (it vectorises). Outside the image counts as background for dilation and as foreground for
+/// erosion, so that a hand cut by the image border is not eaten from there.
 fn square(m: &Mask, r: u32, grow: bool) -> Mask {
-    if r == 0 {
+    let (w, h) = (m.width as usize, m.height as usize);
+    // Masks hold 0 and 255, or any non-zero for set: 0 / 255 for the byte-wise AND.
+    let mut data: Vec<u8> = m
+        .data
+        .iter()
+        .map(|&v| if v != 0 { 255 } else { 0 })
+        .collect();
+    if w == 0 || h == 0 {
         return m.clone();
     }
-    let (w, h, r) = (m.width as usize, m.height as usize, r as usize);
-    let set = |v: u8| v != 0;
-    let pass = |src: &[u8], n: usize, lines: usize, at: &dyn Fn(usize, usize) -> usize| {
-        let mut out = vec![0u8; src.len()];
-        for l in 0..lines {
-            // Count of set pixels in the window, slid along the line.
-            let mut count = 0usize;
-            let inside = |i: i64| -> usize {
-                if i < 0 || i >= n as i64 {
-                    usize::from(!grow)
-                } else {
-                    usize::from(set(src[at(l, i as usize)]))
-                }
-            };
-            for i in -(r as i64)..=r as i64 {
-                count += inside(i);
-            }
-            for i in 0..n {
-                let on = if grow { count > 0 } else { count == 2 * r + 1 };
-                out[at(l, i)] = if on { 255 } else { 0 };
-                count = count + inside(i as i64 + r as i64 + 1) - inside(i as i64 - r as i64);
+    let pad: u8 = if grow { 0 } else { 255 };
+    let op = |a: u8, b: u8| if grow { a | b } else { a & b };
+    let mut rows = vec![0u8; w * h];
+    let mut line = vec![pad; w + 2];
+    for _ in 0..r {
+        for y in 0..h {
+            line[1..w + 1].copy_from_slice(&data[y * w..(y + 1) * w]);
+            let out = &mut rows[y * w..(y + 1) * w];
+            for (x, o) in out.iter_mut().enumerate() {
+                *o = op(op(line[x], line[x + 1]), line[x + 2]);
             }
         }
-        out
-    };
-    let rows = pass(&m.data, w, h, &|l, i| l * w + i);
-    let data = pass(&rows, h, w, &|l, i| i * w + l);
+        for y in 0..h {
+            let (up, down) = (y.checked_sub(1), (y + 1 < h).then_some(y + 1));
+            let out = &mut data[y * w..(y + 1) * w];
+            out.copy_from_slice(&rows[y * w..(y + 1) * w]);
+            for n in [up, down] {
+                match n {
+                    Some(n) => {
+                        for (o, &v) in out.iter_mut().zip(&rows[n * w..(n + 1) * w]) {
+                            *o = op(*o, v);
+                        }
+                    }
+                    None => out.iter_mut().for_each(|o| *o = op(*o, pad)),
+                }
+            }
+        }
+    }
     Mask {
         width: m.width,
         height: m.height,
@@ -345,50 +362,77 @@ fn square(m: &Mask, r: u32, grow: bool) -> Mask {
 
 /// Connected components of the pixels equal to `value` (8- or 4-connected): a label per pixel
 /// (0 = not `value`, else 1 + index) and each component's area and whether it touches the border.
+/// By runs: each row's runs of `value` joined (union–find) to the previous row's runs they
+/// touch, so the work is per run, not per pixel and neighbour.
 fn components(m: &Mask, value: bool, eight: bool) -> (Vec<u32>, Vec<(usize, bool)>) {
-    let (w, h) = (m.width as i64, m.height as i64);
-    let mut label = vec![0u32; m.data.len()];
-    let mut comps = Vec::new();
-    let mut stack = Vec::new();
-    let steps: &[(i64, i64)] = if eight {
-        &[
-            (-1, -1),
-            (0, -1),
-            (1, -1),
-            (-1, 0),
-            (1, 0),
-            (-1, 1),
-            (0, 1),
-            (1, 1),
-        ]
-    } else {
-        &[(0, -1), (-1, 0), (1, 0), (0, 1)]
-    };
-    for start in 0..m.data.len() {
-        if label[start] != 0 || (m.data[start] != 0) != value {
-            continue;
+    let (w, h) = (m.width as usize, m.height as usize);
+    // Runs as (row, x0, x1 exclusive).
+    let mut runs: Vec<(usize, usize, usize)> = Vec::new();
+    let mut row_start = Vec::with_capacity(h + 1);
+    for y in 0..h {
+        row_start.push(runs.len());
+        let row = &m.data[y * w..(y + 1) * w];
+        let mut x = 0;
+        while x < w {
+            if (row[x] != 0) != value {
+                x += 1;
+                continue;
+            }
+            let x0 = x;
+            while x < w && (row[x] != 0) == value {
+                x += 1;
+            }
+            runs.push((y, x0, x));
         }
-        let id = comps.len() as u32 + 1;
-        let (mut area, mut border) = (0usize, false);
-        label[start] = id;
-        stack.push(start);
-        while let Some(k) = stack.pop() {
-            area += 1;
-            let (x, y) = (k as i64 % w, k as i64 / w);
-            border |= x == 0 || y == 0 || x == w - 1 || y == h - 1;
-            for &(dx, dy) in steps {
-                let (nx, ny) = (x + dx, y + dy);
-                if nx < 0 || ny < 0 || nx >= w || ny >= h {
-                    continue;
+    }
+    row_start.push(runs.len());
+    let mut parent: Vec<usize> = (0..runs.len()).collect();
+    fn root(parent: &mut [usize], mut i: usize) -> usize {
+        while parent[i] != i {
+            parent[i] = parent[parent[i]];
+            i = parent[i];
+        }
+        i
+    }
+    let reach = usize::from(eight);
+    for y in 1..h {
+        let (prev, cur) = (
+            row_start[y - 1]..row_start[y],
+            row_start[y]..row_start[y + 1],
+        );
+        let mut j = prev.start;
+        for i in cur {
+            let (_, a0, a1) = runs[i];
+            // Previous-row runs overlapping [a0 − reach, a1 + reach).
+            while j < prev.end && runs[j].2 + reach <= a0 {
+                j += 1;
+            }
+            let mut k = j;
+            while k < prev.end && runs[k].1 < a1 + reach {
+                let (ri, rk) = (root(&mut parent, i), root(&mut parent, k));
+                if ri != rk {
+                    parent[ri.max(rk)] = ri.min(rk);
                 }
-                let nk = (ny * w + nx) as usize;
-                if label[nk] == 0 && (m.data[nk] != 0) == value {
-                    label[nk] = id;
-                    stack.push(nk);
-                }
+                k += 1;
             }
         }
-        comps.push((area, border));
+    }
+    let mut id = vec![0u32; runs.len()];
+    let mut comps: Vec<(usize, bool)> = Vec::new();
+    let mut label = vec![0u32; w * h];
+    for i in 0..runs.len() {
+        let r = root(&mut parent, i);
+        if r == i {
+            comps.push((0, false));
+            id[i] = comps.len() as u32;
+        } else {
+            id[i] = id[r];
+        }
+        let (y, x0, x1) = runs[i];
+        let c = &mut comps[id[i] as usize - 1];
+        c.0 += x1 - x0;
+        c.1 |= y == 0 || y == h - 1 || x0 == 0 || x1 == w;
+        label[y * w + x0..y * w + x1].fill(id[i]);
     }
     (label, comps)
 }

@@ -201,7 +201,6 @@ fn unplugged_with_continue_marks_the_view_missing_in_the_frame_sets() {
     use handclay_capture::camera::source::{
         SegmentMethod, SegmentSettings, SegmentedSource, Segmenter,
     };
-    use handclay_capture::segment::{BackgroundThresholds, Cleanup};
     use handclay_capture::FrameSource;
     use handclay_geometry::camera::Camera;
 
@@ -216,15 +215,10 @@ fn unplugged_with_continue_marks_the_view_missing_in_the_frame_sets() {
         })
         .collect();
     let segmenter = Segmenter::new(
-        &SegmentSettings {
-            method: SegmentMethod::ChromaKey {
-                key: [0, 0, 255],
-                tolerance: 0.1,
-            },
-            thresholds: BackgroundThresholds::default(),
-            noise: 3.0,
-            cleanup: Cleanup::default(),
-        },
+        &SegmentSettings::new(SegmentMethod::ChromaKey {
+            key: [0, 0, 255],
+            tolerance: 0.1,
+        }),
         &cams,
     )
     .unwrap();

@@ -7,7 +7,7 @@ use handclay_capture::camera::source::{
 };
 use handclay_capture::camera::v4l_device::{list_devices, probe};
 use handclay_capture::camera::DeviceError;
-use handclay_capture::segment::{BackgroundThresholds, Cleanup};
+use handclay_capture::segment::Cleanup;
 use handclay_capture::FrameSource;
 use handclay_geometry::camera::Camera;
 use handclay_geometry::image::{Mask, Rgb};
@@ -73,13 +73,11 @@ fn block(x0: u32) -> Mask {
 
 fn settings(method: SegmentMethod) -> SegmentSettings {
     SegmentSettings {
-        method,
-        thresholds: BackgroundThresholds::default(),
-        noise: 3.0,
         cleanup: Cleanup {
             min_area: 20,
             ..Cleanup::default()
         },
+        ..SegmentSettings::new(method)
     }
 }
 

@@ -97,24 +97,7 @@ impl Clay {
 
     /// One step: the wheel turns, the tools move from `prev` to `cur` and push the clay.
     pub fn step(&mut self, prev: &[Primitive], cur: &[Primitive]) -> Result<StepReport, ClayError> {
-        if prev.len() != cur.len() {
-            return Err(ClayError::BadTool {
-                index: prev.len().min(cur.len()),
-                msg: format!(
-                    "previous and current tool sets differ ({} vs {} primitives)",
-                    prev.len(),
-                    cur.len()
-                ),
-            });
-        }
-        for (i, p) in prev.iter().chain(cur).enumerate() {
-            if !p.is_finite() {
-                return Err(ClayError::BadTool {
-                    index: i % cur.len().max(1),
-                    msg: "not finite or not positive in size".into(),
-                });
-            }
-        }
+        check_tools(prev, cur)?;
         let rotated_prev: Vec<Primitive>;
         let mut prev = prev;
         if self.wheel_deg_per_step != 0.0 {
@@ -348,4 +331,27 @@ impl Clay {
             None => false,
         }
     }
+}
+
+/// Both tool sets of a step: the same length, every primitive finite and of positive size.
+pub(crate) fn check_tools(prev: &[Primitive], cur: &[Primitive]) -> Result<(), ClayError> {
+    if prev.len() != cur.len() {
+        return Err(ClayError::BadTool {
+            index: prev.len().min(cur.len()),
+            msg: format!(
+                "previous and current tool sets differ ({} vs {} primitives)",
+                prev.len(),
+                cur.len()
+            ),
+        });
+    }
+    for (i, p) in prev.iter().chain(cur).enumerate() {
+        if !p.is_finite() {
+            return Err(ClayError::BadTool {
+                index: i % cur.len().max(1),
+                msg: "not finite or not positive in size".into(),
+            });
+        }
+    }
+    Ok(())
 }

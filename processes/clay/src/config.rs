@@ -13,6 +13,9 @@ pub struct ClayConfig {
     pub tools: ToolsConfig,
     pub solver: SolverConfig,
     pub volume: VolumeConfig,
+    /// The volumetric clay's grid (`[sdf]`; defaults when absent).
+    #[serde(default)]
+    pub sdf: crate::volume::SdfConfig,
 }
 
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
@@ -138,6 +141,10 @@ impl ClayConfig {
         let v = &self.volume;
         if !(v.tolerance.is_finite() && v.tolerance > 0.0 && v.tolerance < 0.1) {
             return bad("volume.tolerance", "expected a relative error in (0, 0.1)");
+        }
+        if let Err(msg) = self.sdf.validate() {
+            let (key, msg) = msg.split_once(": ").unwrap_or(("sdf", msg.as_str()));
+            return bad(key, msg);
         }
         Ok(())
     }

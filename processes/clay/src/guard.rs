@@ -65,6 +65,8 @@ pub struct PoseIn {
     pub capture_ns: u64,
     /// The hand's shape the pose was fitted with (relative to the clay's hand file).
     pub shape: [f64; handclay_geometry::hand::shape::N_SHAPE],
+    /// The pose's frame sequence: a step names the two poses it swept between.
+    pub sequence: u64,
 }
 
 /// Why a pose gave no step.
@@ -81,14 +83,24 @@ pub enum NoContact {
 #[derive(Default)]
 pub struct Contact {
     last: Option<PoseIn>,
-    /// The steps' tool (`journal::KIND_FINGERS` or `KIND_PALM`).
-    kind: u8,
+    /// The steps' tool (`journal::KIND_FINGERS` or `KIND_PALM`) and the wheel's turn per step
+    /// (degrees).
+    pub kind: u8,
+    pub wheel_deg: f64,
+    /// The sequence of the pose the last step swept from (a replay steps between the same two).
+    pub swept_from: u64,
 }
 
 impl Contact {
-    /// Steps with the tool `kind` (`journal::KIND_*`); `default()` is the fingers.
-    pub fn with_kind(kind: u8) -> Self {
-        Contact { last: None, kind }
+    /// Steps with the tool `kind` (`journal::KIND_*`) and the wheel turning `wheel_deg` a
+    /// step; `default()` is the fingers, no wheel.
+    pub fn with_kind(kind: u8, wheel_deg: f64) -> Self {
+        Contact {
+            last: None,
+            kind,
+            wheel_deg,
+            swept_from: 0,
+        }
     }
 
     pub fn next(&mut self, p: &PoseIn) -> Result<Step, NoContact> {
@@ -99,6 +111,7 @@ impl Contact {
         let Some(q) = self.last.replace(*p) else {
             return Err(NoContact::Start);
         };
+        self.swept_from = q.sequence;
         let dt = p.capture_ns.saturating_sub(q.capture_ns) as f64 * 1e-9;
         if jump(&q.keypoints, &p.keypoints, dt).is_some() {
             return Err(NoContact::Jump);
@@ -110,6 +123,7 @@ impl Contact {
             observed_cur: p.observed,
             kind: self.kind,
             shape: p.shape,
+            wheel_deg: self.wheel_deg,
         })
     }
 }
@@ -167,6 +181,7 @@ mod tests {
                 observed: 0b11111,
                 capture_ns: k * 33_333_333,
                 shape: [0.0; 31],
+                sequence: k,
             }
         };
         let fresh = Clay::new(ClayConfig::default()).unwrap().surface.data;

@@ -24,11 +24,11 @@ pub const SNAPSHOT_EVERY: u64 = 300;
 
 const N: usize = handclay_geometry::hand::N_DOF;
 const S: usize = N_SHAPE;
-/// u64 step, 2 × 31 f64 poses, u32 observed × 2, u8 kind, 31 f64 shape.
-const BODY: usize = 8 + 16 * N + 8 + 1 + 8 * S;
+/// u64 step, 2 × 31 f64 poses, u32 observed × 2, u8 kind, 31 f64 shape, f64 wheel turn.
+const BODY: usize = 8 + 16 * N + 8 + 1 + 8 * S + 8;
 
 /// One journaled step: the two poses the tools came from (DOF order), their fingers seen,
-/// the tool kind (0 fingers, 1 palm), and the hand's shape the tools are built with (relative
+/// the tool kind (0 fingers, 1 palm), the wheel's turn, and the hand's shape the tools are built with (relative
 /// to the clay's hand file: the fit's online calibration; zeros = the file's hand).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Step {
@@ -38,6 +38,9 @@ pub struct Step {
     pub observed_cur: u32,
     pub kind: u8,
     pub shape: [f64; S],
+    /// The potter's wheel's turn in this step (degrees; the rate may change while the rig
+    /// runs, `handclay clay set`).
+    pub wheel_deg: f64,
 }
 
 /// The hands steps are built with: the clay's hand file, changed by each step's shape (the
@@ -88,6 +91,7 @@ pub fn apply_step(hands: &mut Hands, clay: &mut Clay, s: &Step) -> Result<StepRe
     };
     let cfg = clay.config.tools.clone();
     let model = hands.get(&s.shape)?;
+    clay.wheel_deg_per_step = s.wheel_deg;
     let p = hand_tools(model, &HandPose { dof: s.prev }, kind, &cfg)?;
     let c = hand_tools(model, &HandPose { dof: s.cur }, kind, &cfg)?;
     let (p, c) = observed_tools(kind, &p, &c, s.observed_prev, s.observed_cur);
@@ -132,6 +136,7 @@ fn encode(step_no: u64, s: &Step) -> Vec<u8> {
     for v in &s.shape {
         b.extend_from_slice(&v.to_le_bytes());
     }
+    b.extend_from_slice(&s.wheel_deg.to_le_bytes());
     let sum = fnv(&b[8..]);
     b.extend_from_slice(&sum.to_le_bytes());
     b
@@ -165,6 +170,10 @@ fn decode_all(bytes: &[u8]) -> (Vec<(u64, Step)>, bool) {
                 let o = 17 + 16 * N + 8 * j;
                 f64::from_le_bytes(body[o..o + 8].try_into().unwrap())
             }),
+            wheel_deg: {
+                let o = 17 + 16 * N + 8 * S;
+                f64::from_le_bytes(body[o..o + 8].try_into().unwrap())
+            },
         };
         for i in 0..N {
             s.prev[i] = f(i);
@@ -284,6 +293,8 @@ mod tests {
                     observed_prev: 0b11111,
                     observed_cur: 0b11111,
                     kind: 0,
+                    // The wheel sped up halfway: the journal keeps each step's turn too.
+                    wheel_deg: if k >= n / 2 { 1.5 } else { 0.0 },
                     // A calibrated hand halfway: the journal keeps the shape of each step.
                     shape: {
                         let mut s = [0.0; S];

@@ -23,6 +23,7 @@ pub mod session;
 pub mod solid_guard;
 pub mod surface;
 pub mod tools;
+pub mod volume;
 
 pub use clay::{Clay, StepReport};
 pub use config::ClayConfig;
@@ -47,6 +48,8 @@ pub enum ClayError {
     BadTool { index: usize, msg: String },
     #[error("direct FFD: the {n}×{n} system could not be factorised (singular)")]
     Singular { n: usize },
+    #[error("volumetric clay: {0}")]
+    Volume(String),
     #[error("{path}: {msg}")]
     Io { path: String, msg: String },
     #[error("session {path}: {msg}")]

@@ -50,6 +50,9 @@ pub struct Tracker<'m> {
     /// keep its verdict.
     frames: u64,
     last_shift: Option<f64>,
+    /// The last test alone found the hand's shape wrong, on a track whose test before was
+    /// fine: the frames stay trusted until a second test confirms it (`end_frame`).
+    unconfirmed: bool,
 }
 
 /// How often a tracked frame runs the shape test (its evaluation costs ~1.5 ms with 4 cameras:
@@ -94,6 +97,8 @@ pub struct StartState {
     /// Frames stepped so far and the shape test's last shift (`SHAPE_CHECK_EVERY`).
     pub frames: u64,
     pub last_shift: Option<f64>,
+    /// The last shape test's mismatch awaits confirmation (`end_frame`).
+    pub unconfirmed: bool,
 }
 
 impl<'m> Tracker<'m> {
@@ -106,6 +111,7 @@ impl<'m> Tracker<'m> {
             found: self.hold > 0,
             frames: self.frames,
             last_shift: self.last_shift,
+            unconfirmed: self.unconfirmed,
         }
     }
 
@@ -117,6 +123,7 @@ impl<'m> Tracker<'m> {
         self.hold = if s.found { FOUND_HOLD_FRAMES } else { 0 };
         self.frames = s.frames;
         self.last_shift = s.last_shift;
+        self.unconfirmed = s.unconfirmed;
         self.state = if s.last.is_some() {
             TrackState::Tracking
         } else {
@@ -139,6 +146,7 @@ impl<'m> Tracker<'m> {
             calibration: None,
             frames: 0,
             last_shift: None,
+            unconfirmed: false,
         }
     }
 
@@ -314,20 +322,39 @@ impl<'m> Tracker<'m> {
     }
 
     /// Restores the shape test's option and gives an untested frame the last test's verdict.
+    /// On a track whose previous test was fine, one test over the bound is not yet a verdict:
+    /// a single test's shift is noisy where few views constrain the shape (a camera gone, a
+    /// pose that hides the fingers), and flagged 3–6 of 30 tracked frames 1.0–1.5 mm off as
+    /// `model_mismatch` (tests/rig_missing_view.rs). A hand that is really another keeps
+    /// shifting, and the second test, `SHAPE_CHECK_EVERY` frames on, loses it; a search's
+    /// test, and one with no fine test before it, decide alone.
     fn end_frame(&mut self, wanted: bool, mut r: FitResult) -> FitResult {
+        use crate::shape::evidence::MISMATCH_SHIFT_MM;
         let tested = self.fitter.options.shape_check;
         self.fitter.options.shape_check = wanted;
         if !wanted {
             return r;
         }
         if tested {
-            self.last_shift = match (&r.lost, &r.shape) {
-                (Some(Lost::ModelMismatch { shift_mm }), _) => Some(*shift_mm),
-                (None, Some(e)) => Some(e.shift_mm),
-                _ => self.last_shift,
-            };
-        } else if let (None, Some(shift_mm)) = (&r.lost, self.last_shift) {
-            if shift_mm > crate::shape::evidence::MISMATCH_SHIFT_MM {
+            let was_fine = self.last.is_some()
+                && !self.unconfirmed
+                && self.last_shift.is_some_and(|s| s <= MISMATCH_SHIFT_MM);
+            match (&r.lost, &r.shape) {
+                (Some(Lost::ModelMismatch { shift_mm }), _) => {
+                    self.last_shift = Some(*shift_mm);
+                    self.unconfirmed = was_fine;
+                    if was_fine {
+                        r.lost = None;
+                    }
+                }
+                (None, Some(e)) => {
+                    self.last_shift = Some(e.shift_mm);
+                    self.unconfirmed = false;
+                }
+                _ => {}
+            }
+        } else if let (None, Some(shift_mm), false) = (&r.lost, self.last_shift, self.unconfirmed) {
+            if shift_mm > MISMATCH_SHIFT_MM {
                 r.lost = Some(Lost::ModelMismatch { shift_mm });
             }
         }
@@ -627,5 +654,50 @@ mod tests {
         assert!(t.last.is_some());
         t.update(&result(&t, 1.0, mismatch(0.2)));
         assert_eq!(t.last, None);
+    }
+
+    /// Drives `end_frame` with tests' verdicts (`tested`: the frame ran the shape test).
+    fn judged(t: &mut Tracker, tested: bool, shift: Option<f64>) -> Option<Lost> {
+        let mut r = result(t, 1.0, None);
+        if let Some(shift_mm) = shift.filter(|s| *s > crate::shape::evidence::MISMATCH_SHIFT_MM) {
+            r.lost = Some(Lost::ModelMismatch { shift_mm });
+        }
+        // The evidence itself is not read by `end_frame`, only its shift via `r.lost`; a
+        // passing test's shift is carried through `last_shift` below.
+        if let (Some(s), None) = (shift, &r.lost) {
+            t.last_shift = Some(s);
+        }
+        t.fitter.options.shape_check = tested;
+        let r = t.end_frame(true, r);
+        t.update(&r);
+        r.lost
+    }
+
+    #[test]
+    fn one_shape_test_over_the_bound_on_a_fine_track_waits_for_a_second() {
+        let model = HandModel::default_adult();
+        let mut t = Tracker::new(Fitter::new(&model, FitOptions::tracking(Method::Lm)).unwrap());
+        let mm = |l: &Option<Lost>| matches!(l, Some(Lost::ModelMismatch { .. }));
+        // The first test of a track decides alone: no fine test before it.
+        t.update(&result(&t, 1.0, None));
+        assert!(mm(&judged(&mut t, true, Some(2.0))));
+        assert!(mm(&judged(&mut t, false, None)), "untested frames keep it");
+        // A fine test, then one over the bound: trusted, and so the frames after it…
+        assert_eq!(judged(&mut t, true, Some(0.5)), None);
+        assert_eq!(judged(&mut t, true, Some(2.0)), None);
+        assert!(t.start_state().unconfirmed);
+        assert_eq!(judged(&mut t, false, None), None);
+        // …until a second test over the bound confirms it: lost, and the frames after it.
+        assert!(mm(&judged(&mut t, true, Some(2.0))));
+        assert!(mm(&judged(&mut t, false, None)));
+        assert!(mm(&judged(&mut t, true, Some(2.0))), "a streak stays lost");
+        // A fine test ends it; one over the bound after it waits again.
+        assert_eq!(judged(&mut t, true, Some(0.5)), None);
+        assert_eq!(judged(&mut t, true, Some(1.5)), None);
+        // The state goes through a replay's record.
+        let s = t.start_state();
+        let mut u = Tracker::new(Fitter::new(&model, FitOptions::tracking(Method::Lm)).unwrap());
+        u.restore(s);
+        assert_eq!(u.start_state(), s);
     }
 }

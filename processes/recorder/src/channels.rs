@@ -13,8 +13,8 @@ use handclay_config::hand::HandSpec;
 use handclay_geometry::hand::shape::{self, Shape, SHAPE_NAMES};
 use handclay_geometry::hand::HandModel;
 use handclay_ipc_types::{
-    ClaySurfaceHeader, ClayTopologyHeader, FrameSetHeader, HandPoseMsg, HandShapeMsg, LeafRecord,
-    NodeStats, OctreeHeader, Quad, SilhouetteSetHeader, Vertex,
+    ClaySettingsMsg, ClaySurfaceHeader, ClayTopologyHeader, FrameSetHeader, HandPoseMsg,
+    HandShapeMsg, LeafRecord, NodeStats, OctreeHeader, Quad, SilhouetteSetHeader, Vertex,
 };
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -32,6 +32,8 @@ pub struct Channels {
     octree: Option<Arc<RawChannel>>,
     pose: Option<Arc<RawChannel>>,
     hand_shape: Option<Arc<RawChannel>>,
+    clay_settings: Option<Arc<RawChannel>>,
+    clay_steps: Option<Arc<RawChannel>>,
     dimensions: Option<Arc<RawChannel>>,
     clay_surface: Option<Arc<RawChannel>>,
     clay_topology: Option<Arc<RawChannel>>,
@@ -113,6 +115,8 @@ impl Channels {
         };
         Ok(Channels {
             hand_shape: native(Group::Pose, topics::HAND_SHAPE, native::hand_shape())?,
+            clay_settings: native(Group::Pose, topics::CLAY_SETTINGS, native::clay_settings())?,
+            clay_steps: native(Group::Pose, topics::CLAY_STEPS, native::clay_step())?,
             dimensions,
             frames: native(Group::Frames, topics::FRAMES, native::frames())?,
             silhouettes: native(
@@ -242,6 +246,15 @@ impl Channels {
 
     /// The online calibration's shape (native), its dimensions (JSON), and the hand drawn
     /// from now on.
+    pub fn clay_settings(&mut self, m: &ClaySettingsMsg, t: u64) {
+        self.raw(|s| &s.clay_settings, &[native::bytes_of(m)], t);
+    }
+
+    /// A clay step's header (the surface goes to `clay_surface`, when recorded).
+    pub fn clay_step(&mut self, h: &ClaySurfaceHeader, t: u64) {
+        self.raw(|s| &s.clay_steps, &[native::bytes_of(h)], t);
+    }
+
     pub fn hand_shape(&mut self, m: &HandShapeMsg, t: u64) {
         self.raw(|s| &s.hand_shape, &[native::bytes_of(m)], t);
         let s = Shape(m.shape);

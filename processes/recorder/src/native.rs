@@ -4,8 +4,8 @@
 //! layout it does not know instead of misreading it.
 
 use handclay_ipc_types::{
-    ClaySurfaceHeader, ClayTopologyHeader, FrameSetHeader, HandPoseMsg, HandShapeMsg, LeafRecord,
-    NodeStats, OctreeHeader, Quad, SilhouetteSetHeader, Vertex,
+    ClaySettingsMsg, ClaySurfaceHeader, ClayTopologyHeader, FrameSetHeader, HandPoseMsg,
+    HandShapeMsg, LeafRecord, NodeStats, OctreeHeader, Quad, SilhouetteSetHeader, Vertex,
 };
 use iceoryx2::prelude::ZeroCopySend;
 
@@ -51,8 +51,15 @@ pub fn pose() -> Layout {
 pub fn hand_shape() -> Layout {
     layout::<HandShapeMsg>(None)
 }
+pub fn clay_settings() -> Layout {
+    layout::<ClaySettingsMsg>(None)
+}
 pub fn clay_surface() -> Layout {
     layout::<ClaySurfaceHeader>(Some((name_of::<Vertex>(), 12)))
+}
+/// A clay step's header without its surface (`/handclay/clay/steps`).
+pub fn clay_step() -> Layout {
+    layout::<ClaySurfaceHeader>(None)
 }
 pub fn clay_topology() -> Layout {
     layout::<ClayTopologyHeader>(Some((name_of::<Quad>(), 16)))

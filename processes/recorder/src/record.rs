@@ -10,8 +10,9 @@ use crate::topics::{Group, TopicSet};
 use anyhow::{Context as _, Result};
 use foxglove::{Context, McapCompression, McapWriteOptions, McapWriter};
 use handclay_ipc_types::{
-    control, ports, service, ClaySurfaceHeader, ClayTopologyHeader, FrameSetHeader, HandPoseMsg,
-    HandShapeMsg, LeafRecord, NodeStats, OctreeHeader, Quad, SilhouetteSetHeader, Vertex,
+    control, ports, service, ClaySettingsMsg, ClaySurfaceHeader, ClayTopologyHeader,
+    FrameSetHeader, HandPoseMsg, HandShapeMsg, LeafRecord, NodeStats, OctreeHeader, Quad,
+    SilhouetteSetHeader, Vertex,
 };
 use iceoryx2::prelude::*;
 use std::collections::BTreeMap;
@@ -75,7 +76,15 @@ pub struct RecordOptions {
     pub supervisor_pid: Option<u32>,
     /// Disk bandwidth the file may take (MB/s; None: unbounded) — also a stand-in slow disk.
     pub write_limit_mb_s: Option<f64>,
+    /// Written once every subscriber is attached: a supervisor starting the recorder with the
+    /// rig waits for it before the capture starts, so the file holds the run from its first
+    /// frame.
+    pub ready_file: Option<PathBuf>,
 }
+
+/// How long the recorder keeps receiving after the rig's stop request while the stages still
+/// publish (their last frames in flight); then it finishes the file anyway.
+const DRAIN_AFTER_STOP: Duration = Duration::from_secs(4);
 
 #[derive(Clone, Debug, Default, serde::Serialize)]
 pub struct RecordReport {
@@ -107,6 +116,8 @@ enum Item {
     Octree(OctreeHeader, Vec<LeafRecord>),
     Pose(Box<HandPoseMsg>),
     Shape(Box<HandShapeMsg>),
+    Settings(ClaySettingsMsg),
+    Step(ClaySurfaceHeader),
     Surface(ClaySurfaceHeader, Vec<Vertex>),
     Topology(ClayTopologyHeader, Vec<Quad>),
     Stats(NodeStats),
@@ -226,6 +237,8 @@ pub fn run(
                         Item::Octree(h, l) => channels.octree(&h, &l, to_unix(h.capture_ns)),
                         Item::Pose(m) => channels.pose(&m, to_unix(m.capture_ns)),
                         Item::Shape(m) => channels.hand_shape(&m, to_unix(mono_now())),
+                        Item::Settings(m) => channels.clay_settings(&m, to_unix(mono_now())),
+                        Item::Step(h) => channels.clay_step(&h, to_unix(h.capture_ns)),
                         Item::Surface(h, v) => channels.clay_surface(&h, &v, to_unix(h.capture_ns)),
                         Item::Topology(h, q) => channels.clay_topology(&h, &q, to_unix(mono_now())),
                         Item::Stats(s) => channels.stats(&s, to_unix(s.stamp_ns)),
@@ -324,7 +337,8 @@ fn receive(
         ),
         false => None,
     };
-    let pose = ports::pose(&node, run)?
+    let pose_service = ports::pose(&node, run)?;
+    let pose = pose_service
         .subscriber_builder()
         .create()
         .map_err(iox("pose subscriber"))?;
@@ -332,16 +346,17 @@ fn receive(
         .subscriber_builder()
         .create()
         .map_err(iox("hand shape subscriber"))?;
+    let settings = ports::clay_settings(&node, run)?
+        .subscriber_builder()
+        .create()
+        .map_err(iox("clay settings subscriber"))?;
     let clay = t.has(Group::Clay) || t.has(Group::ClayScene);
-    let surface = match clay {
-        true => Some(
-            ports::clay_surface(&node, run)?
-                .subscriber_builder()
-                .create()
-                .map_err(iox("clay surface subscriber"))?,
-        ),
-        false => None,
-    };
+    let surface_service = ports::clay_surface(&node, run)?;
+    // Always: each step's header goes with the poses (replay follows the live clay by it).
+    let surface = surface_service
+        .subscriber_builder()
+        .create()
+        .map_err(iox("clay surface subscriber"))?;
     let topology = match clay {
         true => Some(
             ports::clay_topology(&node, run)?
@@ -391,20 +406,50 @@ fn receive(
         .attach_interval(Duration::from_millis(50))
         .map_err(iox("waitset interval"))?;
 
+    if let Some(f) = &opts.ready_file {
+        std::fs::write(f, std::process::id().to_string())
+            .with_context(|| format!("writing {}", f.display()))?;
+    }
+    // After the stop request: the stages still publishing the frames in flight (fit, clay).
+    let publishing = || {
+        pose_service.dynamic_config().number_of_publishers() > 0
+            || (clay && surface_service.dynamic_config().number_of_publishers() > 0)
+    };
+    let mut stop_requested: Option<Instant> = None;
     let send = |item: Item, topic: &str, report: &mut RecordReport| {
         *report.received.entry(topic.to_string()).or_default() += 1;
         if tx.try_send(item).is_err() {
             *report.dropped.entry(topic.to_string()).or_default() += 1;
         }
     };
-    let mut last_frame: Option<u64> = None;
-    let mut first_frame: Option<u64> = None;
-    // Frame sets received lately, for the poses that follow them (a pose comes within a few
-    // frames of its set; 256 is 8 s at 30 Hz).
-    let mut frames_seen = std::collections::VecDeque::<u64>::with_capacity(256);
+    let mut book = FrameBook::default();
+    let take_frames = |book: &mut FrameBook, report: &mut RecordReport| -> Result<()> {
+        if let Some(s) = &frames {
+            while let Some(smp) = s.receive().map_err(iox("receive frames"))? {
+                let h = *smp.user_header();
+                book.frame(h.sequence, report);
+                let mut buf = recycle.try_recv().unwrap_or_default();
+                buf.clear();
+                buf.extend_from_slice(smp.payload());
+                drop(smp);
+                send(Item::Frames(h, buf), crate::topics::FRAMES, report);
+            }
+        }
+        Ok(())
+    };
+    // Why the recorder stops, once it does: a last pass takes the frame sets of the poses
+    // already taken (a pose can be taken before its set, which came after the pass's frames).
+    let finish = |why: String, book: &mut FrameBook, report: &mut RecordReport| -> Result<String> {
+        take_frames(book, report)?;
+        book.settle(report, true);
+        Ok(why)
+    };
     let mut last_alive_check = Instant::now();
     loop {
         let mut rig_stopped = false;
+        // Taken before this pass receives: a pass that starts with the stages gone drains
+        // everything they published.
+        let still_publishing = stop_requested.is_some() && publishing();
         waitset
             .wait_and_process_once(|id| {
                 for (l, g) in listeners.iter().zip(&guards) {
@@ -422,25 +467,8 @@ fn receive(
                 CallbackProgression::Continue
             })
             .map_err(iox("waitset wait"))?;
-        if let Some(s) = &frames {
-            while let Some(smp) = s.receive().map_err(iox("receive frames"))? {
-                let h = *smp.user_header();
-                if let Some(l) = last_frame {
-                    report.frames_missed += h.sequence.saturating_sub(l + 1);
-                }
-                last_frame = Some(h.sequence);
-                first_frame.get_or_insert(h.sequence);
-                if frames_seen.len() == 256 {
-                    frames_seen.pop_front();
-                }
-                frames_seen.push_back(h.sequence);
-                let mut buf = recycle.try_recv().unwrap_or_default();
-                buf.clear();
-                buf.extend_from_slice(smp.payload());
-                drop(smp);
-                send(Item::Frames(h, buf), crate::topics::FRAMES, report);
-            }
-        }
+        take_frames(&mut book, report)?;
+        book.settle(report, false);
         if let Some(s) = &silhouettes {
             while let Some(smp) = s.receive().map_err(iox("receive silhouettes"))? {
                 let item = Item::Silhouettes(*smp.user_header(), smp.payload().to_vec());
@@ -461,12 +489,13 @@ fn receive(
                 report,
             );
         }
+        // The clay's settings as it applied them (`from_sequence` set): replay needs them.
+        while let Some(smp) = settings.receive().map_err(iox("receive clay settings"))? {
+            send(Item::Settings(*smp), crate::topics::CLAY_SETTINGS, report);
+        }
         while let Some(smp) = pose.receive().map_err(iox("receive pose"))? {
-            if want_frames && !frames_seen.contains(&smp.sequence) {
-                report.poses_without_frames += 1;
-                if first_frame.is_none_or(|f| smp.sequence < f) {
-                    report.poses_before_frames += 1;
-                }
+            if want_frames {
+                book.pose(smp.sequence, report);
             }
             send(Item::Pose(Box::new(*smp)), crate::topics::POSE, report);
         }
@@ -476,8 +505,13 @@ fn receive(
                 send(item, crate::topics::CLAY_TOPOLOGY, report);
             }
         }
-        if let Some(s) = &surface {
-            while let Some(smp) = s.receive().map_err(iox("receive clay surface"))? {
+        while let Some(smp) = surface.receive().map_err(iox("receive clay surface"))? {
+            send(
+                Item::Step(*smp.user_header()),
+                crate::topics::CLAY_STEPS,
+                report,
+            );
+            if clay {
                 let item = Item::Surface(*smp.user_header(), smp.payload().to_vec());
                 send(item, crate::topics::CLAY_SURFACE, report);
             }
@@ -488,13 +522,26 @@ fn receive(
             }
         }
         if stop.load(Ordering::Relaxed) {
-            return Ok("stop request".into());
+            return finish("stop request".into(), &mut book, report);
         }
-        if rig_stopped {
-            return Ok("the rig stopped".into());
+        if rig_stopped && stop_requested.is_none() {
+            stop_requested = Some(Instant::now());
+            continue; // the next pass checks who still publishes
+        }
+        if let Some(t) = stop_requested {
+            if !still_publishing {
+                return finish("the rig stopped".into(), &mut book, report);
+            }
+            if t.elapsed() > DRAIN_AFTER_STOP {
+                let why = format!(
+                    "the rig stopped (its stages still publishing after {} s)",
+                    DRAIN_AFTER_STOP.as_secs()
+                );
+                return finish(why, &mut book, report);
+            }
         }
         if opts.duration.is_some_and(|d| started.elapsed() >= d) {
-            return Ok("duration".into());
+            return finish("duration".into(), &mut book, report);
         }
         if last_alive_check.elapsed() > Duration::from_millis(500) {
             last_alive_check = Instant::now();
@@ -502,8 +549,62 @@ fn receive(
                 .supervisor_pid
                 .is_some_and(|p| !handclay_ipc_types::running::pid_alive(p))
             {
-                return Ok("the rig's supervisor is gone".into());
+                return finish("the rig's supervisor is gone".into(), &mut book, report);
             }
         }
+    }
+}
+
+/// The frame sets received lately, for the poses that follow them: a pose comes within a few
+/// frames of its set (256 is 8 s at 30 Hz), and may be taken before its set is.
+#[derive(Default)]
+struct FrameBook {
+    first: Option<u64>,
+    last: Option<u64>,
+    seen: std::collections::VecDeque<u64>,
+    /// Poses newer than every set received so far: their sets may come next.
+    pending: Vec<u64>,
+}
+
+impl FrameBook {
+    fn frame(&mut self, sequence: u64, report: &mut RecordReport) {
+        if let Some(l) = self.last {
+            report.frames_missed += sequence.saturating_sub(l + 1);
+        }
+        self.last = Some(sequence);
+        self.first.get_or_insert(sequence);
+        if self.seen.len() == 256 {
+            self.seen.pop_front();
+        }
+        self.seen.push_back(sequence);
+    }
+
+    fn pose(&mut self, sequence: u64, report: &mut RecordReport) {
+        if self.seen.contains(&sequence) {
+            return;
+        }
+        if self.first.is_none_or(|f| sequence < f) {
+            report.poses_without_frames += 1;
+            report.poses_before_frames += 1;
+        } else if self.last.is_some_and(|l| sequence <= l) {
+            report.poses_without_frames += 1;
+        } else {
+            self.pending.push(sequence);
+        }
+    }
+
+    /// Poses whose set has come since, or has been passed (missed); at the end, all.
+    fn settle(&mut self, report: &mut RecordReport, end: bool) {
+        let (seen, last) = (&self.seen, self.last);
+        self.pending.retain(|s| {
+            if seen.contains(s) {
+                false
+            } else if end || last.is_some_and(|l| *s <= l) {
+                report.poses_without_frames += 1;
+                false
+            } else {
+                true
+            }
+        });
     }
 }

@@ -13,6 +13,11 @@ pub const STATS: &str = "/handclay/stats";
 /// The fit's online calibration: the hand's shape, native (with the `pose` group: what
 /// replay needs beside the poses).
 pub const HAND_SHAPE: &str = "/handclay/hand/shape";
+/// The clay's tool and wheel as it applied them (`handclay clay set`): replay needs them.
+pub const CLAY_SETTINGS: &str = "/handclay/clay/settings";
+/// Each clay step's header alone (with the `pose` group): which two poses it swept between,
+/// its tool and wheel, its surface's hash — replay follows the live clay by them.
+pub const CLAY_STEPS: &str = "/handclay/clay/steps";
 
 /// Foxglove channels. Cameras are `/camera/<index>`.
 pub const CAMERA_PREFIX: &str = "/camera/";

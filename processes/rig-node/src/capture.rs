@@ -23,7 +23,8 @@ use handclay_capture::{FrameSource, PngFolderSource, SimSource};
 use handclay_geometry::hand::HandModel;
 use handclay_geometry::image::Mask;
 use handclay_ipc_types::{
-    service, FrameSetHeader, PixelFormat, Stage, EVENT_FRAME_WANTED, EVENT_SAMPLE_SENT, N_DOF,
+    control, service, FrameSetHeader, PixelFormat, Stage, EVENT_FRAME_WANTED, EVENT_SAMPLE_SENT,
+    N_DOF,
 };
 use iceoryx2::prelude::*;
 use std::time::Duration;
@@ -61,6 +62,11 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
             source
         }
     };
+    if matches!(cfg.capture.source, SourceKind::Images | SourceKind::V4l) {
+        // Decoding and segmenting colour images is the rig's heaviest per-frame work, split
+        // over two threads: they run on every core, whatever `[capture] cpu` pinned.
+        crate::recovery::any_core_thread();
+    }
     let (w, h) = (cams[0].width as usize, cams[0].height as usize);
     let bytes = cams.len() * w * h;
     let dropped_cameras = DroppedCamera::from_env(cams.len())?;
@@ -120,8 +126,22 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
             format!("{} Hz", cfg.capture.rate_hz)
         }
     );
+    if cfg.capture.segment.relearn_at_start {
+        tracing::info!(
+            "capture: learning the background from the first {} frame sets (keep the hand out of view)",
+            cfg.capture.segment.relearn_frames
+        );
+        source.relearn_background(cfg.capture.segment.relearn_frames);
+    }
     event_loop(ctx, &node, &[&wanted], tick, |wake| {
         let now = clock.now_ns();
+        if wake.control.contains(&control::RELEARN_BACKGROUND) {
+            tracing::info!(
+                "capture: learning the background again from the next {} frame sets",
+                cfg.capture.segment.relearn_frames
+            );
+            source.relearn_background(cfg.capture.segment.relearn_frames);
+        }
         if wake.input(0, EVENT_FRAME_WANTED) {
             credit = true;
         }
@@ -230,8 +250,22 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
             stats.stats.sent += 1;
             stats.stats.last_step_ns = last_sent_ns - t0;
             stats.stats.busy_ns += last_sent_ns - t0;
+            if let Some(seg) = source.segmentation() {
+                stats.stats.segment_ns = seg.ns;
+                stats.stats.segment_views = seg.views;
+                stats.stats.segment_min_confidence_permille =
+                    (seg.min_confidence * 1000.0).round() as u32;
+            }
         }
         if now.saturating_sub(last_counts_ns) > 5_000_000_000 {
+            if let Some(seg) = source.segmentation().filter(|s| s.views > 0) {
+                tracing::info!(
+                    "capture: segmentation {:.2} ms per view ({} views), lowest view confidence {:.3}",
+                    seg.ns as f64 / seg.views as f64 / 1e6,
+                    seg.views,
+                    seg.min_confidence
+                );
+            }
             if let Some((_, counts)) = source.camera_counts() {
                 if last_counts.as_ref() != Some(&counts) {
                     tracing::info!("capture: cameras: {}", counts.summary(&names));

@@ -7,12 +7,14 @@ use crate::ports;
 use crate::runtime::{event_loop, NodeContext, StatsPublisher};
 use anyhow::{Context, Result};
 use handclay_clay::export::{self, Format};
+use handclay_clay::guard::Contact;
 use handclay_clay::guard::PoseIn;
-use handclay_clay::journal::{apply_step, Hands, Journal};
+use handclay_clay::journal::{apply_step, Hands, Journal, KIND_FINGERS, KIND_PALM};
 use handclay_geometry::hand::HandModel;
 use handclay_ipc_types::running;
 use handclay_ipc_types::{
-    service, ClaySurfaceHeader, ClayTopologyHeader, HandPoseMsg, Quad, Stage, Vertex,
+    clay_tool, service, ClaySettingsMsg, ClaySurfaceHeader, ClayTopologyHeader, HandPoseMsg, Quad,
+    Stage, Vertex,
 };
 use iceoryx2::port::update_connections::UpdateConnections;
 use std::time::Duration;
@@ -90,6 +92,7 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
         s.send()
             .map_err(|e| anyhow::anyhow!("send topology: {e:?}"))?;
     }
+    let mut settings = Settings::open(&node, ctx, cfg, &mut contact, &dir)?;
     let mut stats = StatsPublisher::new(&node, ctx, Stage::Clay)?;
     let clock = ctx.clock.clone();
     // Contact sweeps from the last trusted pose to the next, guarded (handclay_clay::guard).
@@ -110,6 +113,7 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                     shapes.push((m.version, m.shape));
                 }
             }
+            settings.follow()?;
             // Poses are small: step on the newest, count the rest as skipped.
             let mut newest: Option<HandPoseMsg> = None;
             while let Some(s) = subscriber
@@ -123,15 +127,8 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
             }
             let now = clock.now_ns();
             if let Some(p) = newest {
-                let mut pin = PoseIn {
-                    trusted: p.is_tracking(),
-                    dof: p.dof,
-                    keypoints: p.keypoints,
-                    observed: p.observed,
-                    capture_ns: p.capture_ns,
-                    shape: shape_of(&shapes, p.shape_version),
-                };
-                pin.trusted &= pin.dof.iter().all(|v| v.is_finite());
+                let pin = pose_in(&p, shape_of(&shapes, p.shape_version));
+                settings.before_pose(cfg, &mut contact, p.sequence, journal.steps)?;
                 let step = match contact.next(&pin) {
                     Ok(s) => Some(s),
                     Err(why) => {
@@ -170,6 +167,11 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                         moved: rep.moved as u32,
                         step: journal.steps.min(u32::MAX as u64) as u32,
                         volume_mm3: 0.0,
+                        tool: step.kind as u32,
+                        _reserved: 0,
+                        wheel_deg: step.wheel_deg,
+                        prev_sequence: contact.swept_from,
+                        surface_fnv: handclay_ipc_types::vertices_fnv(s.payload()),
                     };
                     s.send()
                         .map_err(|e| anyhow::anyhow!("send clay surface: {e:?}"))?;
@@ -198,6 +200,168 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
     }
     Ok(())
 }
+
+/// The tool and the wheel, as the config starts them and `handclay clay set` changes them.
+/// The clay keeps publishing the current ones (history 1: a setter reads them before changing
+/// one; the recorder keeps each, with the first pose stepped with it) and keeps them in its run
+/// folder, so that a restarted clay goes on with them.
+struct Settings {
+    subscriber: iceoryx2::port::subscriber::Subscriber<
+        iceoryx2::service::ipc::Service,
+        ClaySettingsMsg,
+        (),
+    >,
+    publisher:
+        iceoryx2::port::publisher::Publisher<iceoryx2::service::ipc::Service, ClaySettingsMsg, ()>,
+    current: ClaySettingsMsg,
+    /// Received, applied at the next pose.
+    pending: Option<ClaySettingsMsg>,
+    file: std::path::PathBuf,
+}
+
+impl Settings {
+    fn open(
+        node: &iceoryx2::node::Node<iceoryx2::service::ipc::Service>,
+        ctx: &NodeContext,
+        cfg: &RigConfig,
+        contact: &mut Contact,
+        dir: &std::path::Path,
+    ) -> Result<Self> {
+        let service = ports::clay_settings(node, &ctx.run_id)?;
+        let subscriber = service
+            .subscriber_builder()
+            .create()
+            .map_err(|e| anyhow::anyhow!("clay settings subscriber: {e:?}"))?;
+        let publisher = service
+            .publisher_builder()
+            .create()
+            .map_err(|e| anyhow::anyhow!("clay settings publisher: {e:?}"))?;
+        let file = dir.join("settings");
+        // A clay before this one in the run left its last settings: "version tool deg/s seq".
+        let kept = std::fs::read_to_string(&file).ok().and_then(|t| {
+            let v: Vec<&str> = t.split_whitespace().collect();
+            Some(ClaySettingsMsg {
+                version: v.first()?.parse().ok()?,
+                tool: v.get(1)?.parse().ok()?,
+                applied: 1,
+                wheel_deg_per_s: v.get(2)?.parse().ok()?,
+                from_sequence: v.get(3)?.parse().ok()?,
+            })
+        });
+        let config = ClaySettingsMsg {
+            version: 1,
+            tool: contact.kind as u32,
+            applied: 1,
+            wheel_deg_per_s: cfg.clay.wheel_deg_per_s,
+            from_sequence: 0,
+        };
+        let mut s = Settings {
+            subscriber,
+            publisher,
+            current: config,
+            pending: None,
+            file,
+        };
+        s.apply(cfg, contact, kept.unwrap_or(config), None)?;
+        Ok(s)
+    }
+
+    /// Takes the newest settings received, if newer than the current ones, for the next pose;
+    /// offers the current ones to setters that connected since.
+    fn follow(&mut self) -> Result<()> {
+        while let Some(m) = self
+            .subscriber
+            .receive()
+            .map_err(|e| anyhow::anyhow!("receive clay settings: {e:?}"))?
+        {
+            let newest = self.pending.map_or(self.current.version, |p| p.version);
+            let valid = (m.tool == clay_tool::FINGERS || m.tool == clay_tool::PALM)
+                && m.wheel_deg_per_s.is_finite()
+                && m.wheel_deg_per_s.abs() <= MAX_WHEEL_DEG_PER_S;
+            if m.version > newest && !valid {
+                // A setter that does not check: the clay keeps what it has, and says so.
+                tracing::warn!(
+                    "clay settings v{} refused: tool {}, wheel {}°/s (tools 0 or 1, wheel within ±{MAX_WHEEL_DEG_PER_S}°/s)",
+                    m.version,
+                    m.tool,
+                    m.wheel_deg_per_s
+                );
+            } else if m.version > newest {
+                self.pending = Some(*m);
+            }
+        }
+        let _ = self.publisher.update_connections();
+        Ok(())
+    }
+
+    /// Before pose `sequence` goes to the contact: applies what is pending from it on.
+    fn before_pose(
+        &mut self,
+        cfg: &RigConfig,
+        contact: &mut Contact,
+        sequence: u64,
+        step: u64,
+    ) -> Result<()> {
+        match self.pending.take() {
+            Some(m) => self.apply(cfg, contact, m, Some((sequence, step))),
+            None => Ok(()),
+        }
+    }
+
+    fn apply(
+        &mut self,
+        cfg: &RigConfig,
+        contact: &mut Contact,
+        mut m: ClaySettingsMsg,
+        at: Option<(u64, u64)>,
+    ) -> Result<()> {
+        let palm = m.tool == clay_tool::PALM;
+        contact.kind = if palm { KIND_PALM } else { KIND_FINGERS };
+        contact.wheel_deg = cfg.wheel_deg_per_step(m.wheel_deg_per_s);
+        if let Some((sequence, _)) = at {
+            m.from_sequence = sequence;
+        }
+        m.applied = 1;
+        self.current = m;
+        tracing::info!(
+            "clay settings v{}: tool {}, wheel {}°/s, from pose {} (clay step {})",
+            m.version,
+            if palm { "palm" } else { "fingers" },
+            m.wheel_deg_per_s,
+            m.from_sequence,
+            at.map_or(1, |(_, step)| step + 1)
+        );
+        std::fs::write(
+            &self.file,
+            format!(
+                "{} {} {} {}\n",
+                m.version, m.tool, m.wheel_deg_per_s, m.from_sequence
+            ),
+        )
+        .with_context(|| format!("writing {}", self.file.display()))?;
+        self.publisher
+            .send_copy(m)
+            .map_err(|e| anyhow::anyhow!("send clay settings: {e:?}"))?;
+        Ok(())
+    }
+}
+
+/// A pose as the clay's contact guard takes it, with the hand shape it was fitted with: the
+/// clay stage, replay and snapshot alike.
+pub fn pose_in(p: &HandPoseMsg, shape: [f64; 31]) -> PoseIn {
+    PoseIn {
+        trusted: p.is_tracking() && p.dof.iter().all(|v| v.is_finite()),
+        dof: p.dof,
+        keypoints: p.keypoints,
+        observed: p.observed,
+        capture_ns: p.capture_ns,
+        shape,
+        sequence: p.sequence,
+    }
+}
+
+/// The fastest wheel the clay takes (the config's bound too).
+pub const MAX_WHEEL_DEG_PER_S: f64 = 720.0;
 
 /// The shape of `version` among those received; a version not seen (a clay started after it
 /// was published and before the history's newer one) takes the newest known.

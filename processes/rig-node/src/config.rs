@@ -437,16 +437,24 @@ impl RigConfig {
     pub fn new_clay(
         &self,
     ) -> Result<(handclay_clay::Clay, handclay_clay::guard::Contact), ConfigError> {
-        let mut clay = handclay_clay::Clay::new(self.clay_config()?)
+        let clay = handclay_clay::Clay::new(self.clay_config()?)
             .map_err(|e| ConfigError::invalid("[clay]", "clay.config", e.to_string()))?;
-        if self.capture.rate_hz > 0.0 {
-            clay.wheel_deg_per_step = self.clay.wheel_deg_per_s / self.capture.rate_hz;
-        }
         let kind = match self.clay.tool {
             ClayTool::Fingers => handclay_clay::journal::KIND_FINGERS,
             ClayTool::Palm => handclay_clay::journal::KIND_PALM,
         };
-        Ok((clay, handclay_clay::guard::Contact::with_kind(kind)))
+        let wheel = self.wheel_deg_per_step(self.clay.wheel_deg_per_s);
+        Ok((clay, handclay_clay::guard::Contact::with_kind(kind, wheel)))
+    }
+
+    /// The wheel's turn per step for a rate in degrees a second: one step per frame set of
+    /// `capture.rate_hz` (unthrottled, 0: no turn — a step has no duration of its own).
+    pub fn wheel_deg_per_step(&self, deg_per_s: f64) -> f64 {
+        if self.capture.rate_hz > 0.0 {
+            deg_per_s / self.capture.rate_hz
+        } else {
+            0.0
+        }
     }
 
     /// The clay's config: its file (or the embedded default) with the rig's `centre`.
@@ -837,8 +845,27 @@ mod tests {
         c.capture.v4l.devices = vec!["/dev/video0".into()];
         c.capture.v4l.fps = Some(60.0);
         c.capture.segment.chroma_key = Some([1, 2, 3]);
+        c.capture.segment.model = handclay_capture::camera::settings::ModelSetting::Classic;
+        c.capture.segment.relearn_at_start = true;
         let again: RigConfig = toml::from_str(&c.to_toml()).unwrap();
         assert_eq!(again, c);
+        // The adaptive model's keys: named when out of range, unknown ones refused.
+        let seg = |extra: &str| {
+            err(&format!(
+                "[capture]\nsource = \"v4l\"\n[capture.segment]\nchroma_key = [40, 75, 190]\n{extra}\n[capture.v4l]\n{four}\n"
+            ))
+        };
+        for (line, key) in [
+            ("adapt_rate = 2.0", "capture.segment.adapt_rate"),
+            ("min_shadow = -0.1", "capture.segment.min_shadow"),
+            ("relearn_frames = 0", "capture.segment.relearn_frames"),
+            ("unchanged = 0.0", "capture.segment.unchanged"),
+        ] {
+            let e = seg(line);
+            assert!(e.contains(key), "{line}: {e}");
+        }
+        let e = seg("model = \"mog2\"");
+        assert!(e.contains("mog2") && e.contains("adaptive"), "{e}");
     }
 
     #[test]

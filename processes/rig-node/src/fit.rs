@@ -622,6 +622,9 @@ pub fn set_start(m: &mut HandPoseMsg, s: &StartState, on_voxels: bool) {
     if on_voxels {
         m.start_flags |= start_flags::ON_VOXELS;
     }
+    if s.unconfirmed {
+        m.start_flags |= start_flags::SHAPE_UNCONFIRMED;
+    }
     m.start_frames = s.frames;
     m.start_shift_mm = s.last_shift.unwrap_or(f64::NAN);
 }
@@ -637,6 +640,7 @@ pub fn start_of(m: &HandPoseMsg) -> StartState {
         found: m.start_flags & start_flags::FOUND != 0,
         frames: m.start_frames,
         last_shift: m.start_shift_mm.is_finite().then_some(m.start_shift_mm),
+        unconfirmed: m.start_flags & start_flags::SHAPE_UNCONFIRMED != 0,
     }
 }
 

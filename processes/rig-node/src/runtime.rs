@@ -155,6 +155,8 @@ pub struct Wake {
     pub inputs: Vec<Vec<usize>>,
     /// The periodic tick fired (stats, pacing, re-checks after missed events).
     pub tick: bool,
+    /// Control events other than STOP (handclay_ipc_types::control).
+    pub control: Vec<usize>,
 }
 
 impl Wake {
@@ -200,6 +202,7 @@ pub fn event_loop(
     let mut wake = Wake {
         inputs: vec![Vec::new(); inputs.len()],
         tick: false,
+        control: Vec::new(),
     };
     loop {
         let mut stop = false;
@@ -207,6 +210,7 @@ pub fn event_loop(
             v.clear();
         }
         wake.tick = false;
+        wake.control.clear();
         let r = waitset
             .wait_and_process_once(|id| {
                 for (i, g) in guards.iter().enumerate() {
@@ -216,10 +220,9 @@ pub fn event_loop(
                     }
                 }
                 if id.has_event_from(&control_guard) {
-                    let _ = control.try_wait(|e| {
-                        if e.id.as_value() == control::STOP && !ctx.ignore_stop {
-                            stop = true;
-                        }
+                    let _ = control.try_wait(|e| match e.id.as_value() {
+                        control::STOP => stop |= !ctx.ignore_stop,
+                        other => wake.control.push(other),
                     });
                 }
                 if id.has_event_from(&tick_guard) {

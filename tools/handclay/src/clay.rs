@@ -6,6 +6,7 @@ use handclay_clay::benchmark::{locality, median, DensePseudoInverse, Locality, S
 use handclay_clay::export::{self, Format};
 use handclay_clay::sequence::Sequence;
 use handclay_clay::tools::hand_tools;
+use handclay_clay::volume::VolumeClay;
 use handclay_clay::{session, Clay, ClayConfig, Primitive};
 use handclay_geometry::camera::Camera;
 use handclay_geometry::hand::HandModel;
@@ -27,6 +28,8 @@ pub enum ClayCmd {
     /// Is a mesh (OBJ, PLY or STL, any exporter's) a solid: closed, 2-manifold, oriented, free
     /// of self-intersection? With its volume, folds and thinnest wall. Exits 1 when it is not.
     Check(CheckArgs),
+    /// Change a running rig's clay tool or potter's wheel (`--tool palm --wheel 20`).
+    Set(crate::clay_set::SetArgs),
 }
 
 #[derive(clap::Args)]
@@ -40,7 +43,7 @@ pub struct CheckArgs {
 
 #[derive(clap::Args)]
 pub struct RenderArgs {
-    /// A quad OBJ (`handclay rig --export F.obj`, `clay demo`'s final.obj).
+    /// A mesh: .obj, .ply or .stl (`handclay rig --export F.obj`, `clay demo`'s clay.obj).
     mesh: PathBuf,
     #[arg(long)]
     out: PathBuf,
@@ -80,6 +83,16 @@ pub struct DemoArgs {
     /// PNG frames to write (evenly spread, the last one is the final state).
     #[arg(long, default_value_t = 8)]
     frames: usize,
+    /// Which clay: the thesis's Catmull–Clark surface deformed by direct FFD, or the
+    /// volumetric clay (a signed distance grid: keeps its volume, cannot fold; no session).
+    #[arg(long, value_enum, default_value = "surface")]
+    kind: Kind,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Kind {
+    Surface,
+    Volume,
 }
 
 #[derive(clap::Args)]
@@ -173,11 +186,11 @@ pub fn run(cmd: ClayCmd) -> Result<()> {
             Ok(())
         }
         ClayCmd::Check(a) => check(a),
+        ClayCmd::Set(a) => crate::clay_set::run(a),
         ClayCmd::Render(a) => {
-            let mesh = handclay_geometry::mesh::QuadMesh::read_obj(&a.mesh)
-                .with_context(|| format!("reading {}", a.mesh.display()))?;
+            let mesh = handclay_clay::import::read(&a.mesh)?;
             if mesh.positions.is_empty() || mesh.faces.is_empty() {
-                bail!("{}: no quads to render", a.mesh.display());
+                bail!("{}: no faces to render", a.mesh.display());
             }
             let (lo, hi) = mesh.positions.iter().fold(
                 (
@@ -190,7 +203,12 @@ pub fn run(cmd: ClayCmd) -> Result<()> {
             if !size.is_finite() {
                 bail!("{}: a vertex is not finite", a.mesh.display());
             }
-            let tris = quads_to_triangles(&mesh.faces);
+            // Any polygons, fanned from their first corner.
+            let tris: Vec<[u32; 3]> = mesh
+                .faces
+                .iter()
+                .flat_map(|f| (1..f.len().saturating_sub(1)).map(move |k| [f[0], f[k], f[k + 1]]))
+                .collect();
             let centre = (lo + hi) * 0.5;
             let tiles: Vec<Rgb> = [(-55.0, 28.0), (-90.0, 70.0)]
                 .iter()
@@ -202,7 +220,7 @@ pub fn run(cmd: ClayCmd) -> Result<()> {
                 })
                 .collect();
             Rgb::tile(&tiles, 2, 6, [90, 90, 90]).write_png(&a.out)?;
-            eprintln!("{}: {} quads, two views", a.out.display(), mesh.faces.len());
+            eprintln!("{}: {} faces, two views", a.out.display(), mesh.faces.len());
             Ok(())
         }
     }
@@ -210,6 +228,7 @@ pub fn run(cmd: ClayCmd) -> Result<()> {
 
 #[derive(Serialize)]
 struct DemoReport {
+    kind: &'static str,
     mode: String,
     sequence: String,
     steps: usize,
@@ -250,9 +269,24 @@ fn demo(a: DemoArgs) -> Result<()> {
         .iter()
         .map(|p| hand_tools(&model, p, seq.tools, &cfg.tools))
         .collect::<Result<_, _>>()?;
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    if a.kind == Kind::Volume {
+        if a.constant_volume {
+            bail!("--constant-volume is the surface clay's: the volumetric clay keeps its volume anyway");
+        }
+        return demo_volume(
+            &a,
+            cfg,
+            &model,
+            &poses,
+            &tools,
+            seq.wheel_deg_per_step,
+            mode_name,
+            seq_name,
+        );
+    }
     let mut clay = Clay::new(cfg.clone())?;
     clay.wheel_deg_per_step = seq.wheel_deg_per_step;
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
 
     let n = tools.len() - 1;
     let frame_at: Vec<usize> = (1..=a.frames.max(1))
@@ -306,6 +340,7 @@ fn demo(a: DemoArgs) -> Result<()> {
     let mut sorted = step_ms.clone();
     let med = median(&mut sorted);
     let report = DemoReport {
+        kind: "surface",
         mode: mode_name,
         sequence: seq_name,
         steps: n,
@@ -323,11 +358,16 @@ fn demo(a: DemoArgs) -> Result<()> {
         volume_drift: (clay.volume() - v0) / v0,
         files,
     };
-    if a.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+    print_report(&report, a.json)
+}
+
+fn print_report(report: &DemoReport, json: bool) -> Result<()> {
+    if json {
+        println!("{}", serde_json::to_string_pretty(report)?);
     } else {
         println!(
-            "{} steps at {} quads: median {:.3} ms, max {:.3} ms; {} strokes; volume {:.0} → {:.0} mm³ ({:+.3e})",
+            "{} clay, {} steps at {} faces: median {:.3} ms, max {:.3} ms; {} strokes; volume {:.0} → {:.0} mm³ ({:+.3e})",
+            report.kind,
             report.steps,
             report.quads,
             report.median_ms,
@@ -342,6 +382,100 @@ fn demo(a: DemoArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// `clay demo --kind volume`: the same tools through the volumetric clay.
+#[allow(clippy::too_many_arguments)]
+fn demo_volume(
+    a: &DemoArgs,
+    cfg: ClayConfig,
+    model: &HandModel,
+    poses: &[handclay_geometry::hand::HandPose],
+    tools: &[Vec<Primitive>],
+    wheel_deg_per_step: f64,
+    mode: String,
+    sequence: String,
+) -> Result<()> {
+    let mut clay = VolumeClay::new(cfg)?;
+    clay.wheel_deg_per_step = wheel_deg_per_step;
+    let n = tools.len() - 1;
+    let frames = a.frames.max(1);
+    let frame_at: Vec<usize> = (1..=frames).map(|k| (k * n).div_ceil(frames)).collect();
+    let v0 = clay.start_volume;
+    let (mut files, mut step_ms, mut moved) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut strokes, mut touched) = (0, false);
+    for i in 1..=n {
+        let t = Instant::now();
+        let rep = clay.step(&tools[i - 1], &tools[i])?;
+        let ms = t.elapsed().as_secs_f64() * 1e3;
+        if rep.cuts == 0 && touched {
+            strokes += 1;
+        }
+        touched = rep.cuts > 0;
+        if !a.json {
+            println!(
+                "step {i:4}: {ms:7.3} ms  sub-steps {:2}  cuts {:3}  points {:6}  cut {:7.1}  put back {:7.1}  owed {:6.1} mm³",
+                rep.substeps, rep.cuts, rep.points_cut, rep.removed_mm3, rep.added_mm3, rep.owed_mm3
+            );
+        }
+        step_ms.push(ms);
+        moved.push(rep.points_cut);
+        if frame_at.contains(&i) {
+            let path = a.out.join(format!("frame-{i:04}.png"));
+            let mesh = clay.mesh();
+            let c = Point::from(clay.config.lattice.centre) + Point::new(0.0, 0.0, 25.0);
+            let sk = model.skeleton.pose(&poses[i].dof);
+            let tiles: Vec<Rgb> = [(-55.0, 28.0), (-90.0, 70.0)]
+                .iter()
+                .map(|&(az, el)| {
+                    let cam = view_camera(c, az, el, 380.0);
+                    let view = ShadedView::new(&cam, [240, 240, 236]);
+                    draw_tools(
+                        &cam,
+                        view,
+                        &mesh.positions,
+                        &mesh.triangles,
+                        &tools[i],
+                        &sk.keypoints,
+                    )
+                })
+                .collect();
+            Rgb::tile(&tiles, 2, 6, [90, 90, 90]).write_png(&path)?;
+            files.push(path.display().to_string());
+        }
+    }
+    strokes += touched as usize;
+    let mesh = clay.mesh();
+    for f in [Format::Obj, Format::Ply, Format::Stl] {
+        let path = a.out.join(format!("clay.{}", f.extension()));
+        export::write_triangles(&mesh, f, &path)?;
+        files.push(path.display().to_string());
+    }
+    let mut sorted = step_ms.clone();
+    let med = median(&mut sorted);
+    let v1 = mesh.volume();
+    print_report(
+        &DemoReport {
+            kind: "volume",
+            mode,
+            sequence,
+            steps: n,
+            quads: mesh.triangles.len(),
+            control_points: clay.grid.phi.len(),
+            wheel_deg_per_step,
+            constant_volume: false,
+            max_ms: sorted.last().copied().unwrap_or(0.0),
+            median_ms: med,
+            step_ms,
+            moved,
+            strokes,
+            volume_initial: v0,
+            volume_final: v1,
+            volume_drift: (v1 - v0) / v0,
+            files,
+        },
+        a.json,
+    )
 }
 
 const CLAY: [u8; 3] = [205, 140, 95];
@@ -368,9 +502,20 @@ fn render(
 }
 
 fn draw_scene(cam: &Camera, clay: &Clay, tools: &[Primitive], keypoints: &[Point]) -> Rgb {
-    let mut view = ShadedView::new(cam, [240, 240, 236]);
+    let view = ShadedView::new(cam, [240, 240, 236]);
     let tris = quads_to_triangles(clay.surface.faces());
-    view.draw(cam, &clay.surface.data, &tris, |_| CLAY);
+    draw_tools(cam, view, &clay.surface.data, &tris, tools, keypoints)
+}
+
+fn draw_tools(
+    cam: &Camera,
+    mut view: ShadedView,
+    positions: &[Point],
+    tris: &[[u32; 3]],
+    tools: &[Primitive],
+    keypoints: &[Point],
+) -> Rgb {
+    view.draw(cam, positions, tris, |_| CLAY);
     for t in tools {
         let m = t.mesh(4);
         let tt = quads_to_triangles(&m.faces);

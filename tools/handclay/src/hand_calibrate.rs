@@ -113,7 +113,7 @@ pub fn run(a: CalibrateHandArgs) -> Result<()> {
             })
             .collect(),
     };
-    let source = if a.images {
+    let mut source = if a.images {
         SilhouetteSource::images(&a.segment, a.background.as_deref(), &cams)?
     } else {
         SilhouetteSource::Files

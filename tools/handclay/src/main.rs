@@ -9,6 +9,8 @@ mod calibrate;
 mod cameras;
 mod carve;
 mod clay;
+mod clay_replay;
+mod clay_set;
 mod eval;
 mod fit;
 mod grab;
@@ -18,6 +20,7 @@ mod meshes;
 mod plot;
 mod preview;
 mod record;
+mod relearn;
 mod replay;
 mod rig;
 mod segment;
@@ -78,6 +81,9 @@ enum Cmd {
     Rig(rig::RigArgs),
     /// Record a running rig to MCAP: its own messages (for replay) and Foxglove's schemas.
     Record(record::RecordArgs),
+    /// Tell a running rig's capture to learn its background again from the next frame sets
+    /// (keep the hand out of view for a moment).
+    RelearnBackground(relearn::RelearnArgs),
     /// Serve a running rig to Foxglove live (WebSocket on 127.0.0.1).
     View(record::ViewArgs),
     /// Feed a recording's frame sets back through carve, fit and clay; every recorded pose
@@ -150,6 +156,7 @@ fn run(cmd: Cmd) -> Result<()> {
         Cmd::View(a) => record::view(a),
         Cmd::Replay(a) => replay::run(a),
         Cmd::Topics(a) => topics::run(a),
+        Cmd::RelearnBackground(a) => relearn::run(a),
         Cmd::Snapshot(a) => snapshot::run(a),
         Cmd::Bench(BenchCmd::Rig(a)) => bench_rig::run(a),
     }

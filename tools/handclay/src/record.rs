@@ -101,10 +101,15 @@ fn options(
             queue: 64,
             supervisor_pid: Some(rig.pid),
             write_limit_mb_s: None,
+            // Set by a supervisor that starts this recorder with its rig (rig::processes).
+            ready_file: std::env::var_os(READY_FILE_ENV).map(std::path::PathBuf::from),
         },
         rig.run_id,
     ))
 }
+
+/// The file a consumer started by the rig's supervisor writes once it is attached.
+pub const READY_FILE_ENV: &str = "HANDCLAY_READY_FILE";
 
 /// A recorder shares the machine with the rig: it runs under SCHED_IDLE, on what the rig's
 /// stages leave (a waking stage preempts it at once), so it never delays a pose; if that is

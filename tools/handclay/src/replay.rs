@@ -6,7 +6,6 @@
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use handclay_carve::{Octree, VoxelModel};
-use handclay_clay::journal::{apply_step, Hands};
 use handclay_fit::fitter::Fitter;
 use handclay_fit::shape::evidence::ShapeBelief;
 use handclay_fit::tracking::Tracker;
@@ -15,9 +14,7 @@ use handclay_fit::{FitOptions, Method, Observation};
 use handclay_geometry::hand::shape::Shape;
 use handclay_geometry::hand::HandModel;
 use handclay_geometry::image::Mask;
-use handclay_ipc_types::{
-    start_flags, ClaySurfaceHeader, FrameSetHeader, HandPoseMsg, HandShapeMsg, Vertex, N_SHAPE,
-};
+use handclay_ipc_types::{start_flags, FrameSetHeader, HandPoseMsg, HandShapeMsg, N_SHAPE};
 use handclay_recorder::channels::Channels;
 use handclay_recorder::native;
 use handclay_recorder::reader::{self, Recording};
@@ -62,6 +59,8 @@ pub struct ReplayReport {
     pub fitted_on_voxels: usize,
     pub fit_ms_median: f64,
     pub clay_steps: usize,
+    /// The replayed clay against the recorded one (None: the rig had no clay).
+    pub clay: Option<crate::clay_replay::ClayReplayReport>,
     pub damage: Option<String>,
     pub seconds: f64,
 }
@@ -93,7 +92,7 @@ pub fn run(a: ReplayArgs) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
         println!(
-            "replayed {} poses in {:.1} s: {} identical to the recording, {} different (max {:.3e}), {} without their frame set, {} on voxels; fit p50 {:.2} ms; {} clay steps{}",
+            "replayed {} poses in {:.1} s: {} identical to the recording, {} different (max {:.3e}), {} without their frame set, {} on voxels; fit p50 {:.2} ms; {} clay steps{}{}",
             report.poses,
             report.seconds,
             report.identical,
@@ -103,6 +102,17 @@ pub fn run(a: ReplayArgs) -> Result<()> {
             report.fitted_on_voxels,
             report.fit_ms_median,
             report.clay_steps,
+            match &report.clay {
+                Some(c) if c.compared => format!(
+                    " ({} identical to the recorded clay, {} different)",
+                    c.identical, c.different
+                ),
+                Some(c) => format!(
+                    " (not compared: {})",
+                    c.not_compared.as_deref().unwrap_or("?")
+                ),
+                None => String::new(),
+            },
             a.out.as_ref().map(|p| format!("; written to {}", p.display())).unwrap_or_default()
         );
     }
@@ -110,6 +120,13 @@ pub fn run(a: ReplayArgs) -> Result<()> {
         bail!(
             "{} replayed poses differ from the recording",
             report.different
+        );
+    }
+    if let Some(c) = report.clay.as_ref().filter(|c| c.different > 0) {
+        bail!(
+            "{} replayed clay surfaces differ from the recording (by up to {:.3e} mm)",
+            c.different,
+            c.max_difference_mm
         );
     }
     Ok(())
@@ -149,9 +166,7 @@ pub fn replay(rec: &Recording, out: Option<&PathBuf>, realtime: bool) -> Result<
     let mut tracker = Tracker::new(fitter);
     let mut carvers = rig_carvers(&cfg, &cams)?;
     let mut cutter = handclay_rig_node::forearm::Cutter::new(model.clone());
-    let mut hands = Hands::new(model.clone());
-    let (clay, mut contact) = cfg.new_clay()?;
-    let mut clay = cfg.clay.enabled.then_some(clay);
+    let mut clay = crate::clay_replay::ClayReplay::new(rec, &cfg, &model)?;
 
     // Frame sets by sequence (the index of their message).
     let mut frames: HashMap<u64, usize> = HashMap::new();
@@ -187,6 +202,7 @@ pub fn replay(rec: &Recording, out: Option<&PathBuf>, realtime: bool) -> Result<
         None => None,
     };
 
+    let mut topology_written = false;
     let no_voxels = VoxelModel::default();
     let mut voxels = VoxelModel::default();
     let mut report = ReplayReport::default();
@@ -316,25 +332,17 @@ pub fn replay(rec: &Recording, out: Option<&PathBuf>, realtime: bool) -> Result<
         msg.start_previous = live.start_previous;
         let mut surface = None;
         if let Some(c) = clay.as_mut() {
-            // Guarded as the clay process guards its contact.
             let shape = shape_of(&shapes, msg.shape_version);
-            if let Ok(step) = contact.next(&crate::snapshot::pose_in(&msg, shape)) {
-                let rep = apply_step(&mut hands, c, &step)?;
-                report.clay_steps += 1;
-                let v = c.surface.data.iter().map(|q| Vertex {
-                    x: q.x as f32,
-                    y: q.y as f32,
-                    z: q.z as f32,
-                });
-                surface = Some((rep.moved, v.collect::<Vec<_>>()));
-            }
+            surface = c.pose(&msg, shape, rec)?;
         }
         if let Some((_, ch)) = writer.as_mut() {
             ch.frames(&fh, px, fm.log_time);
             ch.pose(&msg, m.log_time);
-            if let (Some(c), Some((moved, v))) = (clay.as_ref(), surface) {
-                if report.clay_steps == 1 {
+            if let (Some(c), Some(st)) = (clay.as_ref(), surface) {
+                if !topology_written {
+                    topology_written = true;
                     let quads: Vec<handclay_ipc_types::Quad> = c
+                        .clay
                         .surface
                         .faces()
                         .iter()
@@ -342,25 +350,22 @@ pub fn replay(rec: &Recording, out: Option<&PathBuf>, realtime: bool) -> Result<
                         .collect();
                     let th = handclay_ipc_types::ClayTopologyHeader {
                         topology_version: 1,
-                        vertices: v.len() as u32,
+                        vertices: st.vertices.len() as u32,
                         quads: quads.len() as u64,
                     };
                     ch.clay_topology(&th, &quads, m.log_time);
                 }
-                let h = ClaySurfaceHeader {
-                    sequence: msg.sequence,
-                    capture_ns: msg.capture_ns,
-                    topology_version: 1,
-                    vertices: v.len() as u32,
-                    moved: moved as u32,
-                    ..ClaySurfaceHeader::default()
-                };
-                ch.clay_surface(&h, &v, m.log_time);
+                ch.clay_step(&st.header, m.log_time);
+                ch.clay_surface(&st.header, &st.vertices, m.log_time);
             }
         }
     }
     if let Some((h, _)) = writer {
         h.close().context("finishing the replay's recording")?;
+    }
+    if let Some(c) = clay {
+        report.clay_steps = c.report.steps;
+        report.clay = Some(c.report);
     }
     fit_ms.sort_by(f64::total_cmp);
     report.fit_ms_median = fit_ms.get(fit_ms.len() / 2).copied().unwrap_or(0.0);

@@ -3,9 +3,9 @@
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use handclay_capture::segment::{
-    clean, iou, BackgroundModel, BackgroundThresholds, ChromaKey, Cleanup,
-};
+use handclay_capture::camera::source::{ModelKind, SegmentMethod, SegmentSettings, ViewSegmenter};
+use handclay_capture::segment::adaptive::{AdaptiveSettings, ViewReport};
+use handclay_capture::segment::{iou, BackgroundThresholds, Cleanup};
 use handclay_geometry::image::{Mask, Rgb};
 use serde_json::json;
 use std::path::{Path, PathBuf};
@@ -19,11 +19,19 @@ Folders: --images holds <camera>.png per camera (any PNG colour type; read as 8-
 (unless --chroma-key); --truth, when given, needs <camera>.png per camera too. Files not ending \
 in .png are ignored.
 
-Background model (Horprasert et al. 1999): per pixel the mean colour E and σ per channel of the \
-empty frames (σ at least the frames' average spread; with one frame, --noise). A pixel I is \
-foreground when its chromaticity distortion ‖(I − αE)/σ‖ exceeds --max-chroma, or its \
-brightness ratio α is below --min-brightness (darker than a shadow), or it is brighter than E \
-by more than 6 σ; a shadow (α < 1, same chromaticity) is background. \
+Background model (--model adaptive, the default; processes/capture/src/segment/adaptive.rs): per \
+pixel the mean colour E and σ of the empty frames (σ at least the frames' average spread; with \
+one frame, --noise). Per frame: the exposure / white balance g per channel (robust ratio of \
+frame to background); pixels within noise of gE are background; brighter than gE, darker than \
+a quarter of it, or off its colour line by more than --max-chroma σ are surely hand; the rest \
+(the background's colour, darker: shadow or the hand's dark side) go to whichever colour line \
+explains them — the background's or the hand's, learnt from the sure pixels — or, when both do, \
+to texture (a shadow keeps the background's 5×5 texture) or, on a plain background, to the \
+hand, counted `ambiguous`. Edges are placed where a pixel is half hand. `blind`: background \
+pixels next to the hand of the hand's own colour (a hand there is invisible); confidence = \
+1 − (ambiguous + blind) / pixels. --model classic: the per-pixel test alone (Horprasert et al. \
+1999): foreground when the chromaticity distortion ‖(I − αE)/σ‖ exceeds --max-chroma, or the \
+brightness ratio α is below --min-brightness, or it is brighter than E by more than 6 σ. \
 Chroma key: background where the chromaticity (r,g,b)/(r+g+b) is within --key-tolerance of the \
 key's, or the pixel is darker than grey level 20. \
 Clean-up: opening then closing with a (2r+1)² square, components (8-connected) smaller than \
@@ -50,6 +58,11 @@ pub struct SegmentArgs {
     /// Print the result as JSON.
     #[arg(long)]
     pub json: bool,
+    /// Segment each image this many times and report the median time (the first run pays
+    /// for fresh memory; a rig's steady state is the median). The model learns on each run, as
+    /// it would from still frames.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1000))]
+    pub repeat: u32,
 }
 
 /// How camera images become silhouettes: the flags `segment` and `fit --images` share (same
@@ -60,13 +73,17 @@ pub struct SegmentFlags {
     /// background model.
     #[arg(long, value_name = "R,G,B", value_parser = parse_rgb)]
     pub chroma_key: Option<[u8; 3]>,
+    /// Background model: `adaptive` (holds under real light) or `classic` (the per-pixel
+    /// test alone, as before).
+    #[arg(long, value_enum, default_value_t = ModelArg::Adaptive)]
+    pub model: ModelArg,
     /// Chroma key: chromaticity distance still counted as the key.
     #[arg(long, default_value_t = 0.1)]
     pub key_tolerance: f64,
     /// Background model: chromaticity distortion (σ) above which a pixel is foreground.
     #[arg(long, default_value_t = 5.0)]
     pub max_chroma: f64,
-    /// Background model: brightness ratio below which a pixel is too dark for a shadow.
+    /// Classic model: brightness ratio below which a pixel is too dark for a shadow.
     #[arg(long, default_value_t = 0.4)]
     pub min_brightness: f64,
     /// Background model: sensor σ (grey levels) assumed when there is one empty frame.
@@ -83,72 +100,95 @@ pub struct SegmentFlags {
     pub min_area: usize,
 }
 
-/// One camera's foreground test: the chroma key, or the background model of its empty frames.
-pub enum Classifier {
-    Key(ChromaKey),
-    Model(BackgroundModel, BackgroundThresholds),
+/// The flags at their defaults (as `handclay segment` with none given).
+pub fn default_flags() -> SegmentFlags {
+    #[derive(clap::Parser)]
+    struct Only {
+        #[command(flatten)]
+        flags: SegmentFlags,
+    }
+    <Only as clap::Parser>::parse_from(["segment"]).flags
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ModelArg {
+    Adaptive,
+    Classic,
 }
 
 impl SegmentFlags {
-    /// "chroma-key" or "background-model".
+    /// "chroma-key", "adaptive" or "classic".
     pub fn method(&self) -> &'static str {
-        if self.chroma_key.is_some() {
-            "chroma-key"
-        } else {
-            "background-model"
+        match (self.chroma_key, self.model) {
+            (Some(_), _) => "chroma-key",
+            (None, ModelArg::Adaptive) => "adaptive",
+            (None, ModelArg::Classic) => "classic",
         }
     }
 
-    pub fn cleanup(&self) -> Cleanup {
-        Cleanup {
-            open: self.open,
-            close: self.close,
-            min_area: self.min_area,
-            ..Cleanup::default()
-        }
-    }
-
-    /// Camera `cam`'s classifier: the key, or the model of its empty frames in `background`
-    /// (read here once, so a sequence reuses it).
-    pub fn classifier(&self, background: Option<&Path>, cam: &str) -> Result<Classifier> {
-        Ok(match (self.chroma_key, background) {
-            (Some(key), _) => Classifier::Key(ChromaKey {
+    /// The capture stage's settings for these flags (one segmentation for the rig and the
+    /// offline tools).
+    pub fn settings(&self, background: Option<&Path>) -> Result<SegmentSettings> {
+        let method = match (self.chroma_key, background) {
+            (Some(key), _) => SegmentMethod::ChromaKey {
+                key,
                 tolerance: self.key_tolerance,
-                ..ChromaKey::new(key)
-            }),
-            (None, Some(dir)) => {
-                let frames = background_files(dir, cam)?
-                    .iter()
-                    .map(|p| Rgb::read_png(p))
-                    .collect::<Result<Vec<_>, _>>()?;
-                let model =
-                    BackgroundModel::from_frames(&frames, self.noise).with_context(|| {
-                        format!("camera '{cam}': the empty frames in {}", dir.display())
-                    })?;
-                let thresholds = BackgroundThresholds {
-                    max_chroma: self.max_chroma,
-                    min_brightness: self.min_brightness,
-                    ..BackgroundThresholds::default()
-                };
-                Classifier::Model(model, thresholds)
-            }
+            },
+            (None, Some(dir)) => SegmentMethod::Background(dir.to_path_buf()),
             (None, None) => bail!("--background or --chroma-key is needed"),
+        };
+        Ok(SegmentSettings {
+            model: match self.model {
+                ModelArg::Adaptive => ModelKind::Adaptive,
+                ModelArg::Classic => ModelKind::Classic,
+            },
+            thresholds: BackgroundThresholds {
+                max_chroma: self.max_chroma,
+                min_brightness: self.min_brightness,
+                ..BackgroundThresholds::default()
+            },
+            adaptive: AdaptiveSettings {
+                max_chroma: self.max_chroma,
+                ..AdaptiveSettings::default()
+            },
+            noise: self.noise,
+            cleanup: Cleanup {
+                open: self.open,
+                close: self.close,
+                min_area: self.min_area,
+                ..Cleanup::default()
+            },
+            ..SegmentSettings::new(method)
         })
     }
 }
 
+/// One camera's segmentation with the settings it runs under.
+pub struct Classifier {
+    settings: SegmentSettings,
+    view: ViewSegmenter,
+}
+
 impl Classifier {
-    /// Camera `cam`'s silhouette from its image: foreground, then the clean-up.
-    pub fn silhouette(&self, img: &Rgb, cleanup: &Cleanup, cam: &str) -> Result<Mask> {
-        let raw = match self {
-            Classifier::Key(key) => key
-                .foreground(img)
-                .with_context(|| format!("camera '{cam}'"))?,
-            Classifier::Model(model, thresholds) => model
-                .foreground(img, thresholds)
-                .with_context(|| format!("camera '{cam}': its image against its empty frames"))?,
-        };
-        clean(&raw, cleanup).with_context(|| format!("camera '{cam}'"))
+    /// Camera `cam`'s segmenter (its empty frames read here once, so a sequence reuses the
+    /// model and it learns from frame to frame as in the rig).
+    pub fn new(flags: &SegmentFlags, background: Option<&Path>, cam: &str) -> Result<Self> {
+        let settings = flags.settings(background)?;
+        let view = ViewSegmenter::new(&settings, cam, None)
+            .with_context(|| format!("camera '{cam}': its empty frames"))?;
+        Ok(Classifier { settings, view })
+    }
+
+    /// Camera `cam`'s background model of the empty `frames` in memory.
+    pub fn from_frames(flags: &SegmentFlags, frames: &[Rgb], cam: &str) -> Result<Self> {
+        let settings = flags.settings(Some(Path::new("")))?;
+        let view = ViewSegmenter::from_frames(&settings, cam, frames)?;
+        Ok(Classifier { settings, view })
+    }
+
+    /// The camera's silhouette in `img`, and the view's report.
+    pub fn silhouette(&mut self, img: &Rgb) -> Result<(Mask, ViewReport)> {
+        Ok(self.view.mask(&self.settings, img)?)
     }
 }
 
@@ -189,36 +229,6 @@ fn cameras(dir: &Path) -> Result<Vec<String>> {
     Ok(names)
 }
 
-/// `<camera>.png` and every `<camera>-<k>.png` (k a number) of the background folder.
-fn background_files(dir: &Path, camera: &str) -> Result<Vec<PathBuf>> {
-    let first = dir.join(format!("{camera}.png"));
-    if !first.is_file() {
-        bail!(
-            "camera '{camera}': no empty frame {} (the background folder needs <camera>.png per camera)",
-            first.display()
-        );
-    }
-    let mut more: Vec<(u64, PathBuf)> = Vec::new();
-    let entries =
-        std::fs::read_dir(dir).with_context(|| format!("reading the folder {}", dir.display()))?;
-    let prefix = format!("{camera}-");
-    for e in entries {
-        let e = e.with_context(|| format!("reading the folder {}", dir.display()))?;
-        let name = e.file_name().to_string_lossy().into_owned();
-        let k = name
-            .strip_prefix(&prefix)
-            .and_then(|r| r.strip_suffix(".png"))
-            .and_then(|k| k.parse::<u64>().ok());
-        if let Some(k) = k {
-            more.push((k, e.path()));
-        }
-    }
-    more.sort();
-    Ok(std::iter::once(first)
-        .chain(more.into_iter().map(|(_, p)| p))
-        .collect())
-}
-
 pub fn run(a: SegmentArgs) -> Result<()> {
     let names = cameras(&a.images)?;
     if let (None, Some(dir)) = (a.flags.chroma_key, &a.background) {
@@ -227,16 +237,21 @@ pub fn run(a: SegmentArgs) -> Result<()> {
         }
     }
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    let cleanup = a.flags.cleanup();
     let mut rows = Vec::new();
     for cam in &names {
-        let t0 = Instant::now();
         let img = Rgb::read_png(&a.images.join(format!("{cam}.png")))?;
-        let mask = a
-            .flags
-            .classifier(a.background.as_deref(), cam)?
-            .silhouette(&img, &cleanup, cam)?;
-        let ms = t0.elapsed().as_secs_f64() * 1e3;
+        let mut classifier = Classifier::new(&a.flags, a.background.as_deref(), cam)?;
+        // The segmentation alone: the empty frames are read and modelled once per camera.
+        let mut times = Vec::new();
+        let mut last = None;
+        for _ in 0..a.repeat {
+            let t0 = Instant::now();
+            last = Some(classifier.silhouette(&img)?);
+            times.push(t0.elapsed().as_secs_f64() * 1e3);
+        }
+        let (mask, report) = last.expect("repeat ≥ 1");
+        times.sort_by(f64::total_cmp);
+        let ms = times[times.len() / 2];
         mask.write_png(&a.out.join(format!("{cam}.png")))?;
         let score = match &a.truth {
             Some(dir) => {
@@ -246,7 +261,7 @@ pub fn run(a: SegmentArgs) -> Result<()> {
             }
             None => None,
         };
-        rows.push((cam.clone(), mask.count(), score, ms));
+        rows.push((cam.clone(), report, score, ms));
     }
     let ious: Vec<f64> = rows.iter().filter_map(|r| r.2).collect();
     let min_iou = ious.iter().cloned().fold(f64::INFINITY, f64::min);
@@ -254,7 +269,11 @@ pub fn run(a: SegmentArgs) -> Result<()> {
     if a.json {
         let cams: Vec<_> = rows
             .iter()
-            .map(|(c, n, s, ms)| json!({"camera": c, "pixels": n, "iou": s, "ms": ms}))
+            .map(|(c, r, s, ms)| {
+                json!({"camera": c, "pixels": r.foreground, "iou": s, "ms": ms,
+                    "confidence": r.confidence, "ambiguous": r.ambiguous, "blind": r.blind,
+                    "gain": r.gain, "examined": r.examined})
+            })
             .collect();
         let mut out = json!({
             "method": a.flags.method(),
@@ -267,11 +286,12 @@ pub fn run(a: SegmentArgs) -> Result<()> {
         }
         println!("{}", serde_json::to_string_pretty(&out)?);
     } else {
-        for (c, n, s, ms) in &rows {
-            match s {
-                Some(s) => println!("{c:12} {n:7} px  IoU {s:.4}  {ms:.1} ms"),
-                None => println!("{c:12} {n:7} px  {ms:.1} ms"),
-            }
+        for (c, r, s, ms) in &rows {
+            let iou = s.map(|s| format!("  IoU {s:.4}")).unwrap_or_default();
+            println!(
+                "{c:12} {:7} px{iou}  confidence {:.3} (ambiguous {}, blind {})  gain {:.3},{:.3},{:.3}  {ms:.1} ms",
+                r.foreground, r.confidence, r.ambiguous, r.blind, r.gain[0], r.gain[1], r.gain[2]
+            );
         }
         if !ious.is_empty() {
             println!("IoU min {min_iou:.4}, mean {mean_iou:.4}");

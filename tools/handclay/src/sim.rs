@@ -5,9 +5,7 @@ use crate::preview::sim_preview;
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
 use handclay_config::pose::DOF_NAMES;
-use handclay_geometry::camera_image::{
-    backdrop, compose, render_hand, shadow_map, Backdrop, Shadow,
-};
+use handclay_geometry::camera_image::{camera_views, Backdrop, Scene};
 use handclay_geometry::forearm::Forearm;
 use handclay_geometry::hand::{KEYPOINT_NAMES, MAX_LEVEL};
 use handclay_geometry::rng::Rng;
@@ -46,16 +44,11 @@ pub struct SimArgs {
     /// background/<camera>.png, background/<camera>-1.png, … (for `handclay segment`).
     #[arg(long)]
     pub images: bool,
-    /// Sensor noise of the camera images: σ in grey levels per channel.
-    #[arg(long, default_value_t = 3.0)]
-    pub noise: f64,
+    #[command(flatten)]
+    pub scene: SceneArgs,
     /// Seed of the images' backdrop texture and noise.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Backdrop of the camera images: a textured wall, or a blue board for chroma keying
-    /// (key 40,75,190).
-    #[arg(long, value_enum, default_value_t = BackdropArg::Checker)]
-    pub backdrop: BackdropArg,
     /// Empty background frames per camera (each a different noise draw).
     #[arg(long, default_value_t = 3)]
     pub background_frames: usize,
@@ -65,19 +58,114 @@ pub struct SimArgs {
     pub forearm: Option<f64>,
 }
 
+/// How the camera images are lit and drawn (`sim --images`, `eval segment`).
+#[derive(Args, Clone, Debug)]
+pub struct SceneArgs {
+    /// All at once: `flat` (the original scene: a light fixed to each camera, hard edges, the
+    /// empty frames' exposure, noise 3) or `real` (a room's wall with skin-like hues, one
+    /// lamp with the dark side at 25 %, highlights, anti-aliased edges, a deeper shadow,
+    /// exposure and white balance within ±20 %, noise 5). The flags below override it.
+    #[arg(long, value_enum, default_value_t = LightingArg::Flat)]
+    pub lighting: LightingArg,
+    /// Backdrop: a textured wall of cool colours, a blue board for chroma keying (key
+    /// 40,75,190), or a room's wall of every hue with skin-like ones in places.
+    #[arg(long, value_enum)]
+    pub backdrop: Option<BackdropArg>,
+    /// Sensor noise: σ in grey levels per channel.
+    #[arg(long)]
+    pub noise: Option<f64>,
+    /// One lamp in the room (not one per camera), smooth skin; the brightness of the side
+    /// facing away from it as a fraction of the lit side (e.g. 0.25).
+    #[arg(long, value_name = "FRACTION")]
+    pub dark_side: Option<f64>,
+    /// Peak of the skin's highlight in grey levels (0: none).
+    #[arg(long, value_name = "LEVELS")]
+    pub specular: Option<f64>,
+    /// Anti-aliased (4×4 sub-sampled) edges of the hand.
+    #[arg(long)]
+    pub antialias: bool,
+    /// The live frame's exposure and white balance differ from the empty frames' by up to
+    /// this fraction per channel (e.g. 0.2).
+    #[arg(long, value_name = "FRACTION")]
+    pub exposure: Option<f64>,
+    /// Brightness under the hand's full cast shadow (0.6 flat, 0.5 real).
+    #[arg(long, value_name = "FACTOR")]
+    pub shadow: Option<f64>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum LightingArg {
+    Flat,
+    Real,
+}
+
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
 pub enum BackdropArg {
     Checker,
     Blue,
+    Room,
+}
+
+impl SceneArgs {
+    /// The scene, checked.
+    pub fn scene(&self) -> Result<Scene> {
+        let mut s = match self.lighting {
+            LightingArg::Flat => Scene::flat(Backdrop::Checker, 3.0),
+            LightingArg::Real => Scene::real(),
+        };
+        if let Some(b) = self.backdrop {
+            s.backdrop = match b {
+                BackdropArg::Checker => Backdrop::Checker,
+                BackdropArg::Blue => Backdrop::KeyBlue,
+                BackdropArg::Room => Backdrop::Room,
+            };
+        }
+        if let Some(n) = self.noise {
+            if !(n.is_finite() && n >= 0.0) {
+                bail!("--noise {n}: expected a σ ≥ 0 in grey levels");
+            }
+            s.noise = n;
+        }
+        if let Some(d) = self.dark_side {
+            if !(d.is_finite() && (0.0..=1.0).contains(&d)) {
+                bail!("--dark-side {d}: expected a fraction in 0..=1");
+            }
+            let real = handclay_geometry::camera_image::Lighting::real();
+            s.lighting.light = real.light;
+            s.lighting.smooth = true;
+            s.lighting.ambient = d as f32;
+        }
+        if let Some(v) = self.specular {
+            if !(v.is_finite() && (0.0..=255.0).contains(&v)) {
+                bail!("--specular {v}: expected grey levels in 0..=255");
+            }
+            s.lighting.specular = v as f32;
+            s.lighting.shininess = handclay_geometry::camera_image::Lighting::real().shininess;
+        }
+        if self.antialias {
+            s.lighting.supersample = 4;
+        }
+        if let Some(e) = self.exposure {
+            if !(e.is_finite() && (0.0..0.9).contains(&e)) {
+                bail!("--exposure {e}: expected a fraction in 0..0.9");
+            }
+            s.exposure = e;
+        }
+        if let Some(f) = self.shadow {
+            if !(f.is_finite() && (0.0..=1.0).contains(&f)) {
+                bail!("--shadow {f}: expected a brightness factor in 0..=1");
+            }
+            s.shadow.factor = f as f32;
+        }
+        Ok(s)
+    }
 }
 
 pub fn run(a: SimArgs) -> Result<()> {
     if a.level > MAX_LEVEL {
         bail!("--level {}: at most {MAX_LEVEL}", a.level);
     }
-    if !(a.noise.is_finite() && a.noise >= 0.0) {
-        bail!("--noise {}: expected a σ ≥ 0 in grey levels", a.noise);
-    }
+    let scene = a.scene.scene()?;
     if a.images && a.background_frames == 0 {
         bail!("--background-frames 0: --images writes at least one empty frame per camera");
     }
@@ -143,7 +231,7 @@ pub fn run(a: SimArgs) -> Result<()> {
         serde_json::to_string_pretty(&truth)?,
     )?;
     if a.images {
-        write_camera_images(&a, &sim, &posed.surface, &triangles)?;
+        write_camera_images(&a, &scene, &sim, &posed.surface, &triangles)?;
     }
     if a.preview {
         let img = sim_preview(&model, &posed, &masks, a.view[0], a.view[1]);
@@ -168,6 +256,7 @@ pub fn run(a: SimArgs) -> Result<()> {
 /// camera and frame with its own noise stream.
 fn write_camera_images(
     a: &SimArgs,
+    scene: &Scene,
     sim: &SimRig,
     points: &[Point],
     triangles: &[[u32; 3]],
@@ -176,26 +265,17 @@ fn write_camera_images(
     for d in [&img_dir, &bg_dir] {
         std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
     }
-    let kind = match a.backdrop {
-        BackdropArg::Checker => Backdrop::Checker,
-        BackdropArg::Blue => Backdrop::KeyBlue,
-    };
     for (ci, cam) in sim.cameras.iter().enumerate() {
         let cam_seed = Rng::fork(a.seed, ci as u64).next_u64();
-        let wall = backdrop(cam.width, cam.height, kind, cam_seed);
-        let hand = render_hand(cam, points, triangles, cam_seed);
-        let shadow = shadow_map(&hand.mask, &Shadow::default());
-        let mut rng = Rng::fork(cam_seed, 0);
-        let (w, h) = (cam.width, cam.height);
-        compose(w, h, &wall, Some(&hand), Some(&shadow), a.noise, &mut rng)
-            .write_png(&img_dir.join(format!("{}.png", cam.name)))?;
-        for k in 0..a.background_frames {
+        let (live, empty, _) =
+            camera_views(cam, points, triangles, scene, cam_seed, a.background_frames);
+        live.write_png(&img_dir.join(format!("{}.png", cam.name)))?;
+        for (k, img) in empty.iter().enumerate() {
             let name = match k {
                 0 => format!("{}.png", cam.name),
                 _ => format!("{}-{k}.png", cam.name),
             };
-            let mut rng = Rng::fork(cam_seed, 1 + k as u64);
-            compose(w, h, &wall, None, None, a.noise, &mut rng).write_png(&bg_dir.join(name))?;
+            img.write_png(&bg_dir.join(name))?;
         }
     }
     Ok(())

@@ -7,8 +7,6 @@ use crate::preview::{centroid, draw_hand, draw_skeleton, view_camera};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use handclay_carve::Octree;
-use handclay_clay::guard::PoseIn;
-use handclay_clay::journal::{apply_step, Hands};
 use handclay_clay::Clay;
 use handclay_geometry::hand::{HandModel, HandPose};
 use handclay_geometry::image::{Mask, Rgb};
@@ -112,7 +110,7 @@ pub fn run(a: SnapshotArgs) -> Result<()> {
     };
     let (model, shapes) = crate::replay::recorded_hands(&rec, &cfg)?;
     let clay = if cfg.clay.enabled {
-        Some(clay_at(&cfg, &model, &shapes, &poses, seq)?)
+        Some(clay_at(&rec, &cfg, &model, &shapes, &poses, seq)?)
     } else {
         None
     };
@@ -142,37 +140,23 @@ pub fn run(a: SnapshotArgs) -> Result<()> {
     Ok(())
 }
 
-/// The clay after the recorded poses up to `seq`, stepped (and guarded) as the clay process
-/// steps them.
+/// The clay after the recorded poses up to `seq`, stepped as the live clay stepped them (see
+/// `clay_replay`).
 fn clay_at(
+    rec: &reader::Recording,
     cfg: &RigConfig,
     model: &HandModel,
     shapes: &[handclay_ipc_types::HandShapeMsg],
     poses: &[HandPoseMsg],
     seq: u64,
 ) -> Result<Clay> {
-    let (mut clay, mut contact) = cfg.new_clay()?;
-    let mut hands = Hands::new(model.clone());
+    let Some(mut c) = crate::clay_replay::ClayReplay::new(rec, cfg, model)? else {
+        return Ok(cfg.new_clay()?.0);
+    };
     for p in poses.iter().filter(|p| p.sequence <= seq) {
-        let shape = crate::replay::shape_of(shapes, p.shape_version);
-        if let Ok(step) = contact.next(&pose_in(p, shape)) {
-            apply_step(&mut hands, &mut clay, &step)?;
-        }
+        c.pose(p, crate::replay::shape_of(shapes, p.shape_version), rec)?;
     }
-    Ok(clay)
-}
-
-/// A recorded pose as the clay's contact guard takes it, with the hand shape it was fitted
-/// with.
-pub fn pose_in(p: &HandPoseMsg, shape: [f64; 31]) -> PoseIn {
-    PoseIn {
-        trusted: p.is_tracking() && p.dof.iter().all(|v| v.is_finite()),
-        dof: p.dof,
-        keypoints: p.keypoints,
-        observed: p.observed,
-        capture_ns: p.capture_ns,
-        shape,
-    }
+    Ok(c.clay)
 }
 
 fn leaf_cubes(o: &Octree) -> (Vec<Point>, Vec<[u32; 3]>) {

@@ -20,16 +20,24 @@ fn python() -> PathBuf {
     p
 }
 
-fn demo(mode: &str, steps: Option<&str>, dir: &Path) {
+fn demo(mode: &str, steps: Option<&str>, dir: &Path) -> Value {
+    demo_kind("surface", mode, steps, dir)
+}
+
+/// `clay demo --kind KIND --json`: its report.
+fn demo_kind(kind: &str, mode: &str, steps: Option<&str>, dir: &Path) -> Value {
     let _ = std::fs::remove_dir_all(dir);
     let mut c = Command::new(handclay());
-    c.args(["clay", "demo", "--mode", mode, "--frames", "1", "--out"])
-        .arg(dir);
+    c.args([
+        "clay", "demo", "--json", "--kind", kind, "--mode", mode, "--frames", "1", "--out",
+    ])
+    .arg(dir);
     if let Some(s) = steps {
         c.args(["--steps", s]);
     }
     let o = c.output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    serde_json::from_slice(&o.stdout).unwrap()
 }
 
 /// Ours (`--json`) and the exit status; MeshLab's and trimesh's view of the same file.
@@ -59,6 +67,39 @@ fn both(file: &Path) -> (Value, bool, Value) {
         file.display()
     );
     (ours, o.status.success(), theirs)
+}
+
+#[test]
+fn the_volumetric_clay_is_a_solid_to_meshlab_and_trimesh() {
+    // The scripted fingers pressing and dragging, and the wheel turning under them, through
+    // the volumetric clay; each export read by MeshLab and trimesh. MeshLab's float test also
+    // flags coplanar neighbours that only touch (108 of the untouched clay's 190 420 triangles
+    // in its PLY): every triangle it flags is tested again exactly (scripts/check/
+    // exact_intersections.py, which confirms all 12 of two boxes through each other below).
+    let dir = std::env::temp_dir().join(format!("hc-clay-volume-{}", std::process::id()));
+    for mode in ["fingers", "wheel"] {
+        let report = demo_kind("volume", mode, Some("120"), &dir);
+        let v0 = report["volume_initial"].as_f64().unwrap();
+        let (ours, ok, theirs) = both(&dir.join("clay.stl"));
+        assert!(ok && ours["solid"] == true, "{mode}: {ours}");
+        assert_eq!(ours["self_intersecting_triangles"], 0, "{mode}: {ours}");
+        assert_eq!(theirs["self_intersecting_exact"], 0, "{mode}: {theirs}");
+        assert_eq!(theirs["watertight"], true, "{mode}: {theirs}");
+        assert_eq!(theirs["winding_consistent"], true, "{mode}: {theirs}");
+        let w = theirs["volume"].as_f64().unwrap();
+        // The surface clay's drift on the same 120 steps is printed beside (today's clay).
+        let surface = demo_kind("surface", mode, Some("120"), &dir.join("surface"));
+        eprintln!(
+            "{mode}: volumetric clay {:.1} → {:.1} cm³ ({:+.3} %) by trimesh, MeshLab flags {} (exactly: {}); surface clay {:+.2} %",
+            v0 / 1e3,
+            w / 1e3,
+            (w / v0 - 1.0) * 100.0,
+            theirs["self_intersecting"],
+            theirs["self_intersecting_exact"],
+            surface["volume_drift"].as_f64().unwrap() * 100.0
+        );
+        assert!((w / v0 - 1.0).abs() <= 0.02, "{mode}: volume {v0} → {w}");
+    }
 }
 
 #[test]
@@ -130,6 +171,10 @@ fn the_check_agrees_with_meshlab_and_trimesh() {
     let (ours, ok, theirs) = both(&boxes);
     let n = ours["self_intersecting_triangles"].as_u64().unwrap();
     assert!(n > 0 && !ok, "{ours}");
+    assert_eq!(
+        theirs["self_intersecting_exact"],
+        theirs["self_intersecting"]
+    );
     assert_eq!(
         Some(n),
         theirs["self_intersecting"].as_u64(),

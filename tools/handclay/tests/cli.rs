@@ -425,5 +425,5 @@ fn clay_render_draws_a_mesh_and_refuses_an_empty_one() {
     ]);
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("no quads"), "{err}");
+    assert!(err.contains("no faces to render"), "{err}");
 }

@@ -335,9 +335,13 @@ fn record_view_bridge_attach_to_a_running_rig_and_the_recording_replays_identica
         before_first_image <= before && before <= before_first_image + 5,
         "{before} poses before the recorder's first frame set, {before_first_image} logged before its first image: {report}"
     );
+    // Frame sets it took but could not queue for the writer (behind, under load) are dropped
+    // and counted too: no image, and not unseen.
+    let queue_dropped = report["dropped"]["/handclay/frames"].as_u64().unwrap_or(0);
     assert!(
-        images + unseen_frames >= poses - before && without - before <= unseen_frames,
-        "{images} images, {poses} poses ({before} before the first image), {unseen_frames} frame sets unseen"
+        images + unseen_frames + queue_dropped >= poses - before
+            && without - before <= unseen_frames,
+        "{images} images, {poses} poses ({before} before the first image), {unseen_frames} frame sets unseen, {queue_dropped} dropped: {report}"
     );
     assert!(
         before <= 15,

@@ -1,8 +1,8 @@
 //! The thesis's other two ways of working in the live rig: the palm as a spatula (§6.4.3,
 //! `[clay] tool = "palm"`) and the potter's wheel (§6.4.2, `[clay] wheel_deg_per_s`). Each run
 //! exports its clay, which must be a valid solid that the tool changed; the wheel's turn is
-//! read off the exported clay's untouched bottom and must be the recording's replayed steps
-//! times the turn per step.
+//! read off the exported clay's untouched bottom and must be the live clay's journaled steps
+//! times the turn per step (and the recording's replay steps as many, within the ends).
 //!
 //! The stage binaries must sit next to `handclay` (see tests/rig.rs).
 
@@ -21,7 +21,7 @@ fn run(id: &str, clay: &str, rec: Option<&std::path::Path>) -> (serde_json::Valu
         format!("[clay]\nexport = {:?}\n{clay}\n", out.display().to_string()),
     )
     .unwrap();
-    let mut args = vec!["--duration", "5", cfg.to_str().unwrap()];
+    let mut args = vec!["--duration", "5", "--keep-logs", cfg.to_str().unwrap()];
     let r = rec.map(|r| r.to_str().unwrap().to_string());
     if let Some(r) = &r {
         args.extend(["--record", r.as_str()]);
@@ -50,6 +50,21 @@ fn bottom_orientation(m: &Polygons) -> f64 {
     }
     let m4 = im.atan2(re).to_degrees(); // 4θ + 180° for corners at 45° + θ
     ((m4 - 180.0) / 4.0 + 45.0).rem_euclid(90.0)
+}
+
+/// The steps the live clay journaled (its run folder is kept with `--keep-logs`).
+fn live_steps(id: &str) -> Vec<handclay_clay::journal::Step> {
+    let dir = std::env::temp_dir()
+        .join(format!("handclay-{id}"))
+        .join("clay");
+    let mut clay = handclay_clay::Clay::new(handclay_clay::ClayConfig::default()).unwrap();
+    let mut steps = Vec::new();
+    handclay_clay::journal::Journal::open(&dir, &mut clay, |_, s| {
+        steps.push(s.clone());
+        Ok(())
+    })
+    .expect("the live clay's journal");
+    steps
 }
 
 fn untouched_volume() -> f64 {
@@ -98,28 +113,165 @@ fn the_palm_and_the_wheel_sculpt_in_the_rig() {
         String::from_utf8_lossy(&rp.stderr)
     );
     let rp: serde_json::Value = serde_json::from_slice(&rp.stdout).unwrap();
-    let steps = rp["clay_steps"].as_u64().unwrap();
-    // 60°/s at the capture's 30 Hz: 2° a step. The recording may hold a step or two more or
-    // fewer than the live clay made (poses in flight at the start and the stop: 31.00° for
-    // 129 replayed steps, i.e. 128 live, in one run), so the turn must be 2° × (steps ± 2).
+    let replayed = rp["clay_steps"].as_u64().unwrap();
+    // The live clay's steps, from its journal (kept with --keep-logs).
+    let live = live_steps(&id);
+    let turned: f64 = live.iter().map(|s| s.wheel_deg).sum();
+    let want = (45.0 + turned).rem_euclid(90.0);
     let got = bottom_orientation(&mesh);
-    let off = |k: i64| {
-        let want = (45.0 + 2.0 * k as f64).rem_euclid(90.0);
-        ((got - want + 45.0).rem_euclid(90.0) - 45.0).abs()
-    };
-    let best = (-2..=2)
-        .map(|d| (steps as i64 + d, off(steps as i64 + d)))
-        .min_by(|a, b| a.1.total_cmp(&b.1))
-        .unwrap();
+    let off = ((got - want + 45.0).rem_euclid(90.0) - 45.0).abs();
     eprintln!(
-        "wheel: {steps} steps replayed, bottom at {got:.2}° = 45° + 2° × {} (±{:.2}°), {c}",
-        best.0, best.1
+        "wheel: {} live steps turning {turned:.2}° ({replayed} replayed), bottom at {got:.2}° \
+         (45° + the turn: {want:.2}°), {c}",
+        live.len()
     );
-    assert!(steps > 20, "too few clay steps: {rp}");
+    assert!(live.len() > 20, "too few clay steps: {}", live.len());
     assert!(
-        best.1 < 0.25,
-        "the wheel turned to {got:.2}°: not 2° a step over {steps} steps"
+        live.iter().all(|s| (s.wheel_deg - 2.0).abs() < 1e-9),
+        "60°/s at 30 Hz is 2° a step"
+    );
+    assert!(
+        off < 0.25,
+        "the wheel turned to {got:.2}°: not 2° a step over {} steps",
+        live.len()
+    );
+    // The replay steps between the poses each recorded surface names, and must match it.
+    let clay = &rp["clay"];
+    assert!(
+        clay["compared"] == true && clay["different"] == 0,
+        "the replayed clay: {clay}"
+    );
+    assert_eq!(clay["identical"].as_u64(), Some(replayed), "{clay}");
+    assert_eq!(
+        replayed,
+        live.len() as u64,
+        "replayed steps against live ones"
     );
     let _ = std::fs::remove_file(&rec);
+    cleanup(&id);
+}
+
+/// The tool and the wheel changed while the rig runs (`handclay clay set`): the clay takes
+/// them from its next step on, every clay message says which it stepped with, and a replay of
+/// the recording steps the same poses the same way.
+#[test]
+fn the_tool_and_the_wheel_change_while_the_rig_runs() {
+    use handclay_ipc_types::{clay_tool, ClaySettingsMsg, ClaySurfaceHeader};
+    use handclay_recorder::{native, reader, topics};
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let id = run_id("set");
+    let rec = std::env::temp_dir().join(format!("{id}.mcap"));
+    let child = spawn_rig(
+        &id,
+        &[
+            "--duration",
+            "6",
+            "--keep-logs",
+            "--record",
+            rec.to_str().unwrap(),
+        ],
+    );
+    std::thread::sleep(std::time::Duration::from_millis(2500));
+    let set = Command::new(handclay())
+        .args([
+            "clay", "set", "--rig-id", &id, "--tool", "palm", "--wheel", "60",
+        ])
+        .output()
+        .unwrap();
+    let said = String::from_utf8_lossy(&set.stdout).to_string();
+    assert!(
+        set.status.success(),
+        "{said} {}",
+        String::from_utf8_lossy(&set.stderr)
+    );
+    assert!(
+        said.contains("palm") && said.contains("v2") && said.contains("from pose"),
+        "not acknowledged: {said}"
+    );
+    let d = json_of(child);
+    assert!(d["failure"].is_null(), "{}", d["failure"]);
+    let log = std::fs::read_to_string(
+        std::env::temp_dir()
+            .join(format!("handclay-{id}"))
+            .join("clay.log"),
+    )
+    .unwrap_or_default();
+    assert!(
+        log.contains("clay settings v2: tool palm, wheel 60°/s"),
+        "clay log: {log}"
+    );
+    // The recording keeps each settings version with the first pose the clay stepped with it.
+    let r = reader::read_file(&rec).unwrap();
+    let kept: Vec<ClaySettingsMsg> = r
+        .topic(topics::CLAY_SETTINGS)
+        .map(|m| native::read::<ClaySettingsMsg>(&m.data, "settings").unwrap())
+        .collect();
+    eprintln!("recorded clay settings: {kept:?}");
+    let v2 = kept
+        .iter()
+        .find(|m| m.version == 2 && m.applied == 1)
+        .expect("settings v2 recorded as applied");
+    assert_eq!((v2.tool, v2.wheel_deg_per_s), (clay_tool::PALM, 60.0));
+    let from = v2.from_sequence;
+    let poses = r.topic(topics::POSE).count() as u64;
+    assert!(
+        from > 10 && from + 10 < poses,
+        "switched at pose {from} of {poses}"
+    );
+    // The replay: every pose as recorded, and each clay step with the settings of its pose.
+    let out = std::env::temp_dir().join(format!("{id}-replay.mcap"));
+    let rp = Command::new(handclay())
+        .args(["replay", "--json", "--out"])
+        .arg(&out)
+        .arg(&rec)
+        .output()
+        .unwrap();
+    assert!(
+        rp.status.success(),
+        "{}",
+        String::from_utf8_lossy(&rp.stderr)
+    );
+    let rp: serde_json::Value = serde_json::from_slice(&rp.stdout).unwrap();
+    assert_eq!(rp["different"], 0, "{rp}");
+    let clay = &rp["clay"];
+    assert!(
+        clay["compared"] == true && clay["different"] == 0 && clay["identical"].as_u64() > Some(20),
+        "the replayed clay: {clay}"
+    );
+    let replayed: Vec<ClaySurfaceHeader> = reader::read_file(&out)
+        .unwrap()
+        .topic(topics::CLAY_SURFACE)
+        .map(|m| {
+            native::split::<ClaySurfaceHeader>(&m.data, "clay")
+                .unwrap()
+                .0
+        })
+        .collect();
+    // 60°/s at the capture's 30 Hz: 2° a step, with the palm.
+    let (mut before, mut after) = (0, 0);
+    for h in &replayed {
+        if h.sequence >= from {
+            assert_eq!(
+                (h.tool, h.wheel_deg),
+                (clay_tool::PALM, 2.0),
+                "pose {}",
+                h.sequence
+            );
+            after += 1;
+        } else {
+            assert_eq!(
+                (h.tool, h.wheel_deg),
+                (clay_tool::FINGERS, 0.0),
+                "pose {}",
+                h.sequence
+            );
+            before += 1;
+        }
+    }
+    eprintln!("replayed clay steps: {before} with the fingers, then {after} with the palm at 2° a step (from pose {from})");
+    assert!(before >= 5 && after >= 5, "{before} / {after}");
+    for f in [&rec, &out] {
+        let _ = std::fs::remove_file(f);
+    }
     cleanup(&id);
 }

@@ -82,8 +82,8 @@ impl ColourFrames for ImageFolderSource {
     fn next_images(&mut self) -> Result<Option<ColourSet>, CaptureError> {
         let index = self.next;
         self.next = (self.next + 1) % self.files[0].len();
-        let mut images = Vec::with_capacity(self.files.len());
-        for (files, (name, w, h)) in self.files.iter().zip(&self.cameras) {
+        // Decoded two at a time: a PNG of 640×480 costs milliseconds.
+        let read = |(files, (name, w, h)): (&Vec<PathBuf>, &(String, u32, u32))| {
             let err = |err| CaptureError::Image {
                 camera: name.clone(),
                 err,
@@ -99,8 +99,17 @@ impl ColourFrames for ImageFolderSource {
                     want_h: *h,
                 }));
             }
-            images.push(Some(img));
-        }
+            Ok(Some(img))
+        };
+        let jobs: Vec<_> = self.files.iter().zip(&self.cameras).collect();
+        let half = jobs.len().div_ceil(2);
+        let (first, second) = jobs.split_at(half);
+        let (a, b) = std::thread::scope(|s| {
+            let other = s.spawn(|| second.iter().map(|&j| read(j)).collect::<Vec<_>>());
+            let mine: Vec<_> = first.iter().map(|&j| read(j)).collect();
+            (mine, other.join().expect("a decoding thread panicked"))
+        });
+        let images = a.into_iter().chain(b).collect::<Result<Vec<_>, _>>()?;
         Ok(Some(ColourSet { index, images }))
     }
 

@@ -4,9 +4,12 @@
 
 use super::images::ImageFolderSource;
 use super::rig::{CameraRig, OnUnplug, RigCamera, RigSettings};
-use super::source::{background_files, SegmentMethod, SegmentSettings, SegmentedSource, Segmenter};
+use super::source::{
+    background_files, ModelKind, SegmentMethod, SegmentSettings, SegmentedSource, Segmenter,
+};
 use super::v4l_device::{probe, V4lCamera, V4lSettings};
 use super::PixelFormat;
+use crate::segment::adaptive::AdaptiveSettings;
 use crate::segment::{BackgroundThresholds, Cleanup};
 use crate::FrameSource;
 use handclay_geometry::camera::Camera;
@@ -84,8 +87,27 @@ pub struct SegmentSection {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub chroma_key: Option<[u8; 3]>,
     pub key_tolerance: f64,
+    /// `"adaptive"` (holds under real light; the default) or `"classic"` (the per-pixel test
+    /// alone, as before).
+    pub model: ModelSetting,
     pub max_chroma: f64,
+    /// Classic model: brightness ratio below which a pixel is not a shadow.
     pub min_brightness: f64,
+    /// Adaptive model: see crate::segment::adaptive::AdaptiveSettings.
+    pub unchanged: f64,
+    pub chroma_tolerance: f64,
+    pub min_shadow: f64,
+    pub margin: f64,
+    pub shadow_ncc: f64,
+    /// Blend rate per frame of unchanged pixels into the background (0: fixed).
+    pub adapt_rate: f64,
+    pub refine_edges: bool,
+    /// Frame sets a re-learnt background is made of (`handclay relearn-background`, or at the
+    /// start with `relearn_at_start`).
+    pub relearn_frames: usize,
+    /// Learn the background from the first frame sets of the run (the hand out of view)
+    /// instead of keeping the folder's (`handclay rig --relearn-background`).
+    pub relearn_at_start: bool,
     pub max_brighter: f64,
     pub noise: f64,
     pub open: u32,
@@ -98,12 +120,23 @@ pub struct SegmentSection {
 impl Default for SegmentSection {
     fn default() -> Self {
         let (t, c) = (BackgroundThresholds::default(), Cleanup::default());
+        let a = AdaptiveSettings::default();
         SegmentSection {
             background: None,
             chroma_key: None,
             key_tolerance: 0.1,
+            model: ModelSetting::Adaptive,
             max_chroma: t.max_chroma,
             min_brightness: t.min_brightness,
+            unchanged: a.unchanged,
+            chroma_tolerance: a.chroma_tolerance,
+            min_shadow: a.min_shadow,
+            margin: a.margin,
+            shadow_ncc: a.shadow_ncc,
+            adapt_rate: a.adapt_rate,
+            refine_edges: a.refine_edges,
+            relearn_frames: 5,
+            relearn_at_start: false,
             max_brighter: t.max_brighter,
             noise: 3.0,
             open: c.open,
@@ -113,6 +146,13 @@ impl Default for SegmentSection {
             max_hole: c.max_hole,
         }
     }
+}
+
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum ModelSetting {
+    Adaptive,
+    Classic,
 }
 
 /// A config error: the key (below `capture.`) and what is wrong.
@@ -174,6 +214,8 @@ impl SegmentSection {
             ("capture.segment.max_chroma", self.max_chroma),
             ("capture.segment.max_brighter", self.max_brighter),
             ("capture.segment.noise", self.noise),
+            ("capture.segment.unchanged", self.unchanged),
+            ("capture.segment.margin", self.margin),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return bad(key, format!("{v}: expected a positive number"));
@@ -182,10 +224,20 @@ impl SegmentSection {
         for (key, v) in [
             ("capture.segment.min_brightness", self.min_brightness),
             ("capture.segment.min_fraction", self.min_fraction),
+            ("capture.segment.chroma_tolerance", self.chroma_tolerance),
+            ("capture.segment.min_shadow", self.min_shadow),
+            ("capture.segment.shadow_ncc", self.shadow_ncc),
+            ("capture.segment.adapt_rate", self.adapt_rate),
         ] {
             if !(0.0..=1.0).contains(&v) {
                 return bad(key, format!("{v}: expected 0..=1"));
             }
+        }
+        if !(1..=100).contains(&self.relearn_frames) {
+            return bad(
+                "capture.segment.relearn_frames",
+                format!("{}: expected 1..=100 frame sets", self.relearn_frames),
+            );
         }
         for (key, r) in [
             ("capture.segment.open", self.open),
@@ -209,10 +261,24 @@ impl SegmentSection {
                 // validate() refuses this; an empty folder name fails when it is read.
                 (None, None) => SegmentMethod::Background(PathBuf::new()),
             },
+            model: match self.model {
+                ModelSetting::Adaptive => ModelKind::Adaptive,
+                ModelSetting::Classic => ModelKind::Classic,
+            },
             thresholds: BackgroundThresholds {
                 max_chroma: self.max_chroma,
                 min_brightness: self.min_brightness,
                 max_brighter: self.max_brighter,
+            },
+            adaptive: AdaptiveSettings {
+                unchanged: self.unchanged,
+                max_chroma: self.max_chroma,
+                chroma_tolerance: self.chroma_tolerance,
+                min_shadow: self.min_shadow,
+                margin: self.margin,
+                shadow_ncc: self.shadow_ncc,
+                adapt_rate: self.adapt_rate,
+                refine_edges: self.refine_edges,
             },
             noise: self.noise,
             cleanup: Cleanup {

@@ -6,8 +6,9 @@
 use super::grouping::GroupCounts;
 use super::rig::{CameraRig, RigError};
 use super::CameraDevice;
+use crate::segment::adaptive::{AdaptiveBackground, AdaptiveSettings, ViewReport};
 use crate::segment::{clean, BackgroundModel, BackgroundThresholds, ChromaKey, Cleanup};
-use crate::{CaptureError, FrameInfo, FrameSource};
+use crate::{CaptureError, FrameInfo, FrameSource, SegmentTotals};
 use handclay_geometry::camera::Camera;
 use handclay_geometry::image::{Mask, Rgb};
 use std::path::{Path, PathBuf};
@@ -75,26 +76,205 @@ pub enum SegmentMethod {
     ChromaKey { key: [u8; 3], tolerance: f64 },
 }
 
+/// Which background model a [`SegmentMethod::Background`] builds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ModelKind {
+    /// Holds under real light (crate::segment::adaptive): exposure corrected, shadows told
+    /// from the hand by its learnt colour and by texture, edges at half coverage, follows slow
+    /// change. The default.
+    Adaptive,
+    /// The per-pixel brightness/chromaticity test alone (Horprasert et al. 1999), as before.
+    Classic,
+}
+
 #[derive(Clone, Debug)]
 pub struct SegmentSettings {
     pub method: SegmentMethod,
+    pub model: ModelKind,
     pub thresholds: BackgroundThresholds,
+    pub adaptive: AdaptiveSettings,
     /// Background model: the sensor's σ (grey levels) when there is one empty frame.
     pub noise: f64,
     pub cleanup: Cleanup,
 }
 
+impl SegmentSettings {
+    /// Defaults for `method` (the adaptive model, the default thresholds and clean-up).
+    pub fn new(method: SegmentMethod) -> Self {
+        SegmentSettings {
+            method,
+            model: ModelKind::Adaptive,
+            thresholds: BackgroundThresholds::default(),
+            adaptive: AdaptiveSettings::default(),
+            noise: 3.0,
+            cleanup: Cleanup::default(),
+        }
+    }
+}
+
 enum Keyer {
-    Background(BackgroundModel),
+    Classic(BackgroundModel),
+    Adaptive(Box<AdaptiveBackground>),
     Chroma(ChromaKey),
 }
 
-/// Per camera its background model or key, and the clean-up.
+/// One camera's segmentation: its background model or key, and what it reports.
+pub struct ViewSegmenter {
+    name: String,
+    size: Option<(u32, u32)>,
+    keyer: Keyer,
+}
+
+/// Reads the empty frames `files` of camera `name`, each checked against `size` if known.
+fn read_frames(
+    files: &[PathBuf],
+    name: &str,
+    size: Option<(u32, u32)>,
+) -> Result<Vec<Rgb>, CaptureError> {
+    let mut frames = Vec::new();
+    for f in files {
+        let img = Rgb::read_png(f).map_err(|err| CaptureError::Image {
+            camera: name.to_string(),
+            err,
+        })?;
+        if let Some((w, h)) = size {
+            if (img.width, img.height) != (w, h) {
+                return Err(CaptureError::Image {
+                    camera: name.to_string(),
+                    err: handclay_geometry::image::ImageError::Size {
+                        path: f.display().to_string(),
+                        got_w: img.width,
+                        got_h: img.height,
+                        want_w: w,
+                        want_h: h,
+                    },
+                });
+            }
+        }
+        frames.push(img);
+    }
+    Ok(frames)
+}
+
+impl ViewSegmenter {
+    /// Camera `name`'s key, or the background model of its empty frames (checked against
+    /// `size` when given).
+    pub fn new(
+        s: &SegmentSettings,
+        name: &str,
+        size: Option<(u32, u32)>,
+    ) -> Result<Self, CaptureError> {
+        let keyer = match &s.method {
+            SegmentMethod::ChromaKey { key, tolerance } => Keyer::Chroma(ChromaKey {
+                tolerance: *tolerance,
+                ..ChromaKey::new(*key)
+            }),
+            SegmentMethod::Background(dir) => {
+                let frames = read_frames(&background_files(dir, name)?, name, size)?;
+                Self::model(s, name, &frames)?
+            }
+        };
+        Ok(ViewSegmenter {
+            name: name.to_string(),
+            size,
+            keyer,
+        })
+    }
+
+    /// Camera `name`'s background model of the empty `frames` in memory (`s.method` must be
+    /// a background; its folder is not read).
+    pub fn from_frames(
+        s: &SegmentSettings,
+        name: &str,
+        frames: &[Rgb],
+    ) -> Result<Self, CaptureError> {
+        Ok(ViewSegmenter {
+            name: name.to_string(),
+            size: frames.first().map(|f| (f.width, f.height)),
+            keyer: Self::model(s, name, frames)?,
+        })
+    }
+
+    fn model(s: &SegmentSettings, name: &str, frames: &[Rgb]) -> Result<Keyer, CaptureError> {
+        let seg = |err| CaptureError::Segment {
+            camera: name.to_string(),
+            err,
+        };
+        Ok(match s.model {
+            ModelKind::Classic => {
+                Keyer::Classic(BackgroundModel::from_frames(frames, s.noise).map_err(seg)?)
+            }
+            ModelKind::Adaptive => Keyer::Adaptive(Box::new(
+                AdaptiveBackground::from_frames(frames, s.noise).map_err(seg)?,
+            )),
+        })
+    }
+
+    /// Learns the background again from `frames` (empty of the hand). A chroma key has none.
+    pub fn relearn(&mut self, s: &SegmentSettings, frames: &[Rgb]) -> Result<(), CaptureError> {
+        if let Some((w, h)) = self.size {
+            if let Some(f) = frames.iter().find(|f| (f.width, f.height) != (w, h)) {
+                return Err(CaptureError::Segment {
+                    camera: self.name.clone(),
+                    err: crate::segment::SegmentError::ImageSize {
+                        got_w: f.width,
+                        got_h: f.height,
+                        want_w: w,
+                        want_h: h,
+                    },
+                });
+            }
+        }
+        match &mut self.keyer {
+            Keyer::Chroma(_) => Ok(()),
+            Keyer::Adaptive(m) => m
+                .relearn(frames, s.noise)
+                .map_err(|err| CaptureError::Segment {
+                    camera: self.name.clone(),
+                    err,
+                }),
+            Keyer::Classic(_) => {
+                self.keyer = Self::model(s, &self.name, frames)?;
+                Ok(())
+            }
+        }
+    }
+
+    /// The silhouette in `img` and the view's report (the classic model and the key report
+    /// only the foreground, at confidence 1).
+    pub fn mask(
+        &mut self,
+        s: &SegmentSettings,
+        img: &Rgb,
+    ) -> Result<(Mask, ViewReport), CaptureError> {
+        let seg = |err| CaptureError::Segment {
+            camera: self.name.clone(),
+            err,
+        };
+        let raw = match &mut self.keyer {
+            Keyer::Adaptive(m) => return m.segment(img, &s.adaptive, &s.cleanup).map_err(seg),
+            Keyer::Classic(m) => m.foreground(img, &s.thresholds),
+            Keyer::Chroma(k) => k.foreground(img),
+        }
+        .map_err(seg)?;
+        let mask = clean(&raw, &s.cleanup).map_err(seg)?;
+        let report = ViewReport {
+            gain: [1.0; 3],
+            foreground: mask.count(),
+            confidence: 1.0,
+            examined: 1.0,
+            ..ViewReport::default()
+        };
+        Ok((mask, report))
+    }
+}
+
+/// Per camera its segmenter; the settings they share.
 pub struct Segmenter {
-    keyers: Vec<Keyer>,
-    names: Vec<String>,
-    thresholds: BackgroundThresholds,
-    cleanup: Cleanup,
+    views: Vec<ViewSegmenter>,
+    settings: SegmentSettings,
+    /// The last frame set's reports, per camera.
+    pub reports: Vec<ViewReport>,
 }
 
 /// The empty frames of `camera` in `dir` (see [`SegmentMethod::Background`]).
@@ -148,62 +328,65 @@ impl Segmenter {
     /// Builds each camera's background model from its empty frames (checked against the
     /// camera's size), or its chroma key.
     pub fn new(s: &SegmentSettings, cameras: &[Camera]) -> Result<Self, CaptureError> {
-        let mut keyers = Vec::new();
-        for c in cameras {
-            let seg = |err| CaptureError::Segment {
-                camera: c.name.clone(),
-                err,
-            };
-            keyers.push(match &s.method {
-                SegmentMethod::ChromaKey { key, tolerance } => Keyer::Chroma(ChromaKey {
-                    tolerance: *tolerance,
-                    ..ChromaKey::new(*key)
-                }),
-                SegmentMethod::Background(dir) => {
-                    let mut frames = Vec::new();
-                    for f in background_files(dir, &c.name)? {
-                        let img = Rgb::read_png(&f).map_err(|err| CaptureError::Image {
-                            camera: c.name.clone(),
-                            err,
-                        })?;
-                        if (img.width, img.height) != (c.width, c.height) {
-                            return Err(CaptureError::Image {
-                                camera: c.name.clone(),
-                                err: handclay_geometry::image::ImageError::Size {
-                                    path: f.display().to_string(),
-                                    got_w: img.width,
-                                    got_h: img.height,
-                                    want_w: c.width,
-                                    want_h: c.height,
-                                },
-                            });
-                        }
-                        frames.push(img);
-                    }
-                    Keyer::Background(BackgroundModel::from_frames(&frames, s.noise).map_err(seg)?)
-                }
-            });
-        }
+        let views = cameras
+            .iter()
+            .map(|c| ViewSegmenter::new(s, &c.name, Some((c.width, c.height))))
+            .collect::<Result<Vec<_>, _>>()?;
         Ok(Segmenter {
-            keyers,
-            names: cameras.iter().map(|c| c.name.clone()).collect(),
-            thresholds: s.thresholds,
-            cleanup: s.cleanup,
+            reports: vec![ViewReport::default(); views.len()],
+            views,
+            settings: s.clone(),
         })
     }
 
-    /// Camera `i`'s silhouette in `img`.
-    pub fn mask(&self, i: usize, img: &Rgb) -> Result<Mask, CaptureError> {
-        let seg = |err| CaptureError::Segment {
-            camera: self.names[i].clone(),
-            err,
+    /// Every camera's silhouette of `images` into `masks` (None: no image; its mask is left
+    /// alone), the views split over two threads (a view costs milliseconds; the other stages
+    /// mostly wait). Returns how many views were segmented and their time (ns, summed over
+    /// the views: the CPU they cost).
+    pub fn masks(
+        &mut self,
+        images: &[Option<Rgb>],
+        masks: &mut [Mask],
+    ) -> Result<(u64, u64), CaptureError> {
+        let settings = &self.settings;
+        let mut jobs: Vec<_> = self
+            .views
+            .iter_mut()
+            .zip(self.reports.iter_mut())
+            .zip(masks.iter_mut())
+            .zip(images)
+            .filter_map(|(((v, r), m), img)| img.as_ref().map(|img| (v, r, m, img)))
+            .collect();
+        let n = jobs.len() as u64;
+        let half = jobs.len().div_ceil(2);
+        let (first, second) = jobs.split_at_mut(half);
+        let run = |part: &mut [(&mut ViewSegmenter, &mut ViewReport, &mut Mask, &Rgb)]| {
+            let mut ns = 0u64;
+            for (v, r, m, img) in part.iter_mut() {
+                let t0 = std::time::Instant::now();
+                let (mask, report) = v.mask(settings, img)?;
+                ns += t0.elapsed().as_nanos() as u64;
+                **m = mask;
+                **r = report;
+            }
+            Ok::<u64, CaptureError>(ns)
         };
-        let raw = match &self.keyers[i] {
-            Keyer::Background(m) => m.foreground(img, &self.thresholds),
-            Keyer::Chroma(k) => k.foreground(img),
+        let (a, b) = std::thread::scope(|s| {
+            let other = s.spawn(|| run(second));
+            let mine = run(first);
+            (mine, other.join().expect("a segmentation thread panicked"))
+        });
+        Ok((n, a? + b?))
+    }
+
+    /// Every camera's background learnt again from empty frame sets (the hand out of view),
+    /// each set one image per camera.
+    pub fn relearn_sets(&mut self, sets: &[Vec<Rgb>]) -> Result<(), CaptureError> {
+        for (i, v) in self.views.iter_mut().enumerate() {
+            let frames: Vec<Rgb> = sets.iter().filter_map(|s| s.get(i).cloned()).collect();
+            v.relearn(&self.settings, &frames)?;
         }
-        .map_err(seg)?;
-        clean(&raw, &self.cleanup).map_err(seg)
+        Ok(())
     }
 }
 
@@ -215,6 +398,12 @@ pub struct SegmentedSource<C> {
     /// The last set's index, masks and missing cameras: a recording played slower than the
     /// capture rate (a single `sim --images` frame, always) is not decoded and segmented again.
     cache: Option<(usize, Vec<Mask>, u32)>,
+    totals: SegmentTotals,
+    /// Frame sets still to collect for a new background, and those collected.
+    relearn: Option<(usize, Vec<Vec<Rgb>>)>,
+    /// What happened that the stage should log (a background learnt again).
+    events: Vec<String>,
+    relearn_from: usize,
 }
 
 impl<C: ColourFrames> SegmentedSource<C> {
@@ -224,6 +413,13 @@ impl<C: ColourFrames> SegmentedSource<C> {
             segmenter,
             sizes: cameras.iter().map(|c| (c.width, c.height)).collect(),
             cache: None,
+            totals: SegmentTotals {
+                min_confidence: 1.0,
+                ..SegmentTotals::default()
+            },
+            relearn: None,
+            events: Vec::new(),
+            relearn_from: 0,
         }
     }
 
@@ -249,24 +445,64 @@ impl<C: ColourFrames> FrameSource for SegmentedSource<C> {
             }
         }
         let set = self.frames.next_images()?.ok_or(CaptureError::NoSet)?;
+        let learning = self.relearn.is_some();
+        if let Some((left, sets)) = &mut self.relearn {
+            if set.images.iter().all(Option::is_some) {
+                sets.push(set.images.iter().flatten().cloned().collect());
+                *left -= 1;
+                if sets.len() == 1 {
+                    self.relearn_from = set.index;
+                }
+            }
+            if *left == 0 {
+                let sets = std::mem::take(sets);
+                self.relearn = None;
+                self.segmenter.relearn_sets(&sets)?;
+                self.cache = None;
+                self.events.push(format!(
+                    "background learnt again from {} frame sets ({}…{})",
+                    sets.len(),
+                    self.relearn_from,
+                    set.index
+                ));
+            }
+        }
         masks.resize_with(self.sizes.len(), || Mask::new(0, 0));
         let mut missing = 0;
-        for (i, ((m, img), &(w, h))) in masks
+        for (i, (m, (img, &(w, h)))) in masks
             .iter_mut()
-            .zip(&set.images)
-            .zip(&self.sizes)
+            .zip(set.images.iter().zip(&self.sizes))
             .enumerate()
         {
-            *m = match img {
-                Some(img) => self.segmenter.mask(i, img)?,
+            if img.is_none() {
                 // A camera that is gone: its view is unknown (marked missing, not an empty
                 // view, which would carve the hand away); its bytes stay zero.
-                None => {
-                    missing = crate::mark_missing(missing, i);
-                    Mask::new(w, h)
-                }
-            };
+                missing = crate::mark_missing(missing, i);
+                *m = Mask::new(w, h);
+            }
         }
+        if learning {
+            // The frames the background is learnt from show no hand, and the old background
+            // cannot say so: every view is unknown (nothing carved, nothing fitted).
+            for (i, (m, &(w, h))) in masks.iter_mut().zip(&self.sizes).enumerate() {
+                missing = crate::mark_missing(missing, i);
+                *m = Mask::new(w, h);
+            }
+            return Ok(FrameInfo {
+                index: set.index,
+                truth: None,
+                missing,
+            });
+        }
+        let (views, ns) = self.segmenter.masks(&set.images, masks)?;
+        self.totals.ns += ns;
+        self.totals.views += views;
+        self.totals.min_confidence = self
+            .segmenter
+            .reports
+            .iter()
+            .map(|r| r.confidence)
+            .fold(1.0, f64::min);
         if self.frames.frame_count().is_some() {
             self.cache = Some((set.index, masks.clone(), missing));
         }
@@ -282,7 +518,11 @@ impl<C: ColourFrames> FrameSource for SegmentedSource<C> {
     }
 
     fn seek(&mut self, index: usize) {
-        self.frames.seek(index);
+        // Learning a background from a recording: frame after frame, however slowly (the
+        // empty frames are at its start; played in time, a slow step would skip them).
+        if self.relearn.is_none() {
+            self.frames.seek(index);
+        }
     }
 
     fn is_live(&self) -> bool {
@@ -294,7 +534,17 @@ impl<C: ColourFrames> FrameSource for SegmentedSource<C> {
     }
 
     fn take_events(&mut self) -> Vec<String> {
-        self.frames.take_events()
+        let mut v = self.frames.take_events();
+        v.append(&mut self.events);
+        v
+    }
+
+    fn segmentation(&self) -> Option<SegmentTotals> {
+        Some(self.totals)
+    }
+
+    fn relearn_background(&mut self, frames: usize) {
+        self.relearn = (frames > 0).then(|| (frames, Vec::new()));
     }
 }
 

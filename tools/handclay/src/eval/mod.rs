@@ -7,6 +7,7 @@ pub mod pictures;
 pub mod pipeline;
 pub mod poses;
 pub mod random;
+pub mod segment;
 pub mod sweep;
 pub mod track;
 
@@ -24,6 +25,9 @@ pub enum EvalCmd {
     Random(random::RandomArgs),
     /// A scripted manipulative motion (grasp, pinch, press) tracked frame to frame (§3.5.4).
     Track(track::TrackArgs),
+    /// Silhouettes cut out of simulated camera images (random poses, rigs of several sizes),
+    /// the adaptive background model beside the classic one.
+    Segment(segment::EvalSegmentArgs),
 }
 
 pub fn run(cmd: EvalCmd) -> Result<()> {
@@ -32,6 +36,7 @@ pub fn run(cmd: EvalCmd) -> Result<()> {
         EvalCmd::Track(a) => track::run(a),
         EvalCmd::Sweep(a) => sweep::run(a),
         EvalCmd::Random(a) => random::run(a),
+        EvalCmd::Segment(a) => segment::run(a),
     }
 }
 

@@ -5,7 +5,6 @@
 use crate::carve::read_silhouettes;
 use crate::segment::{Classifier, SegmentFlags};
 use anyhow::{bail, Context, Result};
-use handclay_capture::segment::Cleanup;
 use handclay_geometry::camera::Camera;
 use handclay_geometry::image::{Mask, Rgb};
 use std::path::{Path, PathBuf};
@@ -65,10 +64,7 @@ pub enum SilhouetteSource {
     Files,
     /// `<camera>.png` colour images, each camera with its classifier (its background model is
     /// built once, for every frame).
-    Images {
-        classifiers: Vec<Classifier>,
-        cleanup: Cleanup,
-    },
+    Images { classifiers: Vec<Classifier> },
 }
 
 impl SilhouetteSource {
@@ -84,25 +80,19 @@ impl SilhouetteSource {
         }
         let classifiers = cams
             .iter()
-            .map(|c| flags.classifier(background, &c.name))
+            .map(|c| Classifier::new(flags, background, &c.name))
             .collect::<Result<Vec<_>>>()?;
-        Ok(SilhouetteSource::Images {
-            classifiers,
-            cleanup: flags.cleanup(),
-        })
+        Ok(SilhouetteSource::Images { classifiers })
     }
 
     /// The silhouettes of the frame in `dir`, one per camera of the rig, each its camera's size.
-    pub fn masks(&self, dir: &Path, rig: &str, cams: &[Camera]) -> Result<Vec<Mask>> {
+    pub fn masks(&mut self, dir: &Path, rig: &str, cams: &[Camera]) -> Result<Vec<Mask>> {
         if !dir.is_dir() {
             bail!("{}: no such folder", dir.display());
         }
-        let (classifiers, cleanup) = match self {
+        let classifiers = match self {
             SilhouetteSource::Files => return read_silhouettes(dir, rig, cams),
-            SilhouetteSource::Images {
-                classifiers,
-                cleanup,
-            } => (classifiers, cleanup),
+            SilhouetteSource::Images { classifiers } => classifiers,
         };
         cams.iter()
             .zip(classifiers)
@@ -121,7 +111,10 @@ impl SilhouetteSource {
                         cam.height
                     );
                 }
-                classifier.silhouette(&img, cleanup, &cam.name)
+                let (mask, _) = classifier
+                    .silhouette(&img)
+                    .with_context(|| format!("camera '{}' of rig {rig}", cam.name))?;
+                Ok(mask)
             })
             .collect()
     }

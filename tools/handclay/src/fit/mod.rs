@@ -186,7 +186,7 @@ pub fn run(a: FitArgs) -> Result<()> {
             dir: dir.clone(),
         }]
     };
-    let source = if images {
+    let mut source = if images {
         SilhouetteSource::images(&a.segment, a.background.as_deref(), &cams)?
     } else {
         SilhouetteSource::Files

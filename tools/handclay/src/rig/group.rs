@@ -17,6 +17,9 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
+/// How long the rig waits for its consumers to attach before it starts the stages.
+const CONSUMER_ATTACH: Duration = Duration::from_secs(10);
+
 #[derive(Clone, Debug)]
 pub struct GroupOptions {
     pub run_id: String,
@@ -242,6 +245,14 @@ pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Res
             Supervised::new(*s, b, processes::policy(cfg, *s), log)
         })
         .collect();
+    // Consumers (recorder, viewer) attach before the stages start: nothing goes unrecorded.
+    let mut consumers = processes::spawn_consumers(&opts.consumers, &opts.run_id, &run_dir)?;
+    for name in processes::wait_for_consumers(&mut consumers, &run_dir, CONSUMER_ATTACH) {
+        tracing::warn!(
+            "{name} not attached after {} s: the rig starts without waiting",
+            CONSUMER_ATTACH.as_secs()
+        );
+    }
     for (i, name) in cfg.supervisor.start_order.iter().enumerate() {
         let Some(p) = procs.iter_mut().find(|p| p.stage.name() == name) else {
             continue; // a disabled clay
@@ -256,7 +267,6 @@ pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Res
     // The clay's step count in its last published surface, and steps a restart did not resume.
     let mut clay_step_seen = 0u64;
     let mut clay_steps_lost = 0u64;
-    let mut consumers = processes::spawn_consumers(&opts.consumers, &opts.run_id, &run_dir)?;
 
     let t0 = Instant::now();
     let started = std::time::SystemTime::now();
@@ -438,12 +448,13 @@ pub fn run_group(cfg: &RigConfig, opts: &GroupOptions, stop: &AtomicBool) -> Res
 
     // Stop ladder: the stop request first (clean exits export the clay), then signals.
     let _ = control_notifier.notify_with_custom_event_id(EventId::new(control::STOP));
-    let consumer_exits = processes::stop_consumers(&mut consumers, Duration::from_secs(5));
     processes::stop_ladder(
         &mut procs,
         Duration::from_millis(cfg.supervisor.grace_ms),
         Duration::from_millis(cfg.supervisor.term_ms),
     );
+    // After the stages: a recorder drains the last frames they published before it finishes.
+    let consumer_exits = processes::stop_consumers(&mut consumers, Duration::from_secs(8));
     for p in &procs {
         if let Some(r) = proc_reports.get_mut(p.stage.name()) {
             r.exits = p.exits.clone();

@@ -94,6 +94,14 @@ pub struct StageTotals {
     pub dropped: u64,
     pub busy_s: f64,
     pub last_step_ms: f64,
+    /// Capture from colour images: segmentation time per view (ms) and views segmented, and
+    /// the lowest view confidence of the last frame set.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub segment_ms_per_view: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub segment_views: Option<u64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub segment_min_confidence: Option<f64>,
 }
 
 impl StageCounters {
@@ -115,6 +123,13 @@ impl StageCounters {
             if s.stamp_ns >= last_stamp {
                 last_stamp = s.stamp_ns;
                 t.last_step_ms = s.last_step_ns as f64 / 1e6;
+                if s.segment_views > 0 {
+                    t.segment_ms_per_view =
+                        Some(s.segment_ns as f64 / s.segment_views as f64 / 1e6);
+                    t.segment_views = Some(s.segment_views);
+                    t.segment_min_confidence =
+                        Some(s.segment_min_confidence_permille as f64 / 1000.0);
+                }
             }
         }
         t

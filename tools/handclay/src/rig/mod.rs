@@ -60,6 +60,11 @@ pub struct RigArgs {
     /// config's `[capture] sim_hand`.
     #[arg(long, value_name = "HAND.toml")]
     pub sim_hand: Option<PathBuf>,
+    /// Colour sources: learn the background from the first frame sets of the run (keep the
+    /// hand out of view for a moment) rather than keep the folder's empty frames; later,
+    /// `handclay relearn-background` does it again.
+    #[arg(long)]
+    pub relearn_background: bool,
 }
 
 /// Set by SIGINT/SIGTERM/SIGHUP: the supervisor then runs its stop ladder.
@@ -139,6 +144,9 @@ pub fn run(a: RigArgs) -> Result<()> {
             handclay_config::hand::HandSpec::load(&p).with_context(|| flag.to_string())?;
             *slot = Some(p);
         }
+    }
+    if a.relearn_background {
+        cfg.capture.segment.relearn_at_start = true;
     }
     if a.check {
         print!("{}", cfg.to_toml());
@@ -273,6 +281,17 @@ fn print_summary(r: &GroupReport, cfg: &RigConfig) {
             "drift over {} full windows from the first: rate {:.1} %, p99 {:.1} % (rise at most {:.1} %), RSS {:.1} → {:.1} MB (max {:.1})",
             d.windows, d.rate_pct, d.p99_pct, d.p99_rise_pct, d.rss_mb_first, d.rss_mb_last, d.rss_mb_max
         );
+    }
+    if let Some(cap) = r.stages.get("capture") {
+        if let (Some(ms), Some(views), Some(conf)) = (
+            cap.segment_ms_per_view,
+            cap.segment_views,
+            cap.segment_min_confidence,
+        ) {
+            println!(
+                "segmentation: {ms:.2} ms per view over {views} views; lowest view confidence in the last frame set {conf:.3}"
+            );
+        }
     }
     if let Some(h) = &r.hand {
         hand::print(h);

@@ -360,6 +360,7 @@ pub fn spawn_consumers(
         let child = Command::new(&exe)
             .args(args)
             .args(["--rig-id", run_id])
+            .env(crate::record::READY_FILE_ENV, ready_file(run_dir, &name))
             .stdin(Stdio::null())
             .stdout(log.try_clone()?)
             .stderr(log)
@@ -370,7 +371,37 @@ pub fn spawn_consumers(
     Ok(v)
 }
 
-/// Consumers stop on the rig's stop request; one still running after `grace` is killed.
+fn ready_file(run_dir: &Path, name: &str) -> PathBuf {
+    run_dir.join(format!("{name}.ready"))
+}
+
+/// Waits until every consumer has attached (written its ready file), has exited, or `limit`
+/// has passed: the stages start after, so a recording holds the run from its first frame.
+/// Returns those not ready in time (a warning, not an error: they attach late).
+pub fn wait_for_consumers(
+    consumers: &mut [(String, Child)],
+    run_dir: &Path,
+    limit: Duration,
+) -> Vec<String> {
+    let t = Instant::now();
+    loop {
+        let waiting: Vec<String> = consumers
+            .iter_mut()
+            .filter_map(|(name, c)| {
+                let waiting =
+                    !ready_file(run_dir, name).is_file() && matches!(c.try_wait(), Ok(None));
+                waiting.then(|| name.clone())
+            })
+            .collect();
+        if waiting.is_empty() || t.elapsed() >= limit {
+            return waiting;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// Consumers stop on the rig's stop request (a recorder first drains what the stages, stopped
+/// before it, published last); one still running after `grace` is killed.
 pub fn stop_consumers(
     consumers: &mut [(String, Child)],
     grace: Duration,

@@ -1,0 +1,518 @@
+//! The volumetric clay (`[clay] kind = "volume"`): the clay as a signed distance on a grid,
+//! the hand's tools as distance primitives that cut it, and the volume a tool displaces put
+//! back round the contact, so that pushing clay in makes it bulge out beside the tool as real
+//! clay does and the volume stays what it was. Its surface is the grid's zero set (marching
+//! tetrahedra, `tets`): closed, 2-manifold and free of self-intersection by construction, so
+//! it cannot fold the way a pushed surface can; its detail is the grid's (1.25 mm by default),
+//! not a lattice's.
+//!
+//! One step ([`VolumeClay::step`]): the wheel turns (the clay keeps its own frame; the tools are
+//! carried into it), the tools sweep from the previous pose to this one in sub-steps
+//! (`contact::substeps`), and at each the tool's inside is cut from the clay, the cut volume —
+//! measured exactly on the surface's triangles, before and after — is added back as an offset
+//! of the surface within `bulge_mm` of the tool, fading with the distance from it, and never
+//! into the tool. What one sub-step cannot put back (the offset is capped) is owed to the next.
+
+pub mod grid;
+pub mod tets;
+
+use crate::contact::substeps;
+use crate::tools::Primitive;
+use crate::{ClayConfig, ClayError};
+use grid::Grid;
+use handclay_geometry::mesh::Point;
+use nalgebra::{Rotation3, Vector3};
+use serde::{Deserialize, Serialize};
+pub use tets::TriMesh;
+
+/// `[sdf]` of the clay's config: the volumetric clay's grid and how it bulges.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct SdfConfig {
+    /// Grid spacing (mm): the finest detail the clay holds is about two of these.
+    pub cell_mm: f64,
+    /// Room round the clay's start for it to bulge into (mm).
+    pub margin_mm: f64,
+    /// The start cube's rounded edges (mm), near the surface clay's Catmull–Clark limit.
+    pub edge_radius_mm: f64,
+    /// How far from the tool the displaced clay comes out (mm).
+    pub bulge_mm: f64,
+    /// The most one sub-step offsets the surface (cells); the rest is owed to the next.
+    pub max_offset_cells: f64,
+}
+
+impl Default for SdfConfig {
+    fn default() -> Self {
+        SdfConfig {
+            cell_mm: 1.25,
+            margin_mm: 24.0,
+            edge_radius_mm: 6.0,
+            bulge_mm: 10.0,
+            max_offset_cells: 1.0,
+        }
+    }
+}
+
+impl SdfConfig {
+    pub fn validate(&self) -> Result<(), String> {
+        let pos = |v: f64| v.is_finite() && v > 0.0;
+        if !(pos(self.cell_mm) && (0.25..=10.0).contains(&self.cell_mm)) {
+            return Err("sdf.cell_mm: expected 0.25 to 10 mm".into());
+        }
+        if !(pos(self.margin_mm) && self.margin_mm >= 2.0 * self.cell_mm) {
+            return Err("sdf.margin_mm: expected at least two cells".into());
+        }
+        if !(self.edge_radius_mm.is_finite() && self.edge_radius_mm >= 0.0) {
+            return Err("sdf.edge_radius_mm: expected 0 or more mm".into());
+        }
+        if !(pos(self.bulge_mm) && self.bulge_mm >= 3.0 * self.cell_mm) {
+            return Err("sdf.bulge_mm: expected at least three cells".into());
+        }
+        if !(pos(self.max_offset_cells) && self.max_offset_cells <= 4.0) {
+            return Err("sdf.max_offset_cells: expected (0, 4]".into());
+        }
+        Ok(())
+    }
+}
+
+/// The displaced clay comes out from this many cells off the tool.
+const RING_GAP: f64 = 1.0;
+/// How far towards its neighbours' mean a point within the reach of the tools moves after each
+/// cut, and how often.
+const SMOOTH_RATE: f32 = 0.5;
+const SMOOTH_PASSES: usize = 1;
+/// Volume owed, as a share of the clay's, past which the whole clay swells by it.
+const OWED_SHARE: f64 = 0.01;
+/// Secant steps of one swell at most.
+const SWELL_ITERATIONS: usize = 4;
+/// Distances to the tools are needed only this many cells or less outside the clay.
+const NEAR: f64 = 3.0;
+
+#[derive(Clone, Debug)]
+pub struct VolumeClay {
+    pub config: ClayConfig,
+    /// The clay in its own frame (the wheel turns the frame, not the grid).
+    pub grid: Grid,
+    /// Potter's wheel: degrees per step about the vertical axis through `wheel_axis`, and the
+    /// angle turned so far.
+    pub wheel_deg_per_step: f64,
+    pub wheel_axis: [f64; 2],
+    pub angle_deg: f64,
+    /// Volume cut and not yet put back (mm³).
+    pub owed_mm3: f64,
+    pub start_volume: f64,
+    /// Distances of a sub-step's region to its tools, and smoothed values (scratch).
+    scratch: Vec<f32>,
+    smoothed: Vec<(usize, f32)>,
+}
+
+/// What one step did.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct VolumeStepReport {
+    pub substeps: usize,
+    /// Primitive sub-steps that cut the clay.
+    pub cuts: usize,
+    /// Grid points the cuts changed.
+    pub points_cut: usize,
+    pub removed_mm3: f64,
+    pub added_mm3: f64,
+    pub owed_mm3: f64,
+    /// What was owed swelled the whole clay this step (`OWED_SHARE`).
+    pub swelled: bool,
+}
+
+impl VolumeClay {
+    /// The start clay: the config's cube (rounded by `sdf.edge_radius_mm`) at its centre.
+    pub fn new(config: ClayConfig) -> Result<Self, ClayError> {
+        let s = &config.sdf;
+        s.validate().map_err(ClayError::Volume)?;
+        if config.lattice.shape != crate::config::LatticeShape::Cube {
+            return Err(ClayError::Volume(
+                "the volumetric clay starts as a cube (lattice.shape = \"cube\")".into(),
+            ));
+        }
+        let c = Point::from(config.lattice.centre);
+        let half = config.lattice.half_size;
+        let r = s.edge_radius_mm.min(half);
+        let e = Point::repeat(half + s.margin_mm);
+        let grid = Grid::sample(c - e, c + e, s.cell_mm, |x| {
+            let q = (x - c).abs() - Point::repeat(half - r);
+            q.sup(&Point::zeros()).norm() + q.max().min(0.0) - r
+        });
+        let mut clay = VolumeClay {
+            wheel_axis: [c.x, c.y],
+            config,
+            grid,
+            wheel_deg_per_step: 0.0,
+            angle_deg: 0.0,
+            owed_mm3: 0.0,
+            start_volume: 0.0,
+            // Reserved up front: a first fault-in of fresh pages mid-step cost ~20 ms here.
+            scratch: Vec::new(),
+            smoothed: Vec::with_capacity(1 << 14),
+        };
+        clay.scratch.reserve(clay.grid.phi.len());
+        clay.start_volume = clay.volume();
+        Ok(clay)
+    }
+
+    /// Enclosed volume of the surface (mm³), exact for the triangles exported.
+    pub fn volume(&self) -> f64 {
+        let top = self.grid.n.map(|n| n - 2);
+        tets::cells_volume(&self.grid, [0; 3], top)
+    }
+
+    /// The surface in the world frame.
+    pub fn mesh(&self) -> TriMesh {
+        let mut m = tets::extract(&self.grid);
+        if self.angle_deg != 0.0 {
+            let (rot, o) = self.frame();
+            for p in &mut m.positions {
+                *p = rot * (*p - o) + o;
+            }
+        }
+        m
+    }
+
+    /// Turns the clay by `degrees` about its wheel's axis (counter-clockwise from above).
+    pub fn turn(&mut self, degrees: f64) {
+        self.angle_deg += degrees;
+    }
+
+    /// The clay frame's turn and a point on its axis.
+    fn frame(&self) -> (Rotation3<f64>, Point) {
+        let [x, y] = self.wheel_axis;
+        (
+            Rotation3::from_axis_angle(&Vector3::z_axis(), self.angle_deg.to_radians()),
+            Point::new(x, y, 0.0),
+        )
+    }
+
+    /// One step: the wheel turns, the tools move from `prev` to `cur` and cut the clay.
+    pub fn step(
+        &mut self,
+        prev: &[Primitive],
+        cur: &[Primitive],
+    ) -> Result<VolumeStepReport, ClayError> {
+        crate::clay::check_tools(prev, cur)?;
+        // Into the clay's frame: the tools' previous pose in the frame before the turn.
+        let into = |p: &Primitive, deg: f64| {
+            if deg == 0.0 {
+                *p
+            } else {
+                p.rotated_about_vertical(self.wheel_axis, -deg.to_radians())
+            }
+        };
+        let before = self.angle_deg;
+        self.angle_deg += self.wheel_deg_per_step;
+        let prev: Vec<Primitive> = prev.iter().map(|p| into(p, before)).collect();
+        let cur: Vec<Primitive> = cur.iter().map(|p| into(p, self.angle_deg)).collect();
+        let lo = self.grid.origin;
+        let hi = self
+            .grid
+            .point(self.grid.n[0] - 1, self.grid.n[1] - 1, self.grid.n[2] - 1);
+        let reaches = |p: &Primitive| {
+            let (a, b) = p.bounds();
+            (0..3).all(|i| a[i] <= hi[i] && lo[i] <= b[i])
+        };
+        let n = prev
+            .iter()
+            .zip(&cur)
+            .filter(|(a, b)| reaches(a) || reaches(b))
+            .map(|(a, b)| substeps(a, b))
+            .max()
+            .unwrap_or(0);
+        let mut rep = VolumeStepReport {
+            substeps: n,
+            ..Default::default()
+        };
+        let mut tools = Vec::with_capacity(cur.len());
+        for s in 1..=n {
+            let t = s as f64 / n as f64;
+            tools.clear();
+            tools.extend(
+                prev.iter()
+                    .zip(&cur)
+                    .map(|(a, b)| a.lerp(b, t))
+                    .filter(|p| reaches(p) && self.cuts_into(p)),
+            );
+            if !tools.is_empty() {
+                self.cut(&tools, &mut rep);
+            }
+        }
+        // A tool buried in the clay has no free face near it to push clay out of: what it
+        // owes, past a share of the whole, swells the whole clay instead (incompressible).
+        if self.owed_mm3.abs() > OWED_SHARE * self.start_volume {
+            self.swell(&mut rep);
+        }
+        rep.owed_mm3 = self.owed_mm3;
+        Ok(rep)
+    }
+
+    /// Offsets the whole surface by what is owed over its area (measured exactly after).
+    fn swell(&mut self, rep: &mut VolumeStepReport) {
+        let top = self.grid.n.map(|n| n - 2);
+        let (mut v0, area) = tets::cells_volume_area(&self.grid, [0; 3], top, |_, _, _| 1.0);
+        if area <= 0.0 {
+            return;
+        }
+        // The area is an estimate: the offset that puts the owed volume back is found by
+        // secant steps on what each offset put back, a few full passes (rare: a tool buried
+        // deep in the clay for a while).
+        let mut delta = self.owed_mm3 / area;
+        for _ in 0..SWELL_ITERATIONS {
+            self.offset_all(delta as f32);
+            let v1 = self.volume();
+            let added = v1 - v0;
+            rep.added_mm3 += added;
+            self.owed_mm3 -= added;
+            v0 = v1;
+            if self.owed_mm3.abs() <= 0.1 * OWED_SHARE * self.start_volume || added.abs() < 1e-9 {
+                break;
+            }
+            delta *= (self.owed_mm3 / added).clamp(-4.0, 4.0);
+        }
+        rep.swelled = true;
+    }
+
+    /// Moves every point near the surface by `delta` times its gradient's length, so that the
+    /// surface itself moves evenly by about `delta` (a plain offset of a field that is no
+    /// longer a distance everywhere would move it unevenly and crease it).
+    fn offset_all(&mut self, delta: f32) {
+        let h = self.grid.h as f32;
+        let [nx, ny, nz] = self.grid.n;
+        let step = [1, nx, nx * ny];
+        self.smoothed.clear();
+        for k in 1..nz - 1 {
+            for j in 1..ny - 1 {
+                for i in 1..nx - 1 {
+                    let g = self.grid.index(i, j, k);
+                    let v = self.grid.phi[g];
+                    // The band the surface can move through.
+                    if v.abs() >= 2.0 * h + 2.0 * delta.abs() {
+                        continue;
+                    }
+                    let grad = step
+                        .iter()
+                        .map(|&s| {
+                            let d = (self.grid.phi[g + s] - self.grid.phi[g - s]) / (2.0 * h);
+                            d * d
+                        })
+                        .sum::<f32>()
+                        .sqrt();
+                    self.smoothed.push((g, v - delta * grad));
+                }
+            }
+        }
+        for &(g, v) in &self.smoothed {
+            self.grid.phi[g] = v;
+        }
+    }
+
+    /// One Jacobi step of Laplacian smoothing on the points near the surface within the
+    /// reach (`sdf.bulge_mm`) of the tools (`scratch` holding their distances over `region`):
+    /// the crests where a tool's wall meets the clay's face, and the rims the displaced clay
+    /// makes, are rounded as real clay's are, not left knife edges that fold the surface back.
+    fn smooth_round(&mut self, region: &Region) {
+        let h = self.grid.h as f32;
+        let shell = self.config.sdf.bulge_mm as f32;
+        let [nx, ny, _] = self.grid.n;
+        let step = [1, nx, nx * ny];
+        self.smoothed.clear();
+        let (ra, d) = (region.lo, region.dims);
+        for k in ra[2]..ra[2] + d[2] {
+            for j in ra[1]..ra[1] + d[1] {
+                for i in ra[0]..ra[0] + d[0] {
+                    let dist = self.scratch[region.at(i, j, k)];
+                    if dist <= 0.0 || dist >= shell {
+                        continue;
+                    }
+                    let g = self.grid.index(i, j, k);
+                    let v = self.grid.phi[g];
+                    if v.abs() >= 2.0 * h {
+                        continue;
+                    }
+                    // Interior points only (`points_in` keeps the region off the border).
+                    let avg = step
+                        .iter()
+                        .map(|&s| self.grid.phi[g - s] + self.grid.phi[g + s])
+                        .sum::<f32>()
+                        / 6.0;
+                    self.smoothed.push((g, v + SMOOTH_RATE * (avg - v)));
+                }
+            }
+        }
+        for &(g, v) in &self.smoothed {
+            self.grid.phi[g] = v;
+        }
+    }
+
+    /// Whether some grid point inside the tool is clay (only clay points are tried: cutting
+    /// air changes nothing).
+    fn cuts_into(&self, tool: &Primitive) -> bool {
+        let (lo, hi) = tool.bounds();
+        let Some((a, b)) = self.grid.points_in(&lo, &hi) else {
+            return false;
+        };
+        for k in a[2]..=b[2] {
+            for j in a[1]..=b[1] {
+                for i in a[0]..=b[0] {
+                    let v = self.grid.phi[self.grid.index(i, j, k)];
+                    if v < 0.0 && (v as f64) < -tool.distance(&self.grid.point(i, j, k)) {
+                        return true;
+                    }
+                }
+            }
+        }
+        false
+    }
+
+    /// The tools of one sub-step (each cutting into the clay): cut, then put the cut volume
+    /// (and what was owed) back round them.
+    fn cut(&mut self, tools: &[Primitive], rep: &mut VolumeStepReport) {
+        let (mut tlo, mut thi) = tools[0].bounds();
+        for t in &tools[1..] {
+            let (a, b) = t.bounds();
+            tlo = tlo.inf(&a);
+            thi = thi.sup(&b);
+        }
+        let reach = self.config.sdf.bulge_mm;
+        let h = self.grid.h;
+        let grow = Point::repeat(reach + h);
+        let Some((ra, rb)) = self.grid.points_in(&(tlo - grow), &(thi + grow)) else {
+            return;
+        };
+        // The cut is the clay's signed distance capped by the tools' (max(φ, −d)) over the
+        // whole region, not only inside the tools: clay near a tool is no deeper than its
+        // distance to it, which keeps the field a distance and the surface free of creases.
+        let (ca, cb) = self.grid.cells_touching(ra, rb);
+        // Distances to the nearest tool over the region, each tool over its own box grown by
+        // the reach; only where the clay is or its surface is near (`NEAR` cells: the offset
+        // and the smoothing change nothing farther out), infinite elsewhere.
+        let region = Region::new(ra, rb);
+        self.scratch.clear();
+        self.scratch.resize(region.len(), f32::INFINITY);
+        let near = (NEAR * h) as f32;
+        for t in tools {
+            let (lo, hi) = t.bounds();
+            let Some((a, b)) = self.grid.points_in(&(lo - grow), &(hi + grow)) else {
+                continue;
+            };
+            for k in a[2]..=b[2] {
+                for j in a[1]..=b[1] {
+                    for i in a[0]..=b[0] {
+                        if self.grid.phi[self.grid.index(i, j, k)] >= near {
+                            continue;
+                        }
+                        let d = t.distance(&self.grid.point(i, j, k)) as f32;
+                        let m = region.at(i, j, k);
+                        if d < self.scratch[m] {
+                            self.scratch[m] = d;
+                        }
+                    }
+                }
+            }
+        }
+        // The offset's weight: a ring round the tools, from `RING_GAP` cells off them to
+        // `reach`, highest half-way (at the tool itself it would grow a thin collar up the
+        // finger as it presses).
+        let gap = RING_GAP * h;
+        let weight = |d: f64| {
+            if d <= gap || d >= reach {
+                0.0
+            } else {
+                let u = (d - gap) / (reach - gap);
+                let b = 4.0 * u * (1.0 - u);
+                b * b
+            }
+        };
+        // The region's volume, the cut's part of it, and the area the offset will move (the
+        // cut changes none of it: its weight is zero inside the tools), before the cut.
+        let scratch = &self.scratch;
+        let grid = &self.grid;
+        let (v0, area) = tets::cells_volume_area(grid, ca, cb, |i, j, k| {
+            region
+                .get(i, j, k)
+                .map_or(0.0, |m| weight(scratch[m] as f64))
+        });
+        for k in ra[2]..=rb[2] {
+            for j in ra[1]..=rb[1] {
+                for i in ra[0]..=rb[0] {
+                    let d = self.scratch[region.at(i, j, k)];
+                    let g = self.grid.index(i, j, k);
+                    if self.grid.phi[g] < -d {
+                        self.grid.phi[g] = -d;
+                        rep.points_cut += 1;
+                    }
+                }
+            }
+        }
+        let v1 = tets::cells_volume(&self.grid, ca, cb);
+        let removed = (v0 - v1).max(0.0);
+        rep.cuts += 1;
+        rep.removed_mm3 += removed;
+        let need = removed + self.owed_mm3;
+        let v1r = v1;
+        if need <= 0.0 {
+            self.owed_mm3 = need;
+            return;
+        }
+        if area <= 1e-9 {
+            self.owed_mm3 = need;
+            return;
+        }
+        let delta = (need / area).min(self.config.sdf.max_offset_cells * h) as f32;
+        for k in ra[2]..=rb[2] {
+            for j in ra[1]..=rb[1] {
+                for i in ra[0]..=rb[0] {
+                    // Zero inside the tools: the offset never enters them.
+                    let w = weight(self.scratch[region.at(i, j, k)] as f64) as f32;
+                    if w > 0.0 {
+                        let g = self.grid.index(i, j, k);
+                        self.grid.phi[g] -= delta * w;
+                    }
+                }
+            }
+        }
+        for _ in 0..SMOOTH_PASSES {
+            self.smooth_round(&region);
+        }
+        let v2 = tets::cells_volume(&self.grid, ca, cb);
+        rep.added_mm3 += v2 - v1r;
+        self.owed_mm3 = need - (v2 - v1r);
+    }
+}
+
+/// A box of grid points (inclusive) and its own x-fastest indexing (the scratch buffers').
+#[derive(Clone, Copy, Debug)]
+struct Region {
+    lo: [usize; 3],
+    dims: [usize; 3],
+}
+
+impl Region {
+    fn new(lo: [usize; 3], hi: [usize; 3]) -> Self {
+        Region {
+            lo,
+            dims: [0, 1, 2].map(|a| hi[a] - lo[a] + 1),
+        }
+    }
+
+    fn len(&self) -> usize {
+        self.dims[0] * self.dims[1] * self.dims[2]
+    }
+
+    #[inline]
+    fn at(&self, i: usize, j: usize, k: usize) -> usize {
+        (i - self.lo[0]) + self.dims[0] * ((j - self.lo[1]) + self.dims[1] * (k - self.lo[2]))
+    }
+
+    /// The index of grid point (i, j, k) if it lies in the region.
+    #[inline]
+    fn get(&self, i: usize, j: usize, k: usize) -> Option<usize> {
+        let c = [i, j, k];
+        (0..3)
+            .all(|a| c[a] >= self.lo[a] && c[a] < self.lo[a] + self.dims[a])
+            .then(|| self.at(i, j, k))
+    }
+}
