@@ -7,14 +7,11 @@ use crate::inputs::{load_rig, HandArgs};
 use crate::segment::SegmentFlags;
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use handclay_carve::forearm::{cut, seen_arm};
-use handclay_carve::{CarveConfig, Carver, Octree, VoxelModel};
+use handclay_carve::{CarveConfig, Carver};
 use handclay_config::hand::HandSpec;
-use handclay_fit::shape::calibrate::{calibrate, Calibration, CalibrationOptions};
+use handclay_fit::shape::armed::{calibrate_cutting_arms, ArmedCalibration, FrameViews};
+use handclay_fit::shape::calibrate::{Calibration, CalibrationOptions, MIN_EXPLAINED_SHARE};
 use handclay_fit::shape::dimensions::{dimensions, Dimension};
-use handclay_fit::silhouette::Silhouettes;
-use handclay_fit::voxels::CarvedField;
-use handclay_fit::Observation;
 use handclay_geometry::hand::HandModel;
 use serde_json::json;
 use std::path::{Path, PathBuf};
@@ -38,14 +35,22 @@ parameters. A parameter the frames do not constrain (its spread after them over 
 prior's) keeps the starting hand's proportion and is named, in the output and in the file's \
 header.
 
-A forearm in view is cut at the wrist (as `handclay fit` does) before the frames are used.
+A forearm in view is cut off each frame 4 mm into the palm from the wrist of the pose found \
+(with the start hand, then again with the calibrated one, until the cuts settle); where the \
+palm ends is then where it is cut, so the palm's length keeps the start's proportion (named). \
+With a forearm the poses are found less well (random poses: 2–26 mm off) and the calibration \
+is coarser: frames without the arm calibrate best.
+
+The calibrated hand must explain (the judge agreeing with the silhouettes) at least 3 in 4 of \
+the frames; otherwise nothing is written and the command fails (--keep-unexplained writes it).
 
 --from-recording F.mcap: the shape a rig's online calibration reached (the recording's last \
 /hand/shape message, on the hand file the rig started from, kept in the recording).
 
 JSON (--json): {\"frames\": [{\"frame\", \"used\", \"cost\", \"unexplained\", \"spurious\", \
-\"searches\"}], \"dimensions\": [{\"name\", \"unit\", \"value\", \"sigma\", \"start\", \
-\"constrained\"}], \"not_constrained\": [names], \"ms\", \"out\"}")]
+\"disagrees\", \"searches\"}], \"dimensions\": [{\"name\", \"unit\", \"value\", \"sigma\", \
+\"start\", \"constrained\"}], \"not_constrained\": [names], \"ms\", \"arm_cut_frames\", \
+\"recuts\", \"explained_frames\", \"written\", \"out\"}")]
 pub struct CalibrateHandArgs {
     /// Rig: a shipped rig name or a rig file.
     #[arg(long, default_value = "thesis4")]
@@ -76,6 +81,11 @@ pub struct CalibrateHandArgs {
     /// Replace an existing --out.
     #[arg(long)]
     pub force: bool,
+    /// Write the file even when the calibrated hand leaves more than a quarter of the frames
+    /// unexplained (it is then refused: a hand that does not explain its frames is no
+    /// measurement of them).
+    #[arg(long)]
+    pub keep_unexplained: bool,
     /// The starting hand (default: the shipped adult hand).
     #[command(flatten)]
     pub hand: HandArgs,
@@ -127,8 +137,7 @@ pub fn run(a: CalibrateHandArgs) -> Result<()> {
     )
     .context("setting up the carver")?;
     let t = Instant::now();
-    let mut voxels = Vec::new();
-    let mut sils = Vec::new();
+    let mut views = Vec::new();
     for f in &frames {
         let name = f
             .name
@@ -137,39 +146,19 @@ pub fn run(a: CalibrateHandArgs) -> Result<()> {
         let masks = source
             .masks(&f.dir, &rig.name, &cams)
             .with_context(|| format!("frame {name}"))?;
-        let carve =
-            |carver: &mut Carver, m: &[handclay_geometry::image::Mask]| -> Result<VoxelModel> {
-                carver.set_silhouettes(m)?;
-                let mut octree = Octree::default();
-                carver.carve_into(&mut octree)?;
-                let mut v = VoxelModel::default();
-                v.update(octree, handclay_carve::DEFAULT_MAX_GRID_CELLS)?;
-                Ok(v)
-            };
-        let whole = carve(&mut carver, &masks).with_context(|| format!("frame {name}"))?;
-        // A seen forearm cut at the wrist the hull suggests (no pose is known yet).
-        match seen_arm(&whole.octree, &cams, &masks, &model, None) {
-            Some(arm) => {
-                let c = cut(&whole.octree, &cams, &arm.plane, &masks);
-                voxels.push(carve(&mut carver, &c.kept)?);
-                sils.push(Silhouettes::with_unknown(&cams, &masks, &c.known));
-            }
-            None => {
-                voxels.push(whole);
-                sils.push(Silhouettes::new(&cams, &masks));
-            }
-        }
+        views.push(FrameViews::carve(&mut carver, masks).with_context(|| format!("frame {name}"))?);
     }
-    let fields: Vec<CarvedField> = voxels.iter().map(CarvedField::new).collect();
-    let obs: Vec<Observation> = fields
-        .iter()
-        .zip(&sils)
-        .map(|(f, s)| Observation {
-            field: f,
-            silhouettes: Some(s),
-        })
-        .collect();
-    let cal = calibrate(&model, &obs, &CalibrationOptions::default())?;
+    let ArmedCalibration {
+        calibration: cal,
+        armed_frames: armed,
+        recuts,
+    } = calibrate_cutting_arms(
+        &model,
+        &mut carver,
+        &cams,
+        &views,
+        &CalibrationOptions::default(),
+    )?;
     let ms = t.elapsed().as_secs_f64() * 1e3;
     let dims = dimensions(&cal.base, &cal.shape, &cal.covariance, &cal.constrained);
     let names: Vec<String> = frames
@@ -181,7 +170,25 @@ pub fn run(a: CalibrateHandArgs) -> Result<()> {
         })
         .collect();
     let comment = header(&a, &rig.name, &model, &cal, &dims, &names);
-    write_hand(&a.out, &cal.spec, &comment)?;
+    let explained = cal.explained_frames();
+    let write = cal.is_explained() || a.keep_unexplained;
+    if write {
+        write_hand(&a.out, &cal.spec, &comment)?;
+    }
+    let refused = || {
+        anyhow::anyhow!(
+            "the calibrated hand explains only {explained} of the {} frames (at least {:.0} % needed): {} not written{}",
+            frames.len(),
+            100.0 * MIN_EXPLAINED_SHARE,
+            a.out.display(),
+            if armed > 0 {
+                "; with a forearm in view the poses are found less well — calibrate from frames \
+                 without the arm if you can (or pass --keep-unexplained to write it anyway)"
+            } else {
+                " (pass --keep-unexplained to write it anyway)"
+            }
+        )
+    };
     if a.json {
         let doc = json!({
             "frames": cal.frames.iter().zip(&names).map(|(f, n)| json!({
@@ -194,10 +201,14 @@ pub fn run(a: CalibrateHandArgs) -> Result<()> {
             })).collect::<Vec<_>>(),
             "not_constrained": dims.iter().filter(|d| !d.constrained).map(|d| d.name).collect::<Vec<_>>(),
             "ms": ms,
+            "arm_cut_frames": armed,
+            "recuts": recuts,
+            "explained_frames": explained,
+            "written": write,
             "out": a.out.display().to_string(),
         });
         println!("{}", serde_json::to_string_pretty(&doc)?);
-        return Ok(());
+        return if write { Ok(()) } else { Err(refused()) };
     }
     println!(
         "hand calibrate: {} frames, rig {}, level {}, from '{}': {:.1} s",
@@ -207,6 +218,11 @@ pub fn run(a: CalibrateHandArgs) -> Result<()> {
         model.spec.name,
         ms / 1e3
     );
+    if armed > 0 {
+        println!(
+            "a forearm cut off {armed} of the frames at the hand's wrist; calibrated again on frames cut at the calibrated wrists {recuts} time(s)"
+        );
+    }
     print_dimensions(&dims);
     println!("frames (the objective at the calibrated hand, mm², and the judge's worst view):");
     for (f, n) in cal.frames.iter().zip(&names) {
@@ -227,7 +243,14 @@ pub fn run(a: CalibrateHandArgs) -> Result<()> {
             },
         );
     }
-    println!("wrote {}", a.out.display());
+    if !write {
+        return Err(refused());
+    }
+    println!(
+        "{explained} of {} frames explained; wrote {}",
+        frames.len(),
+        a.out.display()
+    );
     Ok(())
 }
 

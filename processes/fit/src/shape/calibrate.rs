@@ -40,6 +40,13 @@ pub const CONSTRAINED_RATIO: f64 = 0.5;
 pub const OUTLIER_FACTOR: f64 = 10.0;
 pub const OUTLIER_FLOOR: f64 = 10.0;
 
+/// A calibration is fit to keep only when its hand explains at least this share of the frames
+/// (used, and judged to agree with their silhouettes): Pose-A…H of a hand, with or without a
+/// forearm in view, are 6–8 of 8 (the fist of Pose-A and -E is judged to disagree even with
+/// the exact hand); random poses with a forearm in view, whose armed fits are 2–26 mm off,
+/// were 2–5 of 8 and their scale 1.3–5.5 % off.
+pub const MIN_EXPLAINED_SHARE: f64 = 0.75;
+
 #[derive(Clone, Debug)]
 pub struct CalibrationOptions {
     /// Rounds of coarse shape fit + searches again (stops early once no frame changes).
@@ -47,6 +54,16 @@ pub struct CalibrationOptions {
     /// The searches' options (`FitOptions::default()`).
     pub fit: FitOptions,
     pub joint_iterations: usize,
+    /// The shape the searches and the fit start from, relative to the start hand (whose
+    /// prior stays the belief's): a calibration again on frames cut anew at the wrists an
+    /// earlier one found (`handclay hand calibrate` with a forearm in view).
+    pub start_shape: Shape,
+    /// Parameters the frames cannot tell whatever they show, held at the start's proportion
+    /// and named unconstrained: with a forearm cut off at the hand's wrist, the palm's length
+    /// (the cut lies where the hand's wrist is believed to be, so a longer palm is explained
+    /// by a cut further up the arm: calibrations from 8 armed frames of a 12 % smaller hand
+    /// gave the palm +9 mm).
+    pub held: [bool; N_SHAPE],
 }
 
 impl Default for CalibrationOptions {
@@ -55,6 +72,8 @@ impl Default for CalibrationOptions {
             rounds: 3,
             fit: FitOptions::default(),
             joint_iterations: 30,
+            start_shape: Shape::default(),
+            held: [false; N_SHAPE],
         }
     }
 }
@@ -104,6 +123,21 @@ pub struct Calibration {
     pub iterations: usize,
 }
 
+impl Calibration {
+    /// Frames the calibrated hand explains: used, and judged to agree with their silhouettes.
+    pub fn explained_frames(&self) -> usize {
+        self.frames
+            .iter()
+            .filter(|f| f.used && !f.disagrees)
+            .count()
+    }
+
+    /// Whether the hand explains enough of the frames to be kept ([`MIN_EXPLAINED_SHARE`]).
+    pub fn is_explained(&self) -> bool {
+        self.explained_frames() as f64 >= MIN_EXPLAINED_SHARE * self.frames.len() as f64
+    }
+}
+
 /// Calibrates from `frames` (each with silhouettes) starting from `start`.
 pub fn calibrate(
     start: &HandModel,
@@ -124,7 +158,20 @@ pub fn calibrate(
     let belief = ShapeBelief::prior();
     let mut searches = vec![0usize; frames.len()];
     // 1. Each frame from scratch with the starting hand.
-    let fitter = Fitter::from_context(template.with_model(start.clone()), opts.fit.clone())?;
+    // Held parameters start (and stay) at the start hand's proportion.
+    let start_shape = Shape(std::array::from_fn(|j| {
+        if opts.held[j] {
+            0.0
+        } else {
+            opts.start_shape.0[j]
+        }
+    }));
+    let first = if start_shape == Shape::default() {
+        template.with_model(start.clone())
+    } else {
+        context_at(&template, &start_shape)
+    };
+    let fitter = Fitter::from_context(first, opts.fit.clone())?;
     let mut poses = Vec::with_capacity(frames.len());
     let mut lost = Vec::new();
     for (i, obs) in frames.iter().enumerate() {
@@ -138,13 +185,14 @@ pub fn calibrate(
     if lost.len() == frames.len() && frames.iter().all(|f| fitter.empty(f).is_some()) {
         return Err(CalibrationError::NothingFound(lost.join("; ")));
     }
-    let mut shape = Shape::default();
+    let mut shape = start_shape;
     let mut iterations = 0;
     // 2. Coarse rounds.
     let mut coarse = [false; N_SHAPE];
     for j in [SCALE, PALM_LENGTH, PALM_WIDTH] {
-        coarse[j] = true;
+        coarse[j] = !opts.held[j];
     }
+
     let mut rounds = 0;
     for _ in 0..opts.rounds {
         rounds += 1;
@@ -189,7 +237,10 @@ pub fn calibrate(
         &poses,
         shape,
         &belief,
-        opts.joint_iterations,
+        &Refinement {
+            iterations: opts.joint_iterations,
+            held: opts.held,
+        },
         &mut research,
     )?;
     iterations += refined.iterations;
@@ -217,7 +268,10 @@ pub fn calibrate(
         &poses,
         refined.shape,
         &belief,
-        opts.joint_iterations,
+        &Refinement {
+            iterations: opts.joint_iterations,
+            held: opts.held,
+        },
         &mut research,
     )?;
     iterations += refined.iterations;
@@ -254,6 +308,14 @@ pub fn calibrate(
 /// hand so far): a pose to try instead, or None to leave it.
 pub type Research<'r> = dyn FnMut(usize, &FitContext) -> Result<Option<HandPose>, FitError> + 'r;
 
+/// `refine`'s LM steps, and the parameters it holds at the start's proportion whatever the
+/// frames show (`CalibrationOptions::held`).
+#[derive(Clone, Debug)]
+pub struct Refinement {
+    pub iterations: usize,
+    pub held: [bool; N_SHAPE],
+}
+
 /// The joint fit's result on frames whose poses are near (`refine`).
 #[derive(Clone, Debug)]
 pub struct Refined {
@@ -270,23 +332,30 @@ pub struct Refined {
 /// pose together (`Settings::SHAPE`); a frame far worse explained than the others is offered
 /// to `research` (a search with the current hand: Some(pose) to try instead, None to leave it)
 /// once, then left out; the posterior, the parameters the frames constrain, and those they do
-/// not held at the start's value. The online calibration's batches run it on their
-/// keyframes with no searches.
+/// not (or `budget.held`, whatever they show) held at the start's value. The online
+/// calibration's batches run it on their keyframes with no searches.
 pub fn refine(
     template: &FitContext,
     sils: &[&Silhouettes],
     poses: &[HandPose],
     start: Shape,
     belief: &ShapeBelief,
-    iterations: usize,
+    budget: &Refinement,
     research: &mut Research,
 ) -> Result<Refined, FitError> {
+    let (iterations, held) = (budget.iterations, &budget.held);
     let n = sils.len();
     let all = JointOptions {
         iterations,
-        free: [true; N_SHAPE],
+        free: std::array::from_fn(|j| !held[j]),
         settings: Settings::SHAPE,
     };
+    let mut start = start;
+    for j in 0..N_SHAPE {
+        if held[j] {
+            start.0[j] = 0.0;
+        }
+    }
     let mut poses = poses.to_vec();
     let mut refs = poses.clone();
     let mut used = vec![true; n];
@@ -348,8 +417,9 @@ pub fn refine(
     // What the frames constrain; the rest held at the start's value.
     let cov = posterior(template, &shape, sils, &poses, &used, belief);
     let prior = prior_sigma();
-    let constrained: [bool; N_SHAPE] =
-        std::array::from_fn(|j| cov[(j, j)].max(0.0).sqrt() <= CONSTRAINED_RATIO * prior[j]);
+    let constrained: [bool; N_SHAPE] = std::array::from_fn(|j| {
+        !held[j] && cov[(j, j)].max(0.0).sqrt() <= CONSTRAINED_RATIO * prior[j]
+    });
     let mut covariance = cov;
     if constrained.iter().any(|c| !c) {
         for j in 0..N_SHAPE {

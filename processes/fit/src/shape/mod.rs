@@ -13,6 +13,7 @@
 //! shape and many poses (`joint`), offline calibration (`calibrate`) and the tracker's online
 //! refinement (`online`).
 
+pub mod armed;
 pub mod calibrate;
 pub mod dimensions;
 pub mod evidence;

@@ -16,7 +16,7 @@
 //! A hand too far from the model for any fit to agree with the silhouettes (one 12 % off is
 //! never followed) is bootstrapped from one frame by the joint fit (`bootstrap`).
 
-use super::calibrate::{refine, CONSTRAINED_RATIO};
+use super::calibrate::{refine, Refinement, CONSTRAINED_RATIO};
 use super::evidence::{covariance, shows_whole_hand, ShapeBelief};
 use super::joint::{context_at, solve, JointFrame, JointOptions};
 use crate::context::FitContext;
@@ -266,7 +266,10 @@ pub fn run_batch(template: &FitContext, job: &BatchJob) -> Result<BatchResult, F
         &poses,
         job.start,
         &prior,
-        BATCH_ITERATIONS,
+        &Refinement {
+            iterations: BATCH_ITERATIONS,
+            held: [false; N_SHAPE],
+        },
         &mut no_search,
     )?;
     let mut constrained = r.constrained;

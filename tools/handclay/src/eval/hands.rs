@@ -7,12 +7,15 @@
 
 use super::pipeline::Pipeline;
 use super::random::{
-    draw_in_view, flagged, pipeline_for, print_summary, state_name, summarise, RandomArgs,
+    draw_forearm, draw_in_view, flagged, forearm_range, pipeline_for, print_summary, state_name,
+    summarise, RandomArgs,
 };
 use crate::timing::{median, percentile};
 use anyhow::{bail, Result};
 use handclay_config::hand::HandSpec;
 use handclay_fit::fitter::Fitter;
+use handclay_fit::forearm::{fit_cutting_arm, Pass};
+use handclay_fit::shape::armed::{calibrate_cutting_arms, FrameViews};
 use handclay_fit::shape::calibrate::{calibrate, CalibrationOptions};
 use handclay_fit::shape::dimensions::dimensions;
 use handclay_fit::silhouette::Silhouettes;
@@ -122,9 +125,26 @@ pub fn dimension_errors(
     })
 }
 
-/// One fit from scratch of the pipeline's current silhouettes with `fitter`.
-fn fit_scratch(pipe: &Pipeline, fitter: &Fitter) -> Result<(FitResult, f64)> {
+/// One fit from scratch of the pipeline's current silhouettes with `fitter`; with a forearm
+/// rendered, cut off as the offline fit cuts it (handclay_fit::forearm).
+fn fit_scratch(pipe: &mut Pipeline, fitter: &Fitter) -> Result<(FitResult, f64)> {
     let t = Instant::now();
+    if pipe.forearm.is_some() {
+        let masks = pipe.masks.clone();
+        let cut = fit_cutting_arm(
+            &fitter.ctx.model,
+            &mut pipe.carver,
+            &pipe.fit_cameras,
+            &masks,
+            &pipe.voxels,
+            None,
+            |obs, pass| match pass {
+                Pass::First => fitter.fit_from_scratch(obs),
+                Pass::From(p) => fitter.fit(obs, p),
+            },
+        )?;
+        return Ok((cut.fit, t.elapsed().as_secs_f64() * 1e3));
+    }
     let field = CarvedField::new(&pipe.voxels);
     let sil = Silhouettes::new(&pipe.fit_cameras, &pipe.masks);
     let r = fitter.fit_from_scratch(&Observation {
@@ -176,6 +196,10 @@ pub fn run(a: &RandomArgs, hands: usize, mode: Calibrate) -> Result<()> {
     };
     let opts: FitOptions = a.fit.options()?;
     let start_fitter = Fitter::new(&start_model, opts.clone())?;
+    let arms = forearm_range(a)?;
+    if arms.is_some() && rigs.len() > 1 {
+        bail!("--hands with --forearm calibrates on one rig (--rig R or --random-rigs 1)");
+    }
     let mut corrupt = Rng::new(a.seed ^ 0xC0DE);
     let mut pipes = rigs
         .iter()
@@ -213,48 +237,71 @@ pub fn run(a: &RandomArgs, hands: usize, mode: Calibrate) -> Result<()> {
                     ][i % 4];
                     let mut rng = Rng::fork(a.seed ^ 0xCA1B, (h as u64) << 16 | i as u64);
                     let (d, _) = draw_in_view(&sampler, pipe, kind, &mut rng)?;
+                    // The arm its own stream: the poses are those of the same seed without it.
+                    pipe.forearm = arms.map(|range| {
+                        let mut arm = Rng::fork(a.seed ^ 0xCA1F, (h as u64) << 16 | i as u64);
+                        draw_forearm(&true_model, range, &mut arm)
+                    });
                     pipe.observe(&true_model, &d.pose)?;
                     obs_data.push((
                         pipe.voxels.clone(),
                         Silhouettes::new(&pipe.fit_cameras, &pipe.masks),
                         d.pose,
+                        pipe.masks.clone(),
                     ));
                 }
-                let fields: Vec<CarvedField> = obs_data
-                    .iter()
-                    .map(|(v, _, _)| CarvedField::new(v))
-                    .collect();
-                let obs: Vec<Observation> = fields
-                    .iter()
-                    .zip(&obs_data)
-                    .map(|(f, (_, s, _))| Observation {
-                        field: f,
-                        silhouettes: Some(s),
-                    })
-                    .collect();
+                let options = CalibrationOptions {
+                    fit: opts.clone(),
+                    ..Default::default()
+                };
                 let t = Instant::now();
-                let cal = calibrate(
-                    &start_model,
-                    &obs,
-                    &CalibrationOptions {
-                        fit: opts.clone(),
-                        ..Default::default()
-                    },
-                )?;
+                let (cal, armed) = if arms.is_some() {
+                    // One rig (checked above): the frames cut as `hand calibrate` cuts them.
+                    let views: Vec<FrameViews> = obs_data
+                        .iter()
+                        .map(|(v, _, _, m)| FrameViews {
+                            masks: m.clone(),
+                            whole: v.clone(),
+                        })
+                        .collect();
+                    let pipe = &mut pipes[0];
+                    let c = calibrate_cutting_arms(
+                        &start_model,
+                        &mut pipe.carver,
+                        &pipe.fit_cameras,
+                        &views,
+                        &options,
+                    )?;
+                    (c.calibration, Some((c.armed_frames, c.recuts)))
+                } else {
+                    let fields: Vec<CarvedField> =
+                        obs_data.iter().map(|(v, ..)| CarvedField::new(v)).collect();
+                    let obs: Vec<Observation> = fields
+                        .iter()
+                        .zip(&obs_data)
+                        .map(|(f, (_, s, ..))| Observation {
+                            field: f,
+                            silhouettes: Some(s),
+                        })
+                        .collect();
+                    (calibrate(&start_model, &obs, &options)?, None)
+                };
                 let ms = t.elapsed().as_secs_f64() * 1e3;
                 let frame_errors: Vec<f64> = cal
                     .frames
                     .iter()
                     .zip(&obs_data)
-                    .map(|(f, (_, _, truth))| mean_error(&cal.spec, &f.pose, &true_spec, truth).0)
+                    .map(|(f, (_, _, truth, _))| {
+                        mean_error(&cal.spec, &f.pose, &true_spec, truth).0
+                    })
                     .collect();
-                Some((cal, ms, frame_errors))
+                Some((cal, ms, frame_errors, armed))
             }
             _ => None,
         };
         let cal_model = calibrated
             .as_ref()
-            .map(|(c, _, _)| start_model.with_spec(c.spec.clone()));
+            .map(|(c, ..)| start_model.with_spec(c.spec.clone()));
         let cal_fitter = cal_model
             .as_ref()
             .map(|m| Fitter::new(m, opts.clone()))
@@ -274,11 +321,18 @@ pub fn run(a: &RandomArgs, hands: usize, mode: Calibrate) -> Result<()> {
                 );
                 let (drawn, _) = draw_in_view(&sampler, pipe, kind, &mut rng)?;
                 let truth = drawn.pose;
+                pipe.forearm = arms.map(|range| {
+                    let mut arm = Rng::fork(
+                        a.seed ^ (h as u64 + 1) << 40 ^ 0xF0AE,
+                        (kind as u64) << 32 | i as u64,
+                    );
+                    draw_forearm(&true_model, range, &mut arm)
+                });
                 pipe.observe(&true_model, &truth)?;
                 let (r, ms) = fit_scratch(pipe, &start_fitter)?;
                 let e = mean_error(&base, &r.pose, &true_spec, &truth);
                 cases.push(case_row(kind, i, h, "start", &r, e, ms));
-                if let (Some(f), Some((c, _, _))) = (&cal_fitter, &calibrated) {
+                if let (Some(f), Some((c, ..))) = (&cal_fitter, &calibrated) {
                     let (r, ms) = fit_scratch(pipe, f)?;
                     let e = mean_error(&c.spec, &r.pose, &true_spec, &truth);
                     let mut row = case_row(kind, i, h, "calibrated", &r, e, ms);
@@ -319,14 +373,19 @@ pub fn run(a: &RandomArgs, hands: usize, mode: Calibrate) -> Result<()> {
             "exact": row("exact"),
             "start_dimensions": dimension_errors(&base, &base, &true_spec, None),
         });
-        if let Some((c, ms, frame_errors)) = &calibrated {
+        if let Some((c, ms, frame_errors, armed)) = &calibrated {
             let dims = dimensions(&c.base, &c.shape, &c.covariance, &c.constrained);
             let truth_dims = shape::dimensions(&base, &true_spec);
             hand["calibration"] = json!({
                 "ms": ms,
                 "frames": c.frames.len(),
                 "frames_used": c.frames.iter().filter(|f| f.used).count(),
+                "frames_disagreeing": c.frames.iter().filter(|f| f.used && f.disagrees).count(),
+                "explained_frames": c.explained_frames(),
+                "kept": c.is_explained(),
                 "frame_errors_mm": frame_errors,
+                "arm_cut_frames": armed.map(|a| a.0),
+                "recuts": armed.map(|a| a.1),
                 "errors": dimension_errors(&base, &c.spec, &true_spec, Some(&c.constrained)),
                 "unconstrained": dims.iter().filter(|d| !d.constrained).map(|d| d.name).collect::<Vec<_>>(),
                 "dimensions": dims.iter().zip(truth_dims).map(|(d, t)| json!({
@@ -356,6 +415,7 @@ pub fn run(a: &RandomArgs, hands: usize, mode: Calibrate) -> Result<()> {
         "rigs": rigs.iter().map(|r| r.name.clone()).collect::<Vec<_>>(),
         "level": a.fit.level,
         "calibrate": match mode { Calibrate::Frames(n) => json!(n), _ => Value::Null },
+        "forearm_deg": arms.map(|((lo, hi), turn)| json!({"bend": [lo, hi], "turn": turn})),
         "per_hand": per_hand,
         "models": summaries,
         "cases": cases,
@@ -379,6 +439,12 @@ fn print_hands(doc: &Value) {
         doc["level"],
         match doc["calibrate"].as_u64() {
             Some(k) => format!(", calibrated from {k} other frames of each hand"),
+            None => String::new(),
+        } + &match doc["forearm_deg"]["bend"].as_array() {
+            Some(b) => format!(
+                "; a forearm in view of every frame, bent {}..{}°",
+                b[0], b[1]
+            ),
             None => String::new(),
         }
     );
@@ -448,6 +514,16 @@ fn print_hands(doc: &Value) {
                 "       all bones within {:.2} mm (worst {}); not constrained by the frames (kept the start's proportion): {}",
                 n(&c["errors"]["max_bone_error_mm"]), c["errors"]["max_bone"].as_str().unwrap_or(""),
                 if u.is_empty() { "none".into() } else { u.join(", ") }
+            );
+            println!(
+                "       {} of {} frames explained: {}",
+                c["explained_frames"],
+                c["frames"],
+                if c["kept"] == true {
+                    "kept"
+                } else {
+                    "refused (hand calibrate writes no file)"
+                }
             );
         }
     }

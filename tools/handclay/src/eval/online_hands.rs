@@ -1,7 +1,9 @@
 //! `eval random --hands K --calibrate online`: each random hand tracked along a random motion
 //! from its first frame (no start: the tracker searches) with the online calibration on, beside
 //! the same frames tracked with the hand's exact file and no shape test at all (today's tracker
-//! given the right hand: the floor, and the baseline of the fit's time).
+//! given the right hand: the floor of the error), and — once the shape has settled — beside the
+//! same frames tracked with the settled hand fixed and no shape test (what the refinement itself
+//! costs the fit: the same model with and without it).
 
 use super::hands::{dimension_errors, drawn_hand, mean_error};
 use super::pipeline::Pipeline;
@@ -83,6 +85,8 @@ pub fn run(a: &RandomArgs, hands: usize) -> Result<()> {
         )?);
         let mut rows = Vec::new();
         let mut settled_frame = None;
+        // The settled hand as a fixed file, no test, no calibration (started at the settle).
+        let mut fixed: Option<Tracker> = None;
         for (i, (truth, _)) in frames.iter().enumerate() {
             pipe.observe(&true_model, truth)?;
             let field = CarvedField::new(&pipe.voxels);
@@ -100,15 +104,36 @@ pub fn run(a: &RandomArgs, hands: usize) -> Result<()> {
             let x = exact.step(&obs)?;
             let exact_ms = t.elapsed().as_secs_f64() * 1e3;
             let ex = mean_error(&true_spec, &x.pose, &true_spec, truth).0;
+            let (fixed_ms, fixed_iterations) = match fixed.as_mut() {
+                Some(f) => {
+                    let t = Instant::now();
+                    let y = f.step(&obs)?;
+                    (Some(t.elapsed().as_secs_f64() * 1e3), Some(y.iterations))
+                }
+                None => (None, None),
+            };
             let cal = tracker.calibration.as_ref().expect("on");
             if settled_frame.is_none() && cal.settled_at.is_some() {
                 settled_frame = Some(i);
+                let ctx = &tracker.fitter.ctx;
+                let settled = ctx.with_shaped_model(ctx.model.clone().into_owned(), None);
+                let mut f = Tracker::new(Fitter::from_context(
+                    settled,
+                    FitOptions {
+                        shape_check: false,
+                        ..FitOptions::tracking(method)
+                    },
+                )?);
+                f.restore(tracker.start_state());
+                fixed = Some(f);
             }
             rows.push(json!({
                 "frame": i, "error_mm": e, "trusted": r.lost.is_none(),
                 "lost": r.lost.as_ref().map(|l| l.to_string()),
-                "fit_ms": ms, "version": cal.version, "stage": tracker.last_stage,
+                "fit_ms": ms, "iterations": r.iterations, "version": cal.version, "stage": tracker.last_stage,
                 "exact_error_mm": ex, "exact_trusted": x.lost.is_none(), "exact_fit_ms": exact_ms,
+                "exact_iterations": x.iterations,
+                "fixed_fit_ms": fixed_ms, "fixed_iterations": fixed_iterations,
             }));
         }
         let after: Vec<&Value> = rows
@@ -121,6 +146,25 @@ pub fn run(a: &RandomArgs, hands: usize) -> Result<()> {
                 .collect::<Vec<f64>>()
         };
         let all: Vec<&Value> = rows.iter().collect();
+        // After frame SETTLE_FRAMES, the frames the settled hand was also tracked fixed.
+        let compared: Vec<&Value> = after
+            .iter()
+            .copied()
+            .filter(|r| r["fixed_fit_ms"].is_number())
+            .collect();
+        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+        let refinement = if compared.is_empty() {
+            Value::Null
+        } else {
+            let (c, f) = (col(&compared, "fit_ms"), col(&compared, "fixed_fit_ms"));
+            json!({
+                "frames": compared.len(),
+                "fit_ms_median": med(&c), "fixed_fit_ms_median": med(&f),
+                "median_ms": med(&c) - med(&f), "mean_ms": mean(&c) - mean(&f),
+                "iterations_mean": mean(&col(&compared, "iterations")),
+                "fixed_iterations_mean": mean(&col(&compared, "fixed_iterations")),
+            })
+        };
         let trusted_after = after.iter().filter(|r| r["trusted"] == true).count();
         let trusted_wrong = |lo: f64, hi: f64| {
             rows.iter()
@@ -160,6 +204,9 @@ pub fn run(a: &RandomArgs, hands: usize) -> Result<()> {
             "exact_fit_ms_median": med(&col(&all, "exact_fit_ms")),
             "fit_ms_after_median": med(&col(&after, "fit_ms")),
             "exact_fit_ms_after_median": med(&col(&after, "exact_fit_ms")),
+            "iterations_after_mean": mean(&col(&after, "iterations")),
+            "exact_iterations_after_mean": mean(&col(&after, "exact_iterations")),
+            "refinement_cost_after": refinement,
             "trusted_3_8_mm": trusted_wrong(3.0, 8.0),
             "trusted_over_8_mm": trusted_wrong(8.0, f64::INFINITY),
             "dimensions": dimension_errors(&base, &final_spec, &true_spec, None),
@@ -180,7 +227,7 @@ pub fn run(a: &RandomArgs, hands: usize) -> Result<()> {
         a.seed, rig_names.join(", "), a.fit.level
     );
     println!(
-        "{:>4} {:>6} {:>8} | {:>16} {:>9} | {:>16} {:>9} | {:>11} {:>9} | {:>8} {:>9}",
+        "{:>4} {:>6} {:>8} | {:>16} {:>9} | {:>16} {:>9} | {:>11} {:>9} {:>10} | {:>8} {:>9}",
         "hand",
         "scale",
         "settled",
@@ -190,17 +237,19 @@ pub fn run(a: &RandomArgs, hands: usize) -> Result<()> {
         "tracking",
         "fit ms p50",
         "exact ms",
+        "refine ms",
         "scale %",
         "bone mm"
     );
     for h in doc["per_hand"].as_array().into_iter().flatten() {
         println!(
-            "{:>4} {:>6.3} {:>8} | {:>7.2} / {:>6.2} {:>8.0}% | {:>7.2} / {:>6.2} {:>8.0}% | {:>11.2} {:>9.2} | {:>+8.2} {:>9.2}",
+            "{:>4} {:>6.3} {:>8} | {:>7.2} / {:>6.2} {:>8.0}% | {:>7.2} / {:>6.2} {:>8.0}% | {:>11.2} {:>9.2} {:>+10.2} | {:>+8.2} {:>9.2}",
             h["hand"], n(&h["true_scale"]),
             h["settled_after_frames"].as_u64().map(|f| f.to_string()).unwrap_or_else(|| "never".into()),
             n(&h["error_after_mm"]["median"]), n(&h["error_after_mm"]["p90"]), 100.0 * n(&h["tracking_after"]),
             n(&h["exact_error_after_mm"]["median"]), n(&h["exact_error_after_mm"]["p90"]), 100.0 * n(&h["exact_tracking_after"]),
             n(&h["fit_ms_median"]), n(&h["exact_fit_ms_median"]),
+            n(&h["refinement_cost_after"]["mean_ms"]),
             n(&h["dimensions"]["scale_error_pct"]), n(&h["dimensions"]["max_bone_error_mm"]),
         );
     }

@@ -279,7 +279,11 @@ pub fn random_motion(
     let mut poses: Vec<HandPose> = Vec::new();
     let mut refused = 0;
     for k in 0..keys.max(2) {
-        let kind = kinds[k % kinds.len()];
+        // A keyframe of this kind no path reaches (a random hand's thick fingers collide on
+        // the way, or the path leaves a view) is drawn of the next kind instead: 3 of 4 fresh
+        // seeds of `--hands 5 --calibrate online` had stopped at a 'small' keyframe.
+        let mut other = 0;
+        let mut kind = kinds[k % kinds.len()];
         let mut rng = Rng::fork(seed ^ 0x7472_6163, k as u64);
         let mut tries = 0;
         loop {
@@ -310,10 +314,14 @@ pub fn random_motion(
             refused += 1;
             tries += 1;
             if tries > 50 {
-                bail!(
-                    "no collision-free, in-view motion to a '{}' keyframe after 50 draws",
-                    kind.name()
-                );
+                other += 1;
+                if other >= kinds.len().max(2) {
+                    bail!(
+                        "no collision-free, in-view motion to keyframe {k} after 50 draws of each kind"
+                    );
+                }
+                kind = kinds[(k + other) % kinds.len()];
+                tries = 0;
             }
         }
     }
@@ -505,18 +513,43 @@ pub fn pipeline_for(
     Ok(pipe)
 }
 
+/// The arm's bend range (degrees) and turn (± degrees) of `--forearm` / `--forearm-deg`.
+pub fn forearm_range(a: &RandomArgs) -> Result<Option<((f64, f64), f64)>> {
+    Ok(match (&a.forearm_deg, a.forearm) {
+        (Some(r), _) => Some((parse_range(r).context("--forearm-deg")?, 30.0)),
+        (None, Some(b)) => Some(((-b, b), 0.0)),
+        (None, None) => None,
+    })
+}
+
+/// A forearm drawn from `range` (its own stream `rng`) for `model`.
+pub fn draw_forearm(model: &HandModel, range: ((f64, f64), f64), rng: &mut Rng) -> Forearm {
+    let ((lo, hi), turn) = range;
+    let bend = rng.range(lo, hi);
+    let turn = if turn > 0.0 {
+        rng.range(-turn, turn)
+    } else {
+        0.0
+    };
+    Forearm::adult_turned(model, bend, turn)
+}
+
 pub fn run(a: RandomArgs) -> Result<()> {
     if let Some(k) = a.hands {
         if k == 0 {
             bail!("--hands 0: expected at least one hand");
         }
-        if a.forearm.is_some() || a.start != "scratch" {
-            bail!("--hands fits from scratch without a forearm (drop --forearm / --start)");
+        if a.start != "scratch" {
+            bail!("--hands fits from scratch (drop --start)");
         }
         let mode = match &a.calibrate {
             Some(c) => super::hands::Calibrate::parse(c)?,
             None => super::hands::Calibrate::None,
         };
+        let armed = a.forearm.is_some() || a.forearm_deg.is_some();
+        if armed && !matches!(mode, super::hands::Calibrate::Frames(_)) {
+            bail!("--hands with --forearm needs --calibrate N (online calibration is not measured with an arm)");
+        }
         return super::hands::run(&a, k, mode);
     }
     let model = a.hand.model()?;
@@ -532,11 +565,7 @@ pub fn run(a: RandomArgs) -> Result<()> {
         Some(w) => parse_wrist_deg(w)?,
         None => [a.workspace_deg; 3],
     };
-    let forearm_range = match (&a.forearm_deg, a.forearm) {
-        (Some(r), _) => Some((parse_range(r).context("--forearm-deg")?, 30.0)),
-        (None, Some(b)) => Some(((-b, b), 0.0)),
-        (None, None) => None,
-    };
+    let forearm_range = forearm_range(&a)?;
     if !(a.calibration_px >= 0.0 && a.calibration_px.is_finite()) {
         bail!("--calibration-px must be a finite number ≥ 0");
     }
@@ -604,16 +633,10 @@ pub fn run(a: RandomArgs) -> Result<()> {
                 truth = p;
                 view_shares = Some(s);
             }
-            if let Some(((lo, hi), turn)) = forearm_range {
+            if let Some(range) = forearm_range {
                 // Its own stream: the poses drawn are those of the same seed without --forearm.
                 let mut arm = Rng::fork(a.seed ^ 0xF0AE, (kind as u64) << 32 | i as u64);
-                let bend = arm.range(lo, hi);
-                let turn = if turn > 0.0 {
-                    arm.range(-turn, turn)
-                } else {
-                    0.0
-                };
-                pipe.forearm = Some(Forearm::adult_turned(&true_model, bend, turn));
+                pipe.forearm = Some(draw_forearm(&true_model, range, &mut arm));
             }
             let (_, carve_ms, field_ms) = pipe.observe(&true_model, &truth)?;
             let t = Instant::now();
