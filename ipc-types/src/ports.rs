@@ -209,6 +209,27 @@ pub fn clay_settings(node: &Node<Srv>, prefix: &str) -> Result<ClaySettingsServi
         .map_err(|e| PortError::new(format!("clay settings service: {e:?}")))
 }
 
+/// The clay settings' two ends, as the clay stage and `handclay clay set` both hold them: a
+/// subscriber (the history gives the current settings) and a publisher (requests, or acks).
+pub struct ClaySettingsPorts {
+    pub subscriber: iceoryx2::port::subscriber::Subscriber<Srv, ClaySettingsMsg, ()>,
+    pub publisher: iceoryx2::port::publisher::Publisher<Srv, ClaySettingsMsg, ()>,
+}
+
+pub fn clay_settings_ports(node: &Node<Srv>, prefix: &str) -> Result<ClaySettingsPorts> {
+    let service = clay_settings(node, prefix)?;
+    Ok(ClaySettingsPorts {
+        subscriber: service
+            .subscriber_builder()
+            .create()
+            .map_err(|e| PortError::new(format!("clay settings subscriber: {e:?}")))?,
+        publisher: service
+            .publisher_builder()
+            .create()
+            .map_err(|e| PortError::new(format!("clay settings publisher: {e:?}")))?,
+    })
+}
+
 pub fn stats(node: &Node<Srv>, prefix: &str) -> Result<StatsService> {
     node.service_builder(&name(&service::stats(prefix))?)
         .publish_subscribe::<NodeStats>()

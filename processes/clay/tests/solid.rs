@@ -7,55 +7,12 @@
 //! `HANDCLAY_SCULPT_SEQUENCES` and `HANDCLAY_SCULPT_STEPS` (default 8 × 120) run longer: the
 //! issue's 100 × 300; `HANDCLAY_SCULPT_FIRST` starts at another sequence (to rerun one).
 
-use handclay_clay::{Clay, ClayConfig, Primitive};
-use handclay_geometry::mesh::Point;
-use handclay_geometry::rng::Rng;
+use handclay_clay::{Clay, ClayConfig};
 use handclay_geometry::solid::{check, Polygons};
 
-fn env(name: &str, default: usize) -> usize {
-    std::env::var(name)
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
-}
+mod strokes;
 
-/// A random stroke: a tool starting above or beside the clay, pressed in and dragged.
-fn sequence(seed: u64, steps: usize, centre: Point, half: f64) -> Vec<Vec<Primitive>> {
-    let mut rng = Rng::new(seed);
-    let mut out = Vec::with_capacity(steps);
-    let mut pos = centre + Point::new(rng.range(-half, half), rng.range(-half, half), half + 10.0);
-    let mut dir = Point::new(
-        rng.range(-1.0, 1.0),
-        rng.range(-1.0, 1.0),
-        rng.range(-1.0, 0.2),
-    );
-    let r = rng.range(5.0, 9.0);
-    let capsule = rng.range(0.0, 1.0) < 0.4;
-    for _ in 0..steps {
-        // Mostly along, sometimes turning; pulled back towards the clay when it strays.
-        if rng.range(0.0, 1.0) < 0.1 {
-            dir = Point::new(
-                rng.range(-1.0, 1.0),
-                rng.range(-1.0, 1.0),
-                rng.range(-1.0, 0.5),
-            );
-        }
-        let back = (centre - pos) * 0.02;
-        let d = (dir.normalize() * rng.range(1.0, 4.0)) + back;
-        pos += d;
-        let tool = if capsule {
-            Primitive::Capsule {
-                a: pos,
-                b: pos + Point::new(-25.0, 0.0, 12.0),
-                r,
-            }
-        } else {
-            Primitive::Sphere { c: pos, r }
-        };
-        out.push(vec![tool]);
-    }
-    out
-}
+use strokes::{env, sequence};
 
 fn polygons(c: &Clay) -> Polygons {
     let m = c.mesh();

@@ -10,50 +10,11 @@
 use handclay_clay::volume::VolumeClay;
 use handclay_clay::{Clay, ClayConfig, Primitive};
 use handclay_geometry::mesh::Point;
-use handclay_geometry::rng::Rng;
 use handclay_geometry::solid::check;
 
-fn env(name: &str, default: usize) -> usize {
-    std::env::var(name)
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
-}
+mod strokes;
 
-/// A random stroke as in tests/solid.rs: a fingertip sphere or a finger capsule starting
-/// above the clay, pressed in and dragged along and through it (push only).
-fn sequence(seed: u64, steps: usize, centre: Point, half: f64) -> Vec<Vec<Primitive>> {
-    let mut rng = Rng::new(seed);
-    let mut pos = centre + Point::new(rng.range(-half, half), rng.range(-half, half), half + 10.0);
-    let mut dir = Point::new(
-        rng.range(-1.0, 1.0),
-        rng.range(-1.0, 1.0),
-        rng.range(-1.0, 0.2),
-    );
-    let r = rng.range(5.0, 9.0);
-    let capsule = rng.range(0.0, 1.0) < 0.4;
-    (0..steps)
-        .map(|_| {
-            if rng.range(0.0, 1.0) < 0.1 {
-                dir = Point::new(
-                    rng.range(-1.0, 1.0),
-                    rng.range(-1.0, 1.0),
-                    rng.range(-1.0, 0.5),
-                );
-            }
-            pos += dir.normalize() * rng.range(1.0, 4.0) + (centre - pos) * 0.02;
-            vec![if capsule {
-                Primitive::Capsule {
-                    a: pos,
-                    b: pos + Point::new(-25.0, 0.0, 12.0),
-                    r,
-                }
-            } else {
-                Primitive::Sphere { c: pos, r }
-            }]
-        })
-        .collect()
-}
+use strokes::{env, sequence};
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(|a, b| a.total_cmp(b));

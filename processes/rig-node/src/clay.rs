@@ -227,15 +227,10 @@ impl Settings {
         contact: &mut Contact,
         dir: &std::path::Path,
     ) -> Result<Self> {
-        let service = ports::clay_settings(node, &ctx.run_id)?;
-        let subscriber = service
-            .subscriber_builder()
-            .create()
-            .map_err(|e| anyhow::anyhow!("clay settings subscriber: {e:?}"))?;
-        let publisher = service
-            .publisher_builder()
-            .create()
-            .map_err(|e| anyhow::anyhow!("clay settings publisher: {e:?}"))?;
+        let ports::ClaySettingsPorts {
+            subscriber,
+            publisher,
+        } = ports::clay_settings_ports(node, &ctx.run_id)?;
         let file = dir.join("settings");
         // A clay before this one in the run left its last settings: "version tool deg/s seq".
         let kept = std::fs::read_to_string(&file).ok().and_then(|t| {

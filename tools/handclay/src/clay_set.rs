@@ -45,16 +45,11 @@ pub fn run(a: SetArgs) -> Result<()> {
     let rig = running::find(a.rig_id.as_deref())?;
     // The rig's own iceoryx2 config (its file prefix): services of another config are others.
     let node = ports::node(&ports::iox_config(&rig.run_id)?, "handclay-clay-set", false)?;
-    let service = ports::clay_settings(&node, &rig.run_id)
+    let ports::ClaySettingsPorts {
+        subscriber,
+        publisher,
+    } = ports::clay_settings_ports(&node, &rig.run_id)
         .with_context(|| format!("rig {}: its clay settings service", rig.run_id))?;
-    let subscriber = service
-        .subscriber_builder()
-        .create()
-        .map_err(|e| anyhow::anyhow!("clay settings subscriber: {e:?}"))?;
-    let publisher = service
-        .publisher_builder()
-        .create()
-        .map_err(|e| anyhow::anyhow!("clay settings publisher: {e:?}"))?;
     // The clay hands its current settings to a new subscriber from its history.
     let t0 = Instant::now();
     let mut current: Option<ClaySettingsMsg> = None;

@@ -68,18 +68,8 @@ pub fn cell_triangles(
     k: usize,
     mut emit: impl FnMut([EdgeKey; 3], [Point; 3]),
 ) {
-    let [nx, ny, _] = grid.n;
     let g0 = grid.index(i, j, k);
-    let off = [
-        0,
-        1,
-        nx,
-        nx + 1,
-        nx * ny,
-        nx * ny + 1,
-        nx * ny + nx,
-        nx * ny + nx + 1,
-    ];
+    let off = corner_offsets(grid);
     let mut mask = 0u8;
     let mut v = [0f32; 8];
     for b in 0..8 {
@@ -237,6 +227,14 @@ pub fn extract(grid: &Grid) -> TriMesh {
     mesh
 }
 
+/// The grid-index offsets of a cell's eight corners from its lowest, by corner bit (x = 1,
+/// y = 2, z = 4).
+#[inline]
+fn corner_offsets(grid: &Grid) -> [usize; 8] {
+    let [nx, ny, _] = grid.n;
+    std::array::from_fn(|b| (b & 1) + ((b >> 1) & 1) * nx + ((b >> 2) & 1) * nx * ny)
+}
+
 /// The unit cube's corner `b` (bits x = 1, y = 2, z = 4).
 #[inline]
 fn unit(b: u8) -> [f64; 3] {
@@ -321,18 +319,8 @@ pub fn cells_volume(grid: &Grid, lo: [usize; 3], hi: [usize; 3]) -> f64 {
 /// Corner values of a cell, kept off zero as the mesh takes them.
 #[inline]
 fn corner_values(grid: &Grid, i: usize, j: usize, k: usize, eps: f32) -> [f32; 8] {
-    let [nx, ny, _] = grid.n;
     let g0 = grid.index(i, j, k);
-    let off = [
-        0,
-        1,
-        nx,
-        nx + 1,
-        nx * ny,
-        nx * ny + 1,
-        nx * ny + nx,
-        nx * ny + nx + 1,
-    ];
+    let off = corner_offsets(grid);
     std::array::from_fn(|b| {
         let x = grid.phi[g0 + off[b]];
         if x.abs() >= eps {
