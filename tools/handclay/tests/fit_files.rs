@@ -470,3 +470,46 @@ fn a_seen_forearm_is_cut_at_the_wrist_then_the_hand_fitted() {
     }
     std::fs::remove_dir_all(&d).unwrap();
 }
+
+/// Another person's hand with the forearm in view is not trusted for the shipped model: the
+/// shape test runs on frames whose only unknown is the cut-off arm, with the palm's length held
+/// (the cut leaves a sliver of arm that reads as a longer palm). Fingers 12 % longer, Pose-H,
+/// the arm bent 20°: fitted 4.5 mm off, and trusted before the test ran on armed frames.
+#[test]
+fn another_hand_with_its_forearm_in_view_is_not_trusted_for_the_shipped_model() {
+    let d = tmp("forearm-other-hand");
+    let hand =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/fixtures/hands/long-fingers.toml");
+    ok(&[
+        "sim",
+        "--hand",
+        s(&hand),
+        "--pose",
+        "Pose-H",
+        "--forearm",
+        "20",
+        "--out",
+        s(&d),
+    ]);
+    let fitted: Value = serde_json::from_str(&ok(&[
+        "fit",
+        "--json",
+        "--level",
+        "8",
+        "--silhouettes",
+        s(&d),
+    ]))
+    .unwrap();
+    let (mean, _) = keypoint_errors(&read_json(&d.join("truth.json")), &fitted);
+    eprintln!(
+        "long fingers, Pose-H, arm 20°: {mean:.2} mm, {}: {}",
+        fitted["state"], fitted["lost_reason"]
+    );
+    assert!(
+        mean > 3.0,
+        "the shipped hand fitted another hand {mean:.2} mm off: the case tests nothing"
+    );
+    assert_eq!(fitted["state"], "lost", "{fitted}");
+    assert_eq!(fitted["lost_reason"], "model_mismatch", "{fitted}");
+    std::fs::remove_dir_all(&d).unwrap();
+}

@@ -154,18 +154,31 @@ pub fn shaped_normal(ctx: &FitContext, sil: &Silhouettes, pose: &HandPose) -> Op
 
 /// A frame whose every view shows the whole hand and nothing else: no silhouette reaches its
 /// image's edge, none has a region marked unknown (a forearm cut off at the wrist). Only such
-/// a frame is tested, becomes a keyframe or bootstraps a shape: elsewhere what a view cannot
-/// see, or the sliver of arm the cut plane leaves (read as a longer palm), shapes the outline.
+/// a frame becomes a keyframe or bootstraps a shape: elsewhere what a view cannot see, or the
+/// sliver of arm the cut plane leaves (read as a longer palm), shapes the outline. The test
+/// also runs on frames cut from an arm ([`shows_hand_cut_from_arm`]).
 pub fn shows_whole_hand(sil: &Silhouettes) -> bool {
     sil.views
         .iter()
         .all(|v| !v.at_border && v.unknown.is_empty())
 }
 
+/// A frame whose views show the whole hand but for a forearm cut off at the wrist: every view
+/// either whole, or reaching its edge with a region marked unknown (the arm), and at least one
+/// such. The test runs on it with the palm's length held (`evidence`).
+pub fn shows_hand_cut_from_arm(sil: &Silhouettes) -> bool {
+    sil.views.iter().any(|v| !v.unknown.is_empty())
+        && sil
+            .views
+            .iter()
+            .all(|v| !v.at_border || !v.unknown.is_empty())
+}
+
 /// The frame's evidence at `pose` and the step it asks for against `belief`. None without
 /// shape derivatives, when the pose's system is degenerate, or when a silhouette reaches its
-/// image's edge: what the view cannot see of the hand (or an arm leaving it) then shapes the
-/// outline, and no hand would explain it (a hand leaving the views was judged a mismatch).
+/// image's edge other than by an arm cut off: what the view cannot see of the hand then shapes
+/// the outline, and no hand would explain it (a hand leaving the views was judged a mismatch).
+/// With an arm cut off the step holds the palm's length.
 pub fn evidence(
     ctx: &FitContext,
     sil: &Silhouettes,
@@ -173,7 +186,8 @@ pub fn evidence(
     belief: &ShapeBelief,
 ) -> Option<ShapeEvidence> {
     let sh = ctx.shape.as_ref()?;
-    if !shows_whole_hand(sil) {
+    let armed = !shows_whole_hand(sil) && shows_hand_cut_from_arm(sil);
+    if !shows_whole_hand(sil) && !armed {
         return None;
     }
     let mut n = shaped_normal(ctx, sil, pose)?;
@@ -189,7 +203,12 @@ pub fn evidence(
         N_SHAPE,
         (0..N_SHAPE).map(|j| sh.shape.0[j] - belief.mean.0[j]),
     );
-    let lhs = &r.h * k + &belief.info;
+    let mut lhs = &r.h * k + &belief.info;
+    if armed {
+        // Where the palm ends is where the arm was cut: a longer palm is the sliver of arm
+        // the cut leaves, not evidence of another hand.
+        lhs[(shape::PALM_LENGTH, shape::PALM_LENGTH)] += 1e12;
+    }
     let rhs = -(&r.g * k + &belief.info * offset);
     let ds = lhs.cholesky()?.solve(&rhs);
     let step = Shape(std::array::from_fn(|j| ds[j]));
