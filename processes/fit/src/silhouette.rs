@@ -147,18 +147,35 @@ impl View {
         Self::build(cam, &Crop::of_mask(whole), Some(known))
     }
 
+    /// The silhouette as a full-size mask, unknown pixels included (what it was before a
+    /// forearm cut marked them).
+    pub fn whole_mask(&self) -> Mask {
+        let mut whole = Mask::new(self.width, self.height);
+        let rw = self.roi.w as usize;
+        for (y, row) in self.inside.chunks(rw.max(1)).enumerate() {
+            let at = (y + self.roi.y0 as usize) * self.width as usize + self.roi.x0 as usize;
+            for (d, &v) in whole.data[at..at + rw].iter_mut().zip(row) {
+                *d = if v != 0 { 255 } else { 0 };
+            }
+        }
+        whole
+    }
+
     fn build(cam: &Camera, crop: &Crop, known: Option<&Mask>) -> Self {
+        let focal = cam
+            .decompose()
+            .map(|d| 0.5 * (d.k[(0, 0)] + d.k[(1, 1)]))
+            .unwrap_or(500.0);
+        Self::build_at(cam.depth_p(), focal, crop, known)
+    }
+
+    fn build_at(p: Matrix3x4<f64>, focal: f64, crop: &Crop, known: Option<&Mask>) -> Self {
         let is_known = |x: i32, y: i32| {
             known.is_none_or(|k| {
                 let i = y as usize * k.width as usize + x as usize;
                 k.data.get(i).is_some_and(|&v| v != 0)
             })
         };
-        let p = cam.depth_p();
-        let focal = cam
-            .decompose()
-            .map(|d| 0.5 * (d.k[(0, 0)] + d.k[(1, 1)]))
-            .unwrap_or(500.0);
         let (w, h) = (crop.width as i32, crop.height as i32);
         let bounds = crop.bounds;
         let whole = crop.whole();
@@ -689,6 +706,28 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn a_cut_views_whole_mask_has_its_unknown_pixels_back() {
+        let cam = &handclay_geometry::camera::rig_cameras(
+            &handclay_config::rig::RigFile::load_or_named("thesis4").unwrap(),
+        )
+        .unwrap()[0];
+        let (w, h) = (cam.width, cam.height);
+        let mut whole = Mask::new(w, h);
+        let mut known = Mask::new(w, h);
+        // A block reaching the image's left edge, its left third unknown (an arm cut off).
+        for y in 100..180 {
+            for x in 0..150 {
+                whole.data[(y * w + x) as usize] = 255;
+                known.data[(y * w + x) as usize] = if x >= 50 { 255 } else { 0 };
+            }
+        }
+        let v = View::with_unknown(cam, &whole, &known);
+        assert!(!v.unknown.is_empty() && !v.at_border);
+        assert_eq!(v.whole_mask().data, whole.data);
+        assert_eq!(View::new(cam, &whole).whole_mask().data, whole.data);
     }
 
     #[test]

@@ -567,12 +567,27 @@ pub fn search(
     belief: Option<&ShapeBelief>,
 ) -> Result<(FitResult, Option<ShapeBelief>), FitError> {
     let r = fitter.fit_from_scratch(obs)?;
-    let (Some(b), Some(Lost::Mismatch { .. }), Some(sil), Some(_)) =
-        (belief, &r.lost, obs.silhouettes, &fitter.ctx.shape)
+    match belief {
+        Some(b) => bootstrap_from(fitter, obs, r, b),
+        None => Ok((r, None)),
+    }
+}
+
+/// `r`, a fit of `obs` no fit of the model agrees with (`Lost::Mismatch`), again with the
+/// hand's shape bootstrapped from the frame (`shape::online::bootstrap`), judged with it.
+/// Returns `r` and None when it is not such a fit or no bootstrapped hand agrees.
+pub fn bootstrap_from(
+    fitter: &Fitter,
+    obs: &Observation,
+    r: FitResult,
+    belief: &ShapeBelief,
+) -> Result<(FitResult, Option<ShapeBelief>), FitError> {
+    let (Some(Lost::Mismatch { .. }), Some(sil), Some(_)) =
+        (&r.lost, obs.silhouettes, &fitter.ctx.shape)
     else {
         return Ok((r, None));
     };
-    let Some((pose, found)) = bootstrap(&fitter.ctx, sil, &r.pose, b) else {
+    let Some((pose, found)) = bootstrap(&fitter.ctx, sil, &r.pose, belief) else {
         return Ok((r, None));
     };
     let mut f = Fitter::from_context(context_at(&fitter.ctx, &found.mean), fitter.options.clone())?;

@@ -87,13 +87,17 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
     let fitter = Fitter::new(&model, FitOptions::tracking(method))?;
     let mut tracker = Tracker::new(fitter);
     // The hand's shape refined while tracking; its batches run on a worker.
+    let cams = cfg.cameras()?;
     let mut shaper = if cfg.fit.calibrate_hand && tracker.calibrate_online() {
-        Some(ShapeWorker::start(model.clone())?)
+        Some(ShapeWorker::start(
+            model.clone(),
+            cams.clone(),
+            cfg.carve_config(),
+        )?)
     } else {
         None
     };
     // Searches run beside the tracker: a loss never stalls the pose stream.
-    let cams = cfg.cameras()?;
     let mut recovery = Recovery::start(
         FitOptions {
             method,

@@ -16,8 +16,9 @@ use anyhow::Result;
 use handclay_carve::forearm::WristPlane;
 use handclay_carve::{CarveConfig, VoxelModel};
 use handclay_fit::fitter::Fitter;
-use handclay_fit::forearm::{fit_cutting_arm_at, Pass};
-use handclay_fit::shape::evidence::ShapeBelief;
+use handclay_fit::forearm::{fit_cutting_arm_at, CutFit, Pass};
+use handclay_fit::shape::armed::{cut_into_palm, BOOTSTRAP_CUT_INTO_PALM_MM};
+use handclay_fit::shape::evidence::{shows_whole_hand, ShapeBelief};
 use handclay_fit::shape::joint::context_at;
 use handclay_fit::silhouette::Silhouettes;
 use handclay_fit::voxels::CarvedField;
@@ -296,7 +297,9 @@ fn search_cutting_arm(
     voxels.build_field(crate::fit::FIELD_BAND);
     let mut shape = None;
     // Carve's plane first: through a short loss it is the last pose's wrist, which places
-    // the cut better than the hull's guess; with nothing recent it is that guess.
+    // the cut better than the hull's guess; with nothing recent it is that guess. A shape is
+    // bootstrapped from views cut at the found wrist, not at a guess (what a guess keeps of
+    // the arm would be read as hand).
     let cut = fit_cutting_arm_at(
         &fitter.ctx.model,
         carver,
@@ -306,13 +309,18 @@ fn search_cutting_arm(
         w.plane,
         |o, pass| match pass {
             Pass::First => {
-                let (r, s) = handclay_fit::tracking::search(fitter, o, belief)?;
+                let whole = o.silhouettes.is_some_and(shows_whole_hand);
+                let (r, s) = handclay_fit::tracking::search(fitter, o, belief.filter(|_| whole))?;
                 shape = s;
                 Ok(r)
             }
             Pass::From(p) => fitter.fit(o, p),
         },
     )?;
+    let (cut, shape) = match (belief.filter(|_| shape.is_none()), cut.arm.is_some()) {
+        (Some(b), true) => bootstrap_cut_into_palm(fitter, carver, &present, w, &voxels, cut, b)?,
+        _ => (cut, shape),
+    };
     tracing::debug!(
         arm = cut.arm.is_some(),
         removed_px = cut.removed_px,
@@ -320,6 +328,57 @@ fn search_cutting_arm(
         "search with the whole views"
     );
     Ok((cut.fit, shape))
+}
+
+/// A hand found with an arm whose fit no model agrees with: the shape bootstrapped from the
+/// views cut `BOOTSTRAP_CUT_INTO_PALM_MM` into the palm at the found wrist
+/// (`shape::armed::cut_into_palm`; the online calibration's keyframes are cut likewise); the
+/// fit kept when no bootstrapped hand agrees.
+fn bootstrap_cut_into_palm(
+    fitter: &Fitter<'_>,
+    carver: &mut handclay_carve::Carver,
+    present: &[Camera],
+    w: &WholeViews,
+    voxels: &VoxelModel,
+    found: CutFit,
+    belief: &ShapeBelief,
+) -> Result<(CutFit, Option<ShapeBelief>)> {
+    let Some(c) = cut_into_palm(
+        &fitter.ctx.model,
+        &voxels.octree,
+        present,
+        &w.masks,
+        &found.fit.pose,
+        BOOTSTRAP_CUT_INTO_PALM_MM,
+    ) else {
+        return Ok((found, None));
+    };
+    carver.set_silhouettes(&c.kept)?;
+    let mut octree = handclay_carve::Octree::default();
+    carver.carve_into(&mut octree)?;
+    let mut kept = VoxelModel::default();
+    kept.update(octree, handclay_carve::DEFAULT_MAX_GRID_CELLS)?;
+    kept.build_field(crate::fit::FIELD_BAND);
+    let field = CarvedField::new(&kept);
+    let sil = Silhouettes::with_unknown(present, &w.masks, &c.known);
+    let obs = Observation {
+        field: &field,
+        silhouettes: Some(&sil),
+    };
+    let (r, shape) =
+        handclay_fit::tracking::bootstrap_from(fitter, &obs, found.fit.clone(), belief)?;
+    Ok(match shape {
+        Some(s) => (
+            CutFit {
+                fit: r,
+                known: c.known,
+                removed_px: Some(c.stats.removed_px),
+                ..found
+            },
+            Some(s),
+        ),
+        None => (found, None),
+    })
 }
 
 /// From a trusted search result, local fits to the newest frames offered meanwhile: the

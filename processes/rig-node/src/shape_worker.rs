@@ -19,12 +19,16 @@ fn idle_thread() {
         libc::sched_setscheduler(0, libc::SCHED_IDLE, &p);
     }
 }
+use crate::views::{self, Carvers};
 use anyhow::Result;
+use handclay_carve::CarveConfig;
 use handclay_fit::context::FitContext;
+use handclay_fit::shape::armed::recut_into_palm;
 use handclay_fit::shape::online::{
     info_to_array, run_batch, BatchJob, BatchResult, OnlineCalibration,
 };
-use handclay_geometry::hand::shape::Shape;
+use handclay_geometry::camera::Camera;
+use handclay_geometry::hand::shape::{self, Shape};
 use handclay_geometry::hand::HandModel;
 use handclay_ipc_types::HandShapeMsg;
 use std::sync::mpsc::{self, Receiver, SyncSender, TryRecvError};
@@ -40,8 +44,9 @@ pub struct ShapeWorker {
 }
 
 impl ShapeWorker {
-    /// Starts the worker for shapes relative to the rig's hand `hand`.
-    pub fn start(hand: HandModel) -> Result<Self> {
+    /// Starts the worker for shapes relative to the rig's hand `hand`, on the rig's cameras
+    /// and carve settings (to cut armed keyframes into the palm).
+    pub fn start(hand: HandModel, cams: Vec<Camera>, carve: CarveConfig) -> Result<Self> {
         let (jobs, rx) = mpsc::sync_channel::<Box<BatchJob>>(1);
         let (tx, done) = mpsc::channel();
         let handle = std::thread::Builder::new()
@@ -61,7 +66,14 @@ impl ShapeWorker {
                 };
                 let mut template = FitContext::new(&hand);
                 template.enable_shape(&hand.spec, Shape::default());
-                while let Ok(job) = rx.recv() {
+                // Built on the first batch with an armed keyframe (tables of every camera).
+                let mut carvers: Option<Carvers> = None;
+                while let Ok(mut job) = rx.recv() {
+                    if let Err(e) =
+                        pool.install(|| cut_into_palm(&hand, &cams, &carve, &mut carvers, &mut job))
+                    {
+                        tracing::warn!("armed keyframes kept as carve cut them: {e}");
+                    }
                     let r = pool
                         .install(|| run_batch(&template, &job))
                         .map_err(|e| e.to_string());
@@ -106,6 +118,40 @@ impl ShapeWorker {
             Err(TryRecvError::Disconnected) => Err(anyhow::anyhow!("the shape worker ended")),
         }
     }
+}
+
+/// Each armed keyframe of `job` cut again `KEYFRAME_CUT_INTO_PALM_MM` into the palm of its pose on
+/// the job's hand (`handclay_fit::shape::armed::recut_into_palm`): the rig's carve cut it at
+/// the hand's proximal end, from a pose extrapolated from earlier frames. One that cannot be
+/// recut (its views match no cameras, its pose places no plane) stays as it came.
+fn cut_into_palm(
+    base: &HandModel,
+    cams: &[Camera],
+    carve: &CarveConfig,
+    carvers: &mut Option<Carvers>,
+    job: &mut BatchJob,
+) -> Result<()> {
+    if !job.keyframes.iter().any(|k| k.armed) {
+        return Ok(());
+    }
+    if carvers.is_none() {
+        *carvers = Some(Carvers::new(cams, carve.clone())?);
+    }
+    let carvers = carvers.as_mut().expect("built above");
+    let hand = base.with_spec(shape::apply(&base.spec, &job.start));
+    for k in job.keyframes.iter_mut().filter(|k| k.armed) {
+        let Some(missing) = views::missing_of(cams, &k.silhouettes) else {
+            continue;
+        };
+        let present = views::present_cameras(cams, missing);
+        let Some(carver) = carvers.carver(missing)? else {
+            continue;
+        };
+        if let Some(s) = recut_into_palm(&hand, carver, &present, &k.silhouettes, &k.pose)? {
+            k.silhouettes = s;
+        }
+    }
+    Ok(())
 }
 
 impl Drop for ShapeWorker {

@@ -28,6 +28,20 @@ pub fn present_cameras(cams: &[Camera], missing: u32) -> Vec<Camera> {
         .collect()
 }
 
+/// The `missing` mask of a frame's silhouettes: which rig cameras its views are not of (each
+/// view is matched to the camera whose projection built it). None when a view matches none.
+pub fn missing_of(cams: &[Camera], sil: &Silhouettes) -> Option<u32> {
+    let ps: Vec<_> = cams.iter().map(|c| c.depth_p()).collect();
+    let mut next = 0;
+    let mut missing = mask_of(cams.len());
+    for v in &sil.views {
+        let i = (next..cams.len()).find(|&i| ps[i] == v.p)?;
+        missing &= !1u32.checked_shl(i as u32).unwrap_or(0);
+        next = i + 1;
+    }
+    Some(missing)
+}
+
 /// Lost before any fit when fewer than [`MIN_VIEWS`] cameras have an image.
 pub fn too_few_views(cameras: usize, missing: u32) -> Option<Lost> {
     let present = present(cameras, missing).len();
@@ -172,6 +186,21 @@ mod tests {
         let mut lost = Some(Lost::WholeView { camera: 1 });
         lost_in_rig_order(&mut lost, 4, 0b0010);
         assert_eq!(lost, Some(Lost::WholeView { camera: 2 }));
+    }
+
+    #[test]
+    fn a_frames_views_name_its_missing_cameras() {
+        let cams = cams();
+        let masks: Vec<Mask> = cams.iter().map(|c| Mask::new(c.width, c.height)).collect();
+        for missing in [0, 0b0010, 0b1001] {
+            let sil = present_silhouettes(&cams, &masks, missing);
+            assert_eq!(missing_of(&cams, &sil), Some(missing));
+        }
+        // Views of another rig's cameras are no frame of this one.
+        let mut other = cams.clone();
+        other[1].p[(0, 3)] += 1.0;
+        let sil = present_silhouettes(&other, &masks, 0);
+        assert_eq!(missing_of(&cams, &sil), None);
     }
 
     #[test]

@@ -64,6 +64,90 @@ fn a_smaller_hand_is_calibrated_online_then_tracked() {
     assert!(run_files(&id).is_empty(), "{:?}", run_files(&id));
 }
 
+/// With its forearm in view, as every real camera sees one: the smaller hand is bootstrapped
+/// from a search's frame cut deep into the palm, refined from keyframes cut just into it (the
+/// palm's length held: where it ends is where the cut is), settles and is tracked.
+///
+/// Doing nothing (before armed frames taught the shape): never followed, 0 % tracked. Measured
+/// while developing (20–24 s runs): scale 0.866–0.874 (−1.6 … −0.7 %; without the arm the
+/// issue's 1 % holds, above), tracking 71–80 %, truth error p50 1.33–1.59 mm, trusted poses
+/// 3–8 mm off 5 % (its own file with the arm, no calibration: 80 %, p50 1.27 mm, 5 %).
+#[test]
+fn a_smaller_hand_with_its_forearm_in_view_is_calibrated_online_then_tracked() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let small = fixture("smaller12.toml");
+    let dir = std::env::temp_dir().join(format!("handclay-rig-arm-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("arm.toml");
+    std::fs::write(
+        &cfg,
+        "[capture]\nforearm_bend_deg = 10\n\n[clay]\nenabled = false\n",
+    )
+    .unwrap();
+    let id = run_id("handarm");
+    let d = json_of(spawn_rig(
+        &id,
+        &[
+            p(&cfg),
+            "--duration",
+            "24",
+            "--window",
+            "4",
+            "--sim-hand",
+            p(&small),
+        ],
+    ));
+    cleanup(&id);
+    let _ = std::fs::remove_dir_all(&dir);
+    let hand = &d["hand"];
+    assert!(!hand.is_null(), "no hand shape published: {d}");
+    let scale = hand["dimensions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|x| x["name"] == "scale")
+        .unwrap()["value"]
+        .as_f64()
+        .unwrap();
+    let palm_held = hand["dimensions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|x| x["name"] == "palm.length" && x["constrained"] == false);
+    let tracking = d["tracking_fraction"].as_f64().unwrap();
+    let p50 = d["truth_error_mm"]["p50"].as_f64().unwrap();
+    let t = &d["trusted_by_error"];
+    let (good, off, far) = (
+        t["within_3mm"].as_u64().unwrap(),
+        t["from_3_to_8mm"].as_u64().unwrap(),
+        t["over_8mm"].as_u64().unwrap(),
+    );
+    eprintln!(
+        "smaller hand with an arm, calibrated online: scale {scale:.4}, settled {} after {} frames ({} keyframes); tracking {:.0} %, error p50 {p50:.2} mm; trusted {good} within 3 mm, {off} 3–8 mm, {far} over 8; untrusted by reason {}",
+        hand["settled"],
+        hand["settled_after_frames"],
+        hand["keyframes"],
+        100.0 * tracking,
+        d["losses"]["by_reason"]
+    );
+    assert_eq!(hand["settled"], true, "not settled in 24 s: {hand}");
+    assert!((scale / 0.88 - 1.0).abs() < 0.025, "scale {scale}");
+    assert!(
+        palm_held,
+        "the palm's length is named unconstrained with an arm"
+    );
+    assert!(tracking >= 0.5, "tracking {tracking}");
+    assert!(p50 <= 2.0, "error p50 {p50} mm");
+    assert_eq!(far, 0, "trusted poses over 8 mm off");
+    assert!(
+        off as f64 <= 0.08 * (good + off) as f64,
+        "{off} of {} trusted poses 3–8 mm off",
+        good + off
+    );
+    assert!(d["failure"].is_null(), "{}", d["failure"]);
+    assert!(run_files(&id).is_empty(), "{:?}", run_files(&id));
+}
+
 #[test]
 fn without_calibration_the_wrong_hand_is_never_trusted_and_the_right_file_tracks() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());

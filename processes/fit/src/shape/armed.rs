@@ -30,15 +30,30 @@ use crate::forearm::{fit_cutting_arm, ArmFitError, Pass, FIELD_BAND};
 use crate::silhouette::Silhouettes;
 use crate::voxels::CarvedField;
 use crate::{FitError, Observation};
-use handclay_carve::forearm::{cut, may_show_arm, WristPlane};
+use handclay_carve::forearm::{cut, may_show_arm, Cut, WristPlane};
 use handclay_carve::{CarveError, Carver, Octree, VoxelModel};
 use handclay_geometry::camera::Camera;
 use handclay_geometry::hand::shape::PALM_LENGTH;
-use handclay_geometry::hand::HandModel;
+use handclay_geometry::hand::{HandModel, HandPose};
 use handclay_geometry::image::Mask;
 
 /// How far into the palm (from its proximal end, mm) a calibration cuts a seen arm.
 pub const CUT_INTO_PALM_MM: f64 = 4.0;
+
+/// The same for the online calibration's keyframes (`recut_into_palm`): their poses are
+/// tracked with a model near the hand, and every millimetre of palm left unknown lets the
+/// batches trade length for width. In the rig with an arm bent 10° (`[capture]
+/// forearm_bend_deg = 10`, 14 s of the default motion), the shipped hand settled at scale
+/// 0.995 / 0.987 / 0.946 / 0.947 cut 2 / 4 / 8 / 12 mm in (palm width 80.0 / 80.2–80.6 /
+/// 82.3 / 82.9 mm, truth 80), a 12 % smaller hand at 0.868 / 0.839 / 0.818 cut 4 / 8 / 12
+/// (truth 0.88); at 2, 0.874 (24 s).
+pub const KEYFRAME_CUT_INTO_PALM_MM: f64 = 2.0;
+
+/// …and for a shape bootstrapped from a search's frame: its pose was found with a model of
+/// another size, whose wrist lies some millimetres up the arm (a 12 % smaller hand cut 2 mm
+/// in was never bootstrapped in 14 s; 4 and 8 mm were, within 1–5 s). The keyframes' batches
+/// then correct what the deep cut leaves open.
+pub const BOOTSTRAP_CUT_INTO_PALM_MM: f64 = 8.0;
 
 /// The calibration runs again on frames cut at the wrists the one before found, at most this
 /// many times, until no frame's cut moves by more than `RECUT_SETTLED_MM`.
@@ -159,6 +174,50 @@ pub fn calibrate_cutting_arms(
         armed_frames,
         recuts,
     })
+}
+
+/// A frame's whole views (`masks`, carved as `octree`) cut `mm` into the palm of `pose` on
+/// `model`; None when the pose places no plane. The online calibration learns from armed
+/// frames cut so (`shape::online`): the rig's carve cuts at the hand's proximal end, from a
+/// pose extrapolated from earlier frames, and what a wrist placed a little up the arm keeps of
+/// it would be read as hand. (Growing the cut's unknown region in the image by 4 mm instead
+/// made the shipped hand 2.5 % shorter and 2 % wider: it also eats the outline where the hand
+/// is seen over the arm.)
+pub fn cut_into_palm(
+    model: &HandModel,
+    octree: &Octree,
+    cams: &[Camera],
+    masks: &[Mask],
+    pose: &HandPose,
+    mm: f64,
+) -> Option<Cut> {
+    let plane = WristPlane::of_pose(model, pose, -mm)?;
+    Some(cut(octree, cams, &plane, masks))
+}
+
+/// `sil`, a keyframe whose forearm was cut off, cut again [`KEYFRAME_CUT_INTO_PALM_MM`] into
+/// the palm ([`cut_into_palm`]): its whole views (the unknown pixels included) carved with
+/// `carver`, set up for `cams` (the frame's cameras, in its views' order).
+pub fn recut_into_palm(
+    model: &HandModel,
+    carver: &mut Carver,
+    cams: &[Camera],
+    sil: &Silhouettes,
+    pose: &HandPose,
+) -> Result<Option<Silhouettes>, CarveError> {
+    let masks: Vec<Mask> = sil.views.iter().map(|v| v.whole_mask()).collect();
+    carver.set_silhouettes(&masks)?;
+    let mut octree = Octree::default();
+    carver.carve_into(&mut octree)?;
+    Ok(cut_into_palm(
+        model,
+        &octree,
+        cams,
+        &masks,
+        pose,
+        KEYFRAME_CUT_INTO_PALM_MM,
+    )
+    .map(|c| Silhouettes::with_unknown(cams, &masks, &c.known)))
 }
 
 /// One calibration on the frames, each cut at its plane (None: as it is).

@@ -153,10 +153,10 @@ pub fn shaped_normal(ctx: &FitContext, sil: &Silhouettes, pose: &HandPose) -> Op
 }
 
 /// A frame whose every view shows the whole hand and nothing else: no silhouette reaches its
-/// image's edge, none has a region marked unknown (a forearm cut off at the wrist). Only such
-/// a frame becomes a keyframe or bootstraps a shape: elsewhere what a view cannot see, or the
-/// sliver of arm the cut plane leaves (read as a longer palm), shapes the outline. The test
-/// also runs on frames cut from an arm ([`shows_hand_cut_from_arm`]).
+/// image's edge, none has a region marked unknown (a forearm cut off at the wrist). Such a
+/// frame teaches every parameter; one cut from an arm ([`shows_hand_cut_from_arm`]) all but
+/// the palm's length (the sliver of arm a cut plane leaves reads as a longer palm), and any
+/// other (what a view cannot see shapes the outline) nothing.
 pub fn shows_whole_hand(sil: &Silhouettes) -> bool {
     sil.views
         .iter()
@@ -165,7 +165,8 @@ pub fn shows_whole_hand(sil: &Silhouettes) -> bool {
 
 /// A frame whose views show the whole hand but for a forearm cut off at the wrist: every view
 /// either whole, or reaching its edge with a region marked unknown (the arm), and at least one
-/// such. The test runs on it with the palm's length held (`evidence`).
+/// such. The test runs on it, it becomes a keyframe and it bootstraps a shape with the palm's
+/// length held (`evidence`, `online`).
 pub fn shows_hand_cut_from_arm(sil: &Silhouettes) -> bool {
     sil.views.iter().any(|v| !v.unknown.is_empty())
         && sil

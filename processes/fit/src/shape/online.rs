@@ -15,9 +15,18 @@
 //!
 //! A hand too far from the model for any fit to agree with the silhouettes (one 12 % off is
 //! never followed) is bootstrapped from one frame by the joint fit (`bootstrap`).
+//!
+//! A frame whose forearm was cut off at the wrist (every real camera sees one) teaches the
+//! shape too, but not where the palm ends: that is where the cut lies, so the sliver of arm a
+//! cut leaves would read as a longer palm. Batches with such a keyframe, and a bootstrap from
+//! one, hold the palm's length at the start's proportion (as `hand calibrate` does with an
+//! arm, `armed`); the scale, widths, fingers and thumb are learnt as from whole views. The
+//! rig cuts them into the palm first: a keyframe `armed::KEYFRAME_CUT_INTO_PALM_MM` before its
+//! batch (the shape worker), a bootstrap's frame `armed::BOOTSTRAP_CUT_INTO_PALM_MM` (the search
+//! worker). `Tracker::step`'s own batches (offline) take armed keyframes as they come.
 
 use super::calibrate::{refine, Refinement, CONSTRAINED_RATIO};
-use super::evidence::{covariance, shows_whole_hand, ShapeBelief};
+use super::evidence::{covariance, shows_hand_cut_from_arm, shows_whole_hand, ShapeBelief};
 use super::joint::{context_at, solve, JointFrame, JointOptions};
 use crate::context::FitContext;
 use crate::silhouette::Silhouettes;
@@ -51,6 +60,8 @@ pub const BATCH_ITERATIONS: usize = 20;
 pub struct Keyframe {
     pub silhouettes: Silhouettes,
     pub pose: HandPose,
+    /// A forearm was cut off (`evidence::shows_hand_cut_from_arm`): the palm's end unknown.
+    pub armed: bool,
 }
 
 /// A batch to run (`run_batch`): the keyframes held when it was due, from the model's shape.
@@ -151,9 +162,10 @@ impl OnlineCalibration {
     /// A followed frame: kept as a keyframe when its pose is new (until the shape settles).
     pub fn offer(&mut self, sil: &Silhouettes, pose: &HandPose) {
         self.frames += 1;
+        let armed = !shows_whole_hand(sil);
         if self.settled
             || self.keyframes.len() >= BATCH_AT[BATCH_AT.len() - 1]
-            || !shows_whole_hand(sil)
+            || (armed && !shows_hand_cut_from_arm(sil))
         {
             return;
         }
@@ -161,6 +173,7 @@ impl OnlineCalibration {
             self.keyframes.push(Keyframe {
                 silhouettes: sil.clone(),
                 pose: *pose,
+                armed,
             });
             self.last_keyframe_at = self.frames;
         }
@@ -254,12 +267,15 @@ impl OnlineCalibration {
 }
 
 /// Runs a batch: the joint fit of the shape and the keyframes' poses from the job's start
-/// (`calibrate::refine` with the anthropometric prior, no searches).
+/// (`calibrate::refine` with the anthropometric prior, no searches); with a keyframe cut
+/// from an arm, the palm's length held.
 pub fn run_batch(template: &FitContext, job: &BatchJob) -> Result<BatchResult, FitError> {
     let sils: Vec<&Silhouettes> = job.keyframes.iter().map(|k| &k.silhouettes).collect();
     let poses: Vec<HandPose> = job.keyframes.iter().map(|k| k.pose).collect();
     let prior = ShapeBelief::prior();
     let mut no_search = |_: usize, _: &FitContext| Ok(None);
+    let mut held = [false; N_SHAPE];
+    held[PALM_LENGTH] = job.keyframes.iter().any(|k| k.armed);
     let r = refine(
         template,
         &sils,
@@ -268,7 +284,7 @@ pub fn run_batch(template: &FitContext, job: &BatchJob) -> Result<BatchResult, F
         &prior,
         &Refinement {
             iterations: BATCH_ITERATIONS,
-            held: [false; N_SHAPE],
+            held,
         },
         &mut no_search,
     )?;
@@ -294,14 +310,16 @@ pub fn run_batch(template: &FitContext, job: &BatchJob) -> Result<BatchResult, F
 /// then every parameter, with the pose, from `pose` (the search's best) against `belief`.
 /// Returns the pose and the belief after the frame (its two-sided information at the result)
 /// when the fitted hand then agrees with the silhouettes; None when it does not, or when the
-/// frame does not show the whole hand (`evidence::shows_whole_hand`).
+/// frame shows neither the whole hand (`evidence::shows_whole_hand`) nor the hand cut from
+/// its arm (`evidence::shows_hand_cut_from_arm`: the palm's length then held).
 pub fn bootstrap(
     template: &FitContext,
     sil: &Silhouettes,
     pose: &HandPose,
     belief: &ShapeBelief,
 ) -> Option<(HandPose, ShapeBelief)> {
-    if !shows_whole_hand(sil) {
+    let armed = !shows_whole_hand(sil);
+    if armed && !shows_hand_cut_from_arm(sil) {
         return None;
     }
     let frames = [JointFrame {
@@ -312,6 +330,11 @@ pub fn bootstrap(
     let mut coarse = [false; N_SHAPE];
     for j in [SCALE, PALM_LENGTH, PALM_WIDTH] {
         coarse[j] = true;
+    }
+    let mut every = [true; N_SHAPE];
+    if armed {
+        coarse[PALM_LENGTH] = false;
+        every[PALM_LENGTH] = false;
     }
     let r = solve(
         template,
@@ -335,15 +358,21 @@ pub fn bootstrap(
         belief,
         &JointOptions {
             iterations: 20,
+            free: every,
             settings: Settings::SHAPE,
-            ..JointOptions::default()
         },
     );
     let ctx = context_at(template, &r.shape);
     if crate::judge::agreement(&ctx, sil, &r.poses[0]).mismatch() {
         return None;
     }
-    let info = &belief.info + &r.data_info;
+    let mut data_info = r.data_info;
+    if armed {
+        // The cut, not the hand, ends the palm there: the frame says nothing of its length.
+        data_info.row_mut(PALM_LENGTH).fill(0.0);
+        data_info.column_mut(PALM_LENGTH).fill(0.0);
+    }
+    let info = &belief.info + &data_info;
     Some((
         r.poses[0],
         ShapeBelief {

@@ -33,6 +33,25 @@ pub struct PoseRecord {
     pub octree_handover_ms: f64,
 }
 
+/// The trusted poses of frames with the simulator's truth by their error (the mean keypoint
+/// distance): what `eval random`'s confidence table counts, for the rig.
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct TrustedByError {
+    pub within_3mm: u64,
+    pub from_3_to_8mm: u64,
+    pub over_8mm: u64,
+}
+
+impl TrustedByError {
+    pub fn add(&mut self, mm: f64) {
+        match mm {
+            e if e <= 3.0 => self.within_3mm += 1,
+            e if e <= 8.0 => self.from_3_to_8mm += 1,
+            _ => self.over_8mm += 1,
+        }
+    }
+}
+
 impl PoseRecord {
     pub fn from_msg(m: &HandPoseMsg, received_ns: u64) -> Self {
         let ms = |a: u64, b: u64| b.saturating_sub(a) as f64 / 1e6;

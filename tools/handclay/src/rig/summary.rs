@@ -3,7 +3,7 @@
 //! within 0.6 %, min, max and mean exact); losses are followed as they happen. The per-window
 //! reports and the live status keep their own poses, cleared every window.
 
-use super::metrics::{LossTracker, Losses, PoseRecord, Quantiles, StageLatency};
+use super::metrics::{LossTracker, Losses, PoseRecord, Quantiles, StageLatency, TrustedByError};
 
 const BINS_PER_DECADE: f64 = 200.0;
 const LOWEST: f64 = 1e-4;
@@ -108,6 +108,7 @@ pub struct RunSummary {
     frames_handover: Histogram,
     octree_handover: Histogram,
     truth: Histogram,
+    pub trusted_by_error: TrustedByError,
     ipc_ms: f64,
     e2e_ms: f64,
     losses: LossTracker,
@@ -131,6 +132,7 @@ impl RunSummary {
         if p.tracking {
             if let Some(e) = p.truth_mean_mm {
                 self.truth.add(e);
+                self.trusted_by_error.add(e);
             }
         }
         self.ipc_ms += p.fill_ms + p.frames_handover_ms + p.octree_handover_ms;
