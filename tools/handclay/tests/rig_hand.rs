@@ -70,7 +70,7 @@ fn a_smaller_hand_is_calibrated_online_then_tracked() {
 ///
 /// Doing nothing (before armed frames taught the shape): never followed, 0 % tracked. Measured
 /// while developing (20–24 s runs): scale 0.866–0.874 (−1.6 … −0.7 %; without the arm the
-/// issue's 1 % holds, above), tracking 71–80 %, truth error p50 1.33–1.59 mm, trusted poses
+/// issue's 1 % holds, above), tracking 71–80 %, truth error p50 1.33–1.65 mm, trusted poses
 /// 3–8 mm off 5 % (its own file with the arm, no calibration: 80 %, p50 1.27 mm, 5 %).
 #[test]
 fn a_smaller_hand_with_its_forearm_in_view_is_calibrated_online_then_tracked() {
