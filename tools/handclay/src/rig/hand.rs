@@ -101,5 +101,14 @@ pub fn print(h: &HandReport) {
                 open.join(", ")
             }
         );
+        if open.contains(&"palm.length") {
+            // Only an arm in view hides it (whole views constrain it to ~0.3 mm).
+            println!(
+                "      the palm's length was not seen (the forearm cut hides where it ends): it \
+                 follows the scale at the hand file's proportion, and a hand of other proportions \
+                 is tracked some millimetres off; calibrate it offline from frames without the \
+                 arm (`handclay hand calibrate`) and pass the file (`--hand`)"
+            );
+        }
     }
 }
