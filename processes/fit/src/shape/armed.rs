@@ -44,14 +44,14 @@ pub const CUT_INTO_PALM_MM: f64 = 4.0;
 /// tracked with a model near the hand, and every millimetre of palm left unknown lets the
 /// batches trade length for width. In the rig with an arm bent 10° (`[capture]
 /// forearm_bend_deg = 10`, 14 s of the default motion), the shipped hand settled at scale
-/// 0.995 / 0.987 / 0.946 / 0.947 cut 2 / 4 / 8 / 12 mm in (palm width 80.0 / 80.2–80.6 /
+/// 0.995 / 0.985–0.989 / 0.946 / 0.947 cut 2 / 4 / 8 / 12 mm in (palm width 80.0 / 80.2–80.6 /
 /// 82.3 / 82.9 mm, truth 80), a 12 % smaller hand at 0.868 / 0.839 / 0.818 cut 4 / 8 / 12
-/// (truth 0.88); at 2, 0.874 (24 s).
+/// (truth 0.88); at 2 (bootstrapped at 8), 0.866–0.874 over 20–24 s.
 pub const KEYFRAME_CUT_INTO_PALM_MM: f64 = 2.0;
 
 /// …and for a shape bootstrapped from a search's frame: its pose was found with a model of
 /// another size, whose wrist lies some millimetres up the arm (a 12 % smaller hand cut 2 mm
-/// in was never bootstrapped in 14 s; 4 and 8 mm were, within 1–5 s). The keyframes' batches
+/// in was never bootstrapped in 14 s; at 4, 8 and 12 mm it was). The keyframes' batches
 /// then correct what the deep cut leaves open.
 pub const BOOTSTRAP_CUT_INTO_PALM_MM: f64 = 8.0;
 
