@@ -69,9 +69,9 @@ impl ShapeWorker {
                 // Built on the first batch with an armed keyframe (tables of every camera).
                 let mut carvers: Option<Carvers> = None;
                 while let Ok(mut job) = rx.recv() {
-                    if let Err(e) =
-                        pool.install(|| cut_into_palm(&hand, &cams, &carve, &mut carvers, &mut job))
-                    {
+                    if let Err(e) = pool.install(|| {
+                        recut_armed_keyframes(&hand, &cams, &carve, &mut carvers, &mut job)
+                    }) {
                         tracing::warn!("armed keyframes kept as carve cut them: {e}");
                     }
                     let r = pool
@@ -124,7 +124,7 @@ impl ShapeWorker {
 /// the job's hand (`handclay_fit::shape::armed::recut_into_palm`): the rig's carve cut it at
 /// the hand's proximal end, from a pose extrapolated from earlier frames. One that cannot be
 /// recut (its views match no cameras, its pose places no plane) stays as it came.
-fn cut_into_palm(
+fn recut_armed_keyframes(
     base: &HandModel,
     cams: &[Camera],
     carve: &CarveConfig,
