@@ -64,6 +64,29 @@ pub enum HandCmd {
     /// The user's hand from frames of it: its dimensions fitted with a pose per frame,
     /// printed with their uncertainty and written as a hand file every `--hand` reads.
     Calibrate(crate::hand_calibrate::CalibrateHandArgs),
+    /// Another person's hand drawn from the anthropometric spread `eval random --hands` draws
+    /// (scale 0.85–1.15, each bone ±8 % on top, palm width and sections ±12 %, the thumb's CM
+    /// ±3 mm), written as a hand file: someone for the simulator to render (`rig --sim-hand`,
+    /// `sim --hand`, `eval random --true-hand`) that the model was not built from.
+    Draw(DrawArgs),
+}
+
+#[derive(Args)]
+pub struct DrawArgs {
+    /// The base hand the spread is drawn around (`--hand`, default the shipped one).
+    #[command(flatten)]
+    pub hand: HandArgs,
+    /// The draw's seed: hand `--index` of seed S is the hand `eval random --hands K --seed S`
+    /// numbers so.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    #[arg(long, default_value_t = 0)]
+    pub index: usize,
+    /// The hand file to write (an existing file is refused unless --force).
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long)]
+    pub force: bool,
 }
 
 #[derive(Args)]
@@ -91,6 +114,7 @@ pub struct InfoArgs {
 pub fn hand(cmd: HandCmd) -> Result<()> {
     match cmd {
         HandCmd::Calibrate(a) => crate::hand_calibrate::run(a),
+        HandCmd::Draw(a) => draw(a),
         HandCmd::Export(a) => {
             if a.levels > MAX_LEVEL {
                 bail!(
@@ -150,4 +174,43 @@ pub fn hand(cmd: HandCmd) -> Result<()> {
             Ok(())
         }
     }
+}
+
+/// `handclay hand draw`: one hand of the benchmark's spread, as a file.
+fn draw(a: DrawArgs) -> Result<()> {
+    if a.out.exists() && !a.force {
+        bail!(
+            "--out {}: the file exists (pass --force to replace it)",
+            a.out.display()
+        );
+    }
+    let base = a.hand.model()?.spec;
+    let shape = crate::eval::hands::drawn_hand(a.seed, a.index);
+    let spec = handclay_geometry::hand::shape::apply(&base, &shape);
+    crate::hand_calibrate::write_hand(
+        &a.out,
+        &spec,
+        &format!(
+            "Drawn by `handclay hand draw --seed {} --index {}` around '{}' (the anthropometric \
+             spread of `eval random --hands`): scale {:.3}.",
+            a.seed,
+            a.index,
+            base.name,
+            shape.scale()
+        ),
+    )?;
+    println!(
+        "hand {} of seed {}: scale {:.3}, palm {:.1} × {:.1} × {:.1} mm, index finger {:.1}/{:.1}/{:.1} mm -> {}",
+        a.index,
+        a.seed,
+        shape.scale(),
+        spec.palm.length,
+        spec.palm.width,
+        spec.palm.thickness,
+        spec.finger[0].proximal,
+        spec.finger[0].middle,
+        spec.finger[0].distal,
+        a.out.display()
+    );
+    Ok(())
 }

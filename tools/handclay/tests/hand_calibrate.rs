@@ -288,3 +288,62 @@ fn bad_frames_hands_and_recordings_are_named_errors() {
     assert!(err.contains("x.mcap"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `hand draw`: the benchmark's random person as a file, the same for the same seed and index,
+/// another for another index; it reads back through `--hand`, and an existing file is kept.
+#[test]
+fn a_drawn_hand_is_the_same_for_its_seed_and_reads_back() {
+    let dir = temp_folder("hand-calibrate", "draw");
+    let (a, b, c) = (dir.join("a.toml"), dir.join("b.toml"), dir.join("c.toml"));
+    ok(&[
+        "hand",
+        "draw",
+        "--seed",
+        "7",
+        "--index",
+        "2",
+        "--out",
+        s(&a),
+    ]);
+    ok(&[
+        "hand",
+        "draw",
+        "--seed",
+        "7",
+        "--index",
+        "2",
+        "--out",
+        s(&b),
+    ]);
+    ok(&[
+        "hand",
+        "draw",
+        "--seed",
+        "7",
+        "--index",
+        "3",
+        "--out",
+        s(&c),
+    ]);
+    let text = |p: &Path| std::fs::read_to_string(p).unwrap();
+    // The name is the file's stem; everything else is the draw.
+    let body = |p: &Path| {
+        text(p)
+            .lines()
+            .filter(|l| !l.starts_with("name"))
+            .collect::<Vec<_>>()
+            .join("\n")
+    };
+    assert_eq!(body(&a), body(&b));
+    assert_ne!(body(&a), body(&c));
+    assert_ne!(
+        body(&a),
+        std::fs::read_to_string(fixture("../../../config/hands/adult.toml")).unwrap()
+    );
+    let info = ok(&["hand", "info", "--hand", s(&a)]);
+    assert!(info.contains("hand 'a'"), "{info}");
+    let err = fails(&["hand", "draw", "--seed", "7", "--out", s(&a)]);
+    assert!(err.contains("exists"), "{err}");
+    assert_eq!(body(&a), body(&b), "an existing file kept");
+    let _ = std::fs::remove_dir_all(&dir);
+}
