@@ -150,6 +150,18 @@ fn disagreement(r: &FitResult) -> f64 {
         .unwrap_or(f64::INFINITY)
 }
 
+/// Carves `masks` with `carver` into a voxel model with its distance field (the band the
+/// offline fit and the rig's search use).
+pub fn carve_voxels(carver: &mut Carver, masks: &[Mask]) -> Result<VoxelModel, CarveError> {
+    carver.set_silhouettes(masks)?;
+    let mut octree = Octree::default();
+    carver.carve_into(&mut octree)?;
+    let mut v = VoxelModel::default();
+    v.update(octree, handclay_carve::DEFAULT_MAX_GRID_CELLS)?;
+    v.build_field(FIELD_BAND);
+    Ok(v)
+}
+
 /// One frame's views and the caller's fit.
 struct Views<'a, F: FnMut(&Observation, Pass) -> Result<FitResult, FitError>> {
     carver: &'a mut Carver,
@@ -167,12 +179,7 @@ impl<F: FnMut(&Observation, Pass) -> Result<FitResult, FitError>> Views<'_, F> {
         p: Pass,
     ) -> Result<(FitResult, Vec<Mask>, usize), ArmFitError> {
         let c = cut(&self.whole.octree, self.cameras, plane, self.masks);
-        self.carver.set_silhouettes(&c.kept)?;
-        let mut oct = Octree::default();
-        self.carver.carve_into(&mut oct)?;
-        let mut voxels = VoxelModel::default();
-        voxels.update(oct, handclay_carve::DEFAULT_MAX_GRID_CELLS)?;
-        voxels.build_field(FIELD_BAND);
+        let voxels = carve_voxels(self.carver, &c.kept)?;
         let field = CarvedField::new(&voxels);
         let sil = Silhouettes::with_unknown(self.cameras, self.masks, &c.known);
         let obs = Observation {

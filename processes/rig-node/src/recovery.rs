@@ -16,7 +16,7 @@ use anyhow::Result;
 use handclay_carve::forearm::WristPlane;
 use handclay_carve::{CarveConfig, VoxelModel};
 use handclay_fit::fitter::Fitter;
-use handclay_fit::forearm::{fit_cutting_arm_at, CutFit, Pass};
+use handclay_fit::forearm::{carve_voxels, fit_cutting_arm_at, CutFit, Pass};
 use handclay_fit::shape::armed::{cut_into_palm, BOOTSTRAP_CUT_INTO_PALM_MM};
 use handclay_fit::shape::evidence::{shows_whole_hand, ShapeBelief};
 use handclay_fit::shape::joint::context_at;
@@ -289,12 +289,7 @@ fn search_cutting_arm(
     let Some(carver) = carvers.carver(w.missing)? else {
         return Ok(handclay_fit::tracking::search(fitter, obs, belief)?);
     };
-    carver.set_silhouettes(&w.masks)?;
-    let mut octree = handclay_carve::Octree::default();
-    carver.carve_into(&mut octree)?;
-    let mut voxels = VoxelModel::default();
-    voxels.update(octree, handclay_carve::DEFAULT_MAX_GRID_CELLS)?;
-    voxels.build_field(crate::fit::FIELD_BAND);
+    let voxels = carve_voxels(carver, &w.masks)?;
     let mut shape = None;
     // Carve's plane first: through a short loss it is the last pose's wrist, which places
     // the cut better than the hull's guess; with nothing recent it is that guess. A shape is
@@ -353,12 +348,7 @@ fn bootstrap_cut_into_palm(
     ) else {
         return Ok((found, None));
     };
-    carver.set_silhouettes(&c.kept)?;
-    let mut octree = handclay_carve::Octree::default();
-    carver.carve_into(&mut octree)?;
-    let mut kept = VoxelModel::default();
-    kept.update(octree, handclay_carve::DEFAULT_MAX_GRID_CELLS)?;
-    kept.build_field(crate::fit::FIELD_BAND);
+    let kept = carve_voxels(carver, &c.kept)?;
     let field = CarvedField::new(&kept);
     let sil = Silhouettes::with_unknown(present, &w.masks, &c.known);
     let obs = Observation {

@@ -21,6 +21,16 @@ fn p(path: &Path) -> &str {
     path.to_str().unwrap()
 }
 
+/// One of the summary's hand dimensions by name.
+fn dimension<'a>(hand: &'a serde_json::Value, name: &str) -> &'a serde_json::Value {
+    hand["dimensions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|x| x["name"] == name)
+        .unwrap()
+}
+
 #[test]
 fn a_smaller_hand_is_calibrated_online_then_tracked() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
@@ -33,16 +43,7 @@ fn a_smaller_hand_is_calibrated_online_then_tracked() {
     cleanup(&id);
     let hand = &d["hand"];
     assert!(!hand.is_null(), "no hand shape published: {d}");
-    let dim = |name: &str| {
-        hand["dimensions"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .find(|x| x["name"] == name)
-            .unwrap()
-            .clone()
-    };
-    let scale = dim("scale")["value"].as_f64().unwrap();
+    let scale = dimension(hand, "scale")["value"].as_f64().unwrap();
     let tracking = d["tracking_fraction"].as_f64().unwrap();
     let p50 = d["truth_error_mm"]["p50"].as_f64().unwrap();
     let p99 = d["truth_error_mm"]["p99"].as_f64().unwrap();
@@ -101,19 +102,8 @@ fn a_smaller_hand_with_its_forearm_in_view_is_calibrated_online_then_tracked() {
     let _ = std::fs::remove_dir_all(&dir);
     let hand = &d["hand"];
     assert!(!hand.is_null(), "no hand shape published: {d}");
-    let scale = hand["dimensions"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|x| x["name"] == "scale")
-        .unwrap()["value"]
-        .as_f64()
-        .unwrap();
-    let palm_held = hand["dimensions"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .any(|x| x["name"] == "palm.length" && x["constrained"] == false);
+    let scale = dimension(hand, "scale")["value"].as_f64().unwrap();
+    let palm_held = dimension(hand, "palm.length")["constrained"] == false;
     let tracking = d["tracking_fraction"].as_f64().unwrap();
     let p50 = d["truth_error_mm"]["p50"].as_f64().unwrap();
     let t = &d["trusted_by_error"];

@@ -26,7 +26,7 @@
 
 use super::calibrate::{calibrate, Calibration, CalibrationError, CalibrationOptions};
 use crate::fitter::Fitter;
-use crate::forearm::{fit_cutting_arm, ArmFitError, Pass, FIELD_BAND};
+use crate::forearm::{carve_voxels, fit_cutting_arm, ArmFitError, Pass};
 use crate::silhouette::Silhouettes;
 use crate::voxels::CarvedField;
 use crate::{FitError, Observation};
@@ -81,7 +81,7 @@ pub struct FrameViews {
 impl FrameViews {
     /// Carves `masks` with `carver` (set up for the frame's cameras).
     pub fn carve(carver: &mut Carver, masks: Vec<Mask>) -> Result<Self, CarveError> {
-        let whole = carve(carver, &masks)?;
+        let whole = carve_voxels(carver, &masks)?;
         Ok(FrameViews { masks, whole })
     }
 }
@@ -92,17 +92,6 @@ pub struct ArmedCalibration {
     /// Frames whose forearm was cut off, and the calibrations run again on recut frames.
     pub armed_frames: usize,
     pub recuts: usize,
-}
-
-/// Carves `masks` into a voxel model with its distance field (as the offline fit does).
-fn carve(carver: &mut Carver, masks: &[Mask]) -> Result<VoxelModel, CarveError> {
-    carver.set_silhouettes(masks)?;
-    let mut octree = Octree::default();
-    carver.carve_into(&mut octree)?;
-    let mut v = VoxelModel::default();
-    v.update(octree, handclay_carve::DEFAULT_MAX_GRID_CELLS)?;
-    v.build_field(FIELD_BAND);
-    Ok(v)
 }
 
 /// Calibrates from `views` starting from `model`, a seen forearm cut off each frame (see the
@@ -235,7 +224,7 @@ fn calibrate_cut(
         match plane {
             Some(plane) => {
                 let c = cut(&v.whole.octree, cams, plane, &v.masks);
-                voxels.push(carve(carver, &c.kept)?);
+                voxels.push(carve_voxels(carver, &c.kept)?);
                 sils.push(Silhouettes::with_unknown(cams, &v.masks, &c.known));
             }
             None => {

@@ -187,8 +187,8 @@ pub fn evidence(
     belief: &ShapeBelief,
 ) -> Option<ShapeEvidence> {
     let sh = ctx.shape.as_ref()?;
-    let armed = !shows_whole_hand(sil) && shows_hand_cut_from_arm(sil);
-    if !shows_whole_hand(sil) && !armed {
+    let armed = !shows_whole_hand(sil);
+    if armed && !shows_hand_cut_from_arm(sil) {
         return None;
     }
     let mut n = shaped_normal(ctx, sil, pose)?;
