@@ -268,6 +268,73 @@ impl Mask {
         bounds_of(self.width, &self.data)
     }
 
+    /// The mask grown by `r` pixels in every direction (a (2r+1)² square: a separable
+    /// running maximum, rows then columns, over the inside's bounding box grown by `r`).
+    pub fn dilated(&self, r: u32) -> Mask {
+        let (w, h) = (self.width as usize, self.height as usize);
+        if r == 0 || self.data.len() != w * h {
+            return self.clone();
+        }
+        let Some((x0, y0, x1, y1)) = self.bounds() else {
+            return self.clone();
+        };
+        let r = r as usize;
+        let (x0, y0) = (
+            (x0 as usize).saturating_sub(r),
+            (y0 as usize).saturating_sub(r),
+        );
+        let (x1, y1) = ((x1 as usize + r).min(w - 1), (y1 as usize + r).min(h - 1));
+        // Grows along lines of `n` pixels `stride` apart, starting at each of `starts`.
+        let grow = |src: &[u8],
+                    out: &mut [u8],
+                    starts: &mut dyn Iterator<Item = usize>,
+                    n: usize,
+                    stride: usize| {
+            for start in starts {
+                let at = |i: usize| start + i * stride;
+                let mut last: Option<usize> = None;
+                for i in 0..n {
+                    if src[at(i)] != 0 {
+                        last = Some(i);
+                    }
+                    if last.is_some_and(|l| i - l <= r) {
+                        out[at(i)] = 255;
+                    }
+                }
+                last = None;
+                for i in (0..n).rev() {
+                    if src[at(i)] != 0 {
+                        last = Some(i);
+                    }
+                    if last.is_some_and(|l| l - i <= r) {
+                        out[at(i)] = 255;
+                    }
+                }
+            }
+        };
+        let mut rows = vec![0u8; w * h];
+        grow(
+            &self.data,
+            &mut rows,
+            &mut (y0..=y1).map(|y| y * w + x0),
+            x1 - x0 + 1,
+            1,
+        );
+        let mut data = vec![0u8; w * h];
+        grow(
+            &rows,
+            &mut data,
+            &mut (x0..=x1).map(|x| y0 * w + x),
+            y1 - y0 + 1,
+            w,
+        );
+        Mask {
+            width: self.width,
+            height: self.height,
+            data,
+        }
+    }
+
     /// Segmentation-like noise on the boundary: `passes` times, boundary pixels are eroded or
     /// dilated by one pixel in random patches about `patch` pixels across (a smooth random
     /// field decides which), so the outline wanders by up to `passes` pixels.
@@ -479,6 +546,24 @@ fn write_png(
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn dilation_grows_a_pixel_into_a_square_and_keeps_the_border() {
+        let mut m = Mask::new(9, 7);
+        m.data[3 * 9 + 4] = 255;
+        m.data[0] = 255;
+        let d = m.dilated(2);
+        // The centre pixel's 5 × 5 square and the corner's 3 × 3 quarter, which share
+        // (2, 1) and (2, 2); nothing else.
+        assert_eq!(d.count(), 25 + 9 - 2);
+        for (x, y) in [(2, 1), (6, 5), (4, 3), (0, 0), (2, 2)] {
+            assert!(d.get(x, y), "({x}, {y})");
+        }
+        for (x, y) in [(1, 3), (7, 3), (4, 6), (3, 0)] {
+            assert!(!d.get(x, y), "({x}, {y})");
+        }
+        assert_eq!(m.dilated(0), m);
+    }
+
     use super::*;
 
     fn dir(name: &str) -> std::path::PathBuf {

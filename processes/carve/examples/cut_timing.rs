@@ -1,7 +1,7 @@
-//! Times the forearm cut on an armed random pose through thesis4 (level 8), beside the carve
-//! of the same views in the same run: `cargo run --release -p handclay-carve --example
-//! cut_timing`.
-use handclay_carve::forearm::{cut, WristPlane, POSE_MARGIN_MM};
+//! Times the forearm cut on an armed random pose through thesis4 (level 8) — the hull's and
+//! the arm's tube's (the search's) — beside the carve of the same views in the same run:
+//! `cargo run --release -p handclay-carve --example cut_timing`.
+use handclay_carve::forearm::{cut, cut_with, ArmPixels, WristPlane, POSE_MARGIN_MM};
 use handclay_carve::{CarveConfig, Carver};
 use handclay_config::rig::RigFile;
 use handclay_geometry::camera::rig_cameras;
@@ -35,6 +35,8 @@ fn main() {
     let plane = WristPlane::of_pose(&model, &pose, POSE_MARGIN_MM).unwrap();
     let mut t = Vec::new();
     let mut tc = Vec::new();
+    let mut tt = Vec::new();
+    let mut tube_fitted = false;
     let mut removed = 0;
     let mut known_px = 0;
     for _ in 0..30 {
@@ -45,6 +47,10 @@ fn main() {
         let c = cut(&octree, &cams, &plane, &masks);
         t.push(a.elapsed().as_secs_f64() * 1e3);
         removed = c.stats.removed_px;
+        let a = Instant::now();
+        let ct = cut_with(&octree, &cams, &plane, &masks, ArmPixels::Tube);
+        tt.push(a.elapsed().as_secs_f64() * 1e3);
+        tube_fitted = ct.tube.is_some();
         known_px = c
             .known
             .iter()
@@ -53,11 +59,18 @@ fn main() {
     }
     t.sort_by(f64::total_cmp);
     tc.sort_by(f64::total_cmp);
+    tt.sort_by(f64::total_cmp);
     println!(
         "leaves {}, cut median {:.2} ms, carve median {:.2} ms (cut / carve {:.2}), removed {removed} px, known {known_px} px",
         octree.leaves.len(),
         t[t.len() / 2],
         tc[tc.len() / 2],
         t[t.len() / 2] / tc[tc.len() / 2]
+    );
+    println!(
+        "the arm's tube (fitted: {tube_fitted}): median {:.2} ms (tube / carve {:.2}, tube / hull cut {:.2})",
+        tt[tt.len() / 2],
+        tt[tt.len() / 2] / tc[tc.len() / 2],
+        tt[tt.len() / 2] / t[t.len() / 2]
     );
 }

@@ -11,6 +11,7 @@
 //! next pass removes). Nothing is cut when no silhouette reaches an image border: a forearm
 //! that is seen must leave the image somewhere, so a hand wholly in view is left untouched.
 
+use crate::arm::ArmTube;
 use crate::octree::Octree;
 use handclay_geometry::camera::Camera;
 use handclay_geometry::forearm::proximal_end;
@@ -225,16 +226,89 @@ fn split_cell(
 /// The silhouettes cut at a wrist plane.
 #[derive(Clone, Debug)]
 pub struct Cut {
-    /// Pixels whose rays meet the hull on the hand's side (the arm removed; to carve from).
+    /// What to carve the hand from: with the arm's tube, the whole views (the hull of hand and
+    /// arm serves the search as well as a cut one: `eval random --arm-known` carves them);
+    /// otherwise the pixels whose rays meet the hull on the hand's side.
     pub kept: Vec<Mask>,
-    /// Pixels whose rays meet the hull on the hand's side only: surely hand. What a fit must
-    /// explain; the rest of the silhouette is unknown (arm, or hand seen over the arm).
+    /// Surely hand: what a fit must explain. The rest of the silhouette is unknown (arm, or
+    /// hand seen over the arm): the tube's pixels, or with no tube the pixels whose rays also
+    /// meet the hull beyond the plane.
     pub known: Vec<Mask>,
     pub stats: CutStats,
+    /// The arm's tube, when one was fitted (crate::arm).
+    pub tube: Option<ArmTube>,
 }
 
-/// Cuts `masks` (one per camera, those `octree` was carved from) at `plane`.
+/// Which silhouette pixels a cut takes for (possibly) arm.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ArmPixels {
+    /// Those whose rays meet the hull beyond the plane (and, meeting it only there, removed).
+    /// Tracking's: at a good pose's wrist it keeps the palm's end known to the pixel
+    /// (rig-node's forearm_tracking test: thesis4 bent 12° 0.91 mm median, 60 of 60 trusted;
+    /// with the tube 1.17 mm, 58).
+    Hull,
+    /// Those of the arm's tube fitted to the views (crate::arm), falling back to `Hull` when
+    /// none fits. The search's: from scratch the hull's phantom volume hides the fingers it
+    /// must find (`eval random --forearm-deg -30..30 --count 6 --seed 7004`: 2.44 → 1.81 mm
+    /// median, p90 20.2 → 10.4, 13 → 8 of 24 flagged).
+    Tube,
+}
+
+/// Cuts `masks` (one per camera, those `octree` was carved from) at `plane`, the arm's
+/// pixels those of the hull beyond it ([`ArmPixels::Hull`]).
 pub fn cut(octree: &Octree, cameras: &[Camera], plane: &WristPlane, masks: &[Mask]) -> Cut {
+    cut_with(octree, cameras, plane, masks, ArmPixels::Hull)
+}
+
+/// As [`cut`], the arm's pixels taken as `how` says.
+pub fn cut_with(
+    octree: &Octree,
+    cameras: &[Camera],
+    plane: &WristPlane,
+    masks: &[Mask],
+    how: ArmPixels,
+) -> Cut {
+    if how == ArmPixels::Tube && masks.len() == cameras.len() {
+        if let Some(tube) = ArmTube::fit(octree, plane, cameras, masks) {
+            return cut_at_tube(tube, cameras, masks);
+        }
+    }
+    cut_at_hull(octree, cameras, plane, masks)
+}
+
+/// The silhouettes' pixels outside the tube are surely hand; nothing is removed.
+fn cut_at_tube(tube: ArmTube, cameras: &[Camera], masks: &[Mask]) -> Cut {
+    let mut known = masks.to_vec();
+    let mut stats = CutStats::default();
+    for (k, arm) in known.iter_mut().zip(tube.pixels(cameras)) {
+        let Some((_, y0, _, y1)) = k.bounds() else {
+            continue;
+        };
+        if k.data.len() != arm.data.len() {
+            continue;
+        }
+        // Only the silhouette's rows hold pixels to judge.
+        let rows = y0 as usize * k.width as usize..(y1 as usize + 1) * k.width as usize;
+        for (p, &a) in k.data[rows.clone()].iter_mut().zip(&arm.data[rows]) {
+            if *p != 0 {
+                stats.kept_px += 1;
+                if a != 0 {
+                    *p = 0;
+                }
+            }
+        }
+    }
+    Cut {
+        kept: masks.to_vec(),
+        known,
+        stats,
+        tube: Some(tube),
+    }
+}
+
+/// The cut by the hull's projection: pixels whose rays meet the hull only beyond `plane` go,
+/// those that meet it on both sides are unknown.
+fn cut_at_hull(octree: &Octree, cameras: &[Camera], plane: &WristPlane, masks: &[Mask]) -> Cut {
     let blank = || -> Vec<Vec<u8>> {
         cameras
             .iter()
@@ -271,6 +345,7 @@ pub fn cut(octree: &Octree, cameras: &[Camera], plane: &WristPlane, masks: &[Mas
         kept: masks.to_vec(),
         known: masks.to_vec(),
         stats: CutStats::default(),
+        tube: None,
     };
     for v in 0..masks.len().min(cameras.len()) {
         let (kept, known) = (&mut out.kept[v], &mut out.known[v]);

@@ -20,6 +20,7 @@
 //! Pure computation: no IPC; single-threaded, except [`Carver::carve_into_parallel`] on rayon's
 //! current pool.
 
+pub mod arm;
 mod boundary;
 mod carver;
 mod dense;

@@ -4,7 +4,9 @@
 
 mod scene;
 
-use handclay_carve::forearm::{coarse_plane, cut_masks, hand_length, touches_border, WristPlane};
+use handclay_carve::forearm::{
+    coarse_plane, cut_masks, cut_with, hand_length, touches_border, ArmPixels, WristPlane,
+};
 use handclay_carve::{CarveConfig, Carver};
 use handclay_geometry::camera::Camera;
 use handclay_geometry::forearm::Forearm;
@@ -147,4 +149,109 @@ fn the_plane_from_the_hull_alone_lies_across_the_arm() {
         );
     }
     eprintln!("coarse plane: worst angle to the arm {worst:.1}°");
+}
+
+/// Per view of a case: (arm-only pixels left "surely hand", hand-only pixels more than
+/// `FAR_PX` from the arm made unknown — fingers taken for arm), each as a share of its kind,
+/// for the arm's pixels taken as `how` at the true wrist.
+fn arm_pixel_errors(
+    cams: &[Camera],
+    model: &HandModel,
+    c: &Case,
+    arm: &Forearm,
+    how: ArmPixels,
+) -> Vec<(f64, f64)> {
+    const FAR_PX: u32 = 10;
+    let octree = carve(cams, &c.with_arm);
+    let plane = WristPlane::of_pose(model, &c.pose, 0.0).unwrap();
+    let cut = cut_with(&octree, cams, &plane, &c.with_arm, how);
+    let mut arm_only: Vec<Mask> = c
+        .hand
+        .iter()
+        .map(|m| Mask::new(m.width, m.height))
+        .collect();
+    arm.render_into(model, &c.pose, cams, &mut arm_only);
+    (0..cams.len())
+        .map(|v| {
+            let near_arm = arm_only[v].dilated(FAR_PX);
+            let (mut arm_px, mut arm_known, mut hand_px, mut hand_unknown) = (0, 0, 0, 0);
+            for i in 0..c.with_arm[v].data.len() {
+                let (h, a) = (c.hand[v].data[i] != 0, arm_only[v].data[i] != 0);
+                let known = cut.known[v].data[i] != 0;
+                if a && !h {
+                    arm_px += 1;
+                    arm_known += known as usize;
+                }
+                if h && near_arm.data[i] == 0 {
+                    hand_px += 1;
+                    hand_unknown += !known as usize;
+                }
+            }
+            (
+                arm_known as f64 / arm_px.max(1) as f64,
+                hand_unknown as f64 / hand_px.max(1) as f64,
+            )
+        })
+        .collect()
+}
+
+/// Median, 90th percentile and worst of `v`.
+fn spread(v: &mut [f64]) -> (f64, f64, f64) {
+    v.sort_by(f64::total_cmp);
+    let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
+    (at(0.5), at(0.9), at(1.0))
+}
+
+/// The arm's tube (handclay_carve::arm) says which pixels are arm without the hull's phantom
+/// volume, which also covers fingers: at the true wrist, over random poses with arms bent and
+/// turned ±20° on thesis4 and poly6, the tube leaves little arm "surely hand" and takes far
+/// fewer of the hand's pixels away from the arm than the hull beyond the plane does.
+#[test]
+fn the_arms_tube_takes_the_arm_and_leaves_the_fingers() {
+    let model = HandModel::default_adult();
+    let (mut tube_arm, mut tube_hand, mut hull_arm, mut hull_hand) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for rig in ["thesis4", "poly6"] {
+        let cams = scene::cameras(rig);
+        let mut rng = Rng::new(0xa4e);
+        for c in cases(&cams, &model, 0x7eb, 6, 0.0) {
+            // Each case its own bend and turn.
+            let arm = Forearm::adult_turned(&model, rng.range(-20.0, 20.0), rng.range(-20.0, 20.0));
+            let mut with_arm = c.hand.clone();
+            arm.render_into(&model, &c.pose, &cams, &mut with_arm);
+            let c = Case { with_arm, ..c };
+            let tube = arm_pixel_errors(&cams, &model, &c, &arm, ArmPixels::Tube);
+            let hull = arm_pixel_errors(&cams, &model, &c, &arm, ArmPixels::Hull);
+            for (t, h) in tube.into_iter().zip(hull) {
+                tube_arm.push(t.0);
+                tube_hand.push(t.1);
+                hull_arm.push(h.0);
+                hull_hand.push(h.1);
+            }
+        }
+    }
+    let pct = |(a, b, c): (f64, f64, f64)| {
+        format!("{:.2} / {:.2} / {:.2} %", a * 100.0, b * 100.0, c * 100.0)
+    };
+    let (ta, th) = (spread(&mut tube_arm), spread(&mut tube_hand));
+    let (ha, hh) = (spread(&mut hull_arm), spread(&mut hull_hand));
+    eprintln!(
+        "at the true wrist, per view (median / p90 / worst): arm left known — tube {}, hull {}; \
+         hand away from the arm taken — tube {}, hull {}",
+        pct(ta),
+        pct(ha),
+        pct(th),
+        pct(hh)
+    );
+    assert!(
+        ta.1 < 0.02,
+        "tube leaves {:.3} of the arm known at p90",
+        ta.1
+    );
+    assert!(
+        th.1 < 0.5 * hh.1,
+        "tube takes {:.4} of the hand at p90, the hull {:.4}",
+        th.1,
+        hh.1
+    );
 }

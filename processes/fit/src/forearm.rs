@@ -7,14 +7,16 @@
 //! wrist; a hand alone that crosses a border is fitted as it is). The views are cut there —
 //! pixels whose rays meet the hull only beyond the plane go, those that also meet it beyond
 //! are unknown —, fitted, cut again at the fitted hand's own wrist (the first plane of a
-//! curled hand, the hull's guess, keeps some arm) and fitted locally from the first fit.
+//! curled hand, the hull's guess, keeps some arm) and fitted locally from the first fit. A
+//! search takes the arm's pixels from its tube fitted to the views instead (nothing is cut
+//! then and the whole views' hull is searched: `ArmPixels::Tube`, handclay_carve::arm).
 
 use crate::silhouette::Silhouettes;
 use crate::voxels::CarvedField;
 use crate::{FitError, FitResult, Observation};
 use handclay_carve::forearm::{
-    coarse_plane, cut, hand_length, may_show_arm, seen_arm, volume_beyond, SeenArm, WristPlane,
-    POSE_MARGIN_MM, WRIST_MARGIN_MM,
+    coarse_plane, cut_with, hand_length, may_show_arm, seen_arm, volume_beyond, ArmPixels, SeenArm,
+    WristPlane, POSE_MARGIN_MM, WRIST_MARGIN_MM,
 };
 use handclay_carve::{CarveError, Carver, Octree, VoxelModel};
 use handclay_geometry::camera::Camera;
@@ -57,7 +59,9 @@ pub enum Pass<'a> {
 /// cutting a seen forearm
 /// off first. `pose` places the first cut (a tracker's prediction, a start), else the hull
 /// does. `fit` fits one observation for the given pass. With no arm seen, `fit(First)` of the
-/// whole views is all that runs. `carver` is left holding the last views carved.
+/// whole views is all that runs. `carver` is left holding the last views carved. A fit from a
+/// pose takes the hull's pixels beyond the wrist for arm, a search (no pose) the arm's tube
+/// ([`ArmPixels`]).
 pub fn fit_cutting_arm(
     model: &HandModel,
     carver: &mut Carver,
@@ -68,11 +72,18 @@ pub fn fit_cutting_arm(
     fit: impl FnMut(&Observation, Pass) -> Result<FitResult, FitError>,
 ) -> Result<CutFit, ArmFitError> {
     let plane = pose.and_then(|p| WristPlane::of_pose(model, p, POSE_MARGIN_MM));
-    fit_cutting_arm_at(model, carver, cameras, masks, whole, plane, fit)
+    let how = if pose.is_some() {
+        ArmPixels::Hull
+    } else {
+        ArmPixels::Tube
+    };
+    fit_cutting_arm_at(model, carver, cameras, masks, whole, plane, how, fit)
 }
 
 /// As [`fit_cutting_arm`], the first cut at `pose_plane` when one is known (the rig's search
-/// takes the plane carve cut the frame at: a recent pose's wrist, or the hull's guess).
+/// takes the plane carve cut the frame at: a recent pose's wrist, or the hull's guess), the
+/// arm's pixels taken as `how` says (a search's: the tube).
+#[allow(clippy::too_many_arguments)]
 pub fn fit_cutting_arm_at(
     model: &HandModel,
     carver: &mut Carver,
@@ -80,6 +91,7 @@ pub fn fit_cutting_arm_at(
     masks: &[Mask],
     whole: &VoxelModel,
     pose_plane: Option<WristPlane>,
+    how: ArmPixels,
     mut fit: impl FnMut(&Observation, Pass) -> Result<FitResult, FitError>,
 ) -> Result<CutFit, ArmFitError> {
     let mut views = Views {
@@ -88,6 +100,7 @@ pub fn fit_cutting_arm_at(
         masks,
         whole,
         fit: &mut fit,
+        how,
     };
     if let Some(arm) = seen_arm(&whole.octree, cameras, masks, model, pose_plane) {
         return views.cut_and_refit(model, arm);
@@ -169,6 +182,7 @@ struct Views<'a, F: FnMut(&Observation, Pass) -> Result<FitResult, FitError>> {
     masks: &'a [Mask],
     whole: &'a VoxelModel,
     fit: &'a mut F,
+    how: ArmPixels,
 }
 
 impl<F: FnMut(&Observation, Pass) -> Result<FitResult, FitError>> Views<'_, F> {
@@ -178,9 +192,22 @@ impl<F: FnMut(&Observation, Pass) -> Result<FitResult, FitError>> Views<'_, F> {
         plane: &WristPlane,
         p: Pass,
     ) -> Result<(FitResult, Vec<Mask>, usize), ArmFitError> {
-        let c = cut(&self.whole.octree, self.cameras, plane, self.masks);
-        let voxels = carve_voxels(self.carver, &c.kept)?;
-        let field = CarvedField::new(&voxels);
+        let c = cut_with(
+            &self.whole.octree,
+            self.cameras,
+            plane,
+            self.masks,
+            self.how,
+        );
+        // With the tube nothing is cut: the whole views' hull is the one to search.
+        let carved;
+        let voxels = if c.tube.is_some() {
+            self.whole
+        } else {
+            carved = carve_voxels(self.carver, &c.kept)?;
+            &carved
+        };
+        let field = CarvedField::new(voxels);
         let sil = Silhouettes::with_unknown(self.cameras, self.masks, &c.known);
         let obs = Observation {
             field: &field,

@@ -13,7 +13,7 @@
 
 use crate::views::{self, Carvers};
 use anyhow::Result;
-use handclay_carve::forearm::WristPlane;
+use handclay_carve::forearm::{ArmPixels, WristPlane};
 use handclay_carve::{CarveConfig, VoxelModel};
 use handclay_fit::fitter::Fitter;
 use handclay_fit::forearm::{carve_voxels, fit_cutting_arm_at, CutFit, Pass};
@@ -302,6 +302,8 @@ fn search_cutting_arm(
         &w.masks,
         &voxels,
         w.plane,
+        // A search: the arm's tube, not the hull's phantom volume, says which pixels are arm.
+        ArmPixels::Tube,
         |o, pass| match pass {
             Pass::First => {
                 let whole = o.silhouettes.is_some_and(shows_whole_hand);

@@ -263,6 +263,15 @@ fn eval_random_reports_kinds_confidence_and_cases_and_refuses_bad_arguments() {
         vec!["eval", "random", "--forearm-deg", "-30"],
         vec!["eval", "random", "--wrist-deg", "200,0,0"],
         vec!["eval", "random", "--wrist-deg", "90,0"],
+        vec!["eval", "random", "--arm-known"],
+        vec![
+            "eval",
+            "random",
+            "--forearm",
+            "10",
+            "--arm-known",
+            "--no-cut",
+        ],
         vec![
             "eval",
             "random",
@@ -325,6 +334,50 @@ fn eval_random_realistic_draws_every_axis_and_says_so() {
         e < 8.0 || case["flagged"] == true,
         "{e:.1} mm off, trusted: {case}"
     );
+}
+
+/// `--arm-known` is the ceiling of any arm segmentation: with the arm's own pixels given, an
+/// armed hand is fitted from scratch as if no arm were there. Seed 9, four poses, arms bent
+/// ±30°: 0.27–0.50 mm, all trusted; the search's tube 0.44–3.76 mm (one lost); uncut
+/// (`--no-cut`, doing nothing) 25–78 mm, all lost.
+#[test]
+fn eval_random_arm_known_fits_an_armed_hand_as_if_no_arm_were_there() {
+    let run = |extra: &str| -> Vec<(f64, bool)> {
+        let o = handclay(&[
+            "eval",
+            "random",
+            "--seed",
+            "9",
+            "--count",
+            "2",
+            "--kinds",
+            "small,mixed",
+            "--forearm-deg",
+            "-30..30",
+            extra,
+            "--json",
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        j["cases"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|c| {
+                (
+                    c["mean_joint_error_mm"].as_f64().unwrap(),
+                    c["flagged"] == true,
+                )
+            })
+            .collect()
+    };
+    let known = run("--arm-known");
+    assert_eq!(known.len(), 4);
+    for (e, flagged) in &known {
+        assert!(*e < 1.5 && !flagged, "{known:?}");
+    }
+    let uncut = run("--no-cut");
+    assert!(uncut.iter().all(|(e, f)| *e > 8.0 && *f), "{uncut:?}");
 }
 
 #[test]

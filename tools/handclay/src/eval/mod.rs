@@ -1,5 +1,6 @@
 //! `handclay eval …`: the thesis's experiments, run straight through the stage libraries.
 
+pub mod arm_pixels;
 pub mod hands;
 pub mod online_hands;
 pub mod partial;

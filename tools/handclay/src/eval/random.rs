@@ -95,6 +95,11 @@ pub struct RandomArgs {
     /// the cut is measured against).
     #[arg(long)]
     pub no_cut: bool,
+    /// With a forearm: give the fit the arm's own pixels (the simulator's arm drawn alone,
+    /// grown by 2 px) as unknown and cut nothing — the ceiling a perfect "which pixels are
+    /// arm" would reach, as `--start truth` is the objective's floor (eval/arm_pixels.rs)
+    #[arg(long, conflicts_with = "no_cut")]
+    pub arm_known: bool,
     /// Partial views: each pose, drawn wholly in view, is slid across one camera's image
     /// border so that 1–3 views see only 2/3 to 92 % of the hand (every view keeps at least
     /// 2/3 of it); each case reports the share of the hand inside each image (`view_shares`).
@@ -566,6 +571,11 @@ pub fn run(a: RandomArgs) -> Result<()> {
         None => [a.workspace_deg; 3],
     };
     let forearm_range = forearm_range(&a)?;
+    if a.arm_known && forearm_range.is_none() {
+        bail!(
+            "--arm-known needs a forearm: add --forearm-deg LO..HI, --forearm BEND or --realistic"
+        );
+    }
     if !(a.calibration_px >= 0.0 && a.calibration_px.is_finite()) {
         bail!("--calibration-px must be a finite number ≥ 0");
     }
@@ -647,7 +657,9 @@ pub fn run(a: RandomArgs) -> Result<()> {
                 _ => None,
             };
             let mut cut_px = None;
-            let r = if !a.no_cut {
+            let r = if a.arm_known {
+                super::arm_pixels::fit(pipe, &true_model, &truth, &fitter, start)?
+            } else if !a.no_cut {
                 // The offline fit's and the rig's search's own path (handclay_fit::forearm).
                 let masks = pipe.masks.clone();
                 let cut = fit_cutting_arm(
@@ -757,6 +769,7 @@ pub fn run(a: RandomArgs) -> Result<()> {
         "calibration_px": a.calibration_px,
         "workspace": {"translation_mm": a.workspace_mm, "rotation_deg": rotation_deg},
         "partial": a.partial,
+        "arm_known": a.arm_known,
         "forearm_deg": forearm_range.map(|((lo, hi), turn)| json!({"bend": [lo, hi], "turn": turn})),
         "per_kind": per_kind,
         "all": all,
@@ -786,7 +799,10 @@ pub fn run(a: RandomArgs) -> Result<()> {
         rotation_deg,
         if a.partial { ", partial views" } else { "" },
         match forearm_range {
-            Some(((lo, hi), t)) => format!(", forearm bent {lo}..{hi}°, turned ±{t}°"),
+            Some(((lo, hi), t)) => format!(
+                ", forearm bent {lo}..{hi}°, turned ±{t}°{}",
+                if a.arm_known { ", the arm's pixels given (ceiling)" } else { "" }
+            ),
             None => String::new(),
         },
     );
