@@ -59,9 +59,9 @@ pub enum Pass<'a> {
 /// cutting a seen forearm
 /// off first. `pose` places the first cut (a tracker's prediction, a start), else the hull
 /// does. `fit` fits one observation for the given pass. With no arm seen, `fit(First)` of the
-/// whole views is all that runs. `carver` is left holding the last views carved. A fit from a
-/// pose takes the hull's pixels beyond the wrist for arm, a search (no pose) the arm's tube
-/// ([`ArmPixels`]).
+/// whole views is all that runs. A fit from a pose takes the hull's pixels beyond the wrist
+/// for arm (`carver` is left holding the last views carved), a search (no pose) the arm's tube
+/// ([`ArmPixels`]: nothing is carved again).
 pub fn fit_cutting_arm(
     model: &HandModel,
     carver: &mut Carver,
