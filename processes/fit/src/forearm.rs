@@ -82,7 +82,7 @@ pub fn fit_cutting_arm(
 
 /// As [`fit_cutting_arm`], the first cut at `pose_plane` when one is known (the rig's search
 /// takes the plane carve cut the frame at: a recent pose's wrist, or the hull's guess), the
-/// arm's pixels taken as `how` says (a search's: the tube).
+/// arm's pixels taken as `how` says.
 #[allow(clippy::too_many_arguments)]
 pub fn fit_cutting_arm_at(
     model: &HandModel,

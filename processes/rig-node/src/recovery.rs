@@ -302,8 +302,10 @@ fn search_cutting_arm(
         &w.masks,
         &voxels,
         w.plane,
-        // A search: the arm's tube, not the hull's phantom volume, says which pixels are arm.
-        ArmPixels::Tube,
+        // The hull's pixels, not the offline search's tube: with the tube here the armed
+        // online calibration (rig_hand's test) trusted more poses 3–8 mm off — 28, 40, 45, 49
+        // of ~450–590 (4.7–10 %, the bound 8 %) against 26 and 37 with the hull, same sitting.
+        ArmPixels::Hull,
         |o, pass| match pass {
             Pass::First => {
                 let whole = o.silhouettes.is_some_and(shows_whole_hand);
