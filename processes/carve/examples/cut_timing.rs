@@ -46,7 +46,7 @@ fn main() {
         let a = Instant::now();
         let c = cut(&octree, &cams, &plane, &masks);
         t.push(a.elapsed().as_secs_f64() * 1e3);
-        removed = c.stats.removed_px;
+        removed = c.stats.unknown_px;
         let a = Instant::now();
         let ct = cut_with(&octree, &cams, &plane, &masks, ArmPixels::Tube);
         tt.push(a.elapsed().as_secs_f64() * 1e3);
@@ -61,7 +61,7 @@ fn main() {
     tc.sort_by(f64::total_cmp);
     tt.sort_by(f64::total_cmp);
     println!(
-        "leaves {}, cut median {:.2} ms, carve median {:.2} ms (cut / carve {:.2}), removed {removed} px, known {known_px} px",
+        "leaves {}, cut median {:.2} ms, carve median {:.2} ms (cut / carve {:.2}), unknown {removed} px, known {known_px} px",
         octree.leaves.len(),
         t[t.len() / 2],
         tc[tc.len() / 2],

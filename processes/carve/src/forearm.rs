@@ -1,8 +1,9 @@
 //! The forearm cut at the wrist (thesis §3.5.3). Real silhouettes hold the forearm too, and the
 //! hand model ends at the wrist: fitting the hand into hand + forearm drags the palm into the
-//! arm. The thesis cuts the wrist off the voxels; the fit here works on the silhouettes, so the
-//! cut is carried back into them: a pixel stays when its ray meets some part of the visual hull
-//! on the hand's side of the wrist plane, and goes when all of the hull along it lies beyond.
+//! arm. The thesis cuts the wrist off the voxels ([`Cut::clipped`]: the hull on the hand's side
+//! of the wrist plane); the fit also works on the silhouettes, so the cut is carried back into
+//! them: a pixel is surely hand when its ray meets the hull on the hand's side and nowhere
+//! beyond, the rest of the silhouette is unknown.
 //!
 //! The plane comes from a pose ([`WristPlane::of_pose`]: the fitted or predicted hand's wrist,
 //! exact up to the wrist's bend) or, with nothing known, from the hull alone
@@ -77,17 +78,16 @@ pub fn touches_border(mask: &Mask) -> bool {
 /// What a cut did.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct CutStats {
-    /// Silhouette pixels removed / kept over all views.
-    pub removed_px: usize,
-    pub kept_px: usize,
+    /// Silhouette pixels the cut left unknown (the arm's, and those whose rays meet no hull
+    /// on the hand's side), over all views.
+    pub unknown_px: usize,
 }
 
-/// A cell of the octree: minimum corner and side (mm), level.
+/// A cell of the octree: minimum corner and side (mm).
 #[derive(Clone, Copy)]
 struct Cell {
     min: Point,
     side: f64,
-    level: u8,
 }
 
 impl Cell {
@@ -103,7 +103,6 @@ fn leaf_cells(octree: &Octree) -> impl Iterator<Item = Cell> + '_ {
         Cell {
             min: o + Vector3::new(l.x as f64, l.y as f64, l.z as f64) * side,
             side,
-            level: l.level,
         }
     })
 }
@@ -134,102 +133,148 @@ impl View {
     }
 }
 
-/// Marks the pixel rectangle bounding `cell`'s projection in every view.
-fn splat(cell: &Cell, views: &[View], keep: &mut [Vec<u8>]) {
-    for (view, k) in views.iter().zip(keep.iter_mut()) {
-        let (w, h) = (view.w, view.h);
-        // The corners' images: P·min plus multiples of P's first three columns (a corner is
-        // linear in the cell's side), one division pair each.
-        let base = view.p * cell.min.push(1.0);
-        let cols: [Vector3<f64>; 3] =
-            std::array::from_fn(|a| view.p.fixed_view::<3, 1>(0, a) * cell.side);
-        let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
-        for c in 0..8 {
-            let mut q = base;
-            for (a, col) in cols.iter().enumerate() {
-                if c & (1 << a) != 0 {
-                    q += col;
-                }
-            }
-            if q.z <= 1e-9 {
-                // Behind the camera: the whole view rather than a guess.
-                (x0, y0, x1, y1) = (0.0, 0.0, w as f64, h as f64);
-                break;
-            }
-            let (u, v) = (q.x / q.z, q.y / q.z);
-            (x0, y0, x1, y1) = (x0.min(u), y0.min(v), x1.max(u), y1.max(v));
+/// The pixel rectangle bounding the projection of `cell` in `view`: (x0, y0, x1, y1)
+/// inclusive, clamped to the image; None when it misses the image.
+///
+/// From the centre's image and the projection's derivative there, exactly: with h = P·c and
+/// t = P₃·d / h_z for an offset d from the centre, u(c + d) = u + J·d / (1 + t), so the cell
+/// lies within u ± Σₐ|Jₐ|·s/2 / (1 − τ), τ the largest |t|. One division a cell and view
+/// instead of eight corners' sixteen (drawing was most of a cut's time).
+fn rect(cell: &Cell, view: &View) -> Option<[usize; 4]> {
+    let (w, h) = (view.w, view.h);
+    let p = &view.p;
+    let r = cell.side / 2.0;
+    let c = cell.min + Vector3::repeat(r);
+    let hc: [f64; 3] =
+        std::array::from_fn(|i| p[(i, 0)] * c.x + p[(i, 1)] * c.y + p[(i, 2)] * c.z + p[(i, 3)]);
+    let tau_z = r * (p[(2, 0)].abs() + p[(2, 1)].abs() + p[(2, 2)].abs());
+    let (x0, y0, x1, y1) = if hc[2] - tau_z <= 1e-9 {
+        // Behind the camera, or across its plane: the whole view rather than a guess.
+        (0.0, 0.0, w as f64, h as f64)
+    } else {
+        let inv = 1.0 / hc[2];
+        let (u, v) = (hc[0] * inv, hc[1] * inv);
+        let (mut eu, mut ev) = (0.0, 0.0);
+        for a in 0..3 {
+            eu += (p[(0, a)] - u * p[(2, a)]).abs();
+            ev += (p[(1, a)] - v * p[(2, a)]).abs();
         }
-        // Truncation, not floor/ceil (library calls here): clamped at 0 it is floor, and one
-        // more than it covers ceil.
-        let (i0, j0) = ((x0 as i64).max(0), (y0 as i64).max(0));
-        let (i1, j1) = ((x1 as i64 + 1).min(w - 1), (y1 as i64 + 1).min(h - 1));
-        if i0 > i1 {
-            continue;
-        }
-        for j in j0..=j1 {
-            let row = &mut k[(j * w + i0) as usize..=(j * w + i1) as usize];
-            // Most rectangles are a few pixels wide: a loop beats a memset call.
-            if row.len() <= 16 {
-                for b in row.iter_mut() {
-                    *b = 1;
-                }
-            } else {
-                row.fill(1);
-            }
-        }
-    }
+        let k = r * inv / (1.0 - tau_z * inv);
+        (u - eu * k, v - ev * k, u + eu * k, v + ev * k)
+    };
+    // Truncation, not floor/ceil (library calls here): clamped at 0 it is floor, and one
+    // more than it covers ceil.
+    let (i0, j0) = ((x0 as i64).max(0), (y0 as i64).max(0));
+    let (i1, j1) = ((x1 as i64 + 1).min(w - 1), (y1 as i64 + 1).min(h - 1));
+    (i0 <= i1 && j0 <= j1).then_some([i0 as usize, j0 as usize, i1 as usize, j1 as usize])
 }
 
-/// Splats the part of `cell` on the hand's side into `keep` and the part beyond into `arm`;
-/// cells near or across the plane are split down to the finest level so the cut is sharp
-/// where it matters.
-fn split_cell(
-    cell: Cell,
-    finest: u8,
-    plane: &WristPlane,
-    views: &[View],
-    keep: &mut [Vec<u8>],
-    arm: &mut [Vec<u8>],
-) {
-    // The corners' distances are linear in the corner: their extremes take each axis's
-    // negative or positive part of the normal.
-    let b0 = plane.beyond(&cell.min);
-    let n = plane.normal * cell.side;
-    let lo = b0 + n.iter().map(|v| v.min(0.0)).sum::<f64>();
-    let hi = b0 + n.iter().map(|v| v.max(0.0)).sum::<f64>();
-    let near = hi > -cell.side * 1.8 && lo < cell.side * 1.8;
-    if cell.level >= finest || !near {
-        if lo <= 0.0 {
-            splat(&cell, views, keep);
+/// One view's drawn pixels over their bounding box (a view's own image size when whole).
+struct DrawnRegion {
+    x0: usize,
+    y0: usize,
+    w: usize,
+    px: Vec<u8>,
+}
+
+impl DrawnRegion {
+    /// Sets `value` into the pixels of `img` (`w` × `h`) that the region holds.
+    fn paint(&self, img: &mut [u8], w: usize, h: usize, value: u8) {
+        if self.w == 0 || self.x0 + self.w > w || self.y0 + self.px.len() / self.w > h {
+            return;
         }
-        if hi > 0.0 {
-            splat(&cell, views, arm);
+        for (j, src) in self.px.chunks_exact(self.w).enumerate() {
+            let row = &mut img[(self.y0 + j) * w + self.x0..][..self.w];
+            // Branch-free: it vectorises.
+            for (p, &m) in row.iter_mut().zip(src) {
+                let on = (m != 0) as u8 * 0xff;
+                *p = (*p & !on) | (value & on);
+            }
         }
-        return;
     }
-    let half = cell.side / 2.0;
-    for k in 0..8 {
-        let offset = Vector3::new(
-            if k & 1 != 0 { half } else { 0.0 },
-            if k & 2 != 0 { half } else { 0.0 },
-            if k & 4 != 0 { half } else { 0.0 },
-        );
-        let child = Cell {
-            min: cell.min + offset,
-            side: half,
-            level: cell.level + 1,
+
+    /// Clears the pixels of `img` (`w` × `h`) that the region does not hold.
+    fn keep_only(&self, img: &mut [u8], w: usize, h: usize) {
+        let Some(rows) = self.px.len().checked_div(self.w) else {
+            img.fill(0);
+            return;
         };
-        split_cell(child, finest, plane, views, keep, arm);
+        if self.x0 + self.w > w || self.y0 + rows > h {
+            img.fill(0);
+            return;
+        }
+        img[..self.y0 * w].fill(0);
+        img[(self.y0 + rows) * w..].fill(0);
+        for (j, src) in self.px.chunks_exact(self.w).enumerate() {
+            let row = &mut img[(self.y0 + j) * w..][..w];
+            row[..self.x0].fill(0);
+            row[self.x0 + self.w..].fill(0);
+            // Branch-free: it vectorises.
+            for (p, &m) in row[self.x0..self.x0 + self.w].iter_mut().zip(src) {
+                *p &= (m != 0) as u8 * 0xff;
+            }
+        }
+    }
+
+    fn whole(m: Mask) -> Self {
+        DrawnRegion {
+            x0: 0,
+            y0: 0,
+            w: m.width as usize,
+            px: m.data,
+        }
+    }
+
+    /// The union of `rects`, over their bounding box: a box the arm's size, not the view's,
+    /// is cleared and filled.
+    fn of_rects(rects: &[[usize; 4]]) -> Self {
+        let Some(b) = rects.iter().copied().reduce(|a, r| {
+            [
+                a[0].min(r[0]),
+                a[1].min(r[1]),
+                a[2].max(r[2]),
+                a[3].max(r[3]),
+            ]
+        }) else {
+            return DrawnRegion {
+                x0: 0,
+                y0: 0,
+                w: 0,
+                px: Vec::new(),
+            };
+        };
+        let w = b[2] - b[0] + 1;
+        let mut px = vec![0u8; w * (b[3] - b[1] + 1)];
+        for r in rects {
+            for j in r[1]..=r[3] {
+                let at = (j - b[1]) * w + r[0] - b[0];
+                let row = &mut px[at..=at + r[2] - r[0]];
+                // Most rectangles are a few pixels wide: a loop beats a memset call.
+                if row.len() <= 16 {
+                    for v in row.iter_mut() {
+                        *v = 1;
+                    }
+                } else {
+                    row.fill(1);
+                }
+            }
+        }
+        DrawnRegion {
+            x0: b[0],
+            y0: b[1],
+            w,
+            px,
+        }
     }
 }
 
 /// The silhouettes cut at a wrist plane.
 #[derive(Clone, Debug)]
 pub struct Cut {
-    /// What to carve the hand from: with the arm's tube, the whole views (the hull of hand and
-    /// arm serves the search as well as a cut one: `eval random --arm-known` carves them);
-    /// otherwise the pixels whose rays meet the hull on the hand's side.
-    pub kept: Vec<Mask>,
+    /// The hull to fit the hand in: the whole views' hull clipped at the plane; None with the
+    /// arm's tube, where the whole views' hull serves the search as well as a cut one (`eval
+    /// random --arm-known` carves them).
+    pub clipped: Option<Octree>,
     /// Surely hand: what a fit must explain. The rest of the silhouette is unknown (arm, or
     /// hand seen over the arm): the tube's pixels, or with no tube the pixels whose rays also
     /// meet the hull beyond the plane.
@@ -242,10 +287,11 @@ pub struct Cut {
 /// Which silhouette pixels a cut takes for (possibly) arm.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ArmPixels {
-    /// Those whose rays meet the hull beyond the plane (and, meeting it only there, removed).
+    /// Those whose rays meet the hull beyond the plane; the hand is fitted in the hull on the
+    /// plane's near side.
     /// Tracking's: at a good pose's wrist it keeps the palm's end known to the pixel
-    /// (rig-node's forearm_tracking test: thesis4 bent 12° 0.91 mm median, 60 of 60 trusted;
-    /// with the tube 1.17 mm, 58).
+    /// (rig-node's forearm_tracking test: thesis4 bent 12° 0.81 mm median, 58 of 60 trusted;
+    /// the tube, beside the hull's cut as it was, 1.17 mm, 58, against 0.91 mm, 60).
     Hull,
     /// Those of the arm's tube fitted to the views (crate::arm), falling back to `Hull` when
     /// none fits. The search's: from scratch the hull's phantom volume hides the fingers it
@@ -276,117 +322,175 @@ pub fn cut_with(
     cut_at_hull(octree, cameras, plane, masks)
 }
 
-/// The silhouettes' pixels outside the tube are surely hand; nothing is removed.
+/// The silhouettes' pixels outside the tube are surely hand.
 fn cut_at_tube(tube: ArmTube, cameras: &[Camera], masks: &[Mask]) -> Cut {
-    let mut known = masks.to_vec();
-    let mut stats = CutStats::default();
-    for (k, arm) in known.iter_mut().zip(tube.pixels(cameras)) {
-        let Some((_, y0, _, y1)) = k.bounds() else {
-            continue;
-        };
-        if k.data.len() != arm.data.len() {
-            continue;
-        }
-        // Only the silhouette's rows hold pixels to judge.
-        let rows = y0 as usize * k.width as usize..(y1 as usize + 1) * k.width as usize;
-        for (p, &a) in k.data[rows.clone()].iter_mut().zip(&arm.data[rows]) {
-            if *p != 0 {
-                stats.kept_px += 1;
-                if a != 0 {
-                    *p = 0;
-                }
-            }
-        }
-    }
+    let arm: Vec<DrawnRegion> = tube
+        .pixels(cameras)
+        .into_iter()
+        .map(DrawnRegion::whole)
+        .collect();
+    let (known, stats) = known_of(masks, None, &arm);
     Cut {
-        kept: masks.to_vec(),
+        clipped: None,
         known,
         stats,
         tube: Some(tube),
     }
 }
 
-/// The cut by the hull's projection: pixels whose rays meet the hull only beyond `plane` go,
-/// those that meet it on both sides are unknown.
-fn cut_at_hull(octree: &Octree, cameras: &[Camera], plane: &WristPlane, masks: &[Mask]) -> Cut {
-    let blank = || -> Vec<Vec<u8>> {
-        cameras
-            .iter()
-            .map(|c| vec![0u8; (c.width * c.height) as usize])
-            .collect()
-    };
-    let (mut keep, mut arm) = (blank(), blank());
-    let views = View::of(cameras);
-    // Only the hull's surface decides which side a ray meets: a ray through an inner (BLACK)
-    // leaf entered the hull through a GRAY one, or through the carving cube's face, or crossed
-    // the plane near it (cells there are always split and splatted). Skipping the rest leaves
-    // the cut's pixels as they were and its work at about a third.
-    let n = (1u32 << octree.level) as f64;
-    let o = Point::from(octree.origin);
-    for (cell, leaf) in leaf_cells(octree).zip(&octree.leaves) {
-        if leaf.is_black() {
-            let b0 = plane.beyond(&cell.min);
-            let nn = plane.normal * cell.side;
-            let lo = b0 + nn.iter().map(|v| v.min(0.0)).sum::<f64>();
-            let hi = b0 + nn.iter().map(|v| v.max(0.0)).sum::<f64>();
-            let near = hi > -cell.side * 1.8 && lo < cell.side * 1.8;
-            let f = |k: usize| (cell.min[k] - o[k]) / octree.side * n;
-            let at_face = (0..3).any(|k| {
-                let a = f(k);
-                a < 0.5 || a + cell.side / octree.side * n > n - 0.5
-            });
-            if !near && !at_face {
-                continue;
-            }
-        }
-        split_cell(cell, octree.level, plane, &views, &mut keep, &mut arm);
-    }
-    let mut out = Cut {
-        kept: masks.to_vec(),
-        known: masks.to_vec(),
-        stats: CutStats::default(),
-        tube: None,
-    };
-    for v in 0..masks.len().min(cameras.len()) {
-        let (kept, known) = (&mut out.kept[v], &mut out.known[v]);
-        if kept.data.len() != keep[v].len() {
+/// `masks`' pixels inside `near` (all when None) and outside `beyond` (one region per view,
+/// inside the view's image), and how many of the silhouettes' pixels that leaves unknown.
+fn known_of(
+    masks: &[Mask],
+    near: Option<&[DrawnRegion]>,
+    beyond: &[DrawnRegion],
+) -> (Vec<Mask>, CutStats) {
+    let mut known = masks.to_vec();
+    let mut stats = CutStats::default();
+    for (v, k) in known.iter_mut().enumerate() {
+        let (w, h) = (k.width as usize, k.height as usize);
+        if k.data.len() != w * h {
             continue;
         }
-        // Only the silhouette's rows hold pixels to judge.
-        let Some((_, y0, _, y1)) = kept.bounds() else {
-            continue;
-        };
-        let w = kept.width as usize;
-        for i in y0 as usize * w..(y1 as usize + 1) * w {
-            if kept.data[i] == 0 {
-                continue;
-            }
-            if keep[v][i] == 0 {
-                kept.data[i] = 0;
-                out.stats.removed_px += 1;
-            } else {
-                out.stats.kept_px += 1;
-            }
-            if keep[v][i] == 0 || arm[v][i] != 0 {
-                known.data[i] = 0;
-            }
+        let before = count_set(&k.data);
+        if let Some(near) = near.and_then(|n| n.get(v)) {
+            near.keep_only(&mut k.data, w, h);
         }
+        if let Some(b) = beyond.get(v) {
+            b.paint(&mut k.data, w, h, 0);
+        }
+        stats.unknown_px += before - count_set(&k.data);
     }
-    out
+    (known, stats)
 }
 
-/// Removes from `masks` the pixels whose rays meet the hull only beyond `plane` ([`Cut::kept`]).
-pub fn cut_masks(
-    octree: &Octree,
-    cameras: &[Camera],
-    plane: &WristPlane,
-    masks: &mut [Mask],
-) -> CutStats {
-    let c = cut(octree, cameras, plane, masks);
-    for (m, k) in masks.iter_mut().zip(c.kept) {
-        *m = k;
+/// Non-zero bytes of `px`: byte-wide sums over runs short enough not to overflow (they
+/// vectorise 16 to a lane; u32 sums went 4 to a lane and were most of a cut's pixel work).
+fn count_set(px: &[u8]) -> usize {
+    px.chunks(255)
+        .map(|c| c.iter().fold(0u8, |a, &v| a.wrapping_add((v != 0) as u8)) as usize)
+        .sum()
+}
+
+/// How far past the plane the hull beyond it (the arm) is drawn one, two and three levels
+/// coarser than the finest (mm): its pixels need be sharp only where the palm ends. Drawing
+/// both sides' every surface cell at the finest level took 8.7 ms a cut, this 4.5 (`cargo run
+/// --release -p handclay-carve --example cut_timing`); at the true wrist the hand away from the
+/// arm taken for arm stays p90 5.25 % per view (`cargo test --release -p handclay-carve --test
+/// forearm the_arms -- --nocapture`; arm steps from 15 mm took 8.3 %).
+///
+/// The hand's side stays at the finest level: where a ray meets no hull (the arm past the
+/// carving cube's face or another view's image border, seen behind the fingers) a coarser
+/// parent would cover it and leave arm "surely hand" — with parents past 50 mm from the plane
+/// rig-node's forearm_tracking test, thesis4 bent −20°, trusted 6 of 60 frames against 35.
+pub const ARM_COARSER_PAST_MM: [f64; 3] = [25.0, 50.0, 100.0];
+
+/// The cut by the hull's projection: the hull beyond `plane` drawn into each view is the arm's
+/// (unknown to the fit), the rest of the silhouettes surely hand; the hull to fit the hand in
+/// is the whole views' hull clipped at the plane (carving again from the views without the
+/// arm's pixels would add back the arm behind any hand pixel).
+fn cut_at_hull(octree: &Octree, cameras: &[Camera], plane: &WristPlane, masks: &[Mask]) -> Cut {
+    let views = View::of(cameras);
+    let (near, beyond, clipped) = sides_of_hull(octree, &views, plane);
+    let (known, stats) = known_of(masks, Some(&near), &beyond);
+    Cut {
+        clipped: Some(clipped),
+        known,
+        stats,
+        tube: None,
     }
-    c.stats
+}
+
+/// Each view's pixels whose rays meet the hull on the plane's near side, and beyond it. A ray
+/// through the hull's part on one side enters or leaves it through the hull's surface on that
+/// side (the plane alone cannot hold both ends): the surface's (GRAY) leaves, and the inner
+/// ones on the carving cube's face (the hull leaves the cube there), are all that is drawn;
+/// those beyond and further from the plane as their coarser parents ([`ARM_COARSER_PAST_MM`]).
+fn sides_of_hull(
+    octree: &Octree,
+    views: &[View],
+    plane: &WristPlane,
+) -> (Vec<DrawnRegion>, Vec<DrawnRegion>, Octree) {
+    let (p, nrm) = (plane.point, plane.normal);
+    let mut clipped = Octree {
+        leaves: Vec::with_capacity(octree.leaves.len()),
+        ..octree.clone_empty()
+    };
+    let o = Point::from(octree.origin);
+    // Per side: the finest cells drawn as they are, the coarser parents to draw.
+    let mut fine: [Vec<Cell>; 2] = [Vec::new(), Vec::new()];
+    let mut coarse: [Vec<(u8, u16, u16, u16)>; 2] = [Vec::new(), Vec::new()];
+    for leaf in &octree.leaves {
+        // The hull on the near side, in the same pass (Octree::clipped).
+        octree.clip_leaf(
+            *leaf,
+            &[p.x, p.y, p.z],
+            &[nrm.x, nrm.y, nrm.z],
+            &mut clipped.leaves,
+        );
+        if leaf.is_black() {
+            let last = (1u32 << leaf.level) - 1;
+            let at_face = [leaf.x, leaf.y, leaf.z]
+                .iter()
+                .any(|&c| c == 0 || c as u32 == last);
+            if !at_face {
+                continue;
+            }
+        }
+        let side = octree.side / (1u64 << leaf.level) as f64;
+        let cell = Cell {
+            min: o + Vector3::new(leaf.x as f64, leaf.y as f64, leaf.z as f64) * side,
+            side,
+        };
+        let b0 = plane.beyond(&cell.min);
+        let nn = plane.normal * cell.side;
+        let lo = b0 + nn.iter().map(|v| v.min(0.0)).sum::<f64>();
+        let hi = b0 + nn.iter().map(|v| v.max(0.0)).sum::<f64>();
+        // Side 0 near (its distance from the plane −hi), side 1 beyond (lo).
+        for (side, on, away) in [(0, lo <= 0.0, -hi), (1, hi > 0.0, lo)] {
+            if !on {
+                continue;
+            }
+            let steps: &[f64] = if side == 0 { &[] } else { &ARM_COARSER_PAST_MM };
+            let up = steps.iter().filter(|&&d| away > d).count() as u8;
+            let up = up.min(leaf.level);
+            if up == 0 {
+                fine[side].push(cell);
+            } else {
+                coarse[side].push((leaf.level - up, leaf.x >> up, leaf.y >> up, leaf.z >> up));
+            }
+        }
+    }
+    let mut regions = [0, 1].map(|side| {
+        let c = &mut coarse[side];
+        // Leaves are in depth-first order: a parent's are together, so its repeats are
+        // neighbours (a few, where the distance steps split a parent, are drawn twice).
+        c.dedup();
+        let cells = fine[side]
+            .iter()
+            .copied()
+            .chain(c.iter().map(|&(level, x, y, z)| {
+                let side = octree.side / (1u64 << level) as f64;
+                Cell {
+                    min: o + Vector3::new(x as f64, y as f64, z as f64) * side,
+                    side,
+                }
+            }));
+        let n = fine[side].len() + c.len();
+        let mut rects: Vec<Vec<[usize; 4]>> = vec![Vec::with_capacity(n); views.len()];
+        for cell in cells {
+            for (view, r) in views.iter().zip(rects.iter_mut()) {
+                r.extend(rect(&cell, view));
+            }
+        }
+        rects
+            .iter()
+            .map(|r| DrawnRegion::of_rects(r))
+            .collect::<Vec<_>>()
+    });
+    let beyond = std::mem::take(&mut regions[1]);
+    let near = std::mem::take(&mut regions[0]);
+    (near, beyond, clipped)
 }
 
 /// A first wrist plane from the hull alone, for a fit with no pose known; None when no

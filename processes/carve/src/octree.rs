@@ -87,6 +87,66 @@ impl Octree {
         (inner, outer)
     }
 
+    /// The part on the near side of a plane (`normal · (p − point) ≤ 0`): leaves wholly beyond
+    /// go, leaves across it are split down to the finest level, where a cell with any part on
+    /// the near side stays, GRAY (the model ends there: undecided). Depth-first order is kept.
+    pub fn clipped(&self, point: [f64; 3], normal: [f64; 3]) -> Octree {
+        let mut out = Octree {
+            leaves: Vec::with_capacity(self.leaves.len()),
+            ..self.clone_empty()
+        };
+        for l in &self.leaves {
+            self.clip_leaf(*l, &point, &normal, &mut out.leaves);
+        }
+        out
+    }
+
+    /// The same cube and level, no leaves.
+    pub fn clone_empty(&self) -> Octree {
+        Octree {
+            origin: self.origin,
+            side: self.side,
+            level: self.level,
+            unknown_outside: self.unknown_outside,
+            leaves: Vec::new(),
+        }
+    }
+
+    /// [`Octree::clipped`] of one leaf, into `out`.
+    pub(crate) fn clip_leaf(&self, l: Leaf, point: &[f64; 3], n: &[f64; 3], out: &mut Vec<Leaf>) {
+        let side = self.side / (1u64 << l.level) as f64;
+        let xyz = [l.x, l.y, l.z];
+        // The corners' distances are linear in the corner: their extremes take each axis's
+        // negative or positive part of the normal.
+        let (mut lo, mut hi) = (0.0, 0.0);
+        for k in 0..3 {
+            let d = self.origin[k] + xyz[k] as f64 * side - point[k];
+            lo += n[k] * d + (n[k] * side).min(0.0);
+            hi += n[k] * d + (n[k] * side).max(0.0);
+        }
+        if hi <= 0.0 {
+            out.push(l);
+        } else if lo < 0.0 {
+            if l.level >= self.level {
+                out.push(Leaf {
+                    color: Color::Gray as u8,
+                    ..l
+                });
+                return;
+            }
+            for k in 0..8u16 {
+                let child = Leaf {
+                    x: 2 * l.x + (k & 1),
+                    y: 2 * l.y + ((k >> 1) & 1),
+                    z: 2 * l.z + ((k >> 2) & 1),
+                    level: l.level + 1,
+                    color: l.color,
+                };
+                self.clip_leaf(child, point, n, out);
+            }
+        }
+    }
+
     /// The layout documented in the module comment.
     pub fn to_bytes(&self) -> Vec<u8> {
         let mut b = Vec::with_capacity(56 + 8 * self.leaves.len());
@@ -176,6 +236,40 @@ mod tests {
             ..Octree::default()
         };
         o.to_bytes()
+    }
+
+    #[test]
+    fn a_clipped_cube_keeps_its_near_side() {
+        // One inner leaf for the whole 16 mm cube, finest cells 1 mm.
+        let cube = Octree {
+            origin: [0.0; 3],
+            side: 16.0,
+            level: 4,
+            unknown_outside: false,
+            leaves: vec![Leaf {
+                color: Color::Black as u8,
+                ..Leaf::default()
+            }],
+        };
+        // On cells' faces: exactly the lower half, all inner.
+        let half = cube.clipped([0.0, 0.0, 8.0], [0.0, 0.0, 1.0]);
+        assert_eq!(half.volumes(), (2048.0, 2048.0));
+        // Across cells: the finest layer it crosses stays, undecided (GRAY); leaves keep
+        // depth-first order.
+        let c = cube.clipped([0.0, 0.0, 8.5], [0.0, 0.0, 1.0]);
+        assert_eq!(c.volumes(), (2048.0, 2304.0));
+        assert_eq!(c.gray_leaves(), 256);
+        let key = |l: &Leaf| {
+            let s = 1u32 << (4 - l.level);
+            let (x, y, z) = (l.x as u32 * s, l.y as u32 * s, l.z as u32 * s);
+            (0..4).rev().fold(0u32, |k, b| {
+                k << 3 | ((x >> b) & 1) | ((y >> b) & 1) << 1 | ((z >> b) & 1) << 2
+            })
+        };
+        assert!(c.leaves.windows(2).all(|w| key(&w[0]) < key(&w[1])));
+        // Beyond everything, and before it.
+        assert!(cube.clipped([0.0; 3], [0.0, 0.0, 1.0]).leaves.is_empty());
+        assert_eq!(cube.clipped([0.0, 0.0, 20.0], [0.0, 0.0, 1.0]), cube);
     }
 
     #[test]

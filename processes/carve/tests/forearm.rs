@@ -5,7 +5,7 @@
 mod scene;
 
 use handclay_carve::forearm::{
-    coarse_plane, cut_masks, cut_with, hand_length, touches_border, ArmPixels, WristPlane,
+    coarse_plane, cut_with, hand_length, touches_border, volume_beyond, ArmPixels, WristPlane,
 };
 use handclay_carve::{CarveConfig, Carver};
 use handclay_geometry::camera::Camera;
@@ -15,19 +15,6 @@ use handclay_geometry::hand::{HandModel, HandPose};
 use handclay_geometry::image::Mask;
 use handclay_geometry::rng::Rng;
 use handclay_geometry::sim::{fully_in_view, SimRig};
-
-fn iou(a: &Mask, b: &Mask) -> f64 {
-    let (mut i, mut u) = (0usize, 0usize);
-    for (x, y) in a.data.iter().zip(&b.data) {
-        i += (*x != 0 && *y != 0) as usize;
-        u += (*x != 0 || *y != 0) as usize;
-    }
-    if u == 0 {
-        1.0
-    } else {
-        i as f64 / u as f64
-    }
-}
 
 struct Case {
     pose: HandPose,
@@ -76,10 +63,20 @@ fn carve(cams: &[Camera], masks: &[Mask]) -> handclay_carve::Octree {
     carver.carve(masks).unwrap()
 }
 
+/// The share of `a`'s pixels also set in `b`.
+fn share_in(a: &Mask, b: &Mask) -> f64 {
+    let (mut n, mut both) = (0usize, 0usize);
+    for (x, y) in a.data.iter().zip(&b.data) {
+        n += (*x != 0) as usize;
+        both += (*x != 0 && *y != 0) as usize;
+    }
+    both as f64 / n.max(1) as f64
+}
+
 #[test]
 fn the_true_wrist_cuts_the_arm_back_to_the_hand() {
     let model = HandModel::default_adult();
-    let mut worst: f64 = 1.0;
+    let (mut worst_known, mut worst_volume): (f64, f64) = (1.0, 0.0);
     for rig in ["thesis4", "poly6"] {
         let cams = scene::cameras(rig);
         for c in cases(&cams, &model, 0x5eedf0e, 6, 20.0) {
@@ -89,40 +86,62 @@ fn the_true_wrist_cuts_the_arm_back_to_the_hand() {
             );
             let octree = carve(&cams, &c.with_arm);
             let plane = WristPlane::of_pose(&model, &c.pose, 4.0).unwrap();
-            let mut cut = c.with_arm.clone();
-            let stats = cut_masks(&octree, &cams, &plane, &mut cut);
-            assert!(stats.removed_px > 0);
-            for (v, (m, h)) in cut.iter().zip(&c.hand).enumerate() {
-                let before = iou(&c.with_arm[v], h);
-                let after = iou(m, h);
-                // What stays of the arm: the 4 mm margin, cells split at the plane down to the
-                // finest level, and a bent arm's wedge beside the wrist.
-                // Seen here (thesis4, poly6; seed 0x5eedf0e): 0.82–0.95, median ~0.92, from
-                // 0.40–0.84 with the arm.
+            let cut = cut_with(&octree, &cams, &plane, &c.with_arm, ArmPixels::Hull);
+            assert!(cut.stats.unknown_px > 0);
+            // What is left surely hand is hand: of it, seen here (seed 0x5eedf0e) 0.987–1.000
+            // per view is the hand alone's (the 4 mm margin and a bent arm's wedge beside the
+            // wrist are the rest); of the whole silhouettes 0.41–0.84.
+            for (v, (k, h)) in cut.known.iter().zip(&c.hand).enumerate() {
+                let (before, after) = (share_in(&c.with_arm[v], h), share_in(k, h));
                 assert!(
-                    after > 0.8 && after > before + 0.05,
-                    "{rig} view {v}: IoU {after:.3} (before {before:.3})"
+                    after > 0.97 && after > before + 0.1,
+                    "{rig} view {v}: {after:.3} of the known pixels are hand (before {before:.3})"
                 );
-                worst = worst.min(after);
+                worst_known = worst_known.min(after);
             }
+            // The hull to fit in ends at the plane and is about the hand's own hull: seen here
+            // 1.05–1.16× its volume (the margin and the arm behind the palm in some views), the
+            // whole views' hull 1.19–2.27×.
+            let clipped = cut.clipped.expect("the hull's cut clips the hull");
+            // Finest cells across the plane stay (their centres up to half a diagonal past it).
+            let past = WristPlane {
+                point: plane.point + plane.normal * clipped.cell() * 0.87,
+                ..plane
+            };
+            assert_eq!(volume_beyond(&clipped, &past), 0.0);
+            let alone = carve(&cams, &c.hand).volumes().1;
+            let (whole, kept) = (octree.volumes().1 / alone, clipped.volumes().1 / alone);
+            assert!(
+                (0.98..1.3).contains(&kept) && whole > kept,
+                "{rig}: clipped hull {kept:.2}× the hand's (whole {whole:.2}×)"
+            );
+            worst_volume = worst_volume.max(kept);
         }
     }
-    eprintln!("forearm cut at the true wrist: worst IoU with the hand alone {worst:.3}");
+    eprintln!(
+        "forearm cut at the true wrist: worst share of the known pixels that are hand \
+         {worst_known:.3}; clipped hull up to {worst_volume:.2}× the hand alone's"
+    );
 }
 
 #[test]
-fn a_hand_without_an_arm_loses_no_pixel() {
+fn a_hand_without_an_arm_loses_next_to_nothing() {
     let model = HandModel::default_adult();
     let cams = scene::cameras("thesis4");
+    let mut worst: f64 = 1.0;
     for c in cases(&cams, &model, 7, 4, 0.0) {
         let octree = carve(&cams, &c.hand);
         assert!(coarse_plane(&octree, &cams, &c.hand, hand_length(&model)).is_none());
         let plane = WristPlane::of_pose(&model, &c.pose, 4.0).unwrap();
-        let mut cut = c.hand.clone();
-        let stats = cut_masks(&octree, &cams, &plane, &mut cut);
-        assert_eq!(stats.removed_px, 0);
-        assert_eq!(cut, c.hand);
+        let cut = cut_with(&octree, &cams, &plane, &c.hand, ArmPixels::Hull);
+        for (k, h) in cut.known.iter().zip(&c.hand) {
+            // The hand's own pixels stay known but where its hull reaches past the plane: seen
+            // here 0.960 at the worst view (nothing cut: all of them).
+            worst = worst.min(share_in(h, k));
+        }
     }
+    eprintln!("a hand alone cut 4 mm past its wrist: worst share of its pixels known {worst:.4}");
+    assert!(worst > 0.95, "{worst}");
 }
 
 #[test]
@@ -174,12 +193,12 @@ fn arm_pixel_errors(
     (0..cams.len())
         .map(|v| {
             let near_arm = arm_only[v].dilated(FAR_PX);
-            let (mut arm_px, mut arm_known, mut hand_px, mut hand_unknown) = (0, 0, 0, 0);
+            let (mut unknown_px, mut arm_known, mut hand_px, mut hand_unknown) = (0, 0, 0, 0);
             for i in 0..c.with_arm[v].data.len() {
                 let (h, a) = (c.hand[v].data[i] != 0, arm_only[v].data[i] != 0);
                 let known = cut.known[v].data[i] != 0;
                 if a && !h {
-                    arm_px += 1;
+                    unknown_px += 1;
                     arm_known += known as usize;
                 }
                 if h && near_arm.data[i] == 0 {
@@ -188,7 +207,7 @@ fn arm_pixel_errors(
                 }
             }
             (
-                arm_known as f64 / arm_px.max(1) as f64,
+                arm_known as f64 / unknown_px.max(1) as f64,
                 hand_unknown as f64 / hand_px.max(1) as f64,
             )
         })

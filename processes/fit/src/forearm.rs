@@ -42,8 +42,8 @@ pub struct CutFit {
     pub known: Vec<Mask>,
     /// The arm seen (its first plane), None when none was: nothing was cut.
     pub arm: Option<SeenArm>,
-    /// Silhouette pixels the last cut removed.
-    pub removed_px: Option<usize>,
+    /// Silhouette pixels the last cut took for the arm.
+    pub unknown_px: Option<usize>,
 }
 
 /// The pass a fit callback is asked for.
@@ -55,16 +55,14 @@ pub enum Pass<'a> {
     From(&'a HandPose),
 }
 
-/// Fits `masks` (one per camera of `carver`; `whole` their voxel model, its field built),
-/// cutting a seen forearm
-/// off first. `pose` places the first cut (a tracker's prediction, a start), else the hull
-/// does. `fit` fits one observation for the given pass. With no arm seen, `fit(First)` of the
-/// whole views is all that runs. A fit from a pose takes the hull's pixels beyond the wrist
-/// for arm (`carver` is left holding the last views carved), a search (no pose) the arm's tube
-/// ([`ArmPixels`]: nothing is carved again).
+/// Fits `masks` (one per camera; `whole` their voxel model, its field built), cutting a seen
+/// forearm off first. `pose` places the first cut (a tracker's prediction, a start), else the
+/// hull does. `fit` fits one observation for the given pass. With no arm seen, `fit(First)` of
+/// the whole views is all that runs. A fit from a pose takes the hull's pixels beyond the wrist
+/// for arm and fits in the hull clipped there, a search (no pose) the arm's tube
+/// ([`ArmPixels`]) in the whole hull. Nothing is carved again.
 pub fn fit_cutting_arm(
     model: &HandModel,
-    carver: &mut Carver,
     cameras: &[Camera],
     masks: &[Mask],
     whole: &VoxelModel,
@@ -77,16 +75,14 @@ pub fn fit_cutting_arm(
     } else {
         ArmPixels::Tube
     };
-    fit_cutting_arm_at(model, carver, cameras, masks, whole, plane, how, fit)
+    fit_cutting_arm_at(model, cameras, masks, whole, plane, how, fit)
 }
 
 /// As [`fit_cutting_arm`], the first cut at `pose_plane` when one is known (the rig's search
 /// takes the plane carve cut the frame at: a recent pose's wrist, or the hull's guess), the
 /// arm's pixels taken as `how` says.
-#[allow(clippy::too_many_arguments)]
 pub fn fit_cutting_arm_at(
     model: &HandModel,
-    carver: &mut Carver,
     cameras: &[Camera],
     masks: &[Mask],
     whole: &VoxelModel,
@@ -95,7 +91,6 @@ pub fn fit_cutting_arm_at(
     mut fit: impl FnMut(&Observation, Pass) -> Result<FitResult, FitError>,
 ) -> Result<CutFit, ArmFitError> {
     let mut views = Views {
-        carver,
         cameras,
         masks,
         whole,
@@ -115,7 +110,7 @@ pub fn fit_cutting_arm_at(
         fit: (views.fit)(&obs, Pass::First)?,
         known: masks.to_vec(),
         arm: None,
-        removed_px: None,
+        unknown_px: None,
     };
     // The hull's test misses an arm that soon leaves the views, or one behind a curled hand
     // (the hull is then shorter than a hand past the plane). With no pose to place the wrist,
@@ -169,6 +164,12 @@ pub fn carve_voxels(carver: &mut Carver, masks: &[Mask]) -> Result<VoxelModel, C
     carver.set_silhouettes(masks)?;
     let mut octree = Octree::default();
     carver.carve_into(&mut octree)?;
+    voxels_of(octree)
+}
+
+/// `octree` as a voxel model with its distance field (the band the offline fit and the rig's
+/// search use).
+pub fn voxels_of(octree: Octree) -> Result<VoxelModel, CarveError> {
     let mut v = VoxelModel::default();
     v.update(octree, handclay_carve::DEFAULT_MAX_GRID_CELLS)?;
     v.build_field(FIELD_BAND);
@@ -177,7 +178,6 @@ pub fn carve_voxels(carver: &mut Carver, masks: &[Mask]) -> Result<VoxelModel, C
 
 /// One frame's views and the caller's fit.
 struct Views<'a, F: FnMut(&Observation, Pass) -> Result<FitResult, FitError>> {
-    carver: &'a mut Carver,
     cameras: &'a [Camera],
     masks: &'a [Mask],
     whole: &'a VoxelModel,
@@ -186,7 +186,7 @@ struct Views<'a, F: FnMut(&Observation, Pass) -> Result<FitResult, FitError>> {
 }
 
 impl<F: FnMut(&Observation, Pass) -> Result<FitResult, FitError>> Views<'_, F> {
-    /// Cuts at `plane`, carves what is kept, fits with the rest of the masks unknown.
+    /// Cuts at `plane`, fits in the hull the cut leaves with the arm's pixels unknown.
     fn pass(
         &mut self,
         plane: &WristPlane,
@@ -200,12 +200,13 @@ impl<F: FnMut(&Observation, Pass) -> Result<FitResult, FitError>> Views<'_, F> {
             self.how,
         );
         // With the tube nothing is cut: the whole views' hull is the one to search.
-        let carved;
-        let voxels = if c.tube.is_some() {
-            self.whole
-        } else {
-            carved = carve_voxels(self.carver, &c.kept)?;
-            &carved
+        let clipped;
+        let voxels = match c.clipped {
+            Some(o) => {
+                clipped = voxels_of(o)?;
+                &clipped
+            }
+            None => self.whole,
         };
         let field = CarvedField::new(voxels);
         let sil = Silhouettes::with_unknown(self.cameras, self.masks, &c.known);
@@ -213,7 +214,7 @@ impl<F: FnMut(&Observation, Pass) -> Result<FitResult, FitError>> Views<'_, F> {
             field: &field,
             silhouettes: Some(&sil),
         };
-        Ok(((self.fit)(&obs, p)?, c.known, c.stats.removed_px))
+        Ok(((self.fit)(&obs, p)?, c.known, c.stats.unknown_px))
     }
 
     /// The cut at the arm's plane, a fit, the cut at the fitted wrist and a local refit.
@@ -224,7 +225,7 @@ impl<F: FnMut(&Observation, Pass) -> Result<FitResult, FitError>> Views<'_, F> {
                 fit: first,
                 known,
                 arm: Some(arm),
-                removed_px: Some(removed),
+                unknown_px: Some(removed),
             });
         };
         let (refit, known2, removed2) = self.pass(&second, Pass::From(&first.pose))?;
@@ -234,14 +235,14 @@ impl<F: FnMut(&Observation, Pass) -> Result<FitResult, FitError>> Views<'_, F> {
                 fit: refit,
                 known: known2,
                 arm: Some(arm),
-                removed_px: Some(removed2),
+                unknown_px: Some(removed2),
             }
         } else {
             CutFit {
                 fit: first,
                 known,
                 arm: Some(arm),
-                removed_px: Some(removed),
+                unknown_px: Some(removed),
             }
         })
     }

@@ -69,7 +69,6 @@ impl Scene {
         let masks = self.masks.clone();
         fit_cutting_arm(
             &self.model,
-            &mut self.carver,
             &self.cams,
             &masks,
             &whole,
@@ -94,7 +93,7 @@ impl Scene {
         )
         .expect("a silhouette leaves its image");
         let c = cut(&whole.octree, &self.cams, &plane, &self.masks);
-        let octree = self.carver.carve(&c.kept).unwrap();
+        let octree = c.clipped.expect("the hull's cut clips the hull");
         let mut v = VoxelModel::new(octree).unwrap();
         v.build_field(FIELD_BAND);
         let field = CarvedField::new(&v);

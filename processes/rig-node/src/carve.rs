@@ -258,8 +258,8 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                 // Release the shared-memory sample before the long part.
                 drop(frame);
                 match carver {
-                    // Carved already while looking for an arm (none to cut).
-                    Some(_) if cutter.take_whole(&mut octree) => {}
+                    // Carved already while looking for an arm (and clipped where one was cut).
+                    Some(_) if cutter.take_octree(&mut octree) => {}
                     Some(c) => {
                         c.carve_into(&mut octree)?;
                     }

@@ -5,10 +5,10 @@
 //!
 //! The plane is the wrist of the newest trusted pose carve has received (two or three frames
 //! old, carried forward to the frame's time; see [`TrustedPoses`]), or with none, one found
-//! from the hull alone. Carve carves the whole views, cuts them at the
-//! plane, sends fit the whole silhouettes with what the cut left unknown marked, and carves the
-//! octree from what it kept (the search after a loss places the hand on that). The plane
-//! travels with the silhouettes, the octree and the pose, so a replay cuts alike.
+//! from the hull alone. Carve carves the whole views, cuts them at the plane, sends fit the
+//! whole silhouettes with the arm's pixels marked unknown, and the whole views' octree clipped
+//! at the plane (the search after a loss places the hand on that). The plane travels with the
+//! silhouettes, the octree and the pose, so a replay cuts alike.
 
 use crate::views::{self, Carvers};
 use anyhow::Result;
@@ -72,8 +72,8 @@ pub struct ArmCut {
     pub plane: WristPlane,
     /// Pixels surely hand (what a fit must explain); the rest of each silhouette is unknown.
     pub known: Vec<Mask>,
-    /// Silhouette pixels removed (the arm), over all views.
-    pub removed_px: usize,
+    /// Silhouette pixels taken for the arm, over all views.
+    pub unknown_px: usize,
 }
 
 impl ArmCut {
@@ -121,9 +121,9 @@ pub fn plane_of_pose(model: &HandModel, pose: &HandPose) -> Option<WristPlane> {
 pub struct Cutter {
     model: HandModel,
     scratch: Octree,
-    /// The last `cut` carved the whole views and left them whole (no arm): `scratch` is the
-    /// frame's octree.
-    whole: bool,
+    /// The last `cut` carved the whole views: `scratch` is the frame's octree (clipped at the
+    /// wrist when an arm was cut).
+    carved: bool,
 }
 
 impl Default for Cutter {
@@ -139,14 +139,14 @@ impl Cutter {
         Cutter {
             model,
             scratch: Octree::default(),
-            whole: false,
+            carved: false,
         }
     }
 
-    /// When the last [`Cutter::cut`] carved the frame's whole views and found no arm to cut,
-    /// moves that octree into `out` (true): the frame need not be carved again.
-    pub fn take_whole(&mut self, out: &mut Octree) -> bool {
-        if std::mem::take(&mut self.whole) {
+    /// When the last [`Cutter::cut`] carved the frame's views, moves the frame's octree into
+    /// `out` (true): the whole views' when no arm was cut, else clipped at the cut's wrist.
+    pub fn take_octree(&mut self, out: &mut Octree) -> bool {
+        if std::mem::take(&mut self.carved) {
             std::mem::swap(out, &mut self.scratch);
             return true;
         }
@@ -154,17 +154,16 @@ impl Cutter {
     }
 
     /// Cuts a seen forearm off `images` (the views of `carver`'s cameras, which it must hold
-    /// as its views): carves their hull, takes `plane` (or, None, one from the hull), cuts,
-    /// and sets `carver` to the kept views, so that its next `carve_into` carves the hand
-    /// without the arm. None (carver untouched) when no view reaches its border or no plane
-    /// is found.
+    /// as its views): carves their hull, takes `plane` (or, None, one from the hull) and cuts;
+    /// [`Cutter::take_octree`] then hands over the frame's octree. None when no view reaches
+    /// its border (nothing carved) or no arm is seen there.
     pub fn cut(
         &mut self,
         carver: &mut Carver,
         images: &[&[u8]],
         plane: Option<WristPlane>,
     ) -> Result<Option<ArmCut>> {
-        self.whole = false;
+        self.carved = false;
         let cams = carver.cameras().to_vec();
         let seen = images
             .iter()
@@ -174,20 +173,22 @@ impl Cutter {
             return Ok(None);
         }
         carver.carve_into(&mut self.scratch)?;
+        self.carved = true;
         let masks = masks_of(images, &cams);
         let Some(arm) = seen_arm(&self.scratch, &cams, &masks, &self.model, plane) else {
             // No arm (or no plane): the whole views' octree is the frame's.
-            self.whole = true;
             return Ok(None);
         };
         tracing::trace!(beyond_mm3 = arm.beyond_mm3, arm.from_pose, "forearm cut");
         let plane = arm.plane;
         let c = cut(&self.scratch, &cams, &plane, &masks);
-        carver.set_silhouettes(&c.kept)?;
+        if let Some(o) = c.clipped {
+            self.scratch = o;
+        }
         Ok(Some(ArmCut {
             plane,
             known: c.known,
-            removed_px: c.stats.removed_px,
+            unknown_px: c.stats.unknown_px,
         }))
     }
 }
@@ -219,7 +220,7 @@ pub fn recut(
     let Some(arm) = cutter.cut(carver, &present_images, Some(plane))? else {
         return Ok(None);
     };
-    carver.carve_into(octree)?;
+    cutter.take_octree(octree);
     let whole = masks_of(&present_images, &cams);
     Ok(Some(Silhouettes::with_unknown(&cams, &whole, &arm.known)))
 }

@@ -16,7 +16,7 @@ use anyhow::Result;
 use handclay_carve::forearm::{ArmPixels, WristPlane};
 use handclay_carve::{CarveConfig, VoxelModel};
 use handclay_fit::fitter::Fitter;
-use handclay_fit::forearm::{carve_voxels, fit_cutting_arm_at, CutFit, Pass};
+use handclay_fit::forearm::{carve_voxels, fit_cutting_arm_at, voxels_of, CutFit, Pass};
 use handclay_fit::shape::armed::{cut_into_palm, BOOTSTRAP_CUT_INTO_PALM_MM};
 use handclay_fit::shape::evidence::{shows_whole_hand, ShapeBelief};
 use handclay_fit::shape::joint::context_at;
@@ -297,7 +297,6 @@ fn search_cutting_arm(
     // the arm would be read as hand).
     let cut = fit_cutting_arm_at(
         &fitter.ctx.model,
-        carver,
         &present,
         &w.masks,
         &voxels,
@@ -317,12 +316,12 @@ fn search_cutting_arm(
         },
     )?;
     let (cut, shape) = match (belief.filter(|_| shape.is_none()), cut.arm.is_some()) {
-        (Some(b), true) => bootstrap_cut_into_palm(fitter, carver, &present, w, &voxels, cut, b)?,
+        (Some(b), true) => bootstrap_cut_into_palm(fitter, &present, w, &voxels, cut, b)?,
         _ => (cut, shape),
     };
     tracing::debug!(
         arm = cut.arm.is_some(),
-        removed_px = cut.removed_px,
+        unknown_px = cut.unknown_px,
         lost = ?cut.fit.lost,
         "search with the whole views"
     );
@@ -335,7 +334,6 @@ fn search_cutting_arm(
 /// fit kept when no bootstrapped hand agrees.
 fn bootstrap_cut_into_palm(
     fitter: &Fitter<'_>,
-    carver: &mut handclay_carve::Carver,
     present: &[Camera],
     w: &WholeViews,
     voxels: &VoxelModel,
@@ -352,7 +350,7 @@ fn bootstrap_cut_into_palm(
     ) else {
         return Ok((found, None));
     };
-    let kept = carve_voxels(carver, &c.kept)?;
+    let kept = voxels_of(c.clipped.unwrap_or_else(|| voxels.octree.clone()))?;
     let field = CarvedField::new(&kept);
     let sil = Silhouettes::with_unknown(present, &w.masks, &c.known);
     let obs = Observation {
@@ -366,7 +364,7 @@ fn bootstrap_cut_into_palm(
             CutFit {
                 fit: r,
                 known: c.known,
-                removed_px: Some(c.stats.removed_px),
+                unknown_px: Some(c.stats.unknown_px),
                 ..found
             },
             Some(s),

@@ -98,8 +98,11 @@ fn track(rig: &str, bend: Option<f64>, start: usize, frames: usize, cut: bool) -
             seq,
         );
         let sil = silhouettes_from_set(&cams, &hdr, &px).expect("a matching set");
+        // As carve: the octree the cut carved (clipped at the wrist), else carved now.
         let mut octree = Octree::default();
-        carver.carve_into(&mut octree).unwrap();
+        if !cutter.take_octree(&mut octree) {
+            carver.carve_into(&mut octree).unwrap();
+        }
         // A replay cuts the recorded frame again at the recorded plane: the same silhouettes
         // and octree.
         if seq % 20 == 3 {

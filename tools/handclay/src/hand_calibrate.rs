@@ -152,13 +152,7 @@ pub fn run(a: CalibrateHandArgs) -> Result<()> {
         calibration: cal,
         armed_frames: armed,
         recuts,
-    } = calibrate_cutting_arms(
-        &model,
-        &mut carver,
-        &cams,
-        &views,
-        &CalibrationOptions::default(),
-    )?;
+    } = calibrate_cutting_arms(&model, &cams, &views, &CalibrationOptions::default())?;
     let ms = t.elapsed().as_secs_f64() * 1e3;
     let dims = dimensions(&cal.base, &cal.shape, &cal.covariance, &cal.constrained);
     let names: Vec<String> = frames

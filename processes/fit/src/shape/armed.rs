@@ -26,7 +26,7 @@
 
 use super::calibrate::{calibrate, Calibration, CalibrationError, CalibrationOptions};
 use crate::fitter::Fitter;
-use crate::forearm::{carve_voxels, fit_cutting_arm, ArmFitError, Pass};
+use crate::forearm::{carve_voxels, fit_cutting_arm, voxels_of, ArmFitError, Pass};
 use crate::silhouette::Silhouettes;
 use crate::voxels::CarvedField;
 use crate::{FitError, Observation};
@@ -99,7 +99,6 @@ pub struct ArmedCalibration {
 /// `calibrate`'s on the whole views.
 pub fn calibrate_cutting_arms(
     model: &HandModel,
-    carver: &mut Carver,
     cams: &[Camera],
     views: &[FrameViews],
     opts: &CalibrationOptions,
@@ -113,7 +112,6 @@ pub fn calibrate_cutting_arms(
         }
         let c = fit_cutting_arm(
             model,
-            carver,
             cams,
             &v.masks,
             &v.whole,
@@ -133,7 +131,7 @@ pub fn calibrate_cutting_arms(
     if armed_frames > 0 {
         opts.held[PALM_LENGTH] = true;
     }
-    let mut calibration = calibrate_cut(model, carver, cams, views, &planes, &opts)?;
+    let mut calibration = calibrate_cut(model, cams, views, &planes, &opts)?;
     let mut recuts = 0;
     while recuts < RECUT_ROUNDS && armed_frames > 0 {
         let hand = model.with_spec(calibration.spec.clone());
@@ -155,7 +153,7 @@ pub fn calibrate_cutting_arms(
             start_shape: calibration.shape,
             ..opts.clone()
         };
-        calibration = calibrate_cut(model, carver, cams, views, &planes, &again)?;
+        calibration = calibrate_cut(model, cams, views, &planes, &again)?;
         recuts += 1;
     }
     Ok(ArmedCalibration {
@@ -212,7 +210,6 @@ pub fn recut_into_palm(
 /// One calibration on the frames, each cut at its plane (None: as it is).
 fn calibrate_cut(
     model: &HandModel,
-    carver: &mut Carver,
     cams: &[Camera],
     views: &[FrameViews],
     planes: &[Option<WristPlane>],
@@ -224,7 +221,9 @@ fn calibrate_cut(
         match plane {
             Some(plane) => {
                 let c = cut(&v.whole.octree, cams, plane, &v.masks);
-                voxels.push(carve_voxels(carver, &c.kept)?);
+                voxels.push(voxels_of(
+                    c.clipped.unwrap_or_else(|| v.whole.octree.clone()),
+                )?);
                 sils.push(Silhouettes::with_unknown(cams, &v.masks, &c.known));
             }
             None => {

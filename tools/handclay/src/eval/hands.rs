@@ -133,7 +133,6 @@ fn fit_scratch(pipe: &mut Pipeline, fitter: &Fitter) -> Result<(FitResult, f64)>
         let masks = pipe.masks.clone();
         let cut = fit_cutting_arm(
             &fitter.ctx.model,
-            &mut pipe.carver,
             &pipe.fit_cameras,
             &masks,
             &pipe.voxels,
@@ -265,13 +264,8 @@ pub fn run(a: &RandomArgs, hands: usize, mode: Calibrate) -> Result<()> {
                         })
                         .collect();
                     let pipe = &mut pipes[0];
-                    let c = calibrate_cutting_arms(
-                        &start_model,
-                        &mut pipe.carver,
-                        &pipe.fit_cameras,
-                        &views,
-                        &options,
-                    )?;
+                    let c =
+                        calibrate_cutting_arms(&start_model, &pipe.fit_cameras, &views, &options)?;
                     (c.calibration, Some((c.armed_frames, c.recuts)))
                 } else {
                     let fields: Vec<CarvedField> =

@@ -664,7 +664,6 @@ pub fn run(a: RandomArgs) -> Result<()> {
                 let masks = pipe.masks.clone();
                 let cut = fit_cutting_arm(
                     &model,
-                    &mut pipe.carver,
                     &pipe.fit_cameras,
                     &masks,
                     &pipe.voxels,
@@ -675,7 +674,7 @@ pub fn run(a: RandomArgs) -> Result<()> {
                     },
                 )?;
                 pipe.masks = cut.known;
-                cut_px = cut.removed_px;
+                cut_px = cut.unknown_px;
                 cut.fit
             } else {
                 let field = CarvedField::new(&pipe.voxels);

@@ -315,7 +315,6 @@ fn fit_cut_arm(
     let prediction = tracker.prediction();
     let cut = fit_cutting_arm(
         model,
-        &mut carving.carver,
         cams,
         masks,
         &carving.voxels,
