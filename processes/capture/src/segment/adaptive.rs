@@ -150,6 +150,8 @@ pub struct AdaptiveBackground {
     /// Scratch: per pixel of the active tiles, the 3×3 means of frame and background and
     /// the inverse variance of their difference.
     pooled: Vec<([f32; 3], [f32; 3], f32)>,
+    /// Scratch: each pixel's label (a fresh image a frame was ~0.3 ms of page faults).
+    label: Vec<u8>,
 }
 
 pub(super) fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
@@ -199,6 +201,7 @@ impl AdaptiveBackground {
             gain: [1.0; 3],
             phase: 0,
             pooled: Vec::new(),
+            label: Vec::new(),
         })
     }
 
@@ -332,6 +335,9 @@ impl AdaptiveBackground {
         let (w, h) = (self.width as usize, self.height as usize);
         let g = self.estimate_gain(img);
         self.gain = g;
+        let mut label = std::mem::take(&mut self.label);
+        label.clear();
+        label.resize(w * h, 0);
         let px = |k: usize| -> [f32; 3] {
             let d = &img.data[k * 3..k * 3 + 3];
             [d[0] as f32, d[1] as f32, d[2] as f32]
@@ -374,7 +380,6 @@ impl AdaptiveBackground {
         // 3. Per pixel of the active tiles, on 3×3 means of frame and background (a third of
         //    the noise: a dark hand over a dark wall differs by little, but everywhere):
         //    0 unchanged, 1 surely foreground, 2 shadow-like.
-        let mut label = vec![0u8; w * h];
         let (t_chroma, tol2) = (
             (s.max_chroma * s.max_chroma) as f32,
             (s.chroma_tolerance * s.chroma_tolerance) as f32,
@@ -488,12 +493,6 @@ impl AdaptiveBackground {
         };
         decide_regions(&mut label, w, h, &ambiguous_at, &alpha);
         self.pooled = pooled;
-        let mut raw = Mask::new(self.width, self.height);
-        for (m, &l) in raw.data.iter_mut().zip(&label) {
-            if l == 1 {
-                *m = 255;
-            }
-        }
 
         // 5.–7. Within the box of the tiles with some foreground: clean-up, holes where the
         //    hand cannot be told from the wall filled, edges at half coverage, blind pixels.
@@ -501,13 +500,13 @@ impl AdaptiveBackground {
             |k: usize| -> bool { line.is_some_and(|l| l.distance2(bg(k), self.inv_var[k]) < 6.0) };
         let mut mask = Mask::new(self.width, self.height);
         let (mut filled, mut blind, mut foreground) = (0usize, 0usize, 0usize);
-        if let Some(crop) = Crop::around(&raw, &active, tw, cleanup) {
+        if let Some(crop) = Crop::around(&label, w, h, &active, tw, cleanup) {
             // Holes in one pass: the small ones, and those the hand could be in.
             let no_holes = Cleanup {
                 max_hole: 0,
                 ..*cleanup
             };
-            let mut m = clean(&crop.cut(&raw), &no_holes)?;
+            let mut m = clean(&crop.cut_label(&label, 1), &no_holes)?;
             filled = fill_holes(&mut m, &crop, cleanup.max_hole, &|k| {
                 label[k] == UNDECIDED_SHADOW || (label[k] == 0 && skin_like(k))
             });
@@ -569,6 +568,7 @@ impl AdaptiveBackground {
             }
             self.phase = (self.phase + 1) % ADAPT_ROWS;
         }
+        self.label = label;
         Ok((
             mask,
             ViewReport {

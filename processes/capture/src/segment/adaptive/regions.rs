@@ -17,22 +17,24 @@ pub(super) struct Crop {
 }
 
 impl Crop {
-    /// The box of the active tiles with at least 3 foreground pixels (noise leaves lone
-    /// ones), with a margin for the clean-up; None when there are none.
+    /// The box of the active tiles with at least 3 foreground pixels (`label` 1 in a `w` ×
+    /// `h` image; noise leaves lone ones), with a margin for the clean-up; None when there
+    /// are none.
     pub(super) fn around(
-        raw: &Mask,
+        label: &[u8],
+        w: usize,
+        h: usize,
         active: &[bool],
         tw: usize,
         cleanup: &Cleanup,
     ) -> Option<Crop> {
-        let (w, h) = (raw.width as usize, raw.height as usize);
         let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0, 0);
         for (t, _) in active.iter().enumerate().filter(|(_, &a)| a) {
             let (tx, ty) = (t % tw, t / tw);
             let mut n = 0;
             for y in ty * TILE..((ty + 1) * TILE).min(h) {
                 for x in tx * TILE..((tx + 1) * TILE).min(w) {
-                    n += usize::from(raw.data[y * w + x] != 0);
+                    n += usize::from(label[y * w + x] == 1);
                 }
             }
             if n >= 3 {
@@ -61,11 +63,17 @@ impl Crop {
         (self.y0 + y) * self.stride + self.x0 + x
     }
 
-    pub(super) fn cut(&self, m: &Mask) -> Mask {
+    /// The crop of an image's labels as a mask: inside where the label is `inside`.
+    pub(super) fn cut_label(&self, label: &[u8], inside: u8) -> Mask {
         let mut out = Mask::new(self.w as u32, self.h as u32);
         for y in 0..self.h {
             let k = self.global(0, y);
-            out.data[y * self.w..(y + 1) * self.w].copy_from_slice(&m.data[k..k + self.w]);
+            for (o, &l) in out.data[y * self.w..(y + 1) * self.w]
+                .iter_mut()
+                .zip(&label[k..k + self.w])
+            {
+                *o = (l == inside) as u8 * 255;
+            }
         }
         out
     }
