@@ -85,34 +85,57 @@ struct Doc {
     latency_p50_ratio: f64,
     rows: Vec<Row>,
     seconds_per_scenario: f64,
+    /// The forearm scenario ÷ the main one, same run (None with `--quick`).
+    forearm_ratio: Option<ForearmRatio>,
 }
+
+#[derive(Serialize)]
+struct ForearmRatio {
+    throughput: f64,
+    latency_p50: f64,
+}
+
+/// The forearm scenario's bend (the rig test's, `tests/rig_images.rs`).
+const FOREARM_BEND_DEG: f64 = 12.0;
 
 pub fn run(a: Args) -> Result<()> {
     let measure = Duration::from_secs_f64(a.seconds.max(0.5));
-    let mut scenarios: Vec<(String, &str, u8, f64)> =
-        vec![("unthrottled".into(), "thesis4", 8, 0.0)];
+    // (name, rig, level, rate, the simulated forearm's bend).
+    let mut scenarios: Vec<(String, &str, u8, f64, Option<f64>)> =
+        vec![("unthrottled".into(), "thesis4", 8, 0.0, None)];
     if !a.quick {
         for hz in [20.0, 60.0, 120.0, 240.0] {
-            scenarios.push((format!("{hz} Hz"), "thesis4", 8, hz));
+            scenarios.push((format!("{hz} Hz"), "thesis4", 8, hz, None));
         }
         for rig in ["poly8", "poly12", "poly20"] {
-            scenarios.push(("cameras".into(), rig, 8, 0.0));
+            scenarios.push(("cameras".into(), rig, 8, 0.0, None));
         }
         for level in [7, 9] {
-            scenarios.push(("level".into(), "thesis4", level, 0.0));
+            scenarios.push(("level".into(), "thesis4", level, 0.0, None));
         }
+        // What every real camera sees: the forearm, cut at the wrist in carve.
+        scenarios.push(("forearm".into(), "thesis4", 8, 0.0, Some(FOREARM_BEND_DEG)));
     }
     let mut rows = Vec::new();
-    for (name, rig, level, rate) in &scenarios {
+    for (name, rig, level, rate, arm) in &scenarios {
         eprintln!("bench rig: {name}: {rig}, level {level} …");
-        let cfg = scenario_config(rig, *level, *rate)?;
+        let mut cfg = scenario_config(rig, *level, *rate)?;
+        cfg.capture.forearm_bend_deg = *arm;
         let r = run_scenario(&cfg, measure)?;
         rows.push(row(name, &cfg, &r)?);
     }
     eprintln!("bench rig: single-process baseline …");
     let baseline = run_baseline("thesis4", 8, measure + Duration::from_millis(500))?;
     let main = &rows[0];
+    let forearm_ratio = rows
+        .iter()
+        .find(|r| r.scenario == "forearm")
+        .map(|r| ForearmRatio {
+            throughput: r.throughput_hz / main.throughput_hz.max(1e-9),
+            latency_p50: r.latency_ms.p50 / main.latency_ms.p50.max(1e-9),
+        });
     let doc = Doc {
+        forearm_ratio,
         throughput_hz: main.throughput_hz,
         latency_ms: main.latency_ms,
         drops: main.drops,
@@ -307,4 +330,10 @@ fn print_table(d: &Doc) {
         d.latency_p50_ratio,
         d.ipc_fraction * 100.0
     );
+    if let Some(f) = &d.forearm_ratio {
+        println!(
+            "forearm in view ÷ without (the main scenario): throughput {:.2}×, latency p50 {:.2}×",
+            f.throughput, f.latency_p50
+        );
+    }
 }
