@@ -451,8 +451,12 @@ fn sides_of_hull(
             if !on {
                 continue;
             }
-            let steps: &[f64] = if side == 0 { &[] } else { &ARM_COARSER_PAST_MM };
-            let up = steps.iter().filter(|&&d| away > d).count() as u8;
+            // Only the arm's side is drawn coarser (the hand's: ARM_COARSER_PAST_MM's doc).
+            let up = if side == 1 {
+                ARM_COARSER_PAST_MM.iter().filter(|&&d| away > d).count() as u8
+            } else {
+                0
+            };
             let up = up.min(leaf.level);
             if up == 0 {
                 fine[side].push(cell);

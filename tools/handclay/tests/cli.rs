@@ -289,13 +289,21 @@ fn eval_random_reports_kinds_confidence_and_cases_and_refuses_bad_arguments() {
     }
 }
 
+/// `handclay eval random ARGS --json`, which must succeed, as JSON.
+fn eval_random_json(args: &[&str]) -> serde_json::Value {
+    let mut all = vec!["eval", "random"];
+    all.extend_from_slice(args);
+    all.push("--json");
+    let o = handclay(&all);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    serde_json::from_slice(&o.stdout).unwrap()
+}
+
 /// `--realistic` turns every real-camera axis on: an arm, a hand across image borders, any
 /// wrist orientation, noise and calibration error; each case says what it drew.
 #[test]
 fn eval_random_realistic_draws_every_axis_and_says_so() {
-    let o = handclay(&[
-        "eval",
-        "random",
+    let j = eval_random_json(&[
         "--seed",
         "9",
         "--count",
@@ -303,10 +311,7 @@ fn eval_random_realistic_draws_every_axis_and_says_so() {
         "--kinds",
         "small",
         "--realistic",
-        "--json",
     ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(j["partial"], true, "{}", j["partial"]);
     assert_eq!(j["noise_px"], 1);
     assert_eq!(j["calibration_px"], 0.5);
@@ -338,14 +343,13 @@ fn eval_random_realistic_draws_every_axis_and_says_so() {
 
 /// `--arm-known` is the ceiling of any arm segmentation: with the arm's own pixels given, an
 /// armed hand is fitted from scratch as if no arm were there. Seed 9, four poses, arms bent
-/// ±30°: 0.27–0.50 mm, all trusted; the search's tube 0.44–3.76 mm (one lost); uncut
+/// ±30°: 0.27–0.50 mm, all trusted; the search's tube 0.44–4.72 mm (the worst lost, one of
+/// 3.42 mm trusted); uncut
 /// (`--no-cut`, doing nothing) 25–78 mm, all lost.
 #[test]
 fn eval_random_arm_known_fits_an_armed_hand_as_if_no_arm_were_there() {
     let run = |extra: &str| -> Vec<(f64, bool)> {
-        let o = handclay(&[
-            "eval",
-            "random",
+        let j = eval_random_json(&[
             "--seed",
             "9",
             "--count",
@@ -355,10 +359,7 @@ fn eval_random_arm_known_fits_an_armed_hand_as_if_no_arm_were_there() {
             "--forearm-deg",
             "-30..30",
             extra,
-            "--json",
         ]);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
         j["cases"]
             .as_array()
             .unwrap()
