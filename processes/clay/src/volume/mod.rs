@@ -13,12 +13,14 @@
 //! of the surface within `bulge_mm` of the tool, fading with the distance from it, and never
 //! into the tool. What one sub-step cannot put back (the offset is capped) is owed to the next.
 
+pub mod changed;
 pub mod grid;
 pub mod tets;
 
 use crate::contact::substeps;
 use crate::tools::Primitive;
 use crate::{ClayConfig, ClayError};
+use changed::ChangedCells;
 use grid::Grid;
 use handclay_geometry::mesh::Point;
 use nalgebra::{Rotation3, Vector3};
@@ -104,6 +106,11 @@ pub struct VolumeClay {
     /// Distances of a sub-step's region to its tools, and smoothed values (scratch).
     scratch: Vec<f32>,
     smoothed: Vec<(usize, f32)>,
+    /// A sub-step's cut points and their new values, its band within the tools' reach and
+    /// their distances, and the cells they touch (scratch).
+    cuts: Vec<(u32, f32)>,
+    band: Vec<(u32, f32)>,
+    changed: ChangedCells,
 }
 
 /// What one step did.
@@ -150,6 +157,9 @@ impl VolumeClay {
             // Reserved up front: a first fault-in of fresh pages mid-step cost ~20 ms here.
             scratch: Vec::new(),
             smoothed: Vec::with_capacity(1 << 14),
+            cuts: Vec::with_capacity(1 << 14),
+            band: Vec::with_capacity(1 << 16),
+            changed: ChangedCells::default(),
         };
         clay.scratch.reserve(clay.grid.phi.len());
         clay.start_volume = clay.volume();
@@ -310,37 +320,27 @@ impl VolumeClay {
     }
 
     /// One Jacobi step of Laplacian smoothing on the points near the surface within the
-    /// reach (`sdf.bulge_mm`) of the tools (`scratch` holding their distances over `region`):
-    /// the crests where a tool's wall meets the clay's face, and the rims the displaced clay
-    /// makes, are rounded as real clay's are, not left knife edges that fold the surface back.
-    fn smooth_round(&mut self, region: &Region) {
+    /// reach (`sdf.bulge_mm`) of the tools (`band`: those points and their distances): the
+    /// crests where a tool's wall meets the clay's face, and the rims the displaced clay makes,
+    /// are rounded as real clay's are, not left knife edges that fold the surface back.
+    fn smooth_round(&mut self) {
         let h = self.grid.h as f32;
-        let shell = self.config.sdf.bulge_mm as f32;
         let [nx, ny, _] = self.grid.n;
         let step = [1, nx, nx * ny];
         self.smoothed.clear();
-        let (ra, d) = (region.lo, region.dims);
-        for k in ra[2]..ra[2] + d[2] {
-            for j in ra[1]..ra[1] + d[1] {
-                for i in ra[0]..ra[0] + d[0] {
-                    let dist = self.scratch[region.at(i, j, k)];
-                    if dist <= 0.0 || dist >= shell {
-                        continue;
-                    }
-                    let g = self.grid.index(i, j, k);
-                    let v = self.grid.phi[g];
-                    if v.abs() >= 2.0 * h {
-                        continue;
-                    }
-                    // Interior points only (`points_in` keeps the region off the border).
-                    let avg = step
-                        .iter()
-                        .map(|&s| self.grid.phi[g - s] + self.grid.phi[g + s])
-                        .sum::<f32>()
-                        / 6.0;
-                    self.smoothed.push((g, v + SMOOTH_RATE * (avg - v)));
-                }
+        for &(g, _) in &self.band {
+            let g = g as usize;
+            let v = self.grid.phi[g];
+            if v.abs() >= 2.0 * h {
+                continue;
             }
+            // Interior points only (`points_in` keeps the region off the border).
+            let avg = step
+                .iter()
+                .map(|&s| self.grid.phi[g - s] + self.grid.phi[g + s])
+                .sum::<f32>()
+                / 6.0;
+            self.smoothed.push((g, v + SMOOTH_RATE * (avg - v)));
         }
         for &(g, v) in &self.smoothed {
             self.grid.phi[g] = v;
@@ -368,7 +368,8 @@ impl VolumeClay {
     }
 
     /// The tools of one sub-step (each cutting into the clay): cut, then put the cut volume
-    /// (and what was owed) back round them.
+    /// (and what was owed) back round them. The volume each part changes is measured over the
+    /// cells its changed points touch ([`ChangedCells`]), not over the whole region.
     fn cut(&mut self, tools: &[Primitive], rep: &mut VolumeStepReport) {
         let (mut tlo, mut thi) = tools[0].bounds();
         for t in &tools[1..] {
@@ -382,10 +383,6 @@ impl VolumeClay {
         let Some((ra, rb)) = self.grid.points_in(&(tlo - grow), &(thi + grow)) else {
             return;
         };
-        // The cut is the clay's signed distance capped by the tools' (max(φ, −d)) over the
-        // whole region, not only inside the tools: clay near a tool is no deeper than its
-        // distance to it, which keeps the field a distance and the surface free of creases.
-        let (ca, cb) = self.grid.cells_touching(ra, rb);
         // Distances to the nearest tool over the region, each tool over its own box grown by
         // the reach; only where the clay is or its surface is near (`NEAR` cells: the offset
         // and the smoothing change nothing farther out), infinite elsewhere.
@@ -426,60 +423,84 @@ impl VolumeClay {
                 b * b
             }
         };
-        // The region's volume, the cut's part of it, and the area the offset will move (the
-        // cut changes none of it: its weight is zero inside the tools), before the cut.
-        let scratch = &self.scratch;
-        let grid = &self.grid;
-        let (v0, area) = tets::cells_volume_area(grid, ca, cb, |i, j, k| {
-            region
-                .get(i, j, k)
-                .map_or(0.0, |m| weight(scratch[m] as f64))
-        });
+        // One scan of the region: the points the cut changes (the clay's signed distance
+        // capped by the tools', max(φ, −d), over the whole region, not only inside the tools:
+        // clay near a tool is no deeper than its distance to it, which keeps the field a
+        // distance and the surface free of creases), and the band within the reach that the
+        // offset and the smoothing may change.
+        self.cuts.clear();
+        self.band.clear();
+        let shell = reach as f32;
         for k in ra[2]..=rb[2] {
             for j in ra[1]..=rb[1] {
-                for i in ra[0]..=rb[0] {
-                    let d = self.scratch[region.at(i, j, k)];
-                    let g = self.grid.index(i, j, k);
-                    if self.grid.phi[g] < -d {
-                        self.grid.phi[g] = -d;
-                        rep.points_cut += 1;
+                let m0 = region.at(ra[0], j, k);
+                let g0 = self.grid.index(ra[0], j, k);
+                for di in 0..region.dims[0] {
+                    let d = self.scratch[m0 + di];
+                    if d == f32::INFINITY {
+                        continue;
+                    }
+                    let g = (g0 + di) as u32;
+                    if self.grid.phi[g0 + di] < -d {
+                        self.cuts.push((g, -d));
+                    }
+                    if d > 0.0 && d < shell {
+                        self.band.push((g, d));
                     }
                 }
             }
         }
-        let v1 = tets::cells_volume(&self.grid, ca, cb);
+        // The area the offset will move, before the cut: a cell's worth per crossing cell,
+        // weighted by its lowest corner's ring weight.
+        let area = self
+            .band
+            .iter()
+            .filter(|&&(g, _)| tets::cell_crosses(&self.grid, g as usize))
+            .map(|&(_, d)| weight(d as f64))
+            .sum::<f64>()
+            * h
+            * h;
+        let mut changed = std::mem::take(&mut self.changed);
+        changed.begin(&self.grid);
+        for &(g, _) in &self.cuts {
+            changed.add_point(&self.grid, g as usize);
+        }
+        let v0 = changed.volume(&self.grid);
+        for &(g, v) in &self.cuts {
+            self.grid.phi[g as usize] = v;
+        }
+        let v1 = changed.volume(&self.grid);
+        rep.points_cut += self.cuts.len();
         let removed = (v0 - v1).max(0.0);
         rep.cuts += 1;
         rep.removed_mm3 += removed;
         let need = removed + self.owed_mm3;
-        let v1r = v1;
-        if need <= 0.0 {
+        if need <= 0.0 || area <= 1e-9 {
             self.owed_mm3 = need;
+            self.changed = changed;
             return;
         }
-        if area <= 1e-9 {
-            self.owed_mm3 = need;
-            return;
+        // What the offset and the smoothing change lies in the band.
+        changed.begin(&self.grid);
+        for &(g, _) in &self.band {
+            changed.add_point(&self.grid, g as usize);
         }
+        let before = changed.volume(&self.grid);
         let delta = (need / area).min(self.config.sdf.max_offset_cells * h) as f32;
-        for k in ra[2]..=rb[2] {
-            for j in ra[1]..=rb[1] {
-                for i in ra[0]..=rb[0] {
-                    // Zero inside the tools: the offset never enters them.
-                    let w = weight(self.scratch[region.at(i, j, k)] as f64) as f32;
-                    if w > 0.0 {
-                        let g = self.grid.index(i, j, k);
-                        self.grid.phi[g] -= delta * w;
-                    }
-                }
+        for &(g, d) in &self.band {
+            // Zero inside the tools: the offset never enters them.
+            let w = weight(d as f64) as f32;
+            if w > 0.0 {
+                self.grid.phi[g as usize] -= delta * w;
             }
         }
         for _ in 0..SMOOTH_PASSES {
-            self.smooth_round(&region);
+            self.smooth_round();
         }
-        let v2 = tets::cells_volume(&self.grid, ca, cb);
-        rep.added_mm3 += v2 - v1r;
-        self.owed_mm3 = need - (v2 - v1r);
+        let added = changed.volume(&self.grid) - before;
+        self.changed = changed;
+        rep.added_mm3 += added;
+        self.owed_mm3 = need - added;
     }
 }
 
@@ -505,14 +526,5 @@ impl Region {
     #[inline]
     fn at(&self, i: usize, j: usize, k: usize) -> usize {
         (i - self.lo[0]) + self.dims[0] * ((j - self.lo[1]) + self.dims[1] * (k - self.lo[2]))
-    }
-
-    /// The index of grid point (i, j, k) if it lies in the region.
-    #[inline]
-    fn get(&self, i: usize, j: usize, k: usize) -> Option<usize> {
-        let c = [i, j, k];
-        (0..3)
-            .all(|a| c[a] >= self.lo[a] && c[a] < self.lo[a] + self.dims[a])
-            .then(|| self.at(i, j, k))
     }
 }

@@ -316,21 +316,59 @@ pub fn cells_volume(grid: &Grid, lo: [usize; 3], hi: [usize; 3]) -> f64 {
     (full as f64 + partial) * grid.h.powi(3)
 }
 
+/// The volume (in cells) inside the surface within the cell whose lowest corner is grid point
+/// `g0`: 1 when all its corners are inside, 0 when none is, else [`cell_inside`] — what
+/// [`cells_volume`] adds for that cell.
+#[inline]
+pub fn cell_volume(grid: &Grid, g0: usize) -> f64 {
+    let off = corner_offsets(grid);
+    let v: [f32; 8] = std::array::from_fn(|b| grid.phi[g0 + off[b]]);
+    let (lo, hi) = v
+        .iter()
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &x| {
+            (a.min(x), b.max(x))
+        });
+    if hi < 0.0 {
+        1.0
+    } else if lo < 0.0 {
+        let eps = OFF_ZERO * grid.h as f32;
+        cell_inside(&v.map(|x| off_zero(x, eps)))
+    } else {
+        0.0
+    }
+}
+
+/// Whether the cell whose lowest corner is grid point `g0` has corners on both sides of the
+/// surface (the cells [`crossing_cells`] hands on).
+#[inline]
+pub fn cell_crosses(grid: &Grid, g0: usize) -> bool {
+    let off = corner_offsets(grid);
+    let (lo, hi) = off
+        .iter()
+        .map(|&o| grid.phi[g0 + o])
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), x| {
+            (a.min(x), b.max(x))
+        });
+    lo < 0.0 && hi >= 0.0
+}
+
+#[inline]
+fn off_zero(x: f32, eps: f32) -> f32 {
+    if x.abs() >= eps {
+        x
+    } else if x < 0.0 {
+        -eps
+    } else {
+        eps
+    }
+}
+
 /// Corner values of a cell, kept off zero as the mesh takes them.
 #[inline]
 fn corner_values(grid: &Grid, i: usize, j: usize, k: usize, eps: f32) -> [f32; 8] {
     let g0 = grid.index(i, j, k);
     let off = corner_offsets(grid);
-    std::array::from_fn(|b| {
-        let x = grid.phi[g0 + off[b]];
-        if x.abs() >= eps {
-            x
-        } else if x < 0.0 {
-            -eps
-        } else {
-            eps
-        }
-    })
+    std::array::from_fn(|b| off_zero(grid.phi[g0 + off[b]], eps))
 }
 
 /// `cells_volume` over `lo..=hi`, and the surface's area there weighted by `w(i, j, k)` of
