@@ -52,14 +52,6 @@ impl ChangedCells {
             .sum();
         cells * grid.h.powi(3)
     }
-
-    pub fn len(&self) -> usize {
-        self.cells.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.cells.is_empty()
-    }
 }
 
 #[cfg(test)]

@@ -77,14 +77,6 @@ impl Grid {
         Some((a, b))
     }
 
-    /// Cells (inclusive) whose corners include any of the points `lo..=hi`.
-    pub fn cells_touching(&self, lo: [usize; 3], hi: [usize; 3]) -> ([usize; 3], [usize; 3]) {
-        (
-            lo.map(|v| v.saturating_sub(1)),
-            [0, 1, 2].map(|a| hi[a].min(self.n[a] - 2)),
-        )
-    }
-
     /// The centre of the grid's box.
     pub fn centre(&self) -> Point {
         self.point(0, 0, 0)
