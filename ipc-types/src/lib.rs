@@ -539,7 +539,11 @@ pub struct ClaySurfaceHeader {
     pub step_done_ns: u64,
     /// Wall time of `Clay::step` (ns).
     pub step_ns: u64,
-    /// Bumped whenever the topology changes (never, for now); matches [`ClayTopologyHeader`].
+    /// The surface clay's: bumped whenever the topology changes (never, for now); matches
+    /// [`ClayTopologyHeader`]. [`CLAY_TRIANGLE_SOUP`]: the volume clay's, whose surface
+    /// changes its topology every step — every three vertices are one triangle (outward,
+    /// counter-clockwise), no topology message; a step without a fresh surface (it is sent
+    /// at most 5 times a second) comes with no vertices.
     pub topology_version: u32,
     pub vertices: u32,
     /// Data points the tools moved in this step.
@@ -555,11 +559,16 @@ pub struct ClaySurfaceHeader {
     pub wheel_deg: f64,
     /// v3: the pose the step swept from (to `sequence`): a replay steps between the same two.
     pub prev_sequence: u64,
-    /// v3: [`vertices_fnv`] of the surface sent with it: a replay compares its clay with the
+    /// v3: [`vertices_fnv`] of the surface sent with it (the volume clay: its grid's
+    /// fingerprint, sent or not): a replay compares its clay with the
     /// live one from the headers alone (recorded with the poses; the surfaces are large).
     pub surface_fnv: u64,
 }
 const _: () = assert!(core::mem::size_of::<ClaySurfaceHeader>() == 96);
+
+/// [`ClaySurfaceHeader::topology_version`] of a volume clay's surface: triangles, three
+/// vertices each.
+pub const CLAY_TRIANGLE_SOUP: u32 = 0;
 
 /// FNV-1a over the vertices' little-endian bytes.
 pub fn vertices_fnv(vertices: &[Vertex]) -> u64 {

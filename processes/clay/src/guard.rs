@@ -160,7 +160,7 @@ mod tests {
     #[test]
     fn a_stream_that_jumps_and_loses_the_hand_never_drags_the_clay() {
         use crate::journal::apply_step;
-        use crate::{Clay, ClayConfig};
+        use crate::{ClayConfig, ClayKind, Workpiece};
         use handclay_geometry::hand::HandModel;
         let model = HandModel::default_adult();
         let flat = model.flat_pose().dof;
@@ -184,10 +184,11 @@ mod tests {
                 sequence: k,
             }
         };
-        let fresh = Clay::new(ClayConfig::default()).unwrap().surface.data;
-        let mut clay = Clay::new(ClayConfig::default()).unwrap();
+        let new = || Workpiece::new(ClayKind::Surface, ClayConfig::default()).unwrap();
+        let fresh = new().to_bytes();
+        let mut clay = new();
         let mut contact = Contact::default();
-        let mut run = |p: PoseIn, clay: &mut Clay| match contact.next(&p) {
+        let mut run = |p: PoseIn, clay: &mut Workpiece| match contact.next(&p) {
             Ok(s) => {
                 apply_step(&mut crate::journal::Hands::new(model.clone()), clay, &s).unwrap();
                 None
@@ -210,12 +211,12 @@ mod tests {
             run(pose(4, -300.0, true), &mut clay),
             Some(NoContact::Start)
         );
-        assert_eq!(clay.surface.data, fresh, "a glitch touched the clay");
+        assert!(clay.to_bytes() == fresh, "a glitch touched the clay");
         // A believable move into the clay does sculpt it.
         for k in 5..40 {
             let x = -300.0 + 10.0 * (k - 4) as f64;
             assert_eq!(run(pose(k, x.min(0.0), true), &mut clay), None);
         }
-        assert_ne!(clay.surface.data, fresh, "a real stroke sculpts");
+        assert!(clay.to_bytes() != fresh, "a real stroke sculpts");
     }
 }

@@ -2,7 +2,7 @@
 //! no applied step is lost: a snapshot (the session file) now and then, and between snapshots
 //! a journal of the steps — each step's two hand poses and observed fingers, written *before*
 //! the step is applied. Resuming loads the snapshot and replays the journal's later steps
-//! through the same code ([`crate::Clay::step`] is deterministic), so the resumed clay equals
+//! through the same code (either clay's step is deterministic), so the resumed clay equals
 //! the clay that was never interrupted.
 //!
 //! Records are length-prefixed and checksummed: a record torn by the kill is ignored (its step
@@ -11,7 +11,7 @@
 
 use crate::guard::observed_tools;
 use crate::tools::{hand_tools, ToolKind};
-use crate::{session, Clay, ClayError, StepReport};
+use crate::{ClayError, Workpiece};
 use handclay_geometry::hand::shape::{self, Shape, N_SHAPE};
 use handclay_geometry::hand::{HandModel, HandPose};
 use std::io::Write;
@@ -82,16 +82,17 @@ impl Hands {
 pub const KIND_FINGERS: u8 = 0;
 pub const KIND_PALM: u8 = 1;
 
-/// Applies a step: the tools of its two poses, those of fingers unseen in either left out.
-pub fn apply_step(hands: &mut Hands, clay: &mut Clay, s: &Step) -> Result<StepReport, ClayError> {
+/// Applies a step: the tools of its two poses, those of fingers unseen in either left out;
+/// what it changed ([`Workpiece::step`]).
+pub fn apply_step(hands: &mut Hands, clay: &mut Workpiece, s: &Step) -> Result<usize, ClayError> {
     let kind = if s.kind == KIND_PALM {
         ToolKind::Palm
     } else {
         ToolKind::Fingers
     };
-    let cfg = clay.config.tools.clone();
+    let cfg = clay.config().tools.clone();
     let model = hands.get(&s.shape)?;
-    clay.wheel_deg_per_step = s.wheel_deg;
+    clay.set_wheel_deg_per_step(s.wheel_deg);
     let p = hand_tools(model, &HandPose { dof: s.prev }, kind, &cfg)?;
     let c = hand_tools(model, &HandPose { dof: s.cur }, kind, &cfg)?;
     let (p, c) = observed_tools(kind, &p, &c, s.observed_prev, s.observed_cur);
@@ -191,22 +192,37 @@ impl Journal {
     /// kept as it is and becomes the first snapshot.
     pub fn open(
         dir: &Path,
-        clay: &mut Clay,
-        mut apply: impl FnMut(&mut Clay, &Step) -> Result<(), ClayError>,
+        clay: &mut Workpiece,
+        mut apply: impl FnMut(&mut Workpiece, &Step) -> Result<(), ClayError>,
     ) -> Result<(Journal, Resumed), ClayError> {
         std::fs::create_dir_all(dir).map_err(|e| ClayError::io(dir, e))?;
         let snap_path = dir.join(SNAPSHOT);
         let mut resumed = Resumed::default();
         let mut snapshot_step = 0;
         if snap_path.is_file() {
-            let text =
-                std::fs::read_to_string(&snap_path).map_err(|e| ClayError::io(&snap_path, e))?;
-            let (head, body) = text.split_once('\n').unwrap_or(("", ""));
-            snapshot_step = head
-                .strip_prefix("step ")
+            let bytes = std::fs::read(&snap_path).map_err(|e| ClayError::io(&snap_path, e))?;
+            let eol = bytes
+                .iter()
+                .position(|&c| c == b'\n')
+                .unwrap_or(bytes.len());
+            snapshot_step = std::str::from_utf8(&bytes[..eol])
+                .ok()
+                .and_then(|h| h.strip_prefix("step "))
                 .and_then(|s| s.parse().ok())
                 .ok_or_else(|| ClayError::io(&snap_path, "no 'step N' first line"))?;
-            *clay = session::from_str(body, &snap_path.display().to_string())?;
+            let body = bytes.get(eol + 1..).unwrap_or(&[]);
+            let loaded = Workpiece::from_bytes(body, &snap_path.display().to_string())?;
+            if loaded.kind() != clay.kind() {
+                return Err(ClayError::io(
+                    &snap_path,
+                    format!(
+                        "a {} clay's snapshot, but this clay is {} (the run's [clay] kind changed)",
+                        loaded.kind().name(),
+                        clay.kind().name()
+                    ),
+                ));
+            }
+            *clay = loaded;
             resumed.snapshot_step = Some(snapshot_step);
         }
         let jpath = dir.join(JOURNAL);
@@ -246,7 +262,7 @@ impl Journal {
     }
 
     /// After a step was applied: a snapshot every [`SNAPSHOT_EVERY`] steps.
-    pub fn applied(&mut self, clay: &Clay) -> Result<(), ClayError> {
+    pub fn applied(&mut self, clay: &Workpiece) -> Result<(), ClayError> {
         if self.steps - self.snapshot_step >= SNAPSHOT_EVERY {
             self.snapshot(clay)?;
         }
@@ -255,10 +271,11 @@ impl Journal {
 
     /// The clay as a snapshot (written aside, then renamed: never half a snapshot on disk),
     /// then a fresh journal.
-    pub fn snapshot(&mut self, clay: &Clay) -> Result<(), ClayError> {
+    pub fn snapshot(&mut self, clay: &Workpiece) -> Result<(), ClayError> {
         let tmp = self.dir.join(format!("{SNAPSHOT}.tmp"));
-        let text = format!("step {}\n{}", self.steps, session::to_string(clay));
-        std::fs::write(&tmp, text).map_err(|e| ClayError::io(&tmp, e))?;
+        let mut bytes = format!("step {}\n", self.steps).into_bytes();
+        bytes.extend_from_slice(&clay.to_bytes());
+        std::fs::write(&tmp, bytes).map_err(|e| ClayError::io(&tmp, e))?;
         std::fs::rename(&tmp, self.dir.join(SNAPSHOT)).map_err(|e| ClayError::io(&tmp, e))?;
         let jnew = self.dir.join(format!("{JOURNAL}.new"));
         self.file = std::fs::File::create(&jnew).map_err(|e| ClayError::io(&jnew, e))?;
@@ -271,7 +288,7 @@ impl Journal {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ClayConfig;
+    use crate::{ClayConfig, ClayKind};
 
     /// A pose stream that presses into the default clay and strokes across it.
     fn stream(model: &HandModel, n: usize) -> Vec<Step> {
@@ -308,25 +325,26 @@ mod tests {
             .collect()
     }
 
-    fn apply(model: &HandModel, clay: &mut Clay, s: &Step) -> Result<(), ClayError> {
+    fn apply(model: &HandModel, clay: &mut Workpiece, s: &Step) -> Result<(), ClayError> {
         apply_step(&mut Hands::new(model.clone()), clay, s).map(|_| ())
     }
 
-    #[test]
-    fn a_clay_killed_mid_sculpt_resumes_to_the_uninterrupted_clay() {
+    fn killed_mid_sculpt_resumes_to_the_uninterrupted_clay(kind: ClayKind) {
         let model = HandModel::default_adult();
         let steps = stream(&model, 90);
-        let dir = std::env::temp_dir().join(format!("hcjournal{}", std::process::id()));
+        let dir =
+            std::env::temp_dir().join(format!("hcjournal{}-{}", std::process::id(), kind.name()));
         let _ = std::fs::remove_dir_all(&dir);
+        let fresh = || Workpiece::new(kind, ClayConfig::default()).unwrap();
         // Uninterrupted.
-        let mut whole = Clay::new(ClayConfig::default()).unwrap();
+        let mut whole = fresh();
         for s in &steps {
             apply(&model, &mut whole, s).unwrap();
         }
         // With a journal, "killed" after 55 steps (the object dropped, nothing finished),
         // with a torn record after the last whole one; a snapshot lies at step 50.
         {
-            let mut clay = Clay::new(ClayConfig::default()).unwrap();
+            let mut clay = fresh();
             let (mut j, r) = Journal::open(&dir, &mut clay, |c, s| apply(&model, c, s)).unwrap();
             assert_eq!(r, Resumed::default());
             for (k, s) in steps[..55].iter().enumerate() {
@@ -338,7 +356,17 @@ mod tests {
             }
             j.file.write_all(&encode(56, &steps[55])[..100]).unwrap();
         }
-        let mut clay = Clay::new(ClayConfig::default()).unwrap();
+        // The other kind's clay refuses this run's snapshot rather than sculpting on.
+        let other = match kind {
+            ClayKind::Surface => ClayKind::Volume,
+            ClayKind::Volume => ClayKind::Surface,
+        };
+        let mut wrong = Workpiece::new(other, ClayConfig::default()).unwrap();
+        let e = Journal::open(&dir, &mut wrong, |c, s| apply(&model, c, s))
+            .err()
+            .expect("a snapshot of the other kind is refused");
+        assert!(e.to_string().contains("[clay] kind"), "{e}");
+        let mut clay = fresh();
         let (mut j, r) = Journal::open(&dir, &mut clay, |c, s| apply(&model, c, s)).unwrap();
         assert_eq!(
             r,
@@ -354,14 +382,21 @@ mod tests {
             apply(&model, &mut clay, s).unwrap();
             j.applied(&clay).unwrap();
         }
+        assert!(whole.to_bytes() != fresh().to_bytes(), "the stream sculpts");
         assert!(
-            whole.surface.data != Clay::new(ClayConfig::default()).unwrap().surface.data,
-            "the stream sculpts"
-        );
-        assert_eq!(
-            clay.surface.data, whole.surface.data,
+            clay.to_bytes() == whole.to_bytes(),
             "resumed clay differs from the uninterrupted one"
         );
         let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn a_surface_clay_killed_mid_sculpt_resumes_to_the_uninterrupted_clay() {
+        killed_mid_sculpt_resumes_to_the_uninterrupted_clay(ClayKind::Surface);
+    }
+
+    #[test]
+    fn a_volume_clay_killed_mid_sculpt_resumes_to_the_uninterrupted_clay() {
+        killed_mid_sculpt_resumes_to_the_uninterrupted_clay(ClayKind::Volume);
     }
 }

@@ -24,10 +24,12 @@ pub mod solid_guard;
 pub mod surface;
 pub mod tools;
 pub mod volume;
+pub mod workpiece;
 
 pub use clay::{Clay, StepReport};
 pub use config::ClayConfig;
 pub use tools::{Primitive, ToolKind};
+pub use workpiece::{ClayKind, Workpiece};
 
 use handclay_config::ConfigError;
 use handclay_geometry::mesh::MeshError;

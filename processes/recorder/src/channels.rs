@@ -15,6 +15,7 @@ use handclay_geometry::hand::HandModel;
 use handclay_ipc_types::{
     ClaySettingsMsg, ClaySurfaceHeader, ClayTopologyHeader, FrameSetHeader, HandPoseMsg,
     HandShapeMsg, LeafRecord, NodeStats, OctreeHeader, Quad, SilhouetteSetHeader, Vertex,
+    CLAY_TRIANGLE_SOUP,
 };
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -289,6 +290,19 @@ impl Channels {
             t,
         );
         self.clay_dirty |= h.moved > 0;
+        if h.topology_version == CLAY_TRIANGLE_SOUP {
+            // The volume clay sends its surface only now and then (and no more often than
+            // Foxglove is sent one): each one that comes is shown.
+            if !v.is_empty() {
+                let stamp = scene::timestamp(t);
+                Self::typed(&self.clay, &mut self.logged, t, || {
+                    scene::clay_triangles(h, v, stamp)
+                });
+                self.clay_shown_ns = Some(t);
+                self.clay_dirty = false;
+            }
+            return;
+        }
         let due = match self.clay_shown_ns {
             None => true,
             Some(s) => self.clay_dirty && t.saturating_sub(s) >= CLAY_MESH_EVERY_NS,

@@ -227,6 +227,27 @@ pub fn clay(_h: &ClaySurfaceHeader, v: &[Vertex], quads: &[Quad], stamp: Timesta
     triangles("clay", stamp, points, valid, rgba(0.75, 0.55, 0.4, 1.0))
 }
 
+/// The volume clay's surface: every three vertices one triangle.
+pub fn clay_triangles(_h: &ClaySurfaceHeader, v: &[Vertex], stamp: Timestamp) -> SceneUpdate {
+    let points = v
+        .iter()
+        .map(|p| point([p.x as f64, p.y as f64, p.z as f64]))
+        .collect();
+    // No indices: Foxglove takes the points three by three.
+    entity(
+        "clay",
+        stamp,
+        SceneEntity {
+            triangles: vec![TriangleListPrimitive {
+                points,
+                color: rgba(0.75, 0.55, 0.4, 1.0),
+                ..Default::default()
+            }],
+            ..Default::default()
+        },
+    )
+}
+
 /// The wrist frame (rotation and translation) and each keypoint's position as frames under
 /// `world`, named as the keypoints are.
 pub fn frames(m: &HandPoseMsg, stamp: Timestamp) -> FrameTransforms {

@@ -1,25 +1,23 @@
-//! The clay process: every trusted pose moves the finger tools (handclay-clay) from the last
-//! trusted pose to this one; the surface positions go out after each step, the fixed topology
-//! once (history 1, so a viewer that comes later still gets it). On stop the clay is exported.
+//! The clay process: every trusted pose moves the hand's tools (handclay-clay) from the last
+//! trusted pose to this one, through whichever clay `[clay] kind` names; its surface goes out
+//! after each step (`clay_publish`). On stop the clay is exported.
 
+use crate::clay_publish::ClayPublisher;
 use crate::config::RigConfig;
 use crate::ports;
 use crate::runtime::{event_loop, NodeContext, StatsPublisher};
 use anyhow::{Context, Result};
-use handclay_clay::export::{self, Format};
+use handclay_clay::export::Format;
 use handclay_clay::guard::Contact;
 use handclay_clay::guard::PoseIn;
 use handclay_clay::journal::{apply_step, Hands, Journal, KIND_FINGERS, KIND_PALM};
 use handclay_geometry::hand::HandModel;
 use handclay_ipc_types::running;
 use handclay_ipc_types::{
-    clay_tool, service, ClaySettingsMsg, ClaySurfaceHeader, ClayTopologyHeader, HandPoseMsg, Quad,
-    Stage, Vertex,
+    clay_tool, service, ClaySettingsMsg, ClaySurfaceHeader, HandPoseMsg, Stage,
 };
 use iceoryx2::port::update_connections::UpdateConnections;
 use std::time::Duration;
-
-const TOPOLOGY_VERSION: u32 = 1;
 
 pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
     // The rig's hand, changed by the shape each pose was fitted with (fit's online
@@ -67,31 +65,7 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
         .map_err(|e| anyhow::anyhow!("hand shape subscriber: {e:?}"))?;
     // The shapes fit has published, by version (0: the hand file's own).
     let mut shapes: Vec<(u32, [f64; 31])> = vec![(0, [0.0; 31])];
-    let n_vertices = clay.surface.data.len();
-    let surface = ports::clay_surface(&node, &ctx.run_id)?
-        .publisher_builder()
-        .initial_max_slice_len(n_vertices)
-        .create()
-        .map_err(|e| anyhow::anyhow!("clay surface publisher: {e:?}"))?;
-    let topology = ports::clay_topology(&node, &ctx.run_id)?
-        .publisher_builder()
-        .initial_max_slice_len(clay.surface.faces().len())
-        .create()
-        .map_err(|e| anyhow::anyhow!("clay topology publisher: {e:?}"))?;
-    {
-        let faces = clay.surface.faces();
-        let mut s = topology
-            .loan_slice_uninit(faces.len())
-            .map_err(|e| anyhow::anyhow!("loan topology: {e:?}"))?;
-        *s.user_header_mut() = ClayTopologyHeader {
-            topology_version: TOPOLOGY_VERSION,
-            vertices: n_vertices as u32,
-            quads: faces.len() as u64,
-        };
-        let s = s.write_from_fn(|i| Quad { v: faces[i] });
-        s.send()
-            .map_err(|e| anyhow::anyhow!("send topology: {e:?}"))?;
-    }
+    let mut out = ClayPublisher::create(&node, &ctx.run_id, &clay, cfg)?;
     let mut settings = Settings::open(&node, ctx, cfg, &mut contact, &dir)?;
     let mut stats = StatsPublisher::new(&node, ctx, Stage::Clay)?;
     let clock = ctx.clock.clone();
@@ -140,51 +114,35 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                     let t0 = clock.now_ns();
                     // Written before it is applied: a kill between the two loses nothing.
                     journal.record(&step)?;
-                    let rep = apply_step(&mut hands, &mut clay, &step)?;
+                    let moved = apply_step(&mut hands, &mut clay, &step)?;
                     journal.applied(&clay)?;
                     let step_ns = clock.now_ns() - t0;
-                    let data = &clay.surface.data;
-                    let mut s = surface
-                        .loan_slice_uninit(data.len())
-                        .map_err(|e| anyhow::anyhow!("loan clay surface: {e:?}"))?;
-                    for (dst, q) in s.payload_mut().iter_mut().zip(data.iter()) {
-                        dst.write(Vertex {
-                            x: q.x as f32,
-                            y: q.y as f32,
-                            z: q.z as f32,
-                        });
-                    }
-                    // SAFETY: one vertex written per surface point above (lengths equal).
-                    let mut s = unsafe { s.assume_init() };
-                    *s.user_header_mut() = ClaySurfaceHeader {
+                    let header = ClaySurfaceHeader {
                         sequence: p.sequence,
                         capture_ns: p.capture_ns,
                         pose_received_ns: t0,
                         step_done_ns: clock.now_ns(),
                         step_ns,
-                        topology_version: TOPOLOGY_VERSION,
-                        vertices: data.len() as u32,
-                        moved: rep.moved as u32,
+                        moved: moved.min(u32::MAX as usize) as u32,
                         step: journal.steps.min(u32::MAX as u64) as u32,
-                        volume_mm3: 0.0,
                         tool: step.kind as u32,
-                        _reserved: 0,
                         wheel_deg: step.wheel_deg,
                         prev_sequence: contact.swept_from,
-                        surface_fnv: handclay_ipc_types::vertices_fnv(s.payload()),
+                        ..ClaySurfaceHeader::default()
                     };
-                    s.send()
-                        .map_err(|e| anyhow::anyhow!("send clay surface: {e:?}"))?;
+                    out.step(&clay, header, t0)?;
                     let done = clock.now_ns();
                     stats.stats.sent += 1;
                     stats.stats.last_step_ns = step_ns;
                     stats.stats.busy_ns += done - t0;
                 }
+            } else {
+                out.idle(&clay, now)?;
             }
             if now.saturating_sub(last_stats_ns) > 200_000_000 {
                 // The topology went out once, with history: a subscriber that came later (a
                 // recorder, a viewer) is handed it when the publisher next looks.
-                let _ = topology.update_connections();
+                out.update_connections();
                 stats.publish(now);
                 last_stats_ns = now;
             }
@@ -195,7 +153,7 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
     if let Some(path) = &cfg.clay.export {
         let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
         let format = Format::parse(ext).context("clay.export: expected .obj, .ply or .stl")?;
-        export::write(&clay.mesh(), format, path)?;
+        clay.export(format, path)?;
         tracing::info!("clay written to {}", path.display());
     }
     Ok(())

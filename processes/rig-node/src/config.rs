@@ -278,6 +278,11 @@ pub struct ClaySection {
     /// `wheel_deg_per_s / capture.rate_hz` at each step (one per followed frame), so that a
     /// journal or a recording replays it exactly.
     pub wheel_deg_per_s: f64,
+    /// Which clay: "surface" (the thesis's Catmull–Clark surface under direct FFD) or
+    /// "volume" (a signed distance grid that cannot fold and keeps its volume; its `[sdf]`
+    /// in the clay config). Viewers get the volume clay's surface at most 5 times a second,
+    /// at half its grid's resolution; the export at `clay.export` is the full surface.
+    pub kind: handclay_clay::ClayKind,
 }
 
 #[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
@@ -299,6 +304,7 @@ impl Default for ClaySection {
             restart: RestartPolicy::default(),
             tool: ClayTool::Fingers,
             wheel_deg_per_s: 0.0,
+            kind: handclay_clay::ClayKind::Surface,
         }
     }
 }
@@ -436,8 +442,8 @@ impl RigConfig {
     /// into its steps with the rig's tool: one place for the clay stage, replay and snapshot.
     pub fn new_clay(
         &self,
-    ) -> Result<(handclay_clay::Clay, handclay_clay::guard::Contact), ConfigError> {
-        let clay = handclay_clay::Clay::new(self.clay_config()?)
+    ) -> Result<(handclay_clay::Workpiece, handclay_clay::guard::Contact), ConfigError> {
+        let clay = handclay_clay::Workpiece::new(self.clay.kind, self.clay_config()?)
             .map_err(|e| ConfigError::invalid("[clay]", "clay.config", e.to_string()))?;
         let kind = match self.clay.tool {
             ClayTool::Fingers => handclay_clay::journal::KIND_FINGERS,
@@ -594,9 +600,23 @@ impl RigConfig {
                 ),
             );
         }
-        if let Some(p) = &self.clay.config {
-            handclay_clay::ClayConfig::load(p)
-                .map_err(|e| ConfigError::invalid(origin, "clay.config", e.to_string()))?;
+        let clay_config = match &self.clay.config {
+            Some(p) => handclay_clay::ClayConfig::load(p)
+                .map_err(|e| ConfigError::invalid(origin, "clay.config", e.to_string()))?,
+            None => handclay_clay::ClayConfig::default(),
+        };
+        if self.clay.kind == handclay_clay::ClayKind::Volume {
+            if clay_config.lattice.shape != handclay_clay::config::LatticeShape::Cube {
+                return bad(
+                    "clay.kind",
+                    "\"volume\" starts from a cube: the clay config's lattice.shape must be \"cube\""
+                        .into(),
+                );
+            }
+            clay_config
+                .sdf
+                .validate()
+                .map_err(|e| ConfigError::invalid(origin, "clay.config", e))?;
         }
         if let Some(c) = self
             .clay

@@ -8,6 +8,7 @@
 pub mod capture;
 pub mod carve;
 pub mod clay;
+pub mod clay_publish;
 pub mod config;
 pub mod fit;
 pub mod forearm;

@@ -84,7 +84,8 @@ pub struct DemoArgs {
     #[arg(long, default_value_t = 8)]
     frames: usize,
     /// Which clay: the thesis's Catmull–Clark surface deformed by direct FFD, or the
-    /// volumetric clay (a signed distance grid: keeps its volume, cannot fold; no session).
+    /// volumetric clay (a signed distance grid: keeps its volume, cannot fold; its session is
+    /// session.hcvol, binary).
     #[arg(long, value_enum, default_value = "surface")]
     kind: Kind,
 }
@@ -97,7 +98,8 @@ pub enum Kind {
 
 #[derive(clap::Args)]
 pub struct ExportArgs {
-    /// A session file written by `handclay clay demo` (session.json).
+    /// A session file written by `handclay clay demo`: session.json (the surface clay) or
+    /// session.hcvol (the volumetric clay).
     session: PathBuf,
     #[arg(long, value_parser = ["obj", "ply", "stl"])]
     format: String,
@@ -174,13 +176,13 @@ pub fn run(cmd: ClayCmd) -> Result<()> {
     match cmd {
         ClayCmd::Demo(a) => demo(a),
         ClayCmd::Export(a) => {
-            let clay = session::load(&a.session)?;
+            let clay = handclay_clay::Workpiece::load(&a.session)?;
             let format = Format::parse(&a.format).expect("clap checked the format");
-            export::write(&clay.mesh(), format, &a.out)?;
+            clay.export(format, &a.out)?;
             eprintln!(
-                "{}: {} quads, volume {:.1} mm³",
+                "{}: the {} clay, volume {:.1} mm³",
                 a.out.display(),
-                clay.surface.faces().len(),
+                clay.kind().name(),
                 clay.volume()
             );
             Ok(())
@@ -451,6 +453,9 @@ fn demo_volume(
         export::write_triangles(&mesh, f, &path)?;
         files.push(path.display().to_string());
     }
+    let sp = a.out.join("session.hcvol");
+    handclay_clay::volume::session::save(&clay, &sp)?;
+    files.push(sp.display().to_string());
     let mut sorted = step_ms.clone();
     let med = median(&mut sorted);
     let v1 = mesh.volume();

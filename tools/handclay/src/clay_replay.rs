@@ -9,13 +9,16 @@
 use anyhow::{Context, Result};
 use handclay_clay::guard::{Contact, PoseIn};
 use handclay_clay::journal::{apply_step, Hands, KIND_FINGERS, KIND_PALM};
-use handclay_clay::Clay;
+use handclay_clay::Workpiece;
 use handclay_geometry::hand::HandModel;
-use handclay_ipc_types::{clay_tool, ClaySettingsMsg, ClaySurfaceHeader, HandPoseMsg, Vertex};
+use handclay_ipc_types::{
+    clay_tool, ClaySettingsMsg, ClaySurfaceHeader, HandPoseMsg, Vertex, CLAY_TRIANGLE_SOUP,
+};
 use handclay_recorder::native;
 use handclay_recorder::reader::Recording;
 use handclay_recorder::topics;
 use handclay_rig_node::clay::pose_in;
+use handclay_rig_node::clay_publish::{PREVIEW_EVERY_NS, PREVIEW_STRIDE, TOPOLOGY_VERSION};
 use handclay_rig_node::config::RigConfig;
 use serde::Serialize;
 use std::collections::{BTreeMap, HashMap};
@@ -45,7 +48,9 @@ pub struct Stepped {
 }
 
 pub struct ClayReplay {
-    pub clay: Clay,
+    pub clay: Workpiece,
+    /// When the volume clay's surface was last handed out (the guard-driven replay).
+    preview_ns: Option<u64>,
     hands: Hands,
     contact: Contact,
     cfg: RigConfig,
@@ -130,6 +135,7 @@ impl ClayReplay {
         report.compared = live.is_some();
         Ok(Some(ClayReplay {
             clay,
+            preview_ns: None,
             hands: Hands::new(model.clone()),
             contact,
             cfg: cfg.clone(),
@@ -180,16 +186,23 @@ impl ClayReplay {
                 pin.sequence
             )
         })?;
-        let rep = apply_step(&mut self.hands, &mut self.clay, &step)?;
+        let moved = apply_step(&mut self.hands, &mut self.clay, &step)?;
         self.report.steps += 1;
         self.poses = self.poses.split_off(&pin.sequence);
-        let vertices = self.vertices();
-        let mut same = handclay_ipc_types::vertices_fnv(&vertices) == h.surface_fnv;
-        if let Some(&index) = self.surfaces.get(&pin.sequence) {
-            let (_, recorded) = native::split::<ClaySurfaceHeader>(
-                &rec.messages[index].data,
-                "recorded clay surface",
-            )?;
+        let recorded = match self.surfaces.get(&pin.sequence) {
+            Some(&index) => Some(
+                native::split::<ClaySurfaceHeader>(
+                    &rec.messages[index].data,
+                    "recorded clay surface",
+                )?
+                .1,
+            ),
+            None => None,
+        };
+        // The volume clay's surface only where the live one sent its own (a preview).
+        let vertices = self.vertices(recorded.is_some_and(|r| !r.is_empty()));
+        let mut same = self.fingerprint(&vertices) == h.surface_fnv;
+        if let Some(recorded) = recorded {
             same &= recorded.len() == vertices.len() * 12;
             for (v, r) in vertices.iter().zip(recorded.chunks_exact(12)) {
                 let f = |o: usize| f32::from_le_bytes(r[o..o + 4].try_into().unwrap());
@@ -208,7 +221,7 @@ impl ClayReplay {
             self.report.different += 1;
         }
         Ok(Some(self.stepped(
-            rep.moved,
+            moved,
             vertices,
             &pin,
             (h.tool, h.wheel_deg),
@@ -230,25 +243,48 @@ impl ClayReplay {
         let Ok(step) = self.contact.next(&pin) else {
             return Ok(None);
         };
-        let rep = apply_step(&mut self.hands, &mut self.clay, &step)?;
+        let moved = apply_step(&mut self.hands, &mut self.clay, &step)?;
         self.report.steps += 1;
-        let vertices = self.vertices();
+        // The volume clay's surface as often as the live clay would send it.
+        let due = self
+            .preview_ns
+            .is_none_or(|t| pin.capture_ns.saturating_sub(t) >= PREVIEW_EVERY_NS);
+        if due {
+            self.preview_ns = Some(pin.capture_ns);
+        }
+        let vertices = self.vertices(due);
         let how = (self.contact.kind as u32, self.contact.wheel_deg);
         let from = self.contact.swept_from;
-        Ok(Some(self.stepped(rep.moved, vertices, &pin, how, from)))
+        Ok(Some(self.stepped(moved, vertices, &pin, how, from)))
     }
 
-    fn vertices(&self) -> Vec<Vertex> {
-        self.clay
-            .surface
-            .data
-            .iter()
-            .map(|q| Vertex {
-                x: q.x as f32,
-                y: q.y as f32,
-                z: q.z as f32,
-            })
-            .collect()
+    /// The clay's surface as the live clay sends it: the surface clay's data points; the
+    /// volume clay's preview triangles (`preview`) or nothing.
+    fn vertices(&self, preview: bool) -> Vec<Vertex> {
+        let v = |q: &handclay_geometry::mesh::Point| Vertex {
+            x: q.x as f32,
+            y: q.y as f32,
+            z: q.z as f32,
+        };
+        match &self.clay {
+            Workpiece::Surface(c) => c.surface.data.iter().map(v).collect(),
+            Workpiece::Volume(c) if preview => {
+                let m = c.preview_mesh(PREVIEW_STRIDE);
+                m.triangles
+                    .iter()
+                    .flat_map(|t| t.map(|i| v(&m.positions[i as usize])))
+                    .collect()
+            }
+            Workpiece::Volume(_) => Vec::new(),
+        }
+    }
+
+    /// What the live clay's header carries for this surface.
+    fn fingerprint(&self, vertices: &[Vertex]) -> u64 {
+        match &self.clay {
+            Workpiece::Surface(_) => handclay_ipc_types::vertices_fnv(vertices),
+            Workpiece::Volume(c) => c.fingerprint(),
+        }
     }
 
     fn stepped(
@@ -262,14 +298,17 @@ impl ClayReplay {
         let header = ClaySurfaceHeader {
             sequence: pin.sequence,
             capture_ns: pin.capture_ns,
-            topology_version: 1,
+            topology_version: match self.clay {
+                Workpiece::Surface(_) => TOPOLOGY_VERSION,
+                Workpiece::Volume(_) => CLAY_TRIANGLE_SOUP,
+            },
             vertices: vertices.len() as u32,
             moved: moved as u32,
             step: self.report.steps as u32,
             tool,
             wheel_deg,
             prev_sequence,
-            surface_fnv: handclay_ipc_types::vertices_fnv(&vertices),
+            surface_fnv: self.fingerprint(&vertices),
             ..ClaySurfaceHeader::default()
         };
         Stepped { vertices, header }

@@ -339,10 +339,9 @@ pub fn replay(rec: &Recording, out: Option<&PathBuf>, realtime: bool) -> Result<
             ch.frames(&fh, px, fm.log_time);
             ch.pose(&msg, m.log_time);
             if let (Some(c), Some(st)) = (clay.as_ref(), surface) {
-                if !topology_written {
+                if let (false, Some(sc)) = (topology_written, c.clay.surface_clay()) {
                     topology_written = true;
-                    let quads: Vec<handclay_ipc_types::Quad> = c
-                        .clay
+                    let quads: Vec<handclay_ipc_types::Quad> = sc
                         .surface
                         .faces()
                         .iter()

@@ -7,7 +7,7 @@ use crate::preview::{centroid, draw_hand, draw_skeleton, view_camera};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use handclay_carve::Octree;
-use handclay_clay::Clay;
+use handclay_clay::Workpiece;
 use handclay_geometry::hand::{HandModel, HandPose};
 use handclay_geometry::image::{Mask, Rgb};
 use handclay_geometry::raster::{quads_to_triangles, ShadedView};
@@ -149,7 +149,7 @@ fn clay_at(
     shapes: &[handclay_ipc_types::HandShapeMsg],
     poses: &[HandPoseMsg],
     seq: u64,
-) -> Result<Clay> {
+) -> Result<Workpiece> {
     let Some(mut c) = crate::clay_replay::ClayReplay::new(rec, cfg, model)? else {
         return Ok(cfg.new_clay()?.0);
     };
@@ -196,7 +196,7 @@ fn render(
     masks: &[Mask],
     pose: &HandPoseMsg,
     octree: &Octree,
-    clay: Option<&Clay>,
+    clay: Option<&Workpiece>,
 ) -> Rgb {
     let colour = if pose.is_tracking() { TRUSTED } else { LOST };
     let keypoints: Vec<Point> = pose
@@ -233,14 +233,21 @@ fn render(
             (!pose.is_tracking()).then_some(LOST),
         );
     }
-    if let Some(c) = clay {
-        let mesh = c.mesh();
-        h.draw(
-            &view,
-            &mesh.positions,
-            &quads_to_triangles(&mesh.faces),
-            |_| [200, 150, 110],
-        );
+    match clay {
+        Some(Workpiece::Surface(c)) => {
+            let mesh = c.mesh();
+            h.draw(
+                &view,
+                &mesh.positions,
+                &quads_to_triangles(&mesh.faces),
+                |_| [200, 150, 110],
+            );
+        }
+        Some(Workpiece::Volume(c)) => {
+            let mesh = c.mesh();
+            h.draw(&view, &mesh.positions, &mesh.triangles, |_| [200, 150, 110]);
+        }
+        None => {}
     }
     tiles.push(h.image);
     let per_row = if tiles.len() <= 6 { 3 } else { 4 };

@@ -99,6 +99,35 @@ fn the_volumetric_clay_is_a_solid_to_meshlab_and_trimesh() {
             surface["volume_drift"].as_f64().unwrap() * 100.0
         );
         assert!((w / v0 - 1.0).abs() <= 0.02, "{mode}: volume {v0} → {w}");
+        // Its session (session.hcvol) holds the same clay: exported again, the same bytes;
+        // damaged, refused with the reason.
+        let export = |session: &Path, out: &Path| {
+            Command::new(handclay())
+                .args(["clay", "export"])
+                .arg(session)
+                .args(["--format", "ply"])
+                .arg(out)
+                .output()
+                .unwrap()
+        };
+        let again = dir.join("again.ply");
+        let o = export(&dir.join("session.hcvol"), &again);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert!(
+            std::fs::read(&again).unwrap() == std::fs::read(dir.join("clay.ply")).unwrap(),
+            "{mode}: the session's clay differs from the demo's"
+        );
+        let mut bytes = std::fs::read(dir.join("session.hcvol")).unwrap();
+        let at = bytes.len() / 2;
+        bytes[at] ^= 0x10;
+        let damaged = dir.join("damaged.hcvol");
+        std::fs::write(&damaged, bytes).unwrap();
+        let o = export(&damaged, &again);
+        let said = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            !o.status.success() && said.contains("checksum"),
+            "a damaged session: {said}"
+        );
     }
 }
 

@@ -8,11 +8,23 @@
 
 mod harness;
 
+use handclay_clay::{ClayKind, Workpiece};
 use handclay_geometry::solid::Polygons;
 use harness::*;
 use std::process::Command;
 
 fn run(id: &str, clay: &str, rec: Option<&std::path::Path>) -> (serde_json::Value, Polygons) {
+    run_killing_clay(id, clay, rec, None)
+}
+
+/// `run`, the clay process killed (SIGKILL) `kill_after` into the run, for the supervisor to
+/// restart.
+fn run_killing_clay(
+    id: &str,
+    clay: &str,
+    rec: Option<&std::path::Path>,
+    kill_after: Option<std::time::Duration>,
+) -> (serde_json::Value, Polygons) {
     let cfg = std::env::temp_dir().join(format!("{id}.toml"));
     let out = std::env::temp_dir().join(format!("{id}-clay.obj"));
     let _ = std::fs::remove_file(&out);
@@ -27,7 +39,14 @@ fn run(id: &str, clay: &str, rec: Option<&std::path::Path>) -> (serde_json::Valu
         args.extend(["--record", r.as_str()]);
     }
     // The harness exports to its own path; ours is the config's (the harness's --export wins).
-    let d = json_of(spawn_rig(id, &args));
+    let child = spawn_rig(id, &args);
+    if let Some(after) = kill_after {
+        std::thread::sleep(after);
+        let pid = stage_child(child.id(), "clay").expect("a clay process");
+        // SAFETY: kill on the supervisor's live child.
+        assert_eq!(unsafe { libc::kill(pid as i32, libc::SIGKILL) }, 0);
+    }
+    let d = json_of(child);
     let exported = std::env::temp_dir().join(format!("{id}-clay.obj"));
     let mesh = handclay_clay::import::read(&exported).expect("the exported clay");
     let _ = std::fs::remove_file(&cfg);
@@ -53,11 +72,11 @@ fn bottom_orientation(m: &Polygons) -> f64 {
 }
 
 /// The steps the live clay journaled (its run folder is kept with `--keep-logs`).
-fn live_steps(id: &str) -> Vec<handclay_clay::journal::Step> {
+fn live_steps(id: &str, kind: ClayKind) -> Vec<handclay_clay::journal::Step> {
     let dir = std::env::temp_dir()
         .join(format!("handclay-{id}"))
         .join("clay");
-    let mut clay = handclay_clay::Clay::new(handclay_clay::ClayConfig::default()).unwrap();
+    let mut clay = Workpiece::new(kind, handclay_clay::ClayConfig::default()).unwrap();
     let mut steps = Vec::new();
     handclay_clay::journal::Journal::open(&dir, &mut clay, |_, s| {
         steps.push(s.clone());
@@ -115,7 +134,7 @@ fn the_palm_and_the_wheel_sculpt_in_the_rig() {
     let rp: serde_json::Value = serde_json::from_slice(&rp.stdout).unwrap();
     let replayed = rp["clay_steps"].as_u64().unwrap();
     // The live clay's steps, from its journal (kept with --keep-logs).
-    let live = live_steps(&id);
+    let live = live_steps(&id, ClayKind::Surface);
     let turned: f64 = live.iter().map(|s| s.wheel_deg).sum();
     let want = (45.0 + turned).rem_euclid(90.0);
     let got = bottom_orientation(&mesh);
@@ -273,5 +292,113 @@ fn the_tool_and_the_wheel_change_while_the_rig_runs() {
     for f in [&rec, &out] {
         let _ = std::fs::remove_file(f);
     }
+    cleanup(&id);
+}
+
+/// The volumetric clay in the live rig (`[clay] kind = "volume"`): the default scripted motion
+/// sculpts it, its export is a valid solid whose volume an independent reader finds within
+/// ±2 % of the untouched clay's (the surface clay of the same run drifts, README), the
+/// recording carries its steps and its surface now and then, the clay process killed mid-run
+/// resumes from its journal, and a replay of the recording steps it to the same grid at every
+/// step, before the kill and after.
+#[test]
+fn the_volume_clay_sculpts_in_the_rig_and_replays_identically() {
+    use handclay_ipc_types::{ClaySurfaceHeader, CLAY_TRIANGLE_SOUP};
+    use handclay_recorder::{native, reader, topics};
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let untouched = handclay_clay::volume::VolumeClay::new(handclay_clay::ClayConfig::default())
+        .unwrap()
+        .mesh();
+    let v0 = untouched.volume();
+    let id = run_id("volume");
+    let rec = std::env::temp_dir().join(format!("{id}.mcap"));
+    let (d, mesh) = run_killing_clay(
+        &id,
+        "kind = \"volume\"",
+        Some(&rec),
+        Some(std::time::Duration::from_millis(3000)),
+    );
+    assert!(d["failure"].is_null(), "{}", d["failure"]);
+    assert_eq!(d["processes"]["clay"]["restarts"], 1, "{}", d["processes"]);
+    let resumed = d["clay_resumed"].as_array().unwrap();
+    eprintln!("volume clay: {resumed:?}");
+    assert!(
+        resumed.len() == 1 && resumed[0].as_str().unwrap().contains("journaled steps"),
+        "{resumed:?}"
+    );
+    let c = &d["clay_check"];
+    eprintln!("volume clay: {c}");
+    assert!(
+        c["closed"] == true && c["oriented"] == true && c["non_manifold_edges"] == 0,
+        "{c}"
+    );
+    assert_eq!(c["self_intersecting_triangles"], 0, "{c}");
+    let v = handclay_geometry::solid::check(&mesh).volume;
+    // The steps the live clay made, before the kill and after (its journal holds only those
+    // since the restarted clay's snapshot): the last recorded step's number.
+    let r = reader::read_file(&rec).unwrap();
+    let heads: Vec<ClaySurfaceHeader> = r
+        .topic(topics::CLAY_STEPS)
+        .map(|m| {
+            native::split::<ClaySurfaceHeader>(&m.data, "clay")
+                .unwrap()
+                .0
+        })
+        .collect();
+    let steps = heads.iter().map(|h| h.step).max().unwrap_or(0) as u64;
+    eprintln!(
+        "volume clay: {steps} live steps, {} triangles exported ({} untouched), volume {v:.0} mm³ ({:+.3} % of {v0:.0})",
+        mesh.faces.len(),
+        untouched.triangles.len(),
+        100.0 * (v / v0 - 1.0)
+    );
+    assert!(steps > 20, "too few clay steps: {steps}");
+    assert!(
+        mesh.faces.len() != untouched.triangles.len(),
+        "the rig did not change the clay's surface"
+    );
+    assert!(
+        (v / v0 - 1.0).abs() < 0.02,
+        "volume {v} against {v0} untouched"
+    );
+    // Every step recorded (the surfaces themselves are not, by default: the steps' headers
+    // say how many vertices went out with each, triangles three vertices each).
+    let shown = heads.iter().filter(|h| h.vertices > 0).count();
+    assert!(
+        heads
+            .iter()
+            .all(|h| h.topology_version == CLAY_TRIANGLE_SOUP && h.vertices % 3 == 0),
+        "a volume clay surface that is not triangles"
+    );
+    eprintln!(
+        "{shown} of {} clay messages carried a surface ({} steps cut the clay)",
+        heads.len(),
+        heads.iter().filter(|h| h.moved > 0).count()
+    );
+    assert!(
+        shown >= 3 && shown < heads.len(),
+        "{shown} of {} clay messages carried a surface",
+        heads.len()
+    );
+    assert!(r.topic(topics::CLAY).count() >= 3, "Foxglove's /clay");
+    let rp = Command::new(handclay())
+        .args(["replay", "--json"])
+        .arg(&rec)
+        .output()
+        .unwrap();
+    assert!(
+        rp.status.success(),
+        "{}",
+        String::from_utf8_lossy(&rp.stderr)
+    );
+    let rp: serde_json::Value = serde_json::from_slice(&rp.stdout).unwrap();
+    let clay = &rp["clay"];
+    eprintln!("replayed volume clay: {clay}");
+    assert!(
+        clay["compared"] == true && clay["different"] == 0,
+        "the replayed clay: {clay}"
+    );
+    assert_eq!(clay["identical"].as_u64(), Some(steps), "{clay}");
+    let _ = std::fs::remove_file(&rec);
     cleanup(&id);
 }

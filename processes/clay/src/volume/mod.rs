@@ -15,6 +15,7 @@
 
 pub mod changed;
 pub mod grid;
+pub mod session;
 pub mod tets;
 
 use crate::contact::substeps;
@@ -146,8 +147,15 @@ impl VolumeClay {
             let q = (x - c).abs() - Point::repeat(half - r);
             q.sup(&Point::zeros()).norm() + q.max().min(0.0) - r
         });
+        let mut clay = VolumeClay::from_grid(config, grid, [c.x, c.y]);
+        clay.start_volume = clay.volume();
+        Ok(clay)
+    }
+
+    /// A clay of `grid` (its wheel at rest, nothing owed; `start_volume` left 0 for the caller).
+    pub(crate) fn from_grid(config: ClayConfig, grid: Grid, wheel_axis: [f64; 2]) -> Self {
         let mut clay = VolumeClay {
-            wheel_axis: [c.x, c.y],
+            wheel_axis,
             config,
             grid,
             wheel_deg_per_step: 0.0,
@@ -162,8 +170,63 @@ impl VolumeClay {
             changed: ChangedCells::default(),
         };
         clay.scratch.reserve(clay.grid.phi.len());
-        clay.start_volume = clay.volume();
-        Ok(clay)
+        clay
+    }
+
+    /// A hash of the clay's state (its distances, turn and debt): two clays stepped the same
+    /// way have the same one, so a replay checks itself against the live clay without its
+    /// surface. Four multiply–rotate lanes over the distances' bits: the grid is ~7 MB and this
+    /// runs every step (an FNV over its bytes took ~7 ms); it tells equal from unequal, it is
+    /// no defence against a forger.
+    pub fn fingerprint(&self) -> u64 {
+        const K: u64 = 0x9e37_79b9_7f4a_7c15;
+        let mut lanes = [1u64, 2, 3, 4];
+        let mix = |h: u64, w: u64| (h.rotate_left(23) ^ w).wrapping_mul(K);
+        let mut chunks = self.grid.phi.chunks_exact(8);
+        for c in &mut chunks {
+            for (l, lane) in lanes.iter_mut().enumerate() {
+                let w = (c[2 * l].to_bits() as u64) | ((c[2 * l + 1].to_bits() as u64) << 32);
+                *lane = mix(*lane, w);
+            }
+        }
+        let mut h = lanes.iter().fold(0u64, |h, &l| mix(h, l));
+        for v in chunks.remainder() {
+            h = mix(h, v.to_bits() as u64);
+        }
+        for v in [self.angle_deg, self.owed_mm3] {
+            h = mix(h, v.to_bits());
+        }
+        mix(h, self.grid.phi.len() as u64)
+    }
+
+    /// The surface at every `stride`-th grid point (world frame): a preview for viewers, a
+    /// stride of 2 has about a quarter of the full surface's triangles and still closed.
+    pub fn preview_mesh(&self, stride: usize) -> TriMesh {
+        let stride = stride.max(1);
+        let g = &self.grid;
+        let n = g.n.map(|n| (n - 1) / stride + 1);
+        let mut phi = Vec::with_capacity(n[0] * n[1] * n[2]);
+        for k in 0..n[2] {
+            for j in 0..n[1] {
+                for i in 0..n[0] {
+                    phi.push(g.phi[g.index(i * stride, j * stride, k * stride)]);
+                }
+            }
+        }
+        let coarse = Grid {
+            origin: g.origin,
+            h: g.h * stride as f64,
+            n,
+            phi,
+        };
+        let mut m = tets::extract(&coarse);
+        if self.angle_deg != 0.0 {
+            let (rot, o) = self.frame();
+            for p in &mut m.positions {
+                *p = rot * (*p - o) + o;
+            }
+        }
+        m
     }
 
     /// Enclosed volume of the surface (mm³), exact for the triangles exported.
