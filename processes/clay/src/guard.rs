@@ -124,6 +124,8 @@ impl Contact {
             kind: self.kind,
             shape: p.shape,
             wheel_deg: self.wheel_deg,
+            sequence: [q.sequence, p.sequence],
+            capture_ns: p.capture_ns,
         })
     }
 }

@@ -24,8 +24,9 @@ pub const SNAPSHOT_EVERY: u64 = 300;
 
 const N: usize = handclay_geometry::hand::N_DOF;
 const S: usize = N_SHAPE;
-/// u64 step, 2 × 31 f64 poses, u32 observed × 2, u8 kind, 31 f64 shape, f64 wheel turn.
-const BODY: usize = 8 + 16 * N + 8 + 1 + 8 * S + 8;
+/// u64 step, 2 × 31 f64 poses, u32 observed × 2, u8 kind, 31 f64 shape, f64 wheel turn,
+/// u64 × 2 the poses' sequences, u64 the capture time.
+const BODY: usize = 8 + 16 * N + 8 + 1 + 8 * S + 8 + 24;
 
 /// One journaled step: the two poses the tools came from (DOF order), their fingers seen,
 /// the tool kind (0 fingers, 1 palm), the wheel's turn, and the hand's shape the tools are built with (relative
@@ -41,6 +42,10 @@ pub struct Step {
     /// The potter's wheel's turn in this step (degrees; the rate may change while the rig
     /// runs, `handclay clay set`).
     pub wheel_deg: f64,
+    /// The two poses' frame sequences and the second's capture time: a clay restarted
+    /// mid-step says again which step it last made (its message may not have gone out).
+    pub sequence: [u64; 2],
+    pub capture_ns: u64,
 }
 
 /// The hands steps are built with: the clay's hand file, changed by each step's shape (the
@@ -116,6 +121,9 @@ pub struct Resumed {
     pub replayed: u64,
     /// A torn record at the journal's end was dropped (the kill hit mid-write).
     pub torn_tail: bool,
+    /// The last step replayed from the journal: the step the killed clay was making or had
+    /// just made, whose message may never have gone out.
+    pub last: Option<Step>,
 }
 
 fn fnv(bytes: &[u8]) -> u64 {
@@ -138,6 +146,9 @@ fn encode(step_no: u64, s: &Step) -> Vec<u8> {
         b.extend_from_slice(&v.to_le_bytes());
     }
     b.extend_from_slice(&s.wheel_deg.to_le_bytes());
+    for v in [s.sequence[0], s.sequence[1], s.capture_ns] {
+        b.extend_from_slice(&v.to_le_bytes());
+    }
     let sum = fnv(&b[8..]);
     b.extend_from_slice(&sum.to_le_bytes());
     b
@@ -174,6 +185,14 @@ fn decode_all(bytes: &[u8]) -> (Vec<(u64, Step)>, bool) {
             wheel_deg: {
                 let o = 17 + 16 * N + 8 * S;
                 f64::from_le_bytes(body[o..o + 8].try_into().unwrap())
+            },
+            sequence: [0, 1].map(|j| {
+                let o = 25 + 16 * N + 8 * S + 8 * j;
+                u64::from_le_bytes(body[o..o + 8].try_into().unwrap())
+            }),
+            capture_ns: {
+                let o = 41 + 16 * N + 8 * S;
+                u64::from_le_bytes(body[o..o + 8].try_into().unwrap())
             },
         };
         for i in 0..N {
@@ -238,6 +257,7 @@ impl Journal {
                 apply(clay, &s)?;
                 steps = no;
                 resumed.replayed += 1;
+                resumed.last = Some(s);
             }
         }
         let mut j = Journal {
@@ -261,7 +281,9 @@ impl Journal {
         Ok(())
     }
 
-    /// After a step was applied: a snapshot every [`SNAPSHOT_EVERY`] steps.
+    /// After a step was applied (and its message sent: a snapshot taken before would leave
+    /// a step killed in between with no journal record to say it again): a snapshot every
+    /// [`SNAPSHOT_EVERY`] steps.
     pub fn applied(&mut self, clay: &Workpiece) -> Result<(), ClayError> {
         if self.steps - self.snapshot_step >= SNAPSHOT_EVERY {
             self.snapshot(clay)?;
@@ -312,6 +334,8 @@ mod tests {
                     kind: 0,
                     // The wheel sped up halfway: the journal keeps each step's turn too.
                     wheel_deg: if k >= n / 2 { 1.5 } else { 0.0 },
+                    sequence: [k.saturating_sub(1) as u64, k as u64],
+                    capture_ns: 1_000 * k as u64,
                     // A calibrated hand halfway: the journal keeps the shape of each step.
                     shape: {
                         let mut s = [0.0; S];
@@ -373,7 +397,8 @@ mod tests {
             Resumed {
                 snapshot_step: Some(50),
                 replayed: 5,
-                torn_tail: true
+                torn_tail: true,
+                last: Some(steps[54].clone()),
             }
         );
         assert_eq!(j.steps, 55);

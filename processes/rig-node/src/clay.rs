@@ -66,6 +66,23 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
     // The shapes fit has published, by version (0: the hand file's own).
     let mut shapes: Vec<(u32, [f64; 31])> = vec![(0, [0.0; 31])];
     let mut out = ClayPublisher::create(&node, &ctx.run_id, &clay, cfg)?;
+    if let Some(last) = &resumed.last {
+        // The killed clay may have made this step without sending it: said again, so that a
+        // recording holds every step the clay made (a second copy of one is harmless).
+        let now = ctx.clock.now_ns();
+        let header = ClaySurfaceHeader {
+            sequence: last.sequence[1],
+            capture_ns: last.capture_ns,
+            pose_received_ns: now,
+            step_done_ns: now,
+            step: journal.steps.min(u32::MAX as u64) as u32,
+            tool: last.kind as u32,
+            wheel_deg: last.wheel_deg,
+            prev_sequence: last.sequence[0],
+            ..ClaySurfaceHeader::default()
+        };
+        out.step(&clay, header, now)?;
+    }
     let mut settings = Settings::open(&node, ctx, cfg, &mut contact, &dir)?;
     let mut stats = StatsPublisher::new(&node, ctx, Stage::Clay)?;
     let clock = ctx.clock.clone();
@@ -115,7 +132,6 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                     // Written before it is applied: a kill between the two loses nothing.
                     journal.record(&step)?;
                     let moved = apply_step(&mut hands, &mut clay, &step)?;
-                    journal.applied(&clay)?;
                     let step_ns = clock.now_ns() - t0;
                     let header = ClaySurfaceHeader {
                         sequence: p.sequence,
@@ -127,10 +143,11 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                         step: journal.steps.min(u32::MAX as u64) as u32,
                         tool: step.kind as u32,
                         wheel_deg: step.wheel_deg,
-                        prev_sequence: contact.swept_from,
+                        prev_sequence: step.sequence[0],
                         ..ClaySurfaceHeader::default()
                     };
                     out.step(&clay, header, t0)?;
+                    journal.applied(&clay)?;
                     let done = clock.now_ns();
                     stats.stats.sent += 1;
                     stats.stats.last_step_ns = step_ns;
