@@ -169,8 +169,8 @@ fn bad_tools_and_configs_are_errors() {
         c: Point::new(0.0, 0.0, 500.0),
         r: 5.0,
     }];
-    let before = clay.grid.phi.clone();
+    let before = clay.grid().phi.clone();
     let r = clay.step(&far, &far).unwrap();
     assert_eq!((r.cuts, r.points_cut), (0, 0));
-    assert_eq!(clay.grid.phi, before);
+    assert_eq!(clay.grid().phi, before);
 }

@@ -466,7 +466,7 @@ fn demo_volume(
             sequence,
             steps: n,
             quads: mesh.triangles.len(),
-            control_points: clay.grid.phi.len(),
+            control_points: clay.grid().phi.len(),
             wheel_deg_per_step,
             constant_volume: false,
             max_ms: sorted.last().copied().unwrap_or(0.0),

@@ -94,8 +94,12 @@ const NEAR: f64 = 3.0;
 #[derive(Clone, Debug)]
 pub struct VolumeClay {
     pub config: ClayConfig,
-    /// The clay in its own frame (the wheel turns the frame, not the grid).
-    pub grid: Grid,
+    /// The clay in its own frame (the wheel turns the frame, not the grid). Written only
+    /// through `set` ([`VolumeClay::grid`] reads it): the fingerprint follows each write.
+    grid: Grid,
+    /// Σ over the grid's points of a hash of (index, value), kept as points change: the
+    /// fingerprint without reading the 7 MB grid every step.
+    sum: u64,
     /// Potter's wheel: degrees per step about the vertical axis through `wheel_axis`, and the
     /// angle turned so far.
     pub wheel_deg_per_step: f64,
@@ -154,10 +158,12 @@ impl VolumeClay {
 
     /// A clay of `grid` (its wheel at rest, nothing owed; `start_volume` left 0 for the caller).
     pub(crate) fn from_grid(config: ClayConfig, grid: Grid, wheel_axis: [f64; 2]) -> Self {
+        let sum = grid_sum(&grid);
         let mut clay = VolumeClay {
             wheel_axis,
             config,
             grid,
+            sum,
             wheel_deg_per_step: 0.0,
             angle_deg: 0.0,
             owed_mm3: 0.0,
@@ -173,30 +179,33 @@ impl VolumeClay {
         clay
     }
 
+    /// The grid (its distances, in the clay's frame).
+    pub fn grid(&self) -> &Grid {
+        &self.grid
+    }
+
     /// A hash of the clay's state (its distances, turn and debt): two clays stepped the same
     /// way have the same one, so a replay checks itself against the live clay without its
-    /// surface. Four multiply–rotate lanes over the distances' bits: the grid is ~7 MB and this
-    /// runs every step (an FNV over its bytes took ~7 ms); it tells equal from unequal, it is
-    /// no defence against a forger.
+    /// surface. Kept as a sum over the points as they change (reading the 7 MB grid every
+    /// step cost ~1 ms and, on two cores, the other stages' caches); it tells equal from
+    /// unequal, it is no defence against a forger.
     pub fn fingerprint(&self) -> u64 {
-        const K: u64 = 0x9e37_79b9_7f4a_7c15;
-        let mut lanes = [1u64, 2, 3, 4];
-        let mix = |h: u64, w: u64| (h.rotate_left(23) ^ w).wrapping_mul(K);
-        let mut chunks = self.grid.phi.chunks_exact(8);
-        for c in &mut chunks {
-            for (l, lane) in lanes.iter_mut().enumerate() {
-                let w = (c[2 * l].to_bits() as u64) | ((c[2 * l + 1].to_bits() as u64) << 32);
-                *lane = mix(*lane, w);
-            }
-        }
-        let mut h = lanes.iter().fold(0u64, |h, &l| mix(h, l));
-        for v in chunks.remainder() {
-            h = mix(h, v.to_bits() as u64);
-        }
+        let mut h = self.sum;
         for v in [self.angle_deg, self.owed_mm3] {
-            h = mix(h, v.to_bits());
+            h = mix(h ^ v.to_bits());
         }
-        mix(h, self.grid.phi.len() as u64)
+        mix(h ^ self.grid.phi.len() as u64)
+    }
+
+    /// Writes one grid point, keeping the fingerprint's sum.
+    #[inline]
+    fn set(&mut self, g: usize, v: f32) {
+        let old = self.grid.phi[g];
+        self.sum = self
+            .sum
+            .wrapping_sub(point_hash(g, old))
+            .wrapping_add(point_hash(g, v));
+        self.grid.phi[g] = v;
     }
 
     /// The surface at every `stride`-th grid point (world frame): a preview for viewers, a
@@ -377,8 +386,9 @@ impl VolumeClay {
                 }
             }
         }
-        for &(g, v) in &self.smoothed {
-            self.grid.phi[g] = v;
+        for k in 0..self.smoothed.len() {
+            let (g, v) = self.smoothed[k];
+            self.set(g, v);
         }
     }
 
@@ -405,8 +415,9 @@ impl VolumeClay {
                 / 6.0;
             self.smoothed.push((g, v + SMOOTH_RATE * (avg - v)));
         }
-        for &(g, v) in &self.smoothed {
-            self.grid.phi[g] = v;
+        for k in 0..self.smoothed.len() {
+            let (g, v) = self.smoothed[k];
+            self.set(g, v);
         }
     }
 
@@ -529,8 +540,9 @@ impl VolumeClay {
             changed.add_point(&self.grid, g as usize);
         }
         let v0 = changed.volume(&self.grid);
-        for &(g, v) in &self.cuts {
-            self.grid.phi[g as usize] = v;
+        for k in 0..self.cuts.len() {
+            let (g, v) = self.cuts[k];
+            self.set(g as usize, v);
         }
         let v1 = changed.volume(&self.grid);
         rep.points_cut += self.cuts.len();
@@ -550,11 +562,13 @@ impl VolumeClay {
         }
         let before = changed.volume(&self.grid);
         let delta = (need / area).min(self.config.sdf.max_offset_cells * h) as f32;
-        for &(g, d) in &self.band {
+        for k in 0..self.band.len() {
+            let (g, d) = self.band[k];
             // Zero inside the tools: the offset never enters them.
             let w = weight(d as f64) as f32;
             if w > 0.0 {
-                self.grid.phi[g as usize] -= delta * w;
+                let g = g as usize;
+                self.set(g, self.grid.phi[g] - delta * w);
             }
         }
         for _ in 0..SMOOTH_PASSES {
@@ -590,4 +604,24 @@ impl Region {
     fn at(&self, i: usize, j: usize, k: usize) -> usize {
         (i - self.lo[0]) + self.dims[0] * ((j - self.lo[1]) + self.dims[1] * (k - self.lo[2]))
     }
+}
+
+/// splitmix64's finaliser.
+#[inline]
+fn mix(mut x: u64) -> u64 {
+    x = (x ^ (x >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    x = (x ^ (x >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    x ^ (x >> 31)
+}
+
+#[inline]
+fn point_hash(g: usize, v: f32) -> u64 {
+    mix(((g as u64) << 32) | v.to_bits() as u64)
+}
+
+fn grid_sum(grid: &Grid) -> u64 {
+    grid.phi
+        .iter()
+        .enumerate()
+        .fold(0u64, |s, (g, v)| s.wrapping_add(point_hash(g, *v)))
 }
