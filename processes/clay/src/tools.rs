@@ -18,6 +18,33 @@ pub enum ToolKind {
     Palm,
 }
 
+/// [`Primitive::distance_fn`].
+#[derive(Clone, Copy, Debug)]
+pub struct DistanceFn {
+    p: Primitive,
+    v: Point,
+}
+
+impl DistanceFn {
+    #[inline]
+    pub fn at(&self, x: &Point) -> f64 {
+        match self.p {
+            Primitive::Spatula {
+                c, u, ea, eb, h, ..
+            } => {
+                // `core_point`'s spatula arm with v = n × u given.
+                let v = self.v;
+                let d = x - c;
+                let (s, t) = (d.dot(&u), d.dot(&v));
+                let q = (s / ea).powi(2) + (t / eb).powi(2);
+                let k = if q > 1.0 { 1.0 / q.sqrt() } else { 1.0 };
+                (x - (c + u * (s * k) + v * (t * k))).norm() - h
+            }
+            p => p.distance(x),
+        }
+    }
+}
+
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Primitive {
     Sphere {
@@ -43,6 +70,17 @@ pub enum Primitive {
 }
 
 impl Primitive {
+    /// `distance` with what depends on the primitive alone worked out once (the spatula's
+    /// second axis), for loops over many points: the same value, bit for bit.
+    #[inline]
+    pub fn distance_fn(&self) -> DistanceFn {
+        let v = match *self {
+            Primitive::Spatula { u, n, .. } => n.cross(&u),
+            _ => Point::zeros(),
+        };
+        DistanceFn { p: *self, v }
+    }
+
     /// Nearest point of the primitive's core (centre, segment or filled ellipse) to x. For the
     /// ellipse's rim this is the radial projection, not the exact foot point: the spatula's
     /// distance is then an upper bound, exact over the disc's faces where it pushes.
@@ -132,6 +170,23 @@ impl Primitive {
                 let hi = k.iter().fold(k[0], |m, p| m.sup(p));
                 (lo - r, hi + r)
             }
+        }
+    }
+
+    /// The smallest axis-aligned box holding the primitive: `bounds`, but for the spatula the
+    /// tilted disc's own box rather than a cube round it (a flat palm's box is 2h tall, not
+    /// its length: the volumetric clay scans ~1/10 of the points). `bounds` stays as it was
+    /// for the surface clay, whose contact sizes a bisection by it.
+    pub fn tight_bounds(&self) -> (Point, Point) {
+        match *self {
+            Primitive::Spatula {
+                c, u, n, ea, eb, h,
+            } => {
+                let v = n.cross(&u);
+                let e = Point::from_fn(|i, _| (ea * u[i]).hypot(eb * v[i]) + h);
+                (c - e, c + e)
+            }
+            _ => self.bounds(),
         }
     }
 

@@ -294,7 +294,7 @@ impl VolumeClay {
             .grid
             .point(self.grid.n[0] - 1, self.grid.n[1] - 1, self.grid.n[2] - 1);
         let reaches = |p: &Primitive| {
-            let (a, b) = p.bounds();
+            let (a, b) = p.tight_bounds();
             (0..3).all(|i| a[i] <= hi[i] && lo[i] <= b[i])
         };
         let n = prev
@@ -424,15 +424,17 @@ impl VolumeClay {
     /// Whether some grid point inside the tool is clay (only clay points are tried: cutting
     /// air changes nothing).
     fn cuts_into(&self, tool: &Primitive) -> bool {
-        let (lo, hi) = tool.bounds();
+        let (lo, hi) = tool.tight_bounds();
         let Some((a, b)) = self.grid.points_in(&lo, &hi) else {
             return false;
         };
+        let dist = tool.distance_fn();
+        let g = &self.grid;
         for k in a[2]..=b[2] {
             for j in a[1]..=b[1] {
-                for i in a[0]..=b[0] {
-                    let v = self.grid.phi[self.grid.index(i, j, k)];
-                    if v < 0.0 && (v as f64) < -tool.distance(&self.grid.point(i, j, k)) {
+                let row = &g.phi[g.index(a[0], j, k)..=g.index(b[0], j, k)];
+                for (i, &v) in (a[0]..=b[0]).zip(row) {
+                    if v < 0.0 && (v as f64) < -dist.at(&g.point(i, j, k)) {
                         return true;
                     }
                 }
@@ -445,9 +447,9 @@ impl VolumeClay {
     /// (and what was owed) back round them. The volume each part changes is measured over the
     /// cells its changed points touch ([`ChangedCells`]), not over the whole region.
     fn cut(&mut self, tools: &[Primitive], rep: &mut VolumeStepReport) {
-        let (mut tlo, mut thi) = tools[0].bounds();
+        let (mut tlo, mut thi) = tools[0].tight_bounds();
         for t in &tools[1..] {
-            let (a, b) = t.bounds();
+            let (a, b) = t.tight_bounds();
             tlo = tlo.inf(&a);
             thi = thi.sup(&b);
         }
@@ -465,20 +467,24 @@ impl VolumeClay {
         self.scratch.resize(region.len(), f32::INFINITY);
         let near = (NEAR * h) as f32;
         for t in tools {
-            let (lo, hi) = t.bounds();
+            let (lo, hi) = t.tight_bounds();
             let Some((a, b)) = self.grid.points_in(&(lo - grow), &(hi + grow)) else {
                 continue;
             };
+            let dist = t.distance_fn();
+            let g = &self.grid;
             for k in a[2]..=b[2] {
                 for j in a[1]..=b[1] {
-                    for i in a[0]..=b[0] {
-                        if self.grid.phi[self.grid.index(i, j, k)] >= near {
+                    let row = &g.phi[g.index(a[0], j, k)..=g.index(b[0], j, k)];
+                    let m0 = region.at(a[0], j, k);
+                    let out = &mut self.scratch[m0..m0 + row.len()];
+                    for ((i, &v), o) in (a[0]..=b[0]).zip(row).zip(out) {
+                        if v >= near {
                             continue;
                         }
-                        let d = t.distance(&self.grid.point(i, j, k)) as f32;
-                        let m = region.at(i, j, k);
-                        if d < self.scratch[m] {
-                            self.scratch[m] = d;
+                        let d = dist.at(&g.point(i, j, k)) as f32;
+                        if d < *o {
+                            *o = d;
                         }
                     }
                 }
