@@ -179,9 +179,7 @@ impl Primitive {
     /// for the surface clay, whose contact sizes a bisection by it.
     pub fn tight_bounds(&self) -> (Point, Point) {
         match *self {
-            Primitive::Spatula {
-                c, u, n, ea, eb, h,
-            } => {
+            Primitive::Spatula { c, u, n, ea, eb, h } => {
                 let v = n.cross(&u);
                 let e = Point::from_fn(|i, _| (ea * u[i]).hypot(eb * v[i]) + h);
                 (c - e, c + e)

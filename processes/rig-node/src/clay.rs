@@ -65,7 +65,7 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
         .map_err(|e| anyhow::anyhow!("hand shape subscriber: {e:?}"))?;
     // The shapes fit has published, by version (0: the hand file's own).
     let mut shapes: Vec<(u32, [f64; 31])> = vec![(0, [0.0; 31])];
-    let mut out = ClayPublisher::create(&node, &ctx.run_id, &clay, cfg)?;
+    let mut out = ClayPublisher::create(&node, &ctx.run_id, &clay)?;
     if let Some(last) = &resumed.last {
         // The killed clay may have made this step without sending it: said again, so that a
         // recording holds every step the clay made (a second copy of one is harmless).

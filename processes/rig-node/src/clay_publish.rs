@@ -5,7 +5,6 @@
 //! resolution, every other step's header alone (its grid's fingerprint in it), so that a
 //! recording and a replay see every step either way.
 
-use crate::config::RigConfig;
 use crate::ports;
 use anyhow::Result;
 use handclay_clay::Workpiece;
@@ -36,7 +35,6 @@ impl ClayPublisher {
         node: &iceoryx2::node::Node<Srv>,
         run_id: &str,
         clay: &Workpiece,
-        _cfg: &RigConfig,
     ) -> Result<Self> {
         let (max_len, topology) = match clay {
             Workpiece::Surface(c) => {
