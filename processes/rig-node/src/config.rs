@@ -792,6 +792,10 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("fit.cpu"), "{e}");
+        let e = RigConfig::parse("[clay]\nkind = \"clay\"\n", "x.toml", None)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("kind") && e.contains("volume"), "{e}");
     }
 
     #[test]

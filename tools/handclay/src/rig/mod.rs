@@ -183,7 +183,11 @@ pub fn run(a: RigArgs) -> Result<()> {
         } else {
             format!("{} Hz", cfg.capture.rate_hz)
         },
-        if cfg.clay.enabled { "on" } else { "off" }
+        if !cfg.clay.enabled {
+            "off".to_string()
+        } else {
+            format!("on ({})", cfg.clay.kind.name())
+        }
     );
     let report = group::run_group(&cfg, &opts, &STOP)?;
     if a.json {
