@@ -567,8 +567,8 @@ pub struct ClaySurfaceHeader {
 const _: () = assert!(core::mem::size_of::<ClaySurfaceHeader>() == 96);
 
 /// [`ClaySurfaceHeader::topology_version`] of a volume clay's surface: triangles, three
-/// vertices each.
-pub const CLAY_TRIANGLE_SOUP: u32 = 0;
+/// vertices each (not 0, which a header left at its default would claim).
+pub const CLAY_TRIANGLE_SOUP: u32 = u32::MAX;
 
 /// FNV-1a over the vertices' little-endian bytes.
 pub fn vertices_fnv(vertices: &[Vertex]) -> u64 {

@@ -19,7 +19,8 @@ use std::path::{Path, PathBuf};
 
 pub const SNAPSHOT: &str = "clay.snapshot";
 pub const JOURNAL: &str = "clay.journal";
-/// Steps between snapshots (a snapshot of the default clay is ~1 MB of JSON, ~10 ms).
+/// Steps between snapshots (a snapshot of the default surface clay is ~1 MB of JSON, ~10 ms;
+/// of the volumetric clay ~7 MB of binary).
 pub const SNAPSHOT_EVERY: u64 = 300;
 
 const N: usize = handclay_geometry::hand::N_DOF;
@@ -252,7 +253,12 @@ impl Journal {
             resumed.torn_tail = torn;
             for (no, s) in records {
                 if no <= steps {
-                    continue; // already in the snapshot
+                    // Already in the snapshot; one numbered as the snapshot is the last step
+                    // a clay before this one resumed with (below): said again if asked.
+                    if no == steps {
+                        resumed.last = Some(s);
+                    }
+                    continue;
                 }
                 apply(clay, &s)?;
                 steps = no;
@@ -267,8 +273,15 @@ impl Journal {
             steps,
             snapshot_step,
         };
-        // A clean start point: the state so far as a snapshot, an empty journal after it.
+        // A clean start point: the state so far as a snapshot, a journal after it holding
+        // only the last step replayed (already in the snapshot), so that a clay killed again
+        // before it said that step again still can.
         j.snapshot(clay)?;
+        if let Some(last) = &resumed.last {
+            j.file
+                .write_all(&encode(j.steps, last))
+                .map_err(|e| ClayError::io(&j.dir.join(JOURNAL), e))?;
+        }
         Ok((j, resumed))
     }
 
@@ -362,9 +375,11 @@ mod tests {
         let fresh = || Workpiece::new(kind, ClayConfig::default()).unwrap();
         // Uninterrupted.
         let mut whole = fresh();
+        let mut moved = 0;
         for s in &steps {
-            apply(&model, &mut whole, s).unwrap();
+            moved += apply_step(&mut Hands::new(model.clone()), &mut whole, s).unwrap();
         }
+        assert!(moved > 0, "the stream sculpts");
         // With a journal, "killed" after 55 steps (the object dropped, nothing finished),
         // with a torn record after the last whole one; a snapshot lies at step 50.
         {
@@ -391,7 +406,7 @@ mod tests {
             .expect("a snapshot of the other kind is refused");
         assert!(e.to_string().contains("[clay] kind"), "{e}");
         let mut clay = fresh();
-        let (mut j, r) = Journal::open(&dir, &mut clay, |c, s| apply(&model, c, s)).unwrap();
+        let (j, r) = Journal::open(&dir, &mut clay, |c, s| apply(&model, c, s)).unwrap();
         assert_eq!(
             r,
             Resumed {
@@ -402,12 +417,20 @@ mod tests {
             }
         );
         assert_eq!(j.steps, 55);
+        // Killed again at once, before anything was stepped: the last step is still known.
+        drop(j);
+        let mut again = fresh();
+        let (mut j, r) = Journal::open(&dir, &mut again, |c, s| apply(&model, c, s)).unwrap();
+        assert_eq!(
+            (r.snapshot_step, r.replayed, r.last.as_ref()),
+            (Some(55), 0, Some(&steps[54]))
+        );
+        assert!(again.to_bytes() == clay.to_bytes());
         for s in &steps[55..] {
             j.record(s).unwrap();
             apply(&model, &mut clay, s).unwrap();
             j.applied(&clay).unwrap();
         }
-        assert!(whole.to_bytes() != fresh().to_bytes(), "the stream sculpts");
         assert!(
             clay.to_bytes() == whole.to_bytes(),
             "resumed clay differs from the uninterrupted one"

@@ -24,8 +24,10 @@ pub const PREVIEW_STRIDE: usize = 2;
 pub struct ClayPublisher {
     surface: Publisher<Srv, [Vertex], ClaySurfaceHeader>,
     topology: Option<Publisher<Srv, [Quad], ClayTopologyHeader>>,
-    /// The volume clay's last preview, and whether it changed since.
+    /// The volume clay's last preview, the fingerprint it showed, and whether the clay has
+    /// changed since (a cut, the wheel's turn, a swell: any change of the fingerprint).
     preview_ns: Option<u64>,
+    shown: Option<u64>,
     dirty: bool,
     last: Option<ClaySurfaceHeader>,
 }
@@ -57,8 +59,9 @@ impl ClayPublisher {
                     .map_err(|e| anyhow::anyhow!("send topology: {e:?}"))?;
                 (c.surface.data.len(), Some(topology))
             }
-            // The start's preview, with room to grow (the publisher grows past it as needed).
-            Workpiece::Volume(v) => (2 * 3 * v.preview_mesh(PREVIEW_STRIDE).triangles.len(), None),
+            // The start's preview; the publisher grows past it as needed (PowerOfTwo), and
+            // every sample slot is this big: no headroom asked for.
+            Workpiece::Volume(v) => (3 * v.preview_mesh(PREVIEW_STRIDE).triangles.len(), None),
         };
         let surface = ports::clay_surface(node, run_id)?
             .publisher_builder()
@@ -70,22 +73,25 @@ impl ClayPublisher {
             surface,
             topology,
             preview_ns: None,
-            dirty: true,
+            shown: None,
+            dirty: false,
             last: None,
         })
     }
 
     /// After a step: its header (the surface's fields filled here) and the surface.
     pub fn step(&mut self, clay: &Workpiece, h: ClaySurfaceHeader, now_ns: u64) -> Result<()> {
-        self.dirty |= h.moved > 0;
         self.send(clay, h, now_ns, false)
     }
 
     /// Between steps: the volume clay's surface when a preview is owed (the last steps'
-    /// changes had to wait for the preview's period).
+    /// changes had to wait for the preview's period). The surface clay sent its whole
+    /// surface with each step: nothing is owed.
     pub fn idle(&mut self, clay: &Workpiece, now_ns: u64) -> Result<()> {
-        match self.last {
-            Some(h) if self.dirty && self.preview_due(now_ns) => self.send(clay, h, now_ns, true),
+        match (clay, self.last) {
+            (Workpiece::Volume(_), Some(h)) if self.dirty && self.preview_due(now_ns) => {
+                self.send(clay, h, now_ns, true)
+            }
             _ => Ok(()),
         }
     }
@@ -117,8 +123,10 @@ impl ClayPublisher {
             Workpiece::Volume(v) => {
                 h.topology_version = CLAY_TRIANGLE_SOUP;
                 h.surface_fnv = v.fingerprint();
+                self.dirty |= self.shown != Some(h.surface_fnv);
                 if self.dirty && self.preview_due(now_ns) {
                     self.preview_ns = Some(now_ns);
+                    self.shown = Some(h.surface_fnv);
                     self.dirty = false;
                     let m = v.preview_mesh(PREVIEW_STRIDE);
                     m.triangles

@@ -199,9 +199,11 @@ impl ClayReplay {
             ),
             None => None,
         };
-        // The volume clay's surface only where the live one sent its own (a preview).
-        let vertices = self.vertices(recorded.is_some_and(|r| !r.is_empty()));
-        let mut same = self.fingerprint(&vertices) == h.surface_fnv;
+        // The volume clay's surface where the live one sent its own (a preview), as its
+        // header says (the surfaces themselves are recorded only when asked for).
+        let vertices = self.vertices(h.vertices > 0);
+        let mut same =
+            self.fingerprint(&vertices) == h.surface_fnv && vertices.len() == h.vertices as usize;
         if let Some(recorded) = recorded {
             same &= recorded.len() == vertices.len() * 12;
             for (v, r) in vertices.iter().zip(recorded.chunks_exact(12)) {

@@ -312,6 +312,7 @@ fn the_volume_clay_sculpts_in_the_rig_and_replays_identically() {
     let v0 = untouched.volume();
     let id = run_id("volume");
     let rec = std::env::temp_dir().join(format!("{id}.mcap"));
+    let out = std::env::temp_dir().join(format!("{id}-replay.mcap"));
     let (d, mesh) = run_killing_clay(
         &id,
         "kind = \"volume\"",
@@ -382,7 +383,8 @@ fn the_volume_clay_sculpts_in_the_rig_and_replays_identically() {
     );
     assert!(r.topic(topics::CLAY).count() >= 3, "Foxglove's /clay");
     let rp = Command::new(handclay())
-        .args(["replay", "--json"])
+        .args(["replay", "--json", "--out"])
+        .arg(&out)
         .arg(&rec)
         .output()
         .unwrap();
@@ -399,6 +401,10 @@ fn the_volume_clay_sculpts_in_the_rig_and_replays_identically() {
         "the replayed clay: {clay}"
     );
     assert_eq!(clay["identical"].as_u64(), Some(steps), "{clay}");
+    // The replay's own recording shows the clay as the live one did, now and then.
+    let shown = reader::read_file(&out).unwrap().topic(topics::CLAY).count();
+    assert!(shown >= 3, "the replay's /clay: {shown} messages");
+    let _ = std::fs::remove_file(&out);
     let _ = std::fs::remove_file(&rec);
     cleanup(&id);
 }

@@ -160,10 +160,10 @@ mod tests {
             c: Point::new(x, 0.0, z),
             r: 6.0,
         };
-        c.step(&[at(-20.0, top + 8.0)], &[at(-10.0, top - 3.0)])
-            .unwrap();
-        c.step(&[at(-10.0, top - 3.0)], &[at(10.0, top - 3.0)])
-            .unwrap();
+        let first = c.step(&[at(-20.0, top + 8.0)], &[at(-10.0, top - 3.0)]);
+        let second = c.step(&[at(-10.0, top - 3.0)], &[at(10.0, top - 3.0)]);
+        let cut = first.unwrap().points_cut + second.unwrap().points_cut;
+        assert!(cut > 0, "the steps sculpt");
         c
     }
 
@@ -172,13 +172,6 @@ mod tests {
         let mut a = sculpted();
         let mut b = from_bytes(&to_bytes(&a), "test").unwrap();
         assert_eq!(a.fingerprint(), b.fingerprint());
-        assert_ne!(
-            a.fingerprint(),
-            VolumeClay::new(ClayConfig::default())
-                .unwrap()
-                .fingerprint(),
-            "the steps sculpted"
-        );
         let top = a.config.lattice.centre[2] + a.config.lattice.half_size;
         let s = |x: f64| Primitive::Sphere {
             c: Point::new(x, 5.0, top - 2.0),
