@@ -10,7 +10,7 @@ use anyhow::{Context, Result};
 use handclay_clay::export::Format;
 use handclay_clay::guard::Contact;
 use handclay_clay::guard::PoseIn;
-use handclay_clay::journal::{apply_step, Hands, Journal, KIND_FINGERS, KIND_PALM};
+use handclay_clay::journal::{apply_step, Hands, Journal, Step, KIND_FINGERS, KIND_PALM};
 use handclay_geometry::hand::HandModel;
 use handclay_ipc_types::running;
 use handclay_ipc_types::{
@@ -70,18 +70,7 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
         // The killed clay may have made this step without sending it: said again, so that a
         // recording holds every step the clay made (a second copy of one is harmless).
         let now = ctx.clock.now_ns();
-        let header = ClaySurfaceHeader {
-            sequence: last.sequence[1],
-            capture_ns: last.capture_ns,
-            pose_received_ns: now,
-            step_done_ns: now,
-            step: journal.steps.min(u32::MAX as u64) as u32,
-            tool: last.kind as u32,
-            wheel_deg: last.wheel_deg,
-            prev_sequence: last.sequence[0],
-            ..ClaySurfaceHeader::default()
-        };
-        out.step(&clay, header, now)?;
+        out.step(&clay, step_header(last, journal.steps, 0, [now, now]), now)?;
     }
     let mut settings = Settings::open(&node, ctx, cfg, &mut contact, &dir)?;
     let mut stats = StatsPublisher::new(&node, ctx, Stage::Clay)?;
@@ -132,26 +121,12 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                     // Written before it is applied: a kill between the two loses nothing.
                     journal.record(&step)?;
                     let moved = apply_step(&mut hands, &mut clay, &step)?;
-                    let step_ns = clock.now_ns() - t0;
-                    let header = ClaySurfaceHeader {
-                        sequence: p.sequence,
-                        capture_ns: p.capture_ns,
-                        pose_received_ns: t0,
-                        step_done_ns: clock.now_ns(),
-                        step_ns,
-                        moved: moved.min(u32::MAX as usize) as u32,
-                        step: journal.steps.min(u32::MAX as u64) as u32,
-                        tool: step.kind as u32,
-                        wheel_deg: step.wheel_deg,
-                        prev_sequence: step.sequence[0],
-                        ..ClaySurfaceHeader::default()
-                    };
+                    let header = step_header(&step, journal.steps, moved, [t0, clock.now_ns()]);
                     out.step(&clay, header, t0)?;
                     journal.applied(&clay)?;
-                    let done = clock.now_ns();
                     stats.stats.sent += 1;
-                    stats.stats.last_step_ns = step_ns;
-                    stats.stats.busy_ns += done - t0;
+                    stats.stats.last_step_ns = header.step_ns;
+                    stats.stats.busy_ns += clock.now_ns() - t0;
                 }
             } else {
                 out.idle(&clay, now)?;
@@ -313,6 +288,24 @@ impl Settings {
             .send_copy(m)
             .map_err(|e| anyhow::anyhow!("send clay settings: {e:?}"))?;
         Ok(())
+    }
+}
+
+/// The header of a step (the surface's own fields are `ClayPublisher`'s): the two poses it
+/// swept between, its tool and wheel, the journal's step count, when it started and ended.
+fn step_header(s: &Step, steps: u64, moved: usize, [t0, done]: [u64; 2]) -> ClaySurfaceHeader {
+    ClaySurfaceHeader {
+        sequence: s.sequence[1],
+        capture_ns: s.capture_ns,
+        pose_received_ns: t0,
+        step_done_ns: done,
+        step_ns: done - t0,
+        moved: moved.min(u32::MAX as usize) as u32,
+        step: steps.min(u32::MAX as u64) as u32,
+        tool: s.kind as u32,
+        wheel_deg: s.wheel_deg,
+        prev_sequence: s.sequence[0],
+        ..ClaySurfaceHeader::default()
     }
 }
 

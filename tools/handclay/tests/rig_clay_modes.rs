@@ -53,6 +53,22 @@ fn run_killing_clay(
     (d, mesh)
 }
 
+/// `handclay replay --json REC [--out OUT]`: its report.
+fn replay(rec: &std::path::Path, out: Option<&std::path::Path>) -> serde_json::Value {
+    let mut c = Command::new(handclay());
+    c.args(["replay", "--json"]);
+    if let Some(o) = out {
+        c.arg("--out").arg(o);
+    }
+    let rp = c.arg(rec).output().unwrap();
+    assert!(
+        rp.status.success(),
+        "{}",
+        String::from_utf8_lossy(&rp.stderr)
+    );
+    serde_json::from_slice(&rp.stdout).unwrap()
+}
+
 /// The 4-fold orientation (degrees, 0–90) of the vertices at the clay's bottom: 45 for the
 /// untouched cube (its corners' direction).
 fn bottom_orientation(m: &Polygons) -> f64 {
@@ -121,17 +137,7 @@ fn the_palm_and_the_wheel_sculpt_in_the_rig() {
     let c = &d["clay_check"];
     assert_eq!(c["self_intersecting_triangles"], 0, "{c}");
     assert!(d["failure"].is_null(), "{}", d["failure"]);
-    let rp = Command::new(handclay())
-        .args(["replay", "--json"])
-        .arg(&rec)
-        .output()
-        .unwrap();
-    assert!(
-        rp.status.success(),
-        "{}",
-        String::from_utf8_lossy(&rp.stderr)
-    );
-    let rp: serde_json::Value = serde_json::from_slice(&rp.stdout).unwrap();
+    let rp = replay(&rec, None);
     let replayed = rp["clay_steps"].as_u64().unwrap();
     // The live clay's steps, from its journal (kept with --keep-logs).
     let live = live_steps(&id, ClayKind::Surface);
@@ -239,18 +245,7 @@ fn the_tool_and_the_wheel_change_while_the_rig_runs() {
     );
     // The replay: every pose as recorded, and each clay step with the settings of its pose.
     let out = std::env::temp_dir().join(format!("{id}-replay.mcap"));
-    let rp = Command::new(handclay())
-        .args(["replay", "--json", "--out"])
-        .arg(&out)
-        .arg(&rec)
-        .output()
-        .unwrap();
-    assert!(
-        rp.status.success(),
-        "{}",
-        String::from_utf8_lossy(&rp.stderr)
-    );
-    let rp: serde_json::Value = serde_json::from_slice(&rp.stdout).unwrap();
+    let rp = replay(&rec, Some(&out));
     assert_eq!(rp["different"], 0, "{rp}");
     let clay = &rp["clay"];
     assert!(
@@ -382,18 +377,7 @@ fn the_volume_clay_sculpts_in_the_rig_and_replays_identically() {
         heads.len()
     );
     assert!(r.topic(topics::CLAY).count() >= 3, "Foxglove's /clay");
-    let rp = Command::new(handclay())
-        .args(["replay", "--json", "--out"])
-        .arg(&out)
-        .arg(&rec)
-        .output()
-        .unwrap();
-    assert!(
-        rp.status.success(),
-        "{}",
-        String::from_utf8_lossy(&rp.stderr)
-    );
-    let rp: serde_json::Value = serde_json::from_slice(&rp.stdout).unwrap();
+    let rp = replay(&rec, Some(&out));
     let clay = &rp["clay"];
     eprintln!("replayed volume clay: {clay}");
     assert!(
