@@ -124,8 +124,10 @@ fn a_rig_that_sees_the_forearm_cuts_it_at_the_wrist_and_tracks() {
     // all, poses are tracked. Measured 79–83 % (one run beside a busy process); before the near
     // misses were followed and a found pose held (`FOUND_HOLD_FRAMES`), 27–51 %, and CI's run
     // fell below the 30 % this test then asked for. Lately 67–70 % alone (59.5 % on 90b9491,
-    // 59 % once beside a compile): the first trusted pose comes after ~1 s (31–34 of 180 poses
-    // `searching`), so this bound has little room.
+    // 59 % once beside a compile; 56 and 58 % in two of 18 runs on 2026-12-24, the rest 60–79 %,
+    // recording fewer topics no clearer):
+    // the first pose is trusted, the searches after a loss take 16–53 of 180 poses
+    // (`searching`, the figure that swings), so this bound has little room.
     assert!(tracking >= 0.6, "tracking {tracking}");
     assert!(p50 < 3.0 && p99 < 8.0, "error p50 {p50} p99 {p99}");
     assert!(d["failure"].is_null(), "{}", d["failure"]);
