@@ -116,9 +116,9 @@ impl ClayPublisher {
         resend: bool,
     ) -> Result<()> {
         let vertices: Vec<Vertex> = match clay {
-            Workpiece::Surface(c) => {
+            Workpiece::Surface(_) => {
                 h.topology_version = TOPOLOGY_VERSION;
-                c.surface.data.iter().map(vertex).collect()
+                surface_vertices(clay, false)
             }
             Workpiece::Volume(v) => {
                 h.topology_version = CLAY_TRIANGLE_SOUP;
@@ -128,11 +128,7 @@ impl ClayPublisher {
                     self.preview_ns = Some(now_ns);
                     self.shown = Some(h.surface_fnv);
                     self.dirty = false;
-                    let m = v.preview_mesh(PREVIEW_STRIDE);
-                    m.triangles
-                        .iter()
-                        .flat_map(|t| t.map(|i| vertex(&m.positions[i as usize])))
-                        .collect()
+                    surface_vertices(clay, true)
                 } else if resend {
                     return Ok(());
                 } else {
@@ -158,6 +154,23 @@ impl ClayPublisher {
             .map_err(|e| anyhow::anyhow!("send clay surface: {e:?}"))?;
         self.last = Some(h);
         Ok(())
+    }
+}
+
+/// The clay's surface as it goes out: the surface clay's data points; the volume clay's
+/// preview triangles, three vertices each, when `preview`, else none. The live clay and a
+/// replay send the same.
+pub fn surface_vertices(clay: &Workpiece, preview: bool) -> Vec<Vertex> {
+    match clay {
+        Workpiece::Surface(c) => c.surface.data.iter().map(vertex).collect(),
+        Workpiece::Volume(v) if preview => {
+            let m = v.preview_mesh(PREVIEW_STRIDE);
+            m.triangles
+                .iter()
+                .flat_map(|t| t.map(|i| vertex(&m.positions[i as usize])))
+                .collect()
+        }
+        Workpiece::Volume(_) => Vec::new(),
     }
 }
 

@@ -18,7 +18,7 @@ use handclay_recorder::native;
 use handclay_recorder::reader::Recording;
 use handclay_recorder::topics;
 use handclay_rig_node::clay::pose_in;
-use handclay_rig_node::clay_publish::{PREVIEW_EVERY_NS, PREVIEW_STRIDE, TOPOLOGY_VERSION};
+use handclay_rig_node::clay_publish::{surface_vertices, PREVIEW_EVERY_NS, TOPOLOGY_VERSION};
 use handclay_rig_node::config::RigConfig;
 use serde::Serialize;
 use std::collections::{BTreeMap, HashMap};
@@ -260,25 +260,9 @@ impl ClayReplay {
         Ok(Some(self.stepped(moved, vertices, &pin, how, from)))
     }
 
-    /// The clay's surface as the live clay sends it: the surface clay's data points; the
-    /// volume clay's preview triangles (`preview`) or nothing.
+    /// The clay's surface as the live clay sends it (`preview`: the volume clay's).
     fn vertices(&self, preview: bool) -> Vec<Vertex> {
-        let v = |q: &handclay_geometry::mesh::Point| Vertex {
-            x: q.x as f32,
-            y: q.y as f32,
-            z: q.z as f32,
-        };
-        match &self.clay {
-            Workpiece::Surface(c) => c.surface.data.iter().map(v).collect(),
-            Workpiece::Volume(c) if preview => {
-                let m = c.preview_mesh(PREVIEW_STRIDE);
-                m.triangles
-                    .iter()
-                    .flat_map(|t| t.map(|i| v(&m.positions[i as usize])))
-                    .collect()
-            }
-            Workpiece::Volume(_) => Vec::new(),
-        }
+        surface_vertices(&self.clay, preview)
     }
 
     /// What the live clay's header carries for this surface.

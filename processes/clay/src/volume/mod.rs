@@ -228,14 +228,7 @@ impl VolumeClay {
             n,
             phi,
         };
-        let mut m = tets::extract(&coarse);
-        if self.angle_deg != 0.0 {
-            let (rot, o) = self.frame();
-            for p in &mut m.positions {
-                *p = rot * (*p - o) + o;
-            }
-        }
-        m
+        self.to_world(tets::extract(&coarse))
     }
 
     /// Enclosed volume of the surface (mm³), exact for the triangles exported.
@@ -246,7 +239,11 @@ impl VolumeClay {
 
     /// The surface in the world frame.
     pub fn mesh(&self) -> TriMesh {
-        let mut m = tets::extract(&self.grid);
+        self.to_world(tets::extract(&self.grid))
+    }
+
+    /// A mesh in the clay's frame carried into the world's (the wheel's turn).
+    fn to_world(&self, mut m: TriMesh) -> TriMesh {
         if self.angle_deg != 0.0 {
             let (rot, o) = self.frame();
             for p in &mut m.positions {
