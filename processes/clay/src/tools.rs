@@ -43,6 +43,102 @@ impl DistanceFn {
             p => p.distance(x),
         }
     }
+
+    /// The y-range of the plane at height z that holds every point within `grow` of the
+    /// primitive (a superset), None if the plane misses it: the rows worth a `row_span`.
+    pub fn plane_span(&self, z: f64, grow: f64) -> Option<(f64, f64)> {
+        const HAIR: f64 = 1e-6;
+        let ball = |c: &Point, r: f64| {
+            let rem = r * r - (z - c.z).powi(2);
+            (rem >= 0.0).then(|| (c.y - rem.sqrt() - HAIR, c.y + rem.sqrt() + HAIR))
+        };
+        match self.p {
+            Primitive::Sphere { c, r } => ball(&c, r + grow),
+            Primitive::Capsule { a, b, r } => {
+                // The segment's part within `big` of the plane in height, widened by `big`.
+                let big = r + grow;
+                let dz = b.z - a.z;
+                let (t0, t1) = if dz.abs() < 1e-12 {
+                    if (z - a.z).abs() > big {
+                        return None;
+                    }
+                    (0.0, 1.0)
+                } else {
+                    let (p, q) = ((z - big - a.z) / dz, (z + big - a.z) / dz);
+                    let (t0, t1) = (p.min(q).max(0.0), p.max(q).min(1.0));
+                    if t0 > t1 {
+                        return None;
+                    }
+                    (t0, t1)
+                };
+                let (y0, y1) = (a.y + (b.y - a.y) * t0, a.y + (b.y - a.y) * t1);
+                Some((y0.min(y1) - big - HAIR, y0.max(y1) + big + HAIR))
+            }
+            Primitive::Spatula { c, ea, eb, h, .. } => ball(&c, ea.max(eb) + h + grow),
+        }
+    }
+
+    /// The x-range of the line through (·, y, z) that holds every point within `grow` of the
+    /// primitive (a superset: a bounding shape's), None if the line misses it. A loop over a
+    /// row of grid points evaluates only there: everywhere else `at` is at least `grow`, since
+    /// `at` is never below the true distance.
+    pub fn row_span(&self, y: f64, z: f64, grow: f64) -> Option<(f64, f64)> {
+        // Closed-form spans only: widened by a hair so a point on the edge is never lost.
+        const HAIR: f64 = 1e-6;
+        let ball = |c: &Point, r: f64| {
+            let rem = r * r - (y - c.y).powi(2) - (z - c.z).powi(2);
+            (rem >= 0.0).then(|| (c.x - rem.sqrt(), c.x + rem.sqrt()))
+        };
+        // Where o + x·e₁ (o = (0, y, z)) has a·(p − c) within lo..=hi.
+        let slab = |a: &Point, c: &Point, lo: f64, hi: f64| {
+            let w = a.y * (y - c.y) + a.z * (z - c.z) - a.x * c.x;
+            if a.x.abs() < 1e-12 {
+                (lo <= w && w <= hi).then_some((f64::NEG_INFINITY, f64::INFINITY))
+            } else {
+                let (p, q) = ((lo - w) / a.x, (hi - w) / a.x);
+                Some((p.min(q), p.max(q)))
+            }
+        };
+        let meet = |s: Option<(f64, f64)>, t: Option<(f64, f64)>| {
+            let ((a, b), (c, d)) = (s?, t?);
+            let (l, u) = (a.max(c), b.min(d));
+            (l <= u).then_some((l - HAIR, u + HAIR))
+        };
+        match self.p {
+            Primitive::Sphere { c, r } => meet(ball(&c, r + grow), Some((f64::MIN, f64::MAX))),
+            Primitive::Capsule { a, b, r } => {
+                let big = r + grow;
+                let ab = b - a;
+                let l = ab.norm();
+                if l < 1e-9 {
+                    return meet(ball(&a, big), Some((f64::MIN, f64::MAX)));
+                }
+                let e = ab / l;
+                // Within `big` of the segment's line: |x·A + B|² ≤ big², A and B the parts of
+                // e₁ and o − a across the line.
+                let w0 = Point::new(-a.x, y - a.y, z - a.z);
+                let aa = Point::x() - e * e.x;
+                let bb = w0 - e * w0.dot(&e);
+                let (qa, qb, qc) = (aa.dot(&aa), 2.0 * aa.dot(&bb), bb.dot(&bb) - big * big);
+                let tube = if qa < 1e-12 {
+                    (qc <= 0.0).then_some((f64::NEG_INFINITY, f64::INFINITY))
+                } else {
+                    let disc = qb * qb - 4.0 * qa * qc;
+                    (disc >= 0.0).then(|| {
+                        let r = disc.sqrt();
+                        ((-qb - r) / (2.0 * qa), (-qb + r) / (2.0 * qa))
+                    })
+                };
+                meet(tube, slab(&e, &a, -big, l + big))
+            }
+            Primitive::Spatula {
+                c, n, ea, eb, h, ..
+            } => meet(
+                slab(&n, &c, -(h + grow), h + grow),
+                ball(&c, ea.max(eb) + h + grow),
+            ),
+        }
+    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -385,4 +481,80 @@ fn push_chain(out: &mut Vec<Primitive>, joints: &[Point], radius: impl Fn(f64) -
         c: joints[n],
         r: radius(1.0),
     });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A splitmix stream of numbers in 0..1 (no dependency for a test's draws).
+    fn draws(mut s: u64) -> impl FnMut() -> f64 {
+        move || {
+            s = s.wrapping_add(0x9e37_79b9_7f4a_7c15);
+            let mut z = s;
+            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    /// Every point off a row's span, or off its plane's, is at least `grow` from the tool, and the span is not the
+    /// whole row for a tool far smaller than it (it would then prove nothing).
+    #[test]
+    fn a_rows_span_holds_every_point_near_the_tool() {
+        let mut r = draws(7);
+        let (mut off, mut kept) = (0usize, 0usize);
+        for t in 0..300 {
+            let mut p = || Point::new(r() * 40.0 - 20.0, r() * 40.0 - 20.0, r() * 40.0 - 20.0);
+            let (a, b) = (p(), p());
+            let unit = (b - a).normalize();
+            let side = unit.cross(&Point::new(0.3, -0.5, 0.8)).normalize();
+            let tool = match t % 3 {
+                0 => Primitive::Sphere {
+                    c: a,
+                    r: 2.0 + 6.0 * r(),
+                },
+                1 => Primitive::Capsule {
+                    a,
+                    b,
+                    r: 1.0 + 6.0 * r(),
+                },
+                _ => Primitive::Spatula {
+                    c: a,
+                    u: side,
+                    n: unit,
+                    ea: 10.0 + 30.0 * r(),
+                    eb: 10.0 + 30.0 * r(),
+                    h: 1.0 + 4.0 * r(),
+                },
+            };
+            let f = tool.distance_fn();
+            let grow = 10.0 * r();
+            for _ in 0..40 {
+                let (y, z) = (r() * 120.0 - 60.0, r() * 120.0 - 60.0);
+                let plane = f.plane_span(z, grow);
+                let span = f
+                    .row_span(y, z, grow)
+                    .filter(|_| plane.is_some_and(|(l, u)| l <= y && y <= u));
+                for i in 0..200 {
+                    let x = -60.0 + 0.6 * i as f64;
+                    let inside = span.is_some_and(|(l, u)| l <= x && x <= u);
+                    if inside {
+                        kept += 1;
+                    } else {
+                        off += 1;
+                        let d = f.at(&Point::new(x, y, z));
+                        assert!(
+                            d >= grow,
+                            "{tool:?}: ({x}, {y}, {z}) at {d} < {grow}, span {span:?}"
+                        );
+                    }
+                }
+            }
+        }
+        assert!(
+            off > 10 * kept,
+            "{off} points off the spans, {kept} on them"
+        );
+    }
 }

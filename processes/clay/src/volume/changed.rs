@@ -43,6 +43,30 @@ impl ChangedCells {
         }
     }
 
+    /// How many cells are taken (they stay in the order taken).
+    pub fn len(&self) -> usize {
+        self.cells.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.cells.is_empty()
+    }
+
+    /// `volume` over the cells taken from the `from`-th on, and the surface's area there
+    /// weighted by `w(cell)` of each cell it crosses (a cell's worth of area per crossing
+    /// cell, mm²: an estimate), in one pass.
+    pub fn volume_area(&self, grid: &Grid, from: usize, w: impl Fn(usize) -> f64) -> (f64, f64) {
+        let (mut cells, mut area) = (0.0, 0.0);
+        for &c in &self.cells[from..] {
+            let (v, crosses) = tets::cell_volume_crossing(grid, c as usize);
+            cells += v;
+            if crosses {
+                area += w(c as usize);
+            }
+        }
+        (cells * grid.h.powi(3), area * grid.h * grid.h)
+    }
+
     /// The clay's volume within the cells taken (mm³), as `tets::cells_volume` measures it.
     pub fn volume(&self, grid: &Grid) -> f64 {
         let cells: f64 = self

@@ -8,10 +8,13 @@
 //!
 //! One step ([`VolumeClay::step`]): the wheel turns (the clay keeps its own frame; the tools are
 //! carried into it), the tools sweep from the previous pose to this one in sub-steps
-//! (`contact::substeps`), and at each the tool's inside is cut from the clay, the cut volume —
-//! measured exactly on the surface's triangles, before and after — is added back as an offset
-//! of the surface within `bulge_mm` of the tool, fading with the distance from it, and never
-//! into the tool. What one sub-step cannot put back (the offset is capped) is owed to the next.
+//! (`contact::substeps`), the tools' inside over the sweep is cut from the clay, the cut volume
+//! — measured exactly on the surface's triangles, before and after — is added back as an
+//! offset of the surface within `bulge_mm` of the swept tools, fading with the distance from
+//! them, and never into them. What one step cannot put back (the offset is capped per
+//! sub-step) is owed to the next. The distance is kept only `DEEP` cells into the clay (a
+//! truncated distance: the surface is the same), so a step's work is the points near the
+//! surface and the tools, not all the clay within their reach.
 
 pub mod changed;
 pub mod grid;
@@ -90,6 +93,10 @@ const OWED_SHARE: f64 = 0.01;
 const SWELL_ITERATIONS: usize = 4;
 /// Distances to the tools are needed only this many cells or less outside the clay.
 const NEAR: f64 = 3.0;
+/// The clay's distance is kept only this many cells deep: deeper points read that depth (a
+/// truncated distance). The surface is the same, and a sub-step then touches only the points
+/// near the surface or within this depth of a tool, not all the clay within the tools' reach.
+const DEEP: f64 = 3.0;
 
 #[derive(Clone, Debug)]
 pub struct VolumeClay {
@@ -116,6 +123,8 @@ pub struct VolumeClay {
     cuts: Vec<(u32, f32)>,
     band: Vec<(u32, f32)>,
     changed: ChangedCells,
+    /// The region's points given a distance this sub-step (grid and region index; scratch).
+    touched: Vec<(u32, u32)>,
 }
 
 /// What one step did.
@@ -156,8 +165,13 @@ impl VolumeClay {
         Ok(clay)
     }
 
-    /// A clay of `grid` (its wheel at rest, nothing owed; `start_volume` left 0 for the caller).
-    pub(crate) fn from_grid(config: ClayConfig, grid: Grid, wheel_axis: [f64; 2]) -> Self {
+    /// A clay of `grid` (its wheel at rest, nothing owed; `start_volume` left 0 for the caller),
+    /// truncated at `DEEP` cells in (a session from before the truncation keeps its surface).
+    pub(crate) fn from_grid(config: ClayConfig, mut grid: Grid, wheel_axis: [f64; 2]) -> Self {
+        let deep = -(DEEP * grid.h) as f32;
+        for v in &mut grid.phi {
+            *v = v.max(deep);
+        }
         let sum = grid_sum(&grid);
         let mut clay = VolumeClay {
             wheel_axis,
@@ -174,9 +188,16 @@ impl VolumeClay {
             cuts: Vec::with_capacity(1 << 14),
             band: Vec::with_capacity(1 << 16),
             changed: ChangedCells::default(),
+            touched: Vec::with_capacity(1 << 16),
         };
         clay.scratch.reserve(clay.grid.phi.len());
         clay
+    }
+
+    /// The lowest distance the clay keeps (`DEEP` cells in).
+    #[inline]
+    fn deepest(&self) -> f32 {
+        -(DEEP * self.grid.h) as f32
     }
 
     /// The grid (its distances, in the clay's frame).
@@ -305,19 +326,25 @@ impl VolumeClay {
             substeps: n,
             ..Default::default()
         };
-        let mut tools = Vec::with_capacity(cur.len());
+        // The sub-steps' cuts are one: each caps the clay by its tools' distance, and caps
+        // commute (max(max(φ, −d₁), −d₂) = max(φ, −min(d₁, d₂))). So the tools of every
+        // sub-step that cuts go into one cut, and what it displaced is put back once, round the
+        // swept tools.
+        let mut tools = Vec::with_capacity(cur.len() * n);
         for s in 1..=n {
             let t = s as f64 / n as f64;
-            tools.clear();
+            let before = tools.len();
             tools.extend(
                 prev.iter()
                     .zip(&cur)
                     .map(|(a, b)| a.lerp(b, t))
                     .filter(|p| reaches(p) && self.cuts_into(p)),
             );
-            if !tools.is_empty() {
-                self.cut(&tools, &mut rep);
-            }
+            rep.cuts += (tools.len() > before) as usize;
+        }
+        if !tools.is_empty() {
+            let substeps = rep.cuts;
+            self.cut(&tools, substeps, &mut rep);
         }
         // A tool buried in the clay has no free face near it to push clay out of: what it
         // owes, past a share of the whole, swells the whole clay instead (incompressible).
@@ -359,6 +386,7 @@ impl VolumeClay {
     /// longer a distance everywhere would move it unevenly and crease it).
     fn offset_all(&mut self, delta: f32) {
         let h = self.grid.h as f32;
+        let deep = self.deepest();
         let [nx, ny, nz] = self.grid.n;
         let step = [1, nx, nx * ny];
         self.smoothed.clear();
@@ -379,7 +407,7 @@ impl VolumeClay {
                         })
                         .sum::<f32>()
                         .sqrt();
-                    self.smoothed.push((g, v - delta * grad));
+                    self.smoothed.push((g, (v - delta * grad).max(deep)));
                 }
             }
         }
@@ -395,6 +423,7 @@ impl VolumeClay {
     /// are rounded as real clay's are, not left knife edges that fold the surface back.
     fn smooth_round(&mut self) {
         let h = self.grid.h as f32;
+        let deep = self.deepest();
         let [nx, ny, _] = self.grid.n;
         let step = [1, nx, nx * ny];
         self.smoothed.clear();
@@ -410,7 +439,8 @@ impl VolumeClay {
                 .map(|&s| self.grid.phi[g - s] + self.grid.phi[g + s])
                 .sum::<f32>()
                 / 6.0;
-            self.smoothed.push((g, v + SMOOTH_RATE * (avg - v)));
+            self.smoothed
+                .push((g, (v + SMOOTH_RATE * (avg - v)).max(deep)));
         }
         for k in 0..self.smoothed.len() {
             let (g, v) = self.smoothed[k];
@@ -427,10 +457,24 @@ impl VolumeClay {
         };
         let dist = tool.distance_fn();
         let g = &self.grid;
+        // Clay is never deeper than `DEEP` (the truncation): only points within it of the tool
+        // can be deeper than their distance to it.
+        let deep_mm = DEEP * g.h;
         for k in a[2]..=b[2] {
-            for j in a[1]..=b[1] {
-                let row = &g.phi[g.index(a[0], j, k)..=g.index(b[0], j, k)];
-                for (i, &v) in (a[0]..=b[0]).zip(row) {
+            let z = g.point(0, 0, k).z;
+            let (j0, j1) = axis_range(g, 1, dist.plane_span(z, deep_mm), a[1], b[1]);
+            for j in j0..=j1 {
+                let whole = &g.phi[g.index(a[0], j, k)..=g.index(b[0], j, k)];
+                if whole.iter().all(|&v| v >= 0.0) {
+                    continue;
+                }
+                let p = g.point(0, j, k);
+                let (i0, i1) = row_range(g, dist.row_span(p.y, p.z, deep_mm), a[0], b[0]);
+                if i0 > i1 {
+                    continue;
+                }
+                let row = &g.phi[g.index(i0, j, k)..=g.index(i1, j, k)];
+                for (i, &v) in (i0..=i1).zip(row) {
                     if v < 0.0 && (v as f64) < -dist.at(&g.point(i, j, k)) {
                         return true;
                     }
@@ -440,10 +484,10 @@ impl VolumeClay {
         false
     }
 
-    /// The tools of one sub-step (each cutting into the clay): cut, then put the cut volume
-    /// (and what was owed) back round them. The volume each part changes is measured over the
-    /// cells its changed points touch ([`ChangedCells`]), not over the whole region.
-    fn cut(&mut self, tools: &[Primitive], rep: &mut VolumeStepReport) {
+    /// The tools of a step's `substeps` sub-steps that cut into the clay: cut, then put the cut
+    /// volume (and what was owed) back round them. The volume each part changes is measured
+    /// over the cells its changed points touch ([`ChangedCells`]), not over the whole region.
+    fn cut(&mut self, tools: &[Primitive], substeps: usize, rep: &mut VolumeStepReport) {
         let (mut tlo, mut thi) = tools[0].tight_bounds();
         for t in &tools[1..] {
             let (a, b) = t.tight_bounds();
@@ -457,12 +501,18 @@ impl VolumeClay {
             return;
         };
         // Distances to the nearest tool over the region, each tool over its own box grown by
-        // the reach; only where the clay is or its surface is near (`NEAR` cells: the offset
-        // and the smoothing change nothing farther out), infinite elsewhere.
+        // the reach; only where the surface is near (`NEAR` cells out, `DEEP` in: the offset
+        // and the smoothing change nothing farther) or, for the cut, where the clay is within
+        // `DEEP` of the tool (the distance is an upper bound of the true one, so such points
+        // lie in the tool's box grown by `DEEP`); infinite elsewhere.
         let region = Region::new(ra, rb);
         self.scratch.clear();
         self.scratch.resize(region.len(), f32::INFINITY);
+        self.touched.clear();
         let near = (NEAR * h) as f32;
+        let deep_mm = DEEP * h;
+        let deep = self.deepest();
+        let shell_mm = reach.max(deep_mm);
         for t in tools {
             let (lo, hi) = t.tight_bounds();
             let Some((a, b)) = self.grid.points_in(&(lo - grow), &(hi + grow)) else {
@@ -471,15 +521,42 @@ impl VolumeClay {
             let dist = t.distance_fn();
             let g = &self.grid;
             for k in a[2]..=b[2] {
-                for j in a[1]..=b[1] {
-                    let row = &g.phi[g.index(a[0], j, k)..=g.index(b[0], j, k)];
-                    let m0 = region.at(a[0], j, k);
+                let z = g.point(0, 0, k).z;
+                let (j0, j1) = axis_range(g, 1, dist.plane_span(z, shell_mm), a[1], b[1]);
+                for j in j0..=j1 {
+                    // The row's points that can be within the reach of the tool, and those
+                    // within `DEEP` of it (the only deep points the cut can change).
+                    // (Each span only when a point needs it: air rows are most of a box.)
+                    let whole = &g.phi[g.index(a[0], j, k)..=g.index(b[0], j, k)];
+                    if whole.iter().all(|&v| v >= near) {
+                        continue;
+                    }
+                    let p = g.point(0, j, k);
+                    let (s0, s1) = row_range(g, dist.row_span(p.y, p.z, shell_mm), a[0], b[0]);
+                    if s0 > s1 {
+                        continue;
+                    }
+                    let mut within_deep: Option<(usize, usize)> = None;
+                    let g0 = g.index(s0, j, k);
+                    let row = &g.phi[g0..=g.index(s1, j, k)];
+                    let m0 = region.at(s0, j, k);
                     let out = &mut self.scratch[m0..m0 + row.len()];
-                    for ((i, &v), o) in (a[0]..=b[0]).zip(row).zip(out) {
+                    for (((i, &v), o), di) in (s0..=s1).zip(row).zip(out).zip(0..) {
                         if v >= near {
                             continue;
                         }
+                        if v <= deep {
+                            let (i0, i1) = *within_deep.get_or_insert_with(|| {
+                                row_range(g, dist.row_span(p.y, p.z, deep_mm), s0, s1)
+                            });
+                            if !(i0..=i1).contains(&i) {
+                                continue;
+                            }
+                        }
                         let d = dist.at(&g.point(i, j, k)) as f32;
+                        if *o == f32::INFINITY {
+                            self.touched.push(((g0 + di) as u32, (m0 + di) as u32));
+                        }
                         if d < *o {
                             *o = d;
                         }
@@ -500,43 +577,26 @@ impl VolumeClay {
                 b * b
             }
         };
-        // One scan of the region: the points the cut changes (the clay's signed distance
-        // capped by the tools', max(φ, −d), over the whole region, not only inside the tools:
-        // clay near a tool is no deeper than its distance to it, which keeps the field a
-        // distance and the surface free of creases), and the band within the reach that the
-        // offset and the smoothing may change.
+        // Over the points given a distance: those the cut changes (the clay's signed distance
+        // capped by the tools', max(φ, −d), not only inside the tools: clay near a tool is no
+        // deeper than its distance to it, which keeps the field a distance and the surface
+        // free of creases), and the band within the reach that the offset and the smoothing
+        // may change.
         self.cuts.clear();
         self.band.clear();
         let shell = reach as f32;
-        for k in ra[2]..=rb[2] {
-            for j in ra[1]..=rb[1] {
-                let m0 = region.at(ra[0], j, k);
-                let g0 = self.grid.index(ra[0], j, k);
-                for di in 0..region.dims[0] {
-                    let d = self.scratch[m0 + di];
-                    if d == f32::INFINITY {
-                        continue;
-                    }
-                    let g = (g0 + di) as u32;
-                    if self.grid.phi[g0 + di] < -d {
-                        self.cuts.push((g, -d));
-                    }
-                    if d > 0.0 && d < shell {
-                        self.band.push((g, d));
-                    }
-                }
+        for &(g, m) in &self.touched {
+            let d = self.scratch[m as usize];
+            let mut v = self.grid.phi[g as usize];
+            let cap = (-d).max(deep);
+            if v < cap {
+                self.cuts.push((g, cap));
+                v = cap;
+            }
+            if d > 0.0 && d < shell && v > deep {
+                self.band.push((g, d));
             }
         }
-        // The area the offset will move, before the cut: a cell's worth per crossing cell,
-        // weighted by its lowest corner's ring weight.
-        let area = self
-            .band
-            .iter()
-            .filter(|&&(g, _)| tets::cell_crosses(&self.grid, g as usize))
-            .map(|&(_, d)| weight(d as f64))
-            .sum::<f64>()
-            * h
-            * h;
         let mut changed = std::mem::take(&mut self.changed);
         changed.begin(&self.grid);
         for &(g, _) in &self.cuts {
@@ -547,31 +607,56 @@ impl VolumeClay {
             let (g, v) = self.cuts[k];
             self.set(g as usize, v);
         }
-        let v1 = changed.volume(&self.grid);
+        // The ring weight of a cell's lowest corner, for the area the offset will move.
+        let (scratch, grid) = (&self.scratch, &self.grid);
+        let ring = |c: usize| {
+            let [i, j, k] = grid.coords(c);
+            region
+                .try_at(i, j, k)
+                .map_or(0.0, |m| weight(scratch[m] as f64))
+        };
+        let (v1, cut_area) = changed.volume_area(grid, 0, ring);
         rep.points_cut += self.cuts.len();
         let removed = (v0 - v1).max(0.0);
-        rep.cuts += 1;
         rep.removed_mm3 += removed;
         let need = removed + self.owed_mm3;
-        if need <= 0.0 || area <= 1e-9 {
+        if need <= 0.0 {
             self.owed_mm3 = need;
             self.changed = changed;
             return;
         }
-        // What the offset and the smoothing change lies in the band.
-        changed.begin(&self.grid);
+        // What the offset and the smoothing change lies in the band: its cells join the cut's
+        // (measured just now, after the cut), and only those not already taken are measured
+        // before the offset. The area the offset will move comes from the same passes: a
+        // cell's worth per crossing cell, weighted by its lowest corner's ring weight.
+        let taken = changed.len();
         for &(g, _) in &self.band {
             changed.add_point(&self.grid, g as usize);
         }
-        let before = changed.volume(&self.grid);
-        let delta = (need / area).min(self.config.sdf.max_offset_cells * h) as f32;
+        let (scratch, grid) = (&self.scratch, &self.grid);
+        let ring = |c: usize| {
+            let [i, j, k] = grid.coords(c);
+            region
+                .try_at(i, j, k)
+                .map_or(0.0, |m| weight(scratch[m] as f64))
+        };
+        let (extra, band_area) = changed.volume_area(grid, taken, ring);
+        let (before, area) = (v1 + extra, cut_area + band_area);
+        if area <= 1e-9 {
+            self.owed_mm3 = need;
+            self.changed = changed;
+            return;
+        }
+        // The cap is per sub-step swept: a fast stroke puts back as much as a slow one would.
+        let cap = self.config.sdf.max_offset_cells * h * substeps as f64;
+        let delta = (need / area).min(cap) as f32;
         for k in 0..self.band.len() {
             let (g, d) = self.band[k];
             // Zero inside the tools: the offset never enters them.
             let w = weight(d as f64) as f32;
             if w > 0.0 {
                 let g = g as usize;
-                self.set(g, self.grid.phi[g] - delta * w);
+                self.set(g, (self.grid.phi[g] - delta * w).max(deep));
             }
         }
         for _ in 0..SMOOTH_PASSES {
@@ -581,6 +666,32 @@ impl VolumeClay {
         self.changed = changed;
         rep.added_mm3 += added;
         self.owed_mm3 = need - added;
+    }
+}
+
+/// The grid indices within `lo..=hi` whose points' x lies in `span` (an empty range, lo > hi,
+/// if none do).
+fn row_range(g: &Grid, span: Option<(f64, f64)>, lo: usize, hi: usize) -> (usize, usize) {
+    axis_range(g, 0, span, lo, hi)
+}
+
+/// `row_range` along axis `ax`.
+fn axis_range(
+    g: &Grid,
+    ax: usize,
+    span: Option<(f64, f64)>,
+    lo: usize,
+    hi: usize,
+) -> (usize, usize) {
+    let Some((x0, x1)) = span else {
+        return (1, 0);
+    };
+    let a = ((x0 - g.origin[ax]) / g.h).ceil().max(lo as f64);
+    let b = ((x1 - g.origin[ax]) / g.h).floor().min(hi as f64);
+    if a.is_nan() || b.is_nan() || a > b {
+        (1, 0)
+    } else {
+        (a as usize, b as usize)
     }
 }
 
@@ -601,6 +712,16 @@ impl Region {
 
     fn len(&self) -> usize {
         self.dims[0] * self.dims[1] * self.dims[2]
+    }
+
+    /// `at`, or None outside the box.
+    #[inline]
+    fn try_at(&self, i: usize, j: usize, k: usize) -> Option<usize> {
+        let inside = [i, j, k]
+            .iter()
+            .zip(self.lo.iter().zip(&self.dims))
+            .all(|(&x, (&l, &n))| x >= l && x < l + n);
+        inside.then(|| self.at(i, j, k))
     }
 
     #[inline]

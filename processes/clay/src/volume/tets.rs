@@ -321,6 +321,12 @@ pub fn cells_volume(grid: &Grid, lo: [usize; 3], hi: [usize; 3]) -> f64 {
 /// [`cells_volume`] adds for that cell.
 #[inline]
 pub fn cell_volume(grid: &Grid, g0: usize) -> f64 {
+    cell_volume_crossing(grid, g0).0
+}
+
+/// [`cell_volume`], and whether the cell crosses the surface ([`cell_crosses`]).
+#[inline]
+pub fn cell_volume_crossing(grid: &Grid, g0: usize) -> (f64, bool) {
     let off = corner_offsets(grid);
     let v: [f32; 8] = std::array::from_fn(|b| grid.phi[g0 + off[b]]);
     let (lo, hi) = v
@@ -329,12 +335,12 @@ pub fn cell_volume(grid: &Grid, g0: usize) -> f64 {
             (a.min(x), b.max(x))
         });
     if hi < 0.0 {
-        1.0
+        (1.0, false)
     } else if lo < 0.0 {
         let eps = OFF_ZERO * grid.h as f32;
-        cell_inside(&v.map(|x| off_zero(x, eps)))
+        (cell_inside(&v.map(|x| off_zero(x, eps))), true)
     } else {
-        0.0
+        (0.0, false)
     }
 }
 
