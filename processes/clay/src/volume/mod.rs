@@ -647,20 +647,25 @@ impl VolumeClay {
             self.changed = changed;
             return;
         }
-        // The cap is per sub-step swept: a fast stroke puts back as much as a slow one would.
-        let cap = self.config.sdf.max_offset_cells * h * substeps as f64;
-        let delta = (need / area).min(cap) as f32;
-        for k in 0..self.band.len() {
-            let (g, d) = self.band[k];
-            // Zero inside the tools: the offset never enters them.
-            let w = weight(d as f64) as f32;
-            if w > 0.0 {
-                let g = g as usize;
-                self.set(g, (self.grid.phi[g] - delta * w).max(deep));
+        // The offset is put back in as many rounds as sub-steps swept, each capped and each
+        // followed by a smoothing round, as if each sub-step had put back its own: a fast
+        // stroke puts back as much as a slow one, its crests as round.
+        let rounds = substeps.max(1);
+        let cap = self.config.sdf.max_offset_cells * h;
+        let delta = (need / area / rounds as f64).min(cap) as f32;
+        for _ in 0..rounds {
+            for k in 0..self.band.len() {
+                let (g, d) = self.band[k];
+                // Zero inside the tools: the offset never enters them.
+                let w = weight(d as f64) as f32;
+                if w > 0.0 {
+                    let g = g as usize;
+                    self.set(g, (self.grid.phi[g] - delta * w).max(deep));
+                }
             }
-        }
-        for _ in 0..SMOOTH_PASSES {
-            self.smooth_round();
+            for _ in 0..SMOOTH_PASSES {
+                self.smooth_round();
+            }
         }
         let added = changed.volume(&self.grid) - before;
         self.changed = changed;
