@@ -94,7 +94,7 @@ const SWELL_ITERATIONS: usize = 4;
 /// Distances to the tools are needed only this many cells or less outside the clay.
 const NEAR: f64 = 3.0;
 /// The clay's distance is kept only this many cells deep: deeper points read that depth (a
-/// truncated distance). The surface is the same, and a sub-step then touches only the points
+/// truncated distance). The surface is the same, and a step then touches only the points
 /// near the surface or within this depth of a tool, not all the clay within the tools' reach.
 const DEEP: f64 = 3.0;
 
@@ -123,7 +123,7 @@ pub struct VolumeClay {
     cuts: Vec<(u32, f32)>,
     band: Vec<(u32, f32)>,
     changed: ChangedCells,
-    /// The region's points given a distance this sub-step (grid and region index; scratch).
+    /// The region's points given a distance this step (grid and region index; scratch).
     touched: Vec<(u32, u32)>,
 }
 
@@ -631,15 +631,8 @@ impl VolumeClay {
         // cell's worth per crossing cell, weighted by its lowest corner's ring weight.
         let taken = changed.len();
         for &(g, _) in &self.band {
-            changed.add_point(&self.grid, g as usize);
+            changed.add_point(grid, g as usize);
         }
-        let (scratch, grid) = (&self.scratch, &self.grid);
-        let ring = |c: usize| {
-            let [i, j, k] = grid.coords(c);
-            region
-                .try_at(i, j, k)
-                .map_or(0.0, |m| weight(scratch[m] as f64))
-        };
         let (extra, band_area) = changed.volume_area(grid, taken, ring);
         let (before, area) = (v1 + extra, cut_area + band_area);
         if area <= 1e-9 {
