@@ -102,7 +102,12 @@ fn a_rig_that_sees_the_forearm_cuts_it_at_the_wrist_and_tracks() {
             ),
         )
         .unwrap();
-        let mut args = vec!["--duration", "6", cfg.to_str().unwrap()];
+        // The tracked run 12 s: two losses and their searches, whose length swings, averaged.
+        let mut args = vec![
+            "--duration",
+            if cut { "12" } else { "6" },
+            cfg.to_str().unwrap(),
+        ];
         if cut {
             args.extend(["--record", rec.to_str().unwrap()]);
         }
@@ -121,13 +126,12 @@ fn a_rig_that_sees_the_forearm_cuts_it_at_the_wrist_and_tracks() {
     );
     // The default motion hides the hand 12 frames in 150, and passes through poses the cut
     // leaves poorly constrained (followed untrusted, `tracking::NEAR_MISS_FRAMES`): most, not
-    // all, poses are tracked. Measured 79–83 % (one run beside a busy process); before the near
-    // misses were followed and a found pose held (`FOUND_HOLD_FRAMES`), 27–51 %, and CI's run
-    // fell below the 30 % this test then asked for. Lately 67–70 % alone (59.5 % on 90b9491,
-    // 59 % once beside a compile; 56 and 58 % in two of 18 runs on 2026-12-24, the rest 60–79 %,
-    // recording fewer topics no clearer):
-    // the first pose is trusted, the searches after a loss take 16–53 of 180 poses
-    // (`searching`, the figure that swings), so this bound has little room.
+    // all, poses are tracked. Before the near misses were followed and a found pose held
+    // (`FOUND_HOLD_FRAMES`), 27–51 %, and CI's run fell below the 30 % this test then asked
+    // for. Over 6 s the run ended in the search after the first loss, whose length swings
+    // (16–53 of 180 poses): 56 and 58 % in two of 18 runs on 2026-12-24, the rest 60–79 %, a
+    // CI failure in about eight. Over 12 s (two losses, the window no longer ending in a
+    // search) 73–81 % in 6 runs on 2026-12-25, the bound unchanged; uncut, below 10 % (below).
     assert!(tracking >= 0.6, "tracking {tracking}");
     assert!(p50 < 3.0 && p99 < 8.0, "error p50 {p50} p99 {p99}");
     assert!(d["failure"].is_null(), "{}", d["failure"]);
