@@ -44,6 +44,12 @@ impl DistanceFn {
         }
     }
 
+    /// Whether the distance is a true one (changes no faster than the point moves): the sphere's
+    /// and the capsule's. The spatula's radial projection is only an upper bound.
+    pub fn is_lipschitz(&self) -> bool {
+        !matches!(self.p, Primitive::Spatula { .. })
+    }
+
     /// The y-range of the plane at height z that holds every point within `grow` of the
     /// primitive (a superset), None if the plane misses it: the rows worth a `row_span`.
     pub fn plane_span(&self, z: f64, grow: f64) -> Option<(f64, f64)> {

@@ -44,12 +44,8 @@ impl ChangedCells {
     }
 
     /// How many cells are taken (they stay in the order taken).
-    pub fn len(&self) -> usize {
+    pub fn taken(&self) -> usize {
         self.cells.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.cells.is_empty()
     }
 
     /// `volume` over the cells taken from the `from`-th on, and the surface's area there

@@ -18,6 +18,7 @@
 
 pub mod changed;
 pub mod grid;
+mod rows;
 pub mod session;
 pub mod tets;
 
@@ -28,7 +29,9 @@ use changed::ChangedCells;
 use grid::Grid;
 use handclay_geometry::mesh::Point;
 use nalgebra::{Rotation3, Vector3};
+use rows::{row_range, Region, RowExtents};
 use serde::{Deserialize, Serialize};
+use std::ops::ControlFlow;
 pub use tets::TriMesh;
 
 /// `[sdf]` of the clay's config: the volumetric clay's grid and how it bulges.
@@ -97,6 +100,9 @@ const NEAR: f64 = 3.0;
 /// truncated distance). The surface is the same, and a step then touches only the points
 /// near the surface or within this depth of a tool, not all the clay within the tools' reach.
 const DEEP: f64 = 3.0;
+/// Taken off a distance before it bounds the next point's (mm): more than the rounding of an
+/// f64 distance to f32, so a point skipped by the bound is never nearer than the one kept.
+const BOUND_SLACK: f32 = 1e-3;
 
 #[derive(Clone, Debug)]
 pub struct VolumeClay {
@@ -118,13 +124,15 @@ pub struct VolumeClay {
     /// Distances of a sub-step's region to its tools, and smoothed values (scratch).
     scratch: Vec<f32>,
     smoothed: Vec<(usize, f32)>,
-    /// A sub-step's cut points and their new values, its band within the tools' reach and
-    /// their distances, and the cells they touch (scratch).
+    /// A step's cut points and their new values, its band within the tools' reach and their
+    /// offset weights, and the cells they touch (scratch).
     cuts: Vec<(u32, f32)>,
     band: Vec<(u32, f32)>,
     changed: ChangedCells,
     /// The region's points given a distance this step (grid and region index; scratch).
     touched: Vec<(u32, u32)>,
+    /// The grid rows' parts near the clay, for the step's walks before it writes (scratch).
+    extents: RowExtents,
 }
 
 /// What one step did.
@@ -189,6 +197,7 @@ impl VolumeClay {
             band: Vec::with_capacity(1 << 16),
             changed: ChangedCells::default(),
             touched: Vec::with_capacity(1 << 16),
+            extents: RowExtents::default(),
         };
         clay.scratch.reserve(clay.grid.phi.len());
         clay
@@ -331,6 +340,8 @@ impl VolumeClay {
         // sub-step that cuts go into one cut, and what it displaced is put back once, round the
         // swept tools.
         let mut tools = Vec::with_capacity(cur.len() * n);
+        let mut extents = std::mem::take(&mut self.extents);
+        extents.begin(&self.grid, (NEAR * self.grid.h) as f32);
         for s in 1..=n {
             let t = s as f64 / n as f64;
             let before = tools.len();
@@ -338,14 +349,15 @@ impl VolumeClay {
                 prev.iter()
                     .zip(&cur)
                     .map(|(a, b)| a.lerp(b, t))
-                    .filter(|p| reaches(p) && self.cuts_into(p)),
+                    .filter(|p| reaches(p) && self.cuts_into(p, &mut extents)),
             );
             rep.cuts += (tools.len() > before) as usize;
         }
         if !tools.is_empty() {
             let substeps = rep.cuts;
-            self.cut(&tools, substeps, &mut rep);
+            self.cut(&tools, substeps, &mut extents, &mut rep);
         }
+        self.extents = extents;
         // A tool buried in the clay has no free face near it to push clay out of: what it
         // owes, past a share of the whole, swells the whole clay instead (incompressible).
         if self.owed_mm3.abs() > OWED_SHARE * self.start_volume {
@@ -450,44 +462,39 @@ impl VolumeClay {
 
     /// Whether some grid point inside the tool is clay (only clay points are tried: cutting
     /// air changes nothing).
-    fn cuts_into(&self, tool: &Primitive) -> bool {
+    fn cuts_into(&self, tool: &Primitive, extents: &mut RowExtents) -> bool {
         let (lo, hi) = tool.tight_bounds();
-        let Some((a, b)) = self.grid.points_in(&lo, &hi) else {
+        let Some(boxed) = self.grid.points_in(&lo, &hi) else {
             return false;
         };
         let dist = tool.distance_fn();
         let g = &self.grid;
         // Clay is never deeper than `DEEP` (the truncation): only points within it of the tool
         // can be deeper than their distance to it.
-        let deep_mm = DEEP * g.h;
-        for k in a[2]..=b[2] {
-            let z = g.point(0, 0, k).z;
-            let (j0, j1) = axis_range(g, 1, dist.plane_span(z, deep_mm), a[1], b[1]);
-            for j in j0..=j1 {
-                let whole = &g.phi[g.index(a[0], j, k)..=g.index(b[0], j, k)];
-                if whole.iter().all(|&v| v >= 0.0) {
-                    continue;
-                }
-                let p = g.point(0, j, k);
-                let (i0, i1) = row_range(g, dist.row_span(p.y, p.z, deep_mm), a[0], b[0]);
-                if i0 > i1 {
-                    continue;
-                }
-                let row = &g.phi[g.index(i0, j, k)..=g.index(i1, j, k)];
-                for (i, &v) in (i0..=i1).zip(row) {
-                    if v < 0.0 && (v as f64) < -dist.at(&g.point(i, j, k)) {
-                        return true;
-                    }
-                }
+        let found = rows::walk(g, &dist, boxed, DEEP * g.h, extents, |j, k, i0, i1| {
+            let row = &g.phi[g.index(i0, j, k)..=g.index(i1, j, k)];
+            let cuts = (i0..=i1)
+                .zip(row)
+                .any(|(i, &v)| v < 0.0 && (v as f64) < -dist.at(&g.point(i, j, k)));
+            if cuts {
+                ControlFlow::Break(())
+            } else {
+                ControlFlow::Continue(())
             }
-        }
-        false
+        });
+        found.is_break()
     }
 
     /// The tools of a step's `substeps` sub-steps that cut into the clay: cut, then put the cut
     /// volume (and what was owed) back round them. The volume each part changes is measured
     /// over the cells its changed points touch ([`ChangedCells`]), not over the whole region.
-    fn cut(&mut self, tools: &[Primitive], substeps: usize, rep: &mut VolumeStepReport) {
+    fn cut(
+        &mut self,
+        tools: &[Primitive],
+        substeps: usize,
+        extents: &mut RowExtents,
+        rep: &mut VolumeStepReport,
+    ) {
         let (mut tlo, mut thi) = tools[0].tight_bounds();
         for t in &tools[1..] {
             let (a, b) = t.tight_bounds();
@@ -513,56 +520,52 @@ impl VolumeClay {
         let deep_mm = DEEP * h;
         let deep = self.deepest();
         let shell_mm = reach.max(deep_mm);
+        // A true distance changes by no more than a grid step from one point of a row to the
+        // next: a point whose bound already reaches the nearest tool so far is not evaluated
+        // (the poses of one tool over a step's sub-steps overlap).
+        let step_mm = h as f32;
+        let (g, scratch, touched) = (&self.grid, &mut self.scratch, &mut self.touched);
         for t in tools {
             let (lo, hi) = t.tight_bounds();
-            let Some((a, b)) = self.grid.points_in(&(lo - grow), &(hi + grow)) else {
+            let Some(boxed) = g.points_in(&(lo - grow), &(hi + grow)) else {
                 continue;
             };
             let dist = t.distance_fn();
-            let g = &self.grid;
-            for k in a[2]..=b[2] {
-                let z = g.point(0, 0, k).z;
-                let (j0, j1) = axis_range(g, 1, dist.plane_span(z, shell_mm), a[1], b[1]);
-                for j in j0..=j1 {
-                    // The row's points that can be within the reach of the tool, and those
-                    // within `DEEP` of it (the only deep points the cut can change).
-                    // (Each span only when a point needs it: air rows are most of a box.)
-                    let whole = &g.phi[g.index(a[0], j, k)..=g.index(b[0], j, k)];
-                    if whole.iter().all(|&v| v >= near) {
+            let lipschitz = dist.is_lipschitz();
+            // Each row's points that can be within the reach of the tool, and of those deeper
+            // than `DEEP` only the ones within `DEEP` of it (the only deep points a cut changes).
+            let _ = rows::walk(g, &dist, boxed, shell_mm, extents, |j, k, s0, s1| {
+                let mut within_deep: Option<(usize, usize)> = None;
+                let g0 = g.index(s0, j, k);
+                let row = &g.phi[g0..=g.index(s1, j, k)];
+                let m0 = region.at(s0, j, k);
+                let out = &mut scratch[m0..m0 + row.len()];
+                let mut bound = f32::NEG_INFINITY;
+                for (((i, &v), o), di) in (s0..=s1).zip(row).zip(out).zip(0..) {
+                    bound -= step_mm;
+                    if v >= near || (lipschitz && bound >= *o) {
                         continue;
                     }
-                    let p = g.point(0, j, k);
-                    let (s0, s1) = row_range(g, dist.row_span(p.y, p.z, shell_mm), a[0], b[0]);
-                    if s0 > s1 {
-                        continue;
-                    }
-                    let mut within_deep: Option<(usize, usize)> = None;
-                    let g0 = g.index(s0, j, k);
-                    let row = &g.phi[g0..=g.index(s1, j, k)];
-                    let m0 = region.at(s0, j, k);
-                    let out = &mut self.scratch[m0..m0 + row.len()];
-                    for (((i, &v), o), di) in (s0..=s1).zip(row).zip(out).zip(0..) {
-                        if v >= near {
+                    if v <= deep {
+                        let (i0, i1) = *within_deep.get_or_insert_with(|| {
+                            let p = g.point(0, j, k);
+                            row_range(g, dist.row_span(p.y, p.z, deep_mm), s0, s1)
+                        });
+                        if !(i0..=i1).contains(&i) {
                             continue;
                         }
-                        if v <= deep {
-                            let (i0, i1) = *within_deep.get_or_insert_with(|| {
-                                row_range(g, dist.row_span(p.y, p.z, deep_mm), s0, s1)
-                            });
-                            if !(i0..=i1).contains(&i) {
-                                continue;
-                            }
-                        }
-                        let d = dist.at(&g.point(i, j, k)) as f32;
-                        if *o == f32::INFINITY {
-                            self.touched.push(((g0 + di) as u32, (m0 + di) as u32));
-                        }
-                        if d < *o {
-                            *o = d;
-                        }
+                    }
+                    let d = dist.at(&g.point(i, j, k)) as f32;
+                    bound = d - BOUND_SLACK;
+                    if *o == f32::INFINITY {
+                        touched.push(((g0 + di) as u32, (m0 + di) as u32));
+                    }
+                    if d < *o {
+                        *o = d;
                     }
                 }
-            }
+                ControlFlow::Continue(())
+            });
         }
         // The offset's weight: a ring round the tools, from `RING_GAP` cells off them to
         // `reach`, highest half-way (at the tool itself it would grow a thin collar up the
@@ -594,7 +597,7 @@ impl VolumeClay {
                 v = cap;
             }
             if d > 0.0 && d < shell && v > deep {
-                self.band.push((g, d));
+                self.band.push((g, weight(d as f64) as f32));
             }
         }
         let mut changed = std::mem::take(&mut self.changed);
@@ -629,7 +632,7 @@ impl VolumeClay {
         // (measured just now, after the cut), and only those not already taken are measured
         // before the offset. The area the offset will move comes from the same passes: a
         // cell's worth per crossing cell, weighted by its lowest corner's ring weight.
-        let taken = changed.len();
+        let taken = changed.taken();
         for &(g, _) in &self.band {
             changed.add_point(grid, g as usize);
         }
@@ -648,9 +651,8 @@ impl VolumeClay {
         let delta = (need / area / rounds as f64).min(cap) as f32;
         for _ in 0..rounds {
             for k in 0..self.band.len() {
-                let (g, d) = self.band[k];
                 // Zero inside the tools: the offset never enters them.
-                let w = weight(d as f64) as f32;
+                let (g, w) = self.band[k];
                 if w > 0.0 {
                     let g = g as usize;
                     self.set(g, (self.grid.phi[g] - delta * w).max(deep));
@@ -664,67 +666,6 @@ impl VolumeClay {
         self.changed = changed;
         rep.added_mm3 += added;
         self.owed_mm3 = need - added;
-    }
-}
-
-/// The grid indices within `lo..=hi` whose points' x lies in `span` (an empty range, lo > hi,
-/// if none do).
-fn row_range(g: &Grid, span: Option<(f64, f64)>, lo: usize, hi: usize) -> (usize, usize) {
-    axis_range(g, 0, span, lo, hi)
-}
-
-/// `row_range` along axis `ax`.
-fn axis_range(
-    g: &Grid,
-    ax: usize,
-    span: Option<(f64, f64)>,
-    lo: usize,
-    hi: usize,
-) -> (usize, usize) {
-    let Some((x0, x1)) = span else {
-        return (1, 0);
-    };
-    let a = ((x0 - g.origin[ax]) / g.h).ceil().max(lo as f64);
-    let b = ((x1 - g.origin[ax]) / g.h).floor().min(hi as f64);
-    if a.is_nan() || b.is_nan() || a > b {
-        (1, 0)
-    } else {
-        (a as usize, b as usize)
-    }
-}
-
-/// A box of grid points (inclusive) and its own x-fastest indexing (the scratch buffers').
-#[derive(Clone, Copy, Debug)]
-struct Region {
-    lo: [usize; 3],
-    dims: [usize; 3],
-}
-
-impl Region {
-    fn new(lo: [usize; 3], hi: [usize; 3]) -> Self {
-        Region {
-            lo,
-            dims: [0, 1, 2].map(|a| hi[a] - lo[a] + 1),
-        }
-    }
-
-    fn len(&self) -> usize {
-        self.dims[0] * self.dims[1] * self.dims[2]
-    }
-
-    /// `at`, or None outside the box.
-    #[inline]
-    fn try_at(&self, i: usize, j: usize, k: usize) -> Option<usize> {
-        let inside = [i, j, k]
-            .iter()
-            .zip(self.lo.iter().zip(&self.dims))
-            .all(|(&x, (&l, &n))| x >= l && x < l + n);
-        inside.then(|| self.at(i, j, k))
-    }
-
-    #[inline]
-    fn at(&self, i: usize, j: usize, k: usize) -> usize {
-        (i - self.lo[0]) + self.dims[0] * ((j - self.lo[1]) + self.dims[1] * (k - self.lo[2]))
     }
 }
 

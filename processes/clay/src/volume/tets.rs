@@ -235,29 +235,14 @@ fn corner_offsets(grid: &Grid) -> [usize; 8] {
     std::array::from_fn(|b| (b & 1) + ((b >> 1) & 1) * nx + ((b >> 2) & 1) * nx * ny)
 }
 
-/// The unit cube's corner `b` (bits x = 1, y = 2, z = 4).
-#[inline]
-fn unit(b: u8) -> [f64; 3] {
-    [(b & 1) as f64, ((b >> 1) & 1) as f64, ((b >> 2) & 1) as f64]
-}
-
-#[inline]
-fn det(a: [f64; 3], b: [f64; 3], c: [f64; 3], o: [f64; 3]) -> f64 {
-    let (a, b, c) = (
-        [a[0] - o[0], a[1] - o[1], a[2] - o[2]],
-        [b[0] - o[0], b[1] - o[1], b[2] - o[2]],
-        [c[0] - o[0], c[1] - o[1], c[2] - o[2]],
-    );
-    (a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0])
-        + a[2] * (b[0] * c[1] - b[1] * c[0]))
-        .abs()
-}
-
 /// The volume (in cells) of the part of a cell inside the surface — the region where the
 /// piecewise-linear interpolant of its corner values `v` (off zero, as the mesh takes them)
 /// is negative — summed over its six tetrahedra in closed form: the same solid the mesh's
 /// triangles bound, without making them.
 pub fn cell_inside(v: &[f32; 8]) -> f64 {
+    let v = v.map(f64::from);
+    // The fraction of edge a–b from a at which the value crosses zero.
+    let t = |a: u8, b: u8| v[a as usize] / (v[a as usize] - v[b as usize]);
     let mut total = 0.0;
     for tet in &TETS {
         let (mut ins, mut outs) = ([0u8; 4], [0u8; 4]);
@@ -272,36 +257,24 @@ pub fn cell_inside(v: &[f32; 8]) -> f64 {
             }
         }
         debug_assert_eq!(ni + no, 4);
-        // The fraction of edge a–b from a at which the value crosses zero.
-        let t = |a: u8, b: u8| {
-            let (va, vb) = (v[a as usize] as f64, v[b as usize] as f64);
-            va / (va - vb)
-        };
-        let tet_v = 1.0 / 6.0;
+        // Shares of the tetrahedron.
         total += match ni {
             0 => 0.0,
-            4 => tet_v,
-            1 => tet_v * t(ins[0], outs[0]) * t(ins[0], outs[1]) * t(ins[0], outs[2]),
-            3 => tet_v * (1.0 - t(outs[0], ins[0]) * t(outs[0], ins[1]) * t(outs[0], ins[2])),
+            4 => 1.0,
+            1 => t(ins[0], outs[0]) * t(ins[0], outs[1]) * t(ins[0], outs[2]),
+            3 => 1.0 - t(outs[0], ins[0]) * t(outs[0], ins[1]) * t(outs[0], ins[2]),
             _ => {
                 // A prism: the triangles (a, Pac, Pad) and (b, Pbc, Pbd) on two faces of the
-                // tetrahedron, joined by planar quads; three tetrahedra.
+                // tetrahedron, joined by planar quads; as three tetrahedra (Pac, Pad, b, a),
+                // (Pad, b, Pbc, Pac) and (b, Pbc, Pbd, Pad), whose shares in barycentric
+                // coordinates are these three products.
                 let (a, b, c, d) = (ins[0], ins[1], outs[0], outs[1]);
-                let at = |p: u8, q: u8| {
-                    let (x, y, s) = (unit(p), unit(q), t(p, q));
-                    [
-                        x[0] + (y[0] - x[0]) * s,
-                        x[1] + (y[1] - x[1]) * s,
-                        x[2] + (y[2] - x[2]) * s,
-                    ]
-                };
-                let (pa, pb) = (unit(a), unit(b));
-                let (ac, ad, bc, bd) = (at(a, c), at(a, d), at(b, c), at(b, d));
-                (det(ac, ad, pb, pa) + det(ad, pb, bc, ac) + det(pb, bc, bd, ad)) / 6.0
+                let (ac, ad, bc, bd) = (t(a, c), t(a, d), t(b, c), t(b, d));
+                ac * ad + (1.0 - ac) * ad * bc + (1.0 - ad) * bc * bd
             }
         };
     }
-    total
+    total / 6.0
 }
 
 /// The volume (mm³) inside the surface within cells `lo..=hi` (clamped to the grid): over a
@@ -324,38 +297,24 @@ pub fn cell_volume(grid: &Grid, g0: usize) -> f64 {
     cell_volume_crossing(grid, g0).0
 }
 
-/// [`cell_volume`], and whether the cell crosses the surface ([`cell_crosses`]).
+/// [`cell_volume`], and whether the cell has corners on both sides of the surface (the cells
+/// [`crossing_cells`] hands on).
 #[inline]
 pub fn cell_volume_crossing(grid: &Grid, g0: usize) -> (f64, bool) {
     let off = corner_offsets(grid);
     let v: [f32; 8] = std::array::from_fn(|b| grid.phi[g0 + off[b]]);
-    let (lo, hi) = v
+    let inside = v
         .iter()
-        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &x| {
-            (a.min(x), b.max(x))
-        });
-    if hi < 0.0 {
-        (1.0, false)
-    } else if lo < 0.0 {
-        let eps = OFF_ZERO * grid.h as f32;
-        (cell_inside(&v.map(|x| off_zero(x, eps))), true)
-    } else {
-        (0.0, false)
+        .enumerate()
+        .fold(0u8, |m, (b, &x)| m | (((x < 0.0) as u8) << b));
+    match inside {
+        0xff => (1.0, false),
+        0 => (0.0, false),
+        _ => {
+            let eps = OFF_ZERO * grid.h as f32;
+            (cell_inside(&v.map(|x| off_zero(x, eps))), true)
+        }
     }
-}
-
-/// Whether the cell whose lowest corner is grid point `g0` has corners on both sides of the
-/// surface (the cells [`crossing_cells`] hands on).
-#[inline]
-pub fn cell_crosses(grid: &Grid, g0: usize) -> bool {
-    let off = corner_offsets(grid);
-    let (lo, hi) = off
-        .iter()
-        .map(|&o| grid.phi[g0 + o])
-        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), x| {
-            (a.min(x), b.max(x))
-        });
-    lo < 0.0 && hi >= 0.0
 }
 
 #[inline]
@@ -400,4 +359,43 @@ pub fn cells_volume_area(
         (full as f64 + partial) * grid.h.powi(3),
         s * grid.h * grid.h,
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The closed-form volume over the cells is the enclosed volume of the extracted triangles
+    /// (the divergence theorem over the mesh: an independent sum), on a field of random values
+    /// round a ball, so that every split of a tetrahedron occurs many times.
+    #[test]
+    fn the_cells_volume_is_the_meshs() {
+        // A hash of the point: noise in [-0.5, 0.5).
+        let noise = |x: &Point| {
+            let mut h = 0x9e37_79b9_7f4a_7c15u64;
+            for v in x.iter() {
+                h = (h ^ v.to_bits()).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+                h ^= h >> 31;
+            }
+            (h >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let c = Point::new(0.3, -0.2, 0.1);
+        let g = Grid::sample(Point::repeat(-9.0), Point::repeat(9.0), 1.0, |x| {
+            let d = (x - c).norm() - 6.0;
+            // Zero outside so that the border stays outside; noise of about a cell.
+            if x.abs().max() > 8.0 {
+                1.0
+            } else {
+                d + 1.5 * noise(x)
+            }
+        });
+        let top = g.n.map(|n| n - 2);
+        let cells = cells_volume(&g, [0; 3], top);
+        let mesh = extract(&g).volume();
+        assert!(cells > 500.0, "{cells}");
+        assert!((cells - mesh).abs() < 1e-9 * mesh, "{cells} vs {mesh}");
+        // Doing nothing (counting the inside cells alone) is far off.
+        let inside = g.phi.iter().filter(|&&v| v < 0.0).count() as f64;
+        assert!((inside - mesh).abs() > 1.0, "{inside} vs {mesh}");
+    }
 }
