@@ -2,7 +2,6 @@
 //! the clay before it and the fastest repeat kept (interference only ever adds): a figure that
 //! holds still on a shared machine. `cargo run --release -p handclay-clay --example volume_steps`
 use handclay_clay::sequence::Sequence;
-use handclay_clay::tools::hand_tools;
 use handclay_clay::volume::VolumeClay;
 use handclay_clay::ClayConfig;
 use handclay_geometry::hand::HandModel;
@@ -21,11 +20,7 @@ fn main() {
         }
         let cfg = ClayConfig::default();
         let seq = Sequence::shipped(mode).unwrap();
-        let poses = seq.poses(&model.spec, Some(300)).unwrap();
-        let tools: Vec<_> = poses
-            .iter()
-            .map(|p| hand_tools(&model, p, seq.tools, &cfg.tools).unwrap())
-            .collect();
+        let (_, tools) = seq.tool_poses(&model, Some(300), &cfg.tools).unwrap();
         let mut clay = VolumeClay::new(cfg).unwrap();
         clay.wheel_deg_per_step = seq.wheel_deg_per_step;
         let mut best = Vec::new();

@@ -14,12 +14,13 @@
 //! Keys are poses like pose-file entries (missing joints: the flat hand's, wrist: the hand's
 //! home; a DIP left out follows 2/3 PIP); between keys the joint values are blended linearly.
 
-use crate::tools::{check_pose, ToolKind};
+use crate::config::ToolsConfig;
+use crate::tools::{check_pose, hand_tools, Primitive, ToolKind};
 use crate::ClayError;
 use handclay_config::hand::HandSpec;
 use handclay_config::pose::{dof_index, PoseEntry};
 use handclay_config::{parse_toml, read_text, ConfigError};
-use handclay_geometry::hand::HandPose;
+use handclay_geometry::hand::{HandModel, HandPose};
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -164,6 +165,21 @@ impl Sequence {
 
     /// Poses for `steps` steps (plus the starting pose), resampling the key timeline evenly;
     /// `None` takes the sequence's own step count.
+    /// `poses` for `model`'s hand, and the sequence's tools at each.
+    pub fn tool_poses(
+        &self,
+        model: &HandModel,
+        steps: Option<usize>,
+        cfg: &ToolsConfig,
+    ) -> Result<(Vec<HandPose>, Vec<Vec<Primitive>>), ClayError> {
+        let poses = self.poses(&model.spec, steps)?;
+        let tools = poses
+            .iter()
+            .map(|p| hand_tools(model, p, self.tools, cfg))
+            .collect::<Result<_, _>>()?;
+        Ok((poses, tools))
+    }
+
     pub fn poses(&self, spec: &HandSpec, steps: Option<usize>) -> Result<Vec<HandPose>, ClayError> {
         let keys = self.key_poses(spec)?;
         let total = self.natural_steps();

@@ -5,7 +5,6 @@ use anyhow::{bail, Context, Result};
 use handclay_clay::benchmark::{locality, median, DensePseudoInverse, Locality, Scenario};
 use handclay_clay::export::{self, Format};
 use handclay_clay::sequence::Sequence;
-use handclay_clay::tools::hand_tools;
 use handclay_clay::volume::VolumeClay;
 use handclay_clay::{session, Clay, ClayConfig, Primitive};
 use handclay_geometry::camera::Camera;
@@ -266,11 +265,7 @@ fn demo(a: DemoArgs) -> Result<()> {
             format!("embedded:sequences/clay-{mode_name}.toml"),
         ),
     };
-    let poses = seq.poses(&model.spec, a.steps)?;
-    let tools: Vec<Vec<Primitive>> = poses
-        .iter()
-        .map(|p| hand_tools(&model, p, seq.tools, &cfg.tools))
-        .collect::<Result<_, _>>()?;
+    let (poses, tools) = seq.tool_poses(&model, a.steps, &cfg.tools)?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     if a.kind == Kind::Volume {
         if a.constant_volume {

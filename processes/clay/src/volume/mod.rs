@@ -100,8 +100,9 @@ const NEAR: f64 = 3.0;
 /// truncated distance). The surface is the same, and a step then touches only the points
 /// near the surface or within this depth of a tool, not all the clay within the tools' reach.
 const DEEP: f64 = 3.0;
-/// Taken off a distance before it bounds the next point's (mm): more than the rounding of an
-/// f64 distance to f32, so a point skipped by the bound is never nearer than the one kept.
+/// Taken off a distance before it bounds the next points' (mm): far more than the rounding of
+/// an f64 distance to f32 and of the bound's f32 steps along a row, so a point skipped by the
+/// bound is never nearer than the one kept.
 const BOUND_SLACK: f32 = 1e-3;
 
 #[derive(Clone, Debug)]
@@ -430,7 +431,7 @@ impl VolumeClay {
     }
 
     /// One Jacobi step of Laplacian smoothing on the points near the surface within the
-    /// reach (`sdf.bulge_mm`) of the tools (`band`: those points and their distances): the
+    /// reach (`sdf.bulge_mm`) of the tools (`band`: those points and their offset weights): the
     /// crests where a tool's wall meets the clay's face, and the rims the displaced clay makes,
     /// are rounded as real clay's are, not left knife edges that fold the surface back.
     fn smooth_round(&mut self) {

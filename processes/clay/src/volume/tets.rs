@@ -303,12 +303,9 @@ pub fn cell_volume(grid: &Grid, g0: usize) -> f64 {
 pub fn cell_volume_crossing(grid: &Grid, g0: usize) -> (f64, bool) {
     let off = corner_offsets(grid);
     let v: [f32; 8] = std::array::from_fn(|b| grid.phi[g0 + off[b]]);
-    let inside = v
-        .iter()
-        .enumerate()
-        .fold(0u8, |m, (b, &x)| m | (((x < 0.0) as u8) << b));
+    let inside = v.iter().filter(|&&x| x < 0.0).count();
     match inside {
-        0xff => (1.0, false),
+        8 => (1.0, false),
         0 => (0.0, false),
         _ => {
             let eps = OFF_ZERO * grid.h as f32;
@@ -382,7 +379,7 @@ mod tests {
         let c = Point::new(0.3, -0.2, 0.1);
         let g = Grid::sample(Point::repeat(-9.0), Point::repeat(9.0), 1.0, |x| {
             let d = (x - c).norm() - 6.0;
-            // Zero outside so that the border stays outside; noise of about a cell.
+            // Outside (1) near the border, so that the border stays outside; noise of about a cell.
             if x.abs().max() > 8.0 {
                 1.0
             } else {
@@ -394,7 +391,7 @@ mod tests {
         let mesh = extract(&g).volume();
         assert!(cells > 500.0, "{cells}");
         assert!((cells - mesh).abs() < 1e-9 * mesh, "{cells} vs {mesh}");
-        // Doing nothing (counting the inside cells alone) is far off.
+        // Beside it, what counting the inside points alone would give: far off.
         let inside = g.phi.iter().filter(|&&v| v < 0.0).count() as f64;
         assert!((inside - mesh).abs() > 1.0, "{inside} vs {mesh}");
     }
