@@ -271,10 +271,48 @@ fn bounds(p: &[Point], t: &[u32; 3]) -> (Point, Point) {
     (a.inf(b).inf(c), a.sup(b).sup(c))
 }
 
+/// A triangle's plane as [`crosses`] tests against it: a corner, the (unnormalised) normal, and
+/// the distance along it within which a point counts as on the plane. Kept per triangle by
+/// [`crossings_near`], which tests each triangle against many.
+#[derive(Clone, Copy, Debug)]
+struct TrianglePlane {
+    a0: Point,
+    nrm: Vector3<f64>,
+    tol: f64,
+}
+
+impl TrianglePlane {
+    const NONE: TrianglePlane = TrianglePlane {
+        a0: Point::new(0.0, 0.0, 0.0),
+        nrm: Vector3::new(0.0, 0.0, 0.0),
+        tol: 0.0,
+    };
+
+    #[inline]
+    fn of(p: &[Point], t: &[u32; 3]) -> Self {
+        let [a0, a1, a2] = t.map(|i| p[i as usize]);
+        let nrm = (a1 - a0).cross(&(a2 - a0));
+        let tol = 1e-12 * nrm.norm() * (a1 - a0).norm().max((a2 - a0).norm());
+        TrianglePlane { a0, nrm, tol }
+    }
+}
+
 /// Whether two triangles of one mesh cross: never when they share an edge; when they share
 /// one corner, beyond it (each one's edge opposite the corner against the other); otherwise
 /// when an edge of either pierces the other.
 pub fn crosses(p: &[Point], ti: &[u32; 3], tj: &[u32; 3]) -> bool {
+    let (pi, pj) = (TrianglePlane::of(p, ti), TrianglePlane::of(p, tj));
+    crosses_with(p, ti, tj, &pi, &pj)
+}
+
+/// [`crosses`] with the triangles' planes given.
+fn crosses_with(
+    p: &[Point],
+    ti: &[u32; 3],
+    tj: &[u32; 3],
+    pi: &TrianglePlane,
+    pj: &TrianglePlane,
+) -> bool {
     let mut shared = [0u32; 3];
     let mut n = 0;
     for &v in ti {
@@ -285,18 +323,15 @@ pub fn crosses(p: &[Point], ti: &[u32; 3], tj: &[u32; 3]) -> bool {
     }
     // Separated by either's plane (the corners off the shared one strictly on one side of
     // it): no crossing. Most neighbours on a smooth surface end here.
-    let off_plane = |a: &[u32; 3], b: &[u32; 3]| {
-        let [a0, a1, a2] = a.map(|i| p[i as usize]);
-        let nrm = (a1 - a0).cross(&(a2 - a0));
-        let tol = 1e-12 * nrm.norm() * (a1 - a0).norm().max((a2 - a0).norm());
+    let off_plane = |a: &TrianglePlane, b: &[u32; 3]| {
         let mut sides = b
             .iter()
             .filter(|v| !shared[..n].contains(v))
-            .map(|&v| nrm.dot(&(p[v as usize] - a0)));
+            .map(|&v| a.nrm.dot(&(p[v as usize] - a.a0)));
         let first = sides.next().unwrap_or(0.0);
-        first.abs() > tol && sides.all(|d| d.abs() > tol && (d > 0.0) == (first > 0.0))
+        first.abs() > a.tol && sides.all(|d| d.abs() > a.tol && (d > 0.0) == (first > 0.0))
     };
-    if n < 2 && (off_plane(ti, tj) || off_plane(tj, ti)) {
+    if n < 2 && (off_plane(pi, tj) || off_plane(pj, ti)) {
         return false;
     }
     match shared[..n] {
@@ -384,6 +419,10 @@ pub fn crossings_near(p: &[Point], tris: &[[u32; 3]], probe: &[bool]) -> usize {
             fill[c] += 1;
         });
     }
+    let mut planes = vec![TrianglePlane::NONE; tris.len()];
+    for &i in &near {
+        planes[i as usize] = TrianglePlane::of(p, &tris[i as usize]);
+    }
     let mut hit = vec![false; tris.len()];
     let mut stamp = vec![u32::MAX; tris.len()];
     for &i in &near {
@@ -406,7 +445,8 @@ pub fn crossings_near(p: &[Point], tris: &[[u32; 3]], probe: &[bool]) -> usize {
                         if (0..3).any(|k| b.0[k] > bj.1[k] || bj.0[k] > b.1[k]) {
                             continue;
                         }
-                        if crosses(p, &tris[i as usize], &tris[j as usize]) {
+                        let (ti, tj) = (&tris[i as usize], &tris[j as usize]);
+                        if crosses_with(p, ti, tj, &planes[i as usize], &planes[j as usize]) {
                             hit[i as usize] = true;
                             hit[j as usize] = true;
                         }
