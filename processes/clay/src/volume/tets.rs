@@ -193,15 +193,10 @@ pub fn crossing_cells_with(
                     r11[m],
                     r11[m + 1],
                 ];
-                let (lo_v, hi_v) = c
-                    .iter()
-                    .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &x| {
-                        (a.min(x), b.max(x))
-                    });
-                if hi_v < 0.0 {
-                    f(i0 + m, j, k, true);
-                } else if lo_v < 0.0 {
-                    f(i0 + m, j, k, false);
+                match inside_corners(&c) {
+                    0 => {}
+                    8 => f(i0 + m, j, k, true),
+                    _ => f(i0 + m, j, k, false),
                 }
             }
         }
@@ -303,8 +298,7 @@ pub fn cell_volume(grid: &Grid, g0: usize) -> f64 {
 pub fn cell_volume_crossing(grid: &Grid, g0: usize) -> (f64, bool) {
     let off = corner_offsets(grid);
     let v: [f32; 8] = std::array::from_fn(|b| grid.phi[g0 + off[b]]);
-    let inside = v.iter().filter(|&&x| x < 0.0).count();
-    match inside {
+    match inside_corners(&v) {
         8 => (1.0, false),
         0 => (0.0, false),
         _ => {
@@ -312,6 +306,13 @@ pub fn cell_volume_crossing(grid: &Grid, g0: usize) -> (f64, bool) {
             (cell_inside(&v.map(|x| off_zero(x, eps))), true)
         }
     }
+}
+
+/// How many of a cell's corners are inside the clay (negative): 0 or 8 for a cell the
+/// surface does not cross.
+#[inline]
+fn inside_corners(v: &[f32; 8]) -> usize {
+    v.iter().filter(|&&x| x < 0.0).count()
 }
 
 #[inline]
