@@ -9,6 +9,9 @@ use nalgebra::Vector3;
 use serde::Serialize;
 use std::collections::HashMap;
 
+mod crossings;
+pub use crossings::{crosses, crossings_near, CrossingCandidates};
+
 /// A polygon mesh: faces as vertex-index loops (3 or more, counter-clockwise seen from outside).
 #[derive(Clone, Debug, Default)]
 pub struct Polygons {
@@ -271,199 +274,6 @@ fn bounds(p: &[Point], t: &[u32; 3]) -> (Point, Point) {
     (a.inf(b).inf(c), a.sup(b).sup(c))
 }
 
-/// A triangle's plane as [`crosses`] tests against it: a corner, the (unnormalised) normal, and
-/// the distance along it within which a point counts as on the plane. Kept per triangle by
-/// [`crossings_near`], which tests each triangle against many.
-#[derive(Clone, Copy, Debug)]
-struct TrianglePlane {
-    a0: Point,
-    nrm: Vector3<f64>,
-    tol: f64,
-}
-
-impl TrianglePlane {
-    const NONE: TrianglePlane = TrianglePlane {
-        a0: Point::new(0.0, 0.0, 0.0),
-        nrm: Vector3::new(0.0, 0.0, 0.0),
-        tol: 0.0,
-    };
-
-    #[inline]
-    fn of(p: &[Point], t: &[u32; 3]) -> Self {
-        let [a0, a1, a2] = t.map(|i| p[i as usize]);
-        let nrm = (a1 - a0).cross(&(a2 - a0));
-        let tol = 1e-12 * nrm.norm() * (a1 - a0).norm().max((a2 - a0).norm());
-        TrianglePlane { a0, nrm, tol }
-    }
-}
-
-/// Whether two triangles of one mesh cross: never when they share an edge; when they share
-/// one corner, beyond it (each one's edge opposite the corner against the other); otherwise
-/// when an edge of either pierces the other.
-pub fn crosses(p: &[Point], ti: &[u32; 3], tj: &[u32; 3]) -> bool {
-    let (pi, pj) = (TrianglePlane::of(p, ti), TrianglePlane::of(p, tj));
-    crosses_with(p, ti, tj, &pi, &pj)
-}
-
-/// [`crosses`] with the triangles' planes given.
-fn crosses_with(
-    p: &[Point],
-    ti: &[u32; 3],
-    tj: &[u32; 3],
-    pi: &TrianglePlane,
-    pj: &TrianglePlane,
-) -> bool {
-    let mut shared = [0u32; 3];
-    let mut n = 0;
-    for &v in ti {
-        if tj.contains(&v) {
-            shared[n] = v;
-            n += 1;
-        }
-    }
-    // Separated by either's plane (the corners off the shared one strictly on one side of
-    // it): no crossing. Most neighbours on a smooth surface end here.
-    let off_plane = |a: &TrianglePlane, b: &[u32; 3]| {
-        let mut sides = b
-            .iter()
-            .filter(|v| !shared[..n].contains(v))
-            .map(|&v| a.nrm.dot(&(p[v as usize] - a.a0)));
-        let first = sides.next().unwrap_or(0.0);
-        first.abs() > a.tol && sides.all(|d| d.abs() > a.tol && (d > 0.0) == (first > 0.0))
-    };
-    if n < 2 && (off_plane(pi, tj) || off_plane(pj, ti)) {
-        return false;
-    }
-    match shared[..n] {
-        [] => {
-            (0..3).any(|k| segment_hits(p, ti[k], ti[(k + 1) % 3], tj))
-                || (0..3).any(|k| segment_hits(p, tj[k], tj[(k + 1) % 3], ti))
-        }
-        [v] => {
-            let opposite = |t: &[u32; 3]| -> [u32; 2] {
-                let k = t.iter().position(|&u| u == v).expect("shared");
-                [t[(k + 1) % 3], t[(k + 2) % 3]]
-            };
-            let [a, b] = opposite(ti);
-            let [c, d] = opposite(tj);
-            segment_hits(p, a, b, tj) || segment_hits(p, c, d, ti)
-        }
-        _ => false,
-    }
-}
-
-/// How many of `tris` cross another, testing only pairs with a triangle flagged in `probe`
-/// (and only the triangles near the probed ones): a local edit checked without the whole mesh.
-pub fn crossings_near(p: &[Point], tris: &[[u32; 3]], probe: &[bool]) -> usize {
-    let boxes: Vec<(Point, Point)> = tris.iter().map(|t| bounds(p, t)).collect();
-    let (mut lo, mut hi) = (
-        Point::repeat(f64::INFINITY),
-        Point::repeat(f64::NEG_INFINITY),
-    );
-    let mut size = 0.0;
-    let mut probed = 0usize;
-    for (b, _) in boxes.iter().zip(probe).filter(|(_, &q)| q) {
-        lo = lo.inf(&b.0);
-        hi = hi.sup(&b.1);
-        size += (b.1 - b.0).norm();
-        probed += 1;
-    }
-    if probed == 0 {
-        return 0;
-    }
-    let near: Vec<u32> = (0..tris.len() as u32)
-        .filter(|&i| {
-            let b = &boxes[i as usize];
-            (0..3).all(|k| b.0[k] <= hi[k] && lo[k] <= b.1[k])
-        })
-        .collect();
-    // Cells about twice a probed triangle's size; the triangles of each cell counting-sorted.
-    let cell = (2.0 * size / probed as f64)
-        .max((hi - lo).max() / 64.0)
-        .max(1e-9);
-    let dims = [
-        ((hi.x - lo.x) / cell) as usize + 1,
-        ((hi.y - lo.y) / cell) as usize + 1,
-        ((hi.z - lo.z) / cell) as usize + 1,
-    ];
-    let axis = |v: f64, k: usize| (((v - lo[k]) / cell).max(0.0) as usize).min(dims[k] - 1);
-    let range = |b: &(Point, Point)| {
-        (
-            [axis(b.0.x, 0), axis(b.0.y, 1), axis(b.0.z, 2)],
-            [axis(b.1.x, 0), axis(b.1.y, 1), axis(b.1.z, 2)],
-        )
-    };
-    let id = |x: usize, y: usize, z: usize| (z * dims[1] + y) * dims[0] + x;
-    let mut start = vec![0u32; dims[0] * dims[1] * dims[2] + 1];
-    let each = |b: &(Point, Point), f: &mut dyn FnMut(usize)| {
-        let (c0, c1) = range(b);
-        for z in c0[2]..=c1[2] {
-            for y in c0[1]..=c1[1] {
-                for x in c0[0]..=c1[0] {
-                    f(id(x, y, z));
-                }
-            }
-        }
-    };
-    for &i in &near {
-        each(&boxes[i as usize], &mut |c| start[c + 1] += 1);
-    }
-    for c in 1..start.len() {
-        start[c] += start[c - 1];
-    }
-    let mut fill = start.clone();
-    let mut members = vec![0u32; *start.last().unwrap_or(&0) as usize];
-    for &i in &near {
-        each(&boxes[i as usize], &mut |c| {
-            members[fill[c] as usize] = i;
-            fill[c] += 1;
-        });
-    }
-    let mut planes = vec![TrianglePlane::NONE; tris.len()];
-    for &i in &near {
-        planes[i as usize] = TrianglePlane::of(p, &tris[i as usize]);
-    }
-    let mut hit = vec![false; tris.len()];
-    let mut stamp = vec![u32::MAX; tris.len()];
-    for &i in &near {
-        if !probe[i as usize] {
-            continue;
-        }
-        let b = &boxes[i as usize];
-        let (c0, c1) = range(b);
-        for z in c0[2]..=c1[2] {
-            for y in c0[1]..=c1[1] {
-                for x in c0[0]..=c1[0] {
-                    let c = id(x, y, z);
-                    for &j in &members[start[c] as usize..start[c + 1] as usize] {
-                        // Each pair once: a probed pair from its lower triangle.
-                        if j == i || stamp[j as usize] == i || (probe[j as usize] && j < i) {
-                            continue;
-                        }
-                        stamp[j as usize] = i;
-                        let bj = &boxes[j as usize];
-                        if (0..3).any(|k| b.0[k] > bj.1[k] || bj.0[k] > b.1[k]) {
-                            continue;
-                        }
-                        let (ti, tj) = (&tris[i as usize], &tris[j as usize]);
-                        if crosses_with(p, ti, tj, &planes[i as usize], &planes[j as usize]) {
-                            hit[i as usize] = true;
-                            hit[j as usize] = true;
-                        }
-                    }
-                }
-            }
-        }
-    }
-    hit.iter().filter(|&&h| h).count()
-}
-
-/// Whether segment a–b crosses triangle t strictly inside both (Möller–Trumbore).
-fn segment_hits(p: &[Point], a: u32, b: u32, t: &[u32; 3]) -> bool {
-    let (o, e) = (p[a as usize], p[b as usize] - p[a as usize]);
-    ray_triangle(p, &o, &e, t, 1e-9).is_some_and(|s| s > 1e-9 && s < 1.0 - 1e-9)
-}
-
 /// The ray o + s·d's parameter s where it crosses triangle t (None: it does not): strictly
 /// inside by `eps` (barycentric) when positive, its edges and corners included when negative.
 fn ray_triangle(p: &[Point], o: &Point, d: &Vector3<f64>, t: &[u32; 3], eps: f64) -> Option<f64> {
@@ -503,45 +313,52 @@ fn thinnest_wall(
             vn[i as usize] += n;
         }
     }
-    let reach = grid.cell * grid.dims.iter().copied().max().unwrap_or(1) as f64 * 1.8;
     let mut best: Option<f64> = None;
     for (i, n) in vn.iter().enumerate() {
         let Some(d) = n.try_normalize(1e-300).map(|n| -n) else {
             continue;
         };
         let o = p[i];
-        // March the cells along the ray, nearest first, stopping at the first wall found.
-        let step = grid.cell * 0.5;
-        let mut s = 0.0;
-        let mut seen: Option<[usize; 3]> = None;
+        // The cells the ray passes through, nearest first (Amanatides & Woo): a triangle is in
+        // every cell its box meets, so the cell holding a hit point lists the triangle hit;
+        // stop once the nearest hit found lies before the next cell's entry.
+        let mut key = grid.index(&o).map(|k| k as i64);
+        let mut next = [0.0f64; 3];
+        let mut delta = [f64::INFINITY; 3];
+        let mut step = [0i64; 3];
+        for k in 0..3 {
+            if d[k] != 0.0 {
+                step[k] = if d[k] > 0.0 { 1 } else { -1 };
+                let edge = grid.lo[k] + (key[k] + (d[k] > 0.0) as i64) as f64 * grid.cell;
+                next[k] = ((edge - o[k]) / d[k]).max(0.0);
+                delta[k] = grid.cell / d[k].abs();
+            } else {
+                next[k] = f64::INFINITY;
+            }
+        }
         let mut found: Option<f64> = None;
-        while s < reach {
-            let q = o + d * s;
-            let key = grid.index(&q);
-            if seen != Some(key) {
-                seen = Some(key);
-                for z in 0..27 {
-                    let k = [z % 3, z / 3 % 3, z / 9].map(|x| x as i64 - 1);
-                    let c = [0, 1, 2].map(|a| key[a] as i64 + k[a]);
-                    if c.iter().any(|&v| v < 0) {
-                        continue;
-                    }
-                    let c = c.map(|v| v as usize);
-                    for &t in grid.cells.get(&c).into_iter().flatten() {
-                        let tri = &tris[t as usize];
-                        if tri.contains(&(i as u32)) {
-                            continue;
-                        }
-                        if let Some(h) = ray_triangle(p, &o, &d, tri, -1e-9).filter(|&h| h > 0.0) {
-                            found = Some(found.map_or(h, |f: f64| f.min(h)));
-                        }
-                    }
+        loop {
+            let c = key.map(|v| v as usize);
+            for &t in grid.cells.get(&c).into_iter().flatten() {
+                let tri = &tris[t as usize];
+                if tri.contains(&(i as u32)) {
+                    continue;
                 }
-                if found.is_some_and(|f| f < s - grid.cell) {
-                    break;
+                if let Some(h) = ray_triangle(p, &o, &d, tri, -1e-9).filter(|&h| h > 0.0) {
+                    found = Some(found.map_or(h, |f: f64| f.min(h)));
                 }
             }
-            s += step;
+            let k = (0..3)
+                .min_by(|&a, &b| next[a].total_cmp(&next[b]))
+                .unwrap_or(0);
+            if found.is_some_and(|f| f <= next[k]) || !next[k].is_finite() {
+                break;
+            }
+            key[k] += step[k];
+            if key[k] < 0 || key[k] >= grid.dims[k] as i64 {
+                break;
+            }
+            next[k] += delta[k];
         }
         if let Some(f) = found {
             best = Some(best.map_or(f, |b: f64| b.min(f)));
@@ -553,6 +370,30 @@ fn thinnest_wall(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Two 10 mm boxes in one mesh, the second shifted by `offset`.
+    fn two_cubes(offset: Vector3<f64>) -> Polygons {
+        let mut two = cube(10.0);
+        let base = two.positions.len() as u32;
+        let other = cube(10.0);
+        two.positions
+            .extend(other.positions.iter().map(|q| q + offset));
+        two.faces.extend(
+            other
+                .faces
+                .iter()
+                .map(|f| f.iter().map(|i| i + base).collect()),
+        );
+        two
+    }
+
+    /// Each quad as two triangles, as the guard splits them.
+    fn fan(m: &Polygons) -> Vec<[u32; 3]> {
+        m.faces
+            .iter()
+            .flat_map(|f| [[f[0], f[1], f[2]], [f[0], f[2], f[3]]])
+            .collect()
+    }
 
     /// A box as 6 quads, outward counter-clockwise.
     fn cube(side: f64) -> Polygons {
@@ -635,6 +476,54 @@ mod tests {
     }
 
     #[test]
+    fn a_lines_candidates_count_every_share_as_crossings_near() {
+        // A box moved straight through another: apart at both ends, crossing on the way.
+        let two = two_cubes(Vector3::new(-20.0, 2.0, 3.0));
+        // The second box's points follow the first's.
+        let base = two.positions.len() / 2;
+        let tris = fan(&two);
+        let a = two.positions.clone();
+        let b: Vec<Point> = a
+            .iter()
+            .enumerate()
+            .map(|(i, q)| q + Vector3::new(if i >= base { 40.0 } else { 0.0 }, 0.0, 0.0))
+            .collect();
+        // Only the moving box probed, as the guard probes the faces a step moved.
+        let probe: Vec<bool> = (0..tris.len()).map(|i| i >= 12).collect();
+        let pairs = CrossingCandidates::new(&a, &b, &tris, &probe);
+        let mut crossed = 0;
+        // Every pair with a probed triangle tested, no grid: what the candidates must agree with.
+        let brute = |p: &[Point]| {
+            let mut hit = vec![false; tris.len()];
+            for i in 0..tris.len() {
+                for j in i + 1..tris.len() {
+                    if (probe[i] || probe[j]) && crosses(p, &tris[i], &tris[j]) {
+                        hit[i] = true;
+                        hit[j] = true;
+                    }
+                }
+            }
+            hit.iter().filter(|&&h| h).count()
+        };
+        for k in 0..=20 {
+            let t = k as f64 / 20.0;
+            let p: Vec<Point> = a.iter().zip(&b).map(|(x, y)| x + (y - x) * t).collect();
+            let all = brute(&p);
+            assert_eq!(pairs.crossings(&p, &tris), all, "t = {t}");
+            assert_eq!(crossings_near(&p, &tris, &probe), all, "t = {t}");
+            crossed += (all > 0) as usize;
+        }
+        assert_eq!(crossings_near(&a, &tris, &probe), 0);
+        assert_eq!(crossings_near(&b, &tris, &probe), 0);
+        // Overlapping for t in (0.25, 0.75): the candidates must not have missed it.
+        assert!(crossed >= 9, "crossing at {crossed} of 21 shares");
+        // The candidates of one end alone miss the crossing mid-way (so the line matters).
+        let ends = CrossingCandidates::new(&a, &a, &tris, &probe);
+        let mid: Vec<Point> = a.iter().zip(&b).map(|(x, y)| x + (y - x) * 0.5).collect();
+        assert_eq!(ends.crossings(&mid, &tris), 0);
+    }
+
+    #[test]
     fn holes_flips_folds_and_crossings_are_each_found() {
         let mut open = cube(10.0);
         open.faces.pop();
@@ -647,32 +536,14 @@ mod tests {
         assert!(c.closed && !c.oriented && !c.is_solid(), "{c:?}");
 
         // Two boxes overlapping: every face of each closed, their walls crossing.
-        let mut two = cube(10.0);
-        let other = cube(10.0);
-        let base = two.positions.len() as u32;
-        two.positions.extend(
-            other
-                .positions
-                .iter()
-                .map(|q| q + Vector3::new(5.0, 4.0, 3.0)),
-        );
-        two.faces.extend(
-            other
-                .faces
-                .iter()
-                .map(|f| f.iter().map(|i| i + base).collect()),
-        );
+        let two = two_cubes(Vector3::new(5.0, 4.0, 3.0));
         let c = check(&two);
         assert!(
             c.closed && c.self_intersecting_triangles > 0 && !c.is_solid(),
             "{c:?}"
         );
         // The local test agrees: all probed, or one box (every crossing involves both).
-        let tris: Vec<[u32; 3]> = two
-            .faces
-            .iter()
-            .flat_map(|f| [[f[0], f[1], f[2]], [f[0], f[2], f[3]]])
-            .collect();
+        let tris = fan(&two);
         let all = vec![true; tris.len()];
         assert_eq!(
             crossings_near(&two.positions, &tris, &all),
@@ -696,21 +567,8 @@ mod tests {
         );
 
         // Two boxes touching at one corner: closed, but not a 2-manifold there.
-        let mut touching = cube(10.0);
-        let base = touching.positions.len() as u32;
-        let other = cube(10.0);
-        touching.positions.extend(
-            other
-                .positions
-                .iter()
-                .map(|q| q + Vector3::new(10.0, 10.0, 10.0)),
-        );
-        touching.faces.extend(
-            other
-                .faces
-                .iter()
-                .map(|f| f.iter().map(|i| i + base).collect()),
-        );
+        let mut touching = two_cubes(Vector3::new(10.0, 10.0, 10.0));
+        let base = (touching.positions.len() / 2) as u32;
         // Weld box 2's vertex 0 onto box 1's vertex 7.
         for f in touching.faces.iter_mut() {
             for i in f.iter_mut() {

@@ -4,7 +4,7 @@ use crate::config::ClayConfig;
 use crate::contact::{swept_contact, Moved, Push};
 use crate::ffd::{DirectFfd, System};
 use crate::history::History;
-use crate::solid_guard::{SolidGuard, HALVINGS};
+use crate::solid_guard::{Damage, SolidGuard, HALVINGS};
 use crate::surface::ClaySurface;
 use crate::tools::Primitive;
 use crate::ClayError;
@@ -144,11 +144,23 @@ impl Clay {
     /// moved fold and cross no more than they did before it (`solid_guard`).
     fn keep_solid(&mut self, data0: &[Point], control0: &[Point], report: &mut StepReport) {
         let moved = self.guard.moved_faces(data0, &self.surface.data);
-        let full = self.guard.damage(&self.surface.data, &moved);
-        if full.crossing == 0 && full.folded == 0 {
-            return;
+        let data1 = &self.surface.data;
+        let folded = self.guard.folded(data1, &moved);
+        // Most steps fold nothing and cross nothing: tested on the full step alone.
+        if folded == 0 {
+            let alone = self.guard.candidates(data1, data1, &moved);
+            if self.guard.crossing(data1, &alone) == 0 {
+                return;
+            }
         }
-        let before = self.guard.damage(data0, &moved);
+        // Every share tried lies on the line from data0 to the full step (the surface is
+        // linear in the control points): the pairs that could cross on it are found once.
+        let pairs = self.guard.candidates(data0, data1, &moved);
+        let full = Damage {
+            crossing: self.guard.crossing(data1, &pairs),
+            folded,
+        };
+        let before = self.guard.damage(data0, &moved, &pairs);
         if full.within(&before) {
             return;
         }
@@ -177,8 +189,7 @@ impl Clay {
             if t == 0.0
                 || self
                     .guard
-                    .damage(&self.surface.data, &moved)
-                    .within(&before)
+                    .no_worse(&self.surface.data, &moved, &pairs, &before)
             {
                 break;
             }

@@ -8,7 +8,7 @@
 //! would fold — the finger sinks into it there — but never passes through itself.
 
 use handclay_geometry::mesh::Point;
-use handclay_geometry::solid::{crossings_near, newell, FOLD_DEG};
+use handclay_geometry::solid::{newell, CrossingCandidates, FOLD_DEG};
 
 /// Scale-backs of a step that would fold or cross before it is dropped.
 pub const HALVINGS: usize = 4;
@@ -91,11 +91,16 @@ impl SolidGuard {
         moved
     }
 
-    /// Folded edges at the `moved` quads of surface `data`, and their triangles crossing any.
-    pub fn damage(&self, data: &[Point], moved: &[bool]) -> Damage {
-        if !moved.iter().any(|&m| m) {
-            return Damage::default();
-        }
+    /// The triangle pairs that could cross anywhere on the way from surface `from` to `to`
+    /// (with [`moved_faces`](Self::moved_faces) `moved`): found once for a step and every
+    /// share of it the guard tries.
+    pub fn candidates(&self, from: &[Point], to: &[Point], moved: &[bool]) -> CrossingCandidates {
+        let probe: Vec<bool> = moved.iter().flat_map(|&m| [m, m]).collect();
+        CrossingCandidates::new(from, to, &self.tris, &probe)
+    }
+
+    /// Folded edges at the `moved` quads of surface `data`.
+    pub fn folded(&self, data: &[Point], moved: &[bool]) -> usize {
         let normal = |f: usize| newell(data, &self.faces[f]);
         let fold_cos = FOLD_DEG.to_radians().cos();
         let mut folded = 0;
@@ -112,10 +117,32 @@ impl SolidGuard {
                 }
             }
         }
-        let probe: Vec<bool> = moved.iter().flat_map(|&m| [m, m]).collect();
+        folded
+    }
+
+    /// Triangles of surface `data` crossing another, of `pairs` (the candidates of a line
+    /// `data` is on).
+    pub fn crossing(&self, data: &[Point], pairs: &CrossingCandidates) -> usize {
+        pairs.crossings(data, &self.tris)
+    }
+
+    /// Both, on the line `pairs` were found for.
+    pub fn damage(&self, data: &[Point], moved: &[bool], pairs: &CrossingCandidates) -> Damage {
         Damage {
-            crossing: crossings_near(data, &self.tris, &probe),
-            folded,
+            crossing: self.crossing(data, pairs),
+            folded: self.folded(data, moved),
         }
+    }
+
+    /// Whether surface `data` folds and crosses no more than `before`: the folds first, as
+    /// they are cheap and refuse most shares a press would fold.
+    pub fn no_worse(
+        &self,
+        data: &[Point],
+        moved: &[bool],
+        pairs: &CrossingCandidates,
+        before: &Damage,
+    ) -> bool {
+        self.folded(data, moved) <= before.folded && self.crossing(data, pairs) <= before.crossing
     }
 }

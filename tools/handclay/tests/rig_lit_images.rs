@@ -104,9 +104,10 @@ fn a_rig_over_changing_lit_images_segments_every_frame_and_relearns_its_backgrou
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let id = run_id("lit");
     let dir = std::env::temp_dir().join(format!("{id}-scene"));
-    // Each pose held 2 s: a test build finds the hand again in ~0.8 s of each (held 1 s, the
-    // tracked share swung between 8 and 27 % from run to run).
-    let bg = sequence(&dir, "thesis4", &["Pose-A", "Pose-C", "Pose-E"], 6, 60);
+    // Each pose held 3 s: a test build finds the hand again in ~0.8 s of each, later on a
+    // loaded machine (held 1 s, the tracked share swung between 8 and 27 % from run to run;
+    // held 2 s, 21–29 % in four runs and then 8 % in a fresh clone's suite).
+    let bg = sequence(&dir, "thesis4", &["Pose-A", "Pose-C", "Pose-E"], 6, 90);
     let cfg = std::env::temp_dir().join(format!("{id}.toml"));
     config(&cfg, &dir.join("seq"), &bg, "classic");
     let classic = json_of(spawn_rig(&id, &["--duration", "8", cfg.to_str().unwrap()]));
@@ -131,8 +132,9 @@ fn a_rig_over_changing_lit_images_segments_every_frame_and_relearns_its_backgrou
         "{views} views for {sent} frame sets"
     );
     assert!(ms > 0.0 && ms.is_finite());
-    // Measured 21–29 % in four runs of these test builds at 17–23 Hz (each pose held 2 s and
-    // found again after each change); the classic model on the same frames 0.
+    // Measured 35–38 % in two runs of a release test build at 28 Hz with each pose held 3 s
+    // (21–29 % held 2 s in four runs of these test builds at 17–23 Hz, then 8 % once); the
+    // classic model on the same frames 0.
     assert!(
         tracking >= 0.1 && tracking > classic_tracking + 0.08,
         "tracking {tracking}, classic {classic_tracking}"
