@@ -10,7 +10,9 @@ use serde::Serialize;
 use std::collections::HashMap;
 
 mod crossings;
-pub use crossings::{crosses, crossings_near, CrossingCandidates};
+mod fans;
+pub use crossings::{crosses, crossings_near, crossings_near_with, CrossingCandidates};
+pub use fans::Fans;
 
 /// A polygon mesh: faces as vertex-index loops (3 or more, counter-clockwise seen from outside).
 #[derive(Clone, Debug, Default)]
@@ -491,6 +493,7 @@ mod tests {
         // Only the moving box probed, as the guard probes the faces a step moved.
         let probe: Vec<bool> = (0..tris.len()).map(|i| i >= 12).collect();
         let pairs = CrossingCandidates::new(&a, &b, &tris, &probe);
+        let fans = Fans::new(&tris, a.len());
         let mut crossed = 0;
         // Every pair with a probed triangle tested, no grid: what the candidates must agree with.
         let brute = |p: &[Point]| {
@@ -509,7 +512,7 @@ mod tests {
             let t = k as f64 / 20.0;
             let p: Vec<Point> = a.iter().zip(&b).map(|(x, y)| x + (y - x) * t).collect();
             let all = brute(&p);
-            assert_eq!(pairs.crossings(&p, &tris), all, "t = {t}");
+            assert_eq!(pairs.crossings(&p, &tris, &fans), all, "t = {t}");
             assert_eq!(crossings_near(&p, &tris, &probe), all, "t = {t}");
             crossed += (all > 0) as usize;
         }
@@ -520,7 +523,53 @@ mod tests {
         // The candidates of one end alone miss the crossing mid-way (so the line matters).
         let ends = CrossingCandidates::new(&a, &a, &tris, &probe);
         let mid: Vec<Point> = a.iter().zip(&b).map(|(x, y)| x + (y - x) * 0.5).collect();
-        assert_eq!(ends.crossings(&mid, &tris), 0);
+        assert_eq!(ends.crossings(&mid, &tris, &fans), 0);
+    }
+
+    #[test]
+    fn crumpled_surfaces_cross_where_every_pair_tested_says() {
+        // A finely split cube crumpled by ever larger random moves (a linear congruential
+        // draw): the fans that lie flat skip their pairs, and the count must not change.
+        let quads = crate::mesh::QuadMesh::cube(10.0, 6);
+        let tris: Vec<[u32; 3]> = quads
+            .faces
+            .iter()
+            .flat_map(|f| [[f[0], f[1], f[2]], [f[0], f[2], f[3]]])
+            .collect();
+        let fans = Fans::new(&tris, quads.positions.len());
+        let mut state = 20261225u64;
+        let mut draw = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let mut flat_skipped = 0;
+        for k in 0..12 {
+            let amp = 0.5 * k as f64;
+            let p: Vec<Point> = quads
+                .positions
+                .iter()
+                .map(|q| q + Vector3::new(draw(), draw(), draw()) * amp)
+                .collect();
+            let mut hit = vec![false; tris.len()];
+            for i in 0..tris.len() {
+                for j in i + 1..tris.len() {
+                    if crosses(&p, &tris[i], &tris[j]) {
+                        hit[i] = true;
+                        hit[j] = true;
+                    }
+                }
+            }
+            let all = hit.iter().filter(|&&h| h).count();
+            let every = vec![true; tris.len()];
+            assert_eq!(crossings_near(&p, &tris, &every), all, "amplitude {amp}");
+            flat_skipped += (0..p.len() as u32).filter(|&v| fans.flat(&p, v)).count();
+            if k == 11 {
+                assert!(all > 0, "the strongest crumple crosses");
+            }
+        }
+        assert!(flat_skipped > 0);
     }
 
     #[test]

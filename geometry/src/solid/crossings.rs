@@ -2,7 +2,7 @@
 //! tested exactly ([`crosses`]); for a local edit only the pairs near the triangles it moved,
 //! and for an edit scaled back along a line (the clay's solid guard) the pairs found once.
 
-use super::{bounds, ray_triangle};
+use super::{bounds, ray_triangle, Fans};
 use crate::Point;
 use nalgebra::Vector3;
 
@@ -93,7 +93,47 @@ fn crosses_with(
 /// How many of `tris` cross another, testing only pairs with a triangle flagged in `probe`
 /// (and only the triangles near the probed ones): a local edit checked without the whole mesh.
 pub fn crossings_near(p: &[Point], tris: &[[u32; 3]], probe: &[bool]) -> usize {
-    CrossingCandidates::new(p, p, tris, probe).crossings(p, tris)
+    crossings_near_with(p, tris, probe, &Fans::new(tris, p.len()))
+}
+
+/// [`crossings_near`] with the mesh's `fans` given (a mesh checked again and again): pairs
+/// sharing a corner whose fan lies flat are not even kept.
+pub fn crossings_near_with(p: &[Point], tris: &[[u32; 3]], probe: &[bool], fans: &Fans) -> usize {
+    let mut flat = FlatAt::new(fans, p);
+    CrossingCandidates::build(p, p, tris, probe, Some(&mut flat)).crossings_flat(p, tris, &mut flat)
+}
+
+/// Which vertices' fans lie flat at one surface, each asked once.
+struct FlatAt<'a> {
+    fans: &'a Fans,
+    p: &'a [Point],
+    /// Per vertex: 0 not yet asked, 1 its fan lies flat, 2 not.
+    known: Vec<u8>,
+}
+
+impl<'a> FlatAt<'a> {
+    fn new(fans: &'a Fans, p: &'a [Point]) -> Self {
+        FlatAt {
+            fans,
+            p,
+            known: vec![0; fans.vertices().min(p.len())],
+        }
+    }
+
+    /// Whether two triangles sharing one corner and no edge are settled apart: that corner's
+    /// fan lies flat ([`Fans::flat`]).
+    fn apart(&mut self, ti: &[u32; 3], tj: &[u32; 3]) -> bool {
+        let Some(v) = ti.iter().copied().find(|v| tj.contains(v)) else {
+            return false;
+        };
+        let Some(known) = self.known.get_mut(v as usize) else {
+            return false;
+        };
+        if *known == 0 {
+            *known = if self.fans.flat(self.p, v) { 1 } else { 2 };
+        }
+        *known == 1
+    }
 }
 
 /// The pairs of triangles (one flagged in `probe`) whose boxes meet while every point moves in
@@ -109,9 +149,21 @@ pub struct CrossingCandidates {
 
 impl CrossingCandidates {
     pub fn new(a: &[Point], b: &[Point], tris: &[[u32; 3]], probe: &[bool]) -> Self {
+        Self::build(a, b, tris, probe, None)
+    }
+
+    /// `new`, leaving out pairs `flat` settles apart (only for one surface: its fans at `a`).
+    fn build(
+        a: &[Point],
+        b: &[Point],
+        tris: &[[u32; 3]],
+        probe: &[bool],
+        mut flat: Option<&mut FlatAt>,
+    ) -> Self {
         assert_eq!(a.len(), b.len());
         // One surface (a line of no length): each box and side once.
         let still = std::ptr::eq(a, b);
+        debug_assert!(still || flat.is_none(), "fans lie flat at one surface only");
         let swept = |t: &[u32; 3]| {
             let (l0, h0) = bounds(a, t);
             if still {
@@ -231,6 +283,9 @@ impl CrossingCandidates {
                     if ti.iter().filter(|v| tj.contains(v)).count() >= 2 {
                         continue;
                     }
+                    if flat.as_mut().is_some_and(|f| f.apart(ti, tj)) {
+                        continue;
+                    }
                     pairs.push([i as u32, j as u32]);
                     used[i] = true;
                     used[j] = true;
@@ -253,8 +308,13 @@ impl CrossingCandidates {
     }
 
     /// How many triangles cross another at surface `p` (a surface on the line the candidates
-    /// were found for), as [`crossings_near`] counts them.
-    pub fn crossings(&self, p: &[Point], tris: &[[u32; 3]]) -> usize {
+    /// were found for), as [`crossings_near`] counts them; `fans` those of `tris`
+    /// (`Fans::new(tris, …)`: a fan of another mesh would settle pairs wrongly).
+    pub fn crossings(&self, p: &[Point], tris: &[[u32; 3]], fans: &Fans) -> usize {
+        self.crossings_flat(p, tris, &mut FlatAt::new(fans, p))
+    }
+
+    fn crossings_flat(&self, p: &[Point], tris: &[[u32; 3]], flat: &mut FlatAt) -> usize {
         let tri = |l: u32| &tris[self.near[l as usize] as usize];
         let boxes: Vec<(Point, Point)> = (0..self.near.len() as u32)
             .map(|l| bounds(p, tri(l)))
@@ -268,7 +328,12 @@ impl CrossingCandidates {
             if (0..3).any(|k| bi.0[k] > bj.1[k] || bj.0[k] > bi.1[k]) {
                 continue;
             }
-            if crosses_with(p, tri(i), tri(j), &planes[i as usize], &planes[j as usize]) {
+            let (ti, tj) = (tri(i), tri(j));
+            // Two triangles sharing one corner whose fan lies flat do not cross.
+            if flat.apart(ti, tj) {
+                continue;
+            }
+            if crosses_with(p, ti, tj, &planes[i as usize], &planes[j as usize]) {
                 hit[i as usize] = true;
                 hit[j as usize] = true;
             }

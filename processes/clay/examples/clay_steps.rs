@@ -52,10 +52,22 @@ fn main() {
                 continue;
             }
             // The volume clay's grid fingerprint: the same clay to the last bit across builds.
-            let print = clay
-                .volume_clay()
-                .map(|v| format!(" (fingerprint {:016x})", v.fingerprint()))
-                .unwrap_or_default();
+            // The surface clay's: an FNV-1a hash of its data points' bits.
+            let print = match (clay.volume_clay(), clay.surface_clay()) {
+                (Some(v), _) => format!(" (fingerprint {:016x})", v.fingerprint()),
+                (None, Some(s)) => {
+                    let bits = s
+                        .surface
+                        .data
+                        .iter()
+                        .flat_map(|p| p.iter().map(|c| c.to_bits()));
+                    let hash = bits.fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+                        (h ^ b).wrapping_mul(0x0100_0000_01b3)
+                    });
+                    format!(" (fingerprint {hash:016x})")
+                }
+                _ => String::new(),
+            };
             println!(
                 "{} {mode}: {} steps touching, median of fastest {:.3} ms, p90 {:.3}, volume {:.1} mm3{print}",
                 kind.name(),

@@ -147,11 +147,8 @@ impl Clay {
         let data1 = &self.surface.data;
         let folded = self.guard.folded(data1, &moved);
         // Most steps fold nothing and cross nothing: tested on the full step alone.
-        if folded == 0 {
-            let alone = self.guard.candidates(data1, data1, &moved);
-            if self.guard.crossing(data1, &alone) == 0 {
-                return;
-            }
+        if folded == 0 && self.guard.crossing_at(data1, &moved) == 0 {
+            return;
         }
         // Every share tried lies on the line from data0 to the full step (the surface is
         // linear in the control points): the pairs that could cross on it are found once.

@@ -90,6 +90,12 @@ fn overlaps(a: &(Point, Point), b: &(Point, Point)) -> bool {
     (0..3).all(|i| a.0[i] <= b.1[i] && b.0[i] <= a.1[i])
 }
 
+/// A box grown by a hair, so that rounding in its corners never leaves out a point inside.
+fn padded((lo, hi): (Point, Point)) -> (Point, Point) {
+    let pad = 1e-9 * (hi - lo).max().max(1.0);
+    (lo.add_scalar(-pad), hi.add_scalar(pad))
+}
+
 #[inline]
 fn contains(b: &(Point, Point), p: &Point) -> bool {
     (0..3).all(|i| b.0[i] <= p[i] && p[i] <= b.1[i])
@@ -123,17 +129,20 @@ pub fn swept_contact(
     let union = active
         .iter()
         .fold(active[0].1, |u, (_, b)| (u.0.inf(&b.0), u.1.sup(&b.1)));
-    // Tool poses at each sub-step; the last is the current pose exactly.
-    let poses: Vec<Vec<Primitive>> = (1..=n_sub)
+    // Tool poses at each sub-step, each with its own box (a point outside it is not inside
+    // the tool: tested against the whole sweep's box, every point near a long stroke was
+    // measured at every sub-step); the last is the current pose exactly.
+    let poses: Vec<Vec<(Primitive, (Point, Point))>> = (1..=n_sub)
         .map(|j| {
             active
                 .iter()
                 .map(|&(i, _)| {
-                    if j == n_sub {
+                    let prim = if j == n_sub {
                         cur[i]
                     } else {
                         prev[i].lerp(&cur[i], j as f64 / n_sub as f64)
-                    }
+                    };
+                    (prim, padded(prim.tight_bounds()))
                 })
                 .collect()
         })
@@ -145,8 +154,8 @@ pub fn swept_contact(
         let mut p = *d;
         let mut hit = false;
         for step in &poses {
-            for (prim, (_, swept)) in step.iter().zip(&active) {
-                if contains(swept, &p) && prim.distance(&p) < -INSIDE {
+            for (prim, pose_box) in step {
+                if contains(pose_box, &p) && prim.distance(&p) < -INSIDE {
                     p = push.apply(prim, &p);
                     hit = true;
                 }

@@ -8,7 +8,7 @@
 //! would fold — the finger sinks into it there — but never passes through itself.
 
 use handclay_geometry::mesh::Point;
-use handclay_geometry::solid::{newell, CrossingCandidates, FOLD_DEG};
+use handclay_geometry::solid::{crossings_near_with, newell, CrossingCandidates, Fans, FOLD_DEG};
 
 /// Scale-backs of a step that would fold or cross before it is dropped.
 pub const HALVINGS: usize = 4;
@@ -21,6 +21,7 @@ pub struct SolidGuard {
     tris: Vec<[u32; 3]>,
     neighbours: Vec<[u32; 4]>,
     faces_of: Vec<Vec<u32>>,
+    fans: Fans,
 }
 
 /// What the guard found on the faces a step moved.
@@ -65,12 +66,14 @@ impl SolidGuard {
                 })
             })
             .collect();
+        let tris: Vec<[u32; 3]> = faces
+            .iter()
+            .flat_map(|f| [[f[0], f[1], f[2]], [f[0], f[2], f[3]]])
+            .collect();
         SolidGuard {
             faces: faces.to_vec(),
-            tris: faces
-                .iter()
-                .flat_map(|f| [[f[0], f[1], f[2]], [f[0], f[2], f[3]]])
-                .collect(),
+            fans: Fans::new(&tris, vertices),
+            tris,
             neighbours,
             faces_of,
         }
@@ -99,6 +102,13 @@ impl SolidGuard {
         CrossingCandidates::new(from, to, &self.tris, &probe)
     }
 
+    /// Triangles of surface `data` crossing another, of those near the `moved` quads (the step
+    /// kept whole, as most are: no line to scale back along).
+    pub fn crossing_at(&self, data: &[Point], moved: &[bool]) -> usize {
+        let probe: Vec<bool> = moved.iter().flat_map(|&m| [m, m]).collect();
+        crossings_near_with(data, &self.tris, &probe, &self.fans)
+    }
+
     /// Folded edges at the `moved` quads of surface `data`.
     pub fn folded(&self, data: &[Point], moved: &[bool]) -> usize {
         let normal = |f: usize| newell(data, &self.faces[f]);
@@ -123,7 +133,7 @@ impl SolidGuard {
     /// Triangles of surface `data` crossing another, of `pairs` (the candidates of a line
     /// `data` is on).
     pub fn crossing(&self, data: &[Point], pairs: &CrossingCandidates) -> usize {
-        pairs.crossings(data, &self.tris)
+        pairs.crossings(data, &self.tris, &self.fans)
     }
 
     /// Both, on the line `pairs` were found for.
