@@ -1,7 +1,7 @@
 //! The clay: surface + direct FFD + potter's wheel + constant-volume option + undo history.
 
 use crate::config::ClayConfig;
-use crate::contact::{swept_contact, Moved, Push};
+use crate::contact::{reaches, swept_contact, Moved, Push};
 use crate::ffd::{DirectFfd, System};
 use crate::history::History;
 use crate::solid_guard::{Damage, SolidGuard, HALVINGS};
@@ -111,7 +111,17 @@ impl Clay {
             prev = &rotated_prev;
         }
         let push = self.push();
-        let moved = swept_contact(&self.surface.data, self.surface.bounds(), prev, cur, push);
+        // Tools nowhere near the clay (most of the rig's frames) are told by the control
+        // lattice's box, without a pass over every data point.
+        let near = self
+            .surface
+            .outer_bounds()
+            .is_none_or(|b| reaches(&b, prev, cur));
+        let moved = if near {
+            swept_contact(&self.surface.data, self.surface.bounds(), prev, cur, push)
+        } else {
+            Moved::default()
+        };
         let keep = (self.config.solver.keep_solid && !moved.rows.is_empty())
             .then(|| (self.surface.data.clone(), self.surface.control.clone()));
         let (mut report, mut edited) = self.solve_moved(&moved)?;

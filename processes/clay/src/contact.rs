@@ -101,6 +101,15 @@ fn contains(b: &(Point, Point), p: &Point) -> bool {
     (0..3).all(|i| b.0[i] <= p[i] && p[i] <= b.1[i])
 }
 
+/// Whether any tool's box swept from `prev` to `cur` meets `bounds`: when not, no point within
+/// `bounds` is touched ([`swept_contact`] tests the same boxes first).
+pub fn reaches(bounds: &(Point, Point), prev: &[Primitive], cur: &[Primitive]) -> bool {
+    prev.iter().zip(cur).any(|(p0, p1)| {
+        let (a, b) = (p0.bounds(), p1.bounds());
+        overlaps(&(a.0.inf(&b.0), a.1.sup(&b.1)), bounds)
+    })
+}
+
 /// Contact of the tools moving from `prev` to `cur` (same primitives, same order) with the data
 /// points `data` whose bounds are `bounds`.
 pub fn swept_contact(

@@ -9,6 +9,7 @@
 
 use handclay_geometry::mesh::Point;
 use handclay_geometry::solid::{crossings_near_with, newell, CrossingCandidates, Fans, FOLD_DEG};
+use nalgebra::Vector3;
 
 /// Scale-backs of a step that would fold or cross before it is dropped.
 pub const HALVINGS: usize = 4;
@@ -22,6 +23,9 @@ pub struct SolidGuard {
     neighbours: Vec<[u32; 4]>,
     faces_of: Vec<Vec<u32>>,
     fans: Fans,
+    /// Scratch: the moved quads' normals, each computed once per count (as it was, a quad's
+    /// normal was computed again for each neighbour it was counted against).
+    normals: Vec<Vector3<f64>>,
 }
 
 /// What the guard found on the faces a step moved.
@@ -73,6 +77,7 @@ impl SolidGuard {
         SolidGuard {
             faces: faces.to_vec(),
             fans: Fans::new(&tris, vertices),
+            normals: vec![Vector3::zeros(); faces.len()],
             tris,
             neighbours,
             faces_of,
@@ -110,8 +115,17 @@ impl SolidGuard {
     }
 
     /// Folded edges at the `moved` quads of surface `data`.
-    pub fn folded(&self, data: &[Point], moved: &[bool]) -> usize {
-        let normal = |f: usize| newell(data, &self.faces[f]);
+    pub fn folded(&mut self, data: &[Point], moved: &[bool]) -> usize {
+        for (f, _) in moved.iter().enumerate().filter(|(_, &m)| m) {
+            self.normals[f] = newell(data, &self.faces[f]);
+        }
+        let normal = |f: usize| {
+            if moved[f] {
+                self.normals[f]
+            } else {
+                newell(data, &self.faces[f])
+            }
+        };
         let fold_cos = FOLD_DEG.to_radians().cos();
         let mut folded = 0;
         for (f, _) in moved.iter().enumerate().filter(|(_, &m)| m) {
@@ -137,7 +151,7 @@ impl SolidGuard {
     }
 
     /// Both, on the line `pairs` were found for.
-    pub fn damage(&self, data: &[Point], moved: &[bool], pairs: &CrossingCandidates) -> Damage {
+    pub fn damage(&mut self, data: &[Point], moved: &[bool], pairs: &CrossingCandidates) -> Damage {
         Damage {
             crossing: self.crossing(data, pairs),
             folded: self.folded(data, moved),
@@ -147,7 +161,7 @@ impl SolidGuard {
     /// Whether surface `data` folds and crosses no more than `before`: the folds first, as
     /// they are cheap and refuse most shares a press would fold.
     pub fn no_worse(
-        &self,
+        &mut self,
         data: &[Point],
         moved: &[bool],
         pairs: &CrossingCandidates,

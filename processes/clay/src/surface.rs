@@ -19,6 +19,9 @@ pub struct ClaySurface {
     /// Generation marks for the local update (avoids clearing a full-size array every step).
     mark: Vec<u32>,
     generation: u32,
+    /// Every weight of A is ≥ 0: each data point a convex combination of control points
+    /// (Catmull–Clark's are), so the control points' box holds the data's.
+    convex: bool,
 }
 
 impl ClaySurface {
@@ -37,6 +40,7 @@ impl ClaySurface {
         let transpose = subdivision.matrix.transpose();
         let data = subdivision.matrix.apply(&control);
         let n = data.len();
+        let convex = subdivision.matrix.val.iter().all(|&w| w >= 0.0);
         ClaySurface {
             control,
             subdivision,
@@ -44,6 +48,7 @@ impl ClaySurface {
             data,
             mark: vec![0; n],
             generation: 0,
+            convex,
         }
     }
 
@@ -161,6 +166,21 @@ impl ClaySurface {
             hi = hi.sup(p);
         }
         (lo, hi)
+    }
+
+    /// A box holding every data point, from the control points alone (a sixteenth as many at
+    /// two levels), grown by a hair for rounding; None when A has a negative weight.
+    pub fn outer_bounds(&self) -> Option<(Point, Point)> {
+        if !self.convex || self.control.is_empty() {
+            return None;
+        }
+        let (mut lo, mut hi) = (self.control[0], self.control[0]);
+        for p in &self.control {
+            lo = lo.inf(p);
+            hi = hi.sup(p);
+        }
+        let pad = 1e-9 * (hi - lo).max().max(1.0);
+        Some((lo.add_scalar(-pad), hi.add_scalar(pad)))
     }
 
     /// Area-weighted outward normal per control point (from the control lattice's quads).

@@ -36,9 +36,12 @@ fn a_smaller_hand_is_calibrated_online_then_tracked() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let id = run_id("hand");
     let small = fixture("smaller12.toml");
+    // 20 s: the last batch waits for 4 quiet seconds and then runs on a SCHED_IDLE worker,
+    // which a loaded machine starves (14 s once ended after 2 of its batches, unsettled, in a
+    // fresh clone's suite, the scale already right: 0.8793).
     let d = json_of(spawn_rig(
         &id,
-        &["--duration", "14", "--window", "2", "--sim-hand", p(&small)],
+        &["--duration", "20", "--window", "2", "--sim-hand", p(&small)],
     ));
     cleanup(&id);
     let hand = &d["hand"];
@@ -57,7 +60,7 @@ fn a_smaller_hand_is_calibrated_online_then_tracked() {
         d["losses"]["by_reason"]
     );
     assert!((scale / 0.88 - 1.0).abs() < 0.01, "scale {scale}");
-    assert_eq!(hand["settled"], true, "not settled in 14 s: {hand}");
+    assert_eq!(hand["settled"], true, "not settled in 20 s: {hand}");
     // The default motion hides the hand 12 frames in 150: 92 % at most.
     assert!(tracking >= 0.8, "tracking {tracking}");
     assert!(p50 <= 1.0 && p99 <= 3.0, "error p50 {p50} p99 {p99} mm");
