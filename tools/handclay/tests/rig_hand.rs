@@ -99,8 +99,11 @@ fn a_smaller_hand_with_its_forearm_in_view_is_calibrated_online_then_tracked() {
         &id,
         &[
             p(&cfg),
+            // 36 s: the share tracked counts the armed search and the calibration's first
+            // batches, which a loaded machine stretches (24 s once tracked 41 % in a fresh
+            // clone's suite, settled after 197 frames, 0 trusted over 8 mm).
             "--duration",
-            "24",
+            "36",
             "--window",
             "4",
             "--sim-hand",
@@ -129,7 +132,7 @@ fn a_smaller_hand_with_its_forearm_in_view_is_calibrated_online_then_tracked() {
         100.0 * tracking,
         d["losses"]["by_reason"]
     );
-    assert_eq!(hand["settled"], true, "not settled in 24 s: {hand}");
+    assert_eq!(hand["settled"], true, "not settled in 36 s: {hand}");
     assert!((scale / 0.88 - 1.0).abs() < 0.025, "scale {scale}");
     assert!(
         palm_held,
