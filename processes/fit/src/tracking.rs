@@ -180,12 +180,14 @@ impl<'m> Tracker<'m> {
         }
     }
 
-    /// Takes a shape bootstrapped elsewhere (`search`'s second result): the model follows it.
-    pub fn adopt_shape(&mut self, belief: ShapeBelief) {
-        if let Some(c) = &mut self.calibration {
-            c.adopt(belief);
+    /// Takes a shape bootstrapped elsewhere (`search`'s second result): the model follows it,
+    /// unless a batch came in meanwhile (`OnlineCalibration::adopt`). Returns whether it did.
+    pub fn adopt_shape(&mut self, belief: ShapeBelief) -> bool {
+        let adopted = self.calibration.as_mut().is_some_and(|c| c.adopt(belief));
+        if adopted {
             self.rebuild_model();
         }
+        adopted
     }
 
     /// The fit's model becomes the calibration's (its version changed).

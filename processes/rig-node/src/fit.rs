@@ -144,6 +144,7 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                 version = c.version,
                 settled = c.settled,
                 keyframes = c.keyframes(),
+                batches = c.batches,
                 scale = c.model.scale(),
                 "hand shape"
             );
@@ -241,8 +242,9 @@ pub fn run(cfg: &RigConfig, ctx: &NodeContext) -> Result<()> {
                 );
                 tracker.searched(f.bootstrapped, &f.result, f.shape.is_some());
                 if let Some(b) = f.shape {
-                    tracker.adopt_shape(b);
-                    publish_shape(&tracker, next_sequence)?;
+                    if tracker.adopt_shape(b) {
+                        publish_shape(&tracker, next_sequence)?;
+                    }
                 }
                 match (Lost::followable(&f.result.lost), f.caught_up) {
                     (true, true) => tracker.resume(f.result.pose),

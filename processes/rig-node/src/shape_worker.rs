@@ -77,6 +77,18 @@ impl ShapeWorker {
                     let r = pool
                         .install(|| run_batch(&template, &job))
                         .map_err(|e| e.to_string());
+                    if let Ok(b) = &r {
+                        tracing::info!(
+                            keyframes = job.keyframes.len(),
+                            armed = job.keyframes.iter().filter(|k| k.armed).count(),
+                            left_out = b.left_out,
+                            iterations = b.iterations,
+                            last = job.last,
+                            from = job.start.scale(),
+                            to = b.shape.scale(),
+                            "hand shape batch"
+                        );
+                    }
                     if tx.send(r).is_err() {
                         break;
                     }

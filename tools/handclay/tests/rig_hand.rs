@@ -77,6 +77,14 @@ fn a_smaller_hand_is_calibrated_online_then_tracked() {
 /// issue's 1 % holds, above), tracking 71–80 %, truth error p50 1.33–1.65 mm, trusted poses
 /// 3–8 mm off 5 % (its own file with the arm, no calibration: 80 %, p50 1.27 mm, 5 %).
 ///
+/// A CI run of f2af5a3 settled at 0.9078 (tracking 33 %): the bootstrap's frame, cut from its
+/// arm, gives 0.911; a third of the batches took no step from it (the joint fit gave up at
+/// mu = 16), and a later search could bootstrap it again over the batches. Now a bootstrap
+/// comes only before the first batch and the fit damps on to mu ≈ 1e6: 4 runs beside a busy
+/// loop settled at 0.866–0.876, tracking 46–61 %, 3–8 mm 4–7 % (the code before, beside
+/// the same loop: 0.864–0.872, 45–65 %, 4 runs). A last batch repeated until its scale stopped
+/// moving ended lower, 0.857 and 0.868 (the arm's bias, issue 20): the batches are not.
+///
 /// The 3–8 mm share swings from run to run with the scale the run calibrates (0.861–0.882):
 /// 24 s runs on one sitting, the build before the hull cut (90b9491) 4.6, 6.2, 5.1 %, this one
 /// 8.0, 7.1, 3.9, 5.5, 6.4 % and 8.6 % in a CI run (tracking 73–80 % against 67–82 %). Its

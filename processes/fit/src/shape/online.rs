@@ -14,7 +14,11 @@
 //! start's proportion, as offline.
 //!
 //! A hand too far from the model for any fit to agree with the silhouettes (one 12 % off is
-//! never followed) is bootstrapped from one frame by the joint fit (`bootstrap`).
+//! never followed) is bootstrapped from one frame by the joint fit (`bootstrap`) — only until
+//! the first batch is in: a batch's keyframes outweigh any one frame, and a later search whose
+//! hand disagrees is a pose the search missed, not another hand. (In the rig a 12 % smaller
+//! hand's frame cut from its arm bootstraps 0.911 for 0.88: adopted again over the batches it
+//! would undo them.)
 //!
 //! A frame whose forearm was cut off at the wrist (every real camera sees one) teaches the
 //! shape too, but not where the palm ends: that is where the cut lies, so the sliver of arm a
@@ -82,6 +86,8 @@ pub struct BatchResult {
     pub poses: Vec<HandPose>,
     /// Keyframes left out as outliers.
     pub left_out: usize,
+    /// LM steps taken, over all its fits.
+    pub iterations: usize,
     pub last: bool,
 }
 
@@ -233,10 +239,16 @@ impl OnlineCalibration {
 
     /// Takes a bootstrapped belief (`bootstrap`, e.g. on the search's worker) and its mean
     /// as the new model.
-    pub fn adopt(&mut self, belief: ShapeBelief) {
+    /// Returns false, leaving all as it was, once a batch is in (a search started before it
+    /// may end after it).
+    pub fn adopt(&mut self, belief: ShapeBelief) -> bool {
+        if self.batches > 0 || self.settled {
+            return false;
+        }
         self.belief = belief;
         self.model = self.belief.mean;
         self.version += 1;
+        true
     }
 
     /// The shape's summary: settled, or the keyframes held against the last batch's count.
@@ -244,9 +256,9 @@ impl OnlineCalibration {
         self.settled
     }
 
-    /// The next search may bootstrap a shape: not settled, and not backing off.
+    /// The next search may bootstrap a shape: no batch in yet, and not backing off.
     pub fn bootstrap_due(&self) -> bool {
-        !self.settled && self.bootstrap_wait == 0
+        !self.settled && self.batches == 0 && self.bootstrap_wait == 0
     }
 
     /// A search ended; `failed`: it bootstrapped and no hand it found agreed.
@@ -301,6 +313,7 @@ pub fn run_batch(template: &FitContext, job: &BatchJob) -> Result<BatchResult, F
         covariance: r.covariance,
         constrained,
         left_out: r.used.iter().filter(|u| !**u).count(),
+        iterations: r.iterations,
         poses: r.poses,
         last: job.last,
     })
@@ -388,4 +401,44 @@ pub fn info_to_array(info: &DMatrix<f64>) -> Vec<f64> {
         .flat_map(|i| (0..N_SHAPE).map(move |j| (i, j)))
         .map(|(i, j)| info[(i, j)])
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn batch(scale: f64) -> BatchResult {
+        let mut shape = Shape::default();
+        shape.0[SCALE] = scale.ln();
+        BatchResult {
+            shape,
+            covariance: DMatrix::identity(N_SHAPE, N_SHAPE) * 1e-4,
+            constrained: [true; N_SHAPE],
+            poses: Vec::new(),
+            left_out: 0,
+            iterations: 0,
+            last: false,
+        }
+    }
+
+    /// A bootstrap is due until the first batch is in; one that ends after it (a search
+    /// started before) is not adopted: the batches' keyframes outweigh its one frame.
+    #[test]
+    fn no_bootstrap_after_the_first_batch() {
+        let mut c = OnlineCalibration::new(&HandSpec::default_adult());
+        assert!(c.bootstrap_due());
+        let mut early = ShapeBelief::prior();
+        early.mean.0[SCALE] = 0.91f64.ln();
+        assert!(c.adopt(early.clone()));
+        assert_eq!(c.version, 1);
+        c.adopt_batch(batch(0.88));
+        assert!(!c.bootstrap_due(), "a bootstrap due after a batch");
+        assert!(!c.adopt(early), "a bootstrap adopted over a batch");
+        assert_eq!(c.version, 2);
+        assert!(
+            (c.model.scale() - 0.88).abs() < 1e-12,
+            "{}",
+            c.model.scale()
+        );
+    }
 }
