@@ -29,6 +29,13 @@ use nalgebra::{Matrix2, Matrix3, SMatrix, SVector, SymmetricEigen, Vector2, Vect
 /// The tube starts this far into the hand's side of the wrist plane (mm): the arm meets the
 /// hand inside the palm, and a bent wrist swings the arm's rim across the plane.
 pub const INTO_HAND_MM: f64 = 10.0;
+/// The search for where the hand begins along the tube ([`ArmTube::hand_start`]): from this
+/// far past the plane towards the hand, to this far before it, in these steps (mm); a view's
+/// silhouette wider than the tube by this much on a side is the hand's.
+const START_FROM_MM: f64 = 20.0;
+const START_TO_MM: f64 = -70.0;
+const START_STEP_MM: f64 = 5.0;
+const WIDER_MM: f64 = 7.0;
 /// And runs this far past it (mm): further than any view sees of a forearm at the workspace.
 const LENGTH_MM: f64 = 400.0;
 /// Where along the axis the silhouettes are read (mm past the plane): near the wrist the
@@ -70,6 +77,8 @@ pub struct ArmTube {
     pub c0: Vector2<f64>,
     pub c1: Vector2<f64>,
     pub k: f64,
+    /// Where the drawn tube starts (mm along the axis; negative: on the hand's side).
+    pub start: f64,
 }
 
 /// One tangent plane of the arm read from a view: its unit normal in (u, v), its distance
@@ -102,7 +111,55 @@ impl ArmTube {
                 tube = tube.recentred(plane)?;
             }
         }
-        tube.plausible().then_some(tube)
+        if !tube.plausible() {
+            return None;
+        }
+        tube.start = tube.hand_start(cameras, masks);
+        Some(tube)
+    }
+
+    /// Where the drawn tube starts: walking from [`START_FROM_MM`] towards the hand in steps
+    /// of [`START_STEP_MM`], the first place where some view's silhouette is wider than the
+    /// tube by more than [`WIDER_MM`] on a side is the hand (the palm, or fingers over the
+    /// arm); the tube is drawn from [`INTO_HAND_MM`] before the last place still arm, if that
+    /// is further towards the hand than the plane's own start. The hull's plane is a guess:
+    /// for a curled hand it lies up to 60 mm along the arm, and the arm between it and the
+    /// wrist was left for the hand to explain. Never started later than the plane's: a tube
+    /// narrower than the arm near the wrist reads as "hand" there too (tried: dev seeds 21 /
+    /// 31, 1.17 → 1.37 and 3.26 → 4.06 mm median). With no hand found by [`START_TO_MM`] the
+    /// plane's start stands.
+    fn hand_start(&self, cameras: &[Camera], masks: &[Mask]) -> f64 {
+        let views: Vec<Option<ViewGeometry>> = cameras.iter().map(ViewGeometry::of).collect();
+        let mut last_arm = None;
+        let mut s = START_FROM_MM;
+        while s >= START_TO_MM {
+            let p = self.origin + self.axis * s;
+            let mut seen = false;
+            let mut hand = false;
+            for ((view, cam), mask) in views.iter().zip(cameras).zip(masks) {
+                let Some(view) = view else { continue };
+                let Some((pair, _)) = view.tangents(cam, mask, &p, &self.axis, &self.u, &self.v, s)
+                else {
+                    continue;
+                };
+                seen = true;
+                // residual = the tube's support − the silhouette's: negative where wider.
+                if pair.iter().any(|t| self.residual(t) < -WIDER_MM) {
+                    hand = true;
+                }
+            }
+            if hand {
+                break;
+            }
+            if seen {
+                last_arm = Some(s);
+            }
+            s -= START_STEP_MM;
+        }
+        match last_arm {
+            Some(a) if s >= START_TO_MM => (a - INTO_HAND_MM).min(self.start),
+            _ => self.start,
+        }
     }
 
     /// A round tube of the priors' size along `axis` through `centre`, its origin where the
@@ -123,6 +180,7 @@ impl ArmTube {
             c0: Vector2::zeros(),
             c1: Vector2::zeros(),
             k: 0.0,
+            start: -INTO_HAND_MM,
         })
     }
 
@@ -236,10 +294,10 @@ impl ArmTube {
         (self.c0 + self.c1 * s, [axis(0), axis(1)])
     }
 
-    /// The tube's surface: rings from [`INTO_HAND_MM`] before the plane to `LENGTH_MM` past it.
+    /// The tube's surface: rings from `start` to `LENGTH_MM` past the plane.
     pub fn mesh(&self) -> (Vec<Point>, Vec<[u32; 3]>) {
         const AROUND: usize = 32;
-        let rings: Vec<f64> = std::iter::once(-INTO_HAND_MM)
+        let rings: Vec<f64> = std::iter::once(self.start)
             .chain((0..=8).map(|i| i as f64 * LENGTH_MM / 8.0))
             .collect();
         let mut pts = Vec::with_capacity(rings.len() * AROUND + 2);

@@ -4,6 +4,7 @@
 
 mod scene;
 
+use handclay_carve::arm::{ArmTube, INTO_HAND_MM};
 use handclay_carve::forearm::{
     coarse_plane, cut_with, hand_length, touches_border, volume_beyond, ArmPixels, WristPlane,
 };
@@ -180,10 +181,21 @@ fn arm_pixel_errors(
     arm: &Forearm,
     how: ArmPixels,
 ) -> Vec<(f64, f64)> {
-    const FAR_PX: u32 = 10;
     let octree = carve(cams, &c.with_arm);
     let plane = WristPlane::of_pose(model, &c.pose, 0.0).unwrap();
     let cut = cut_with(&octree, cams, &plane, &c.with_arm, how);
+    known_errors(cams, model, c, arm, &cut.known)
+}
+
+/// As [`arm_pixel_errors`], for the pixels `known` (surely hand) however they were found.
+fn known_errors(
+    cams: &[Camera],
+    model: &HandModel,
+    c: &Case,
+    arm: &Forearm,
+    known: &[Mask],
+) -> Vec<(f64, f64)> {
+    const FAR_PX: u32 = 10;
     let mut arm_only: Vec<Mask> = c
         .hand
         .iter()
@@ -196,7 +208,7 @@ fn arm_pixel_errors(
             let (mut unknown_px, mut arm_known, mut hand_px, mut hand_unknown) = (0, 0, 0, 0);
             for i in 0..c.with_arm[v].data.len() {
                 let (h, a) = (c.hand[v].data[i] != 0, arm_only[v].data[i] != 0);
-                let known = cut.known[v].data[i] != 0;
+                let known = known[v].data[i] != 0;
                 if a && !h {
                     unknown_px += 1;
                     arm_known += known as usize;
@@ -273,4 +285,101 @@ fn the_arms_tube_takes_the_arm_and_leaves_the_fingers() {
         th.1,
         hh.1
     );
+}
+
+/// The hull's guess of the wrist lies up to 50–60 mm along the arm for a curled hand. With the
+/// plane 40 mm along the arm from the true wrist, the tube starts where the silhouettes widen
+/// into the hand (`ArmTube::hand_start`), so little arm is left "surely hand"; started at the
+/// plane (the code before), the arm between plane and wrist is left. Measured (thesis4 and
+/// poly6, arms bent and turned ±20°, per view): arm left known median 3.25 % against 9.01 %
+/// from the plane, p90 32.8 % against 43.9 % (where the tube itself sits off the arm — it
+/// rests on fewer samples from a plane further back — the walk meets "wider" early); hand away
+/// from the arm taken p90 0.00 % (worst 34.5 %).
+#[test]
+fn the_arms_tube_starts_where_the_hand_begins_not_at_a_plane_along_the_arm() {
+    let model = HandModel::default_adult();
+    let (mut found_arm, mut found_hand, mut plane_arm) = (Vec::new(), Vec::new(), Vec::new());
+    for rig in ["thesis4", "poly6"] {
+        let cams = scene::cameras(rig);
+        let mut rng = Rng::new(0xa4e);
+        for c in cases(&cams, &model, 0x7eb, 6, 0.0) {
+            let arm = Forearm::adult_turned(&model, rng.range(-20.0, 20.0), rng.range(-20.0, 20.0));
+            let mut with_arm = c.hand.clone();
+            arm.render_into(&model, &c.pose, &cams, &mut with_arm);
+            let c = Case { with_arm, ..c };
+            let octree = carve(&cams, &c.with_arm);
+            let wrist = WristPlane::of_pose(&model, &c.pose, 0.0).unwrap();
+            let plane = WristPlane {
+                point: wrist.point + wrist.normal * 40.0,
+                normal: wrist.normal,
+            };
+            let Some(tube) = ArmTube::fit(&octree, &plane, &cams, &c.with_arm) else {
+                continue;
+            };
+            let at_plane = ArmTube {
+                start: -INTO_HAND_MM,
+                ..tube
+            };
+            let known_of = |t: &ArmTube| -> Vec<Mask> {
+                t.pixels(&cams)
+                    .iter()
+                    .zip(&c.with_arm)
+                    .map(|(a, m)| {
+                        let mut k = m.clone();
+                        for (p, &q) in k.data.iter_mut().zip(&a.data) {
+                            if q != 0 {
+                                *p = 0;
+                            }
+                        }
+                        k
+                    })
+                    .collect()
+            };
+            for (f, p) in known_errors(&cams, &model, &c, &arm, &known_of(&tube))
+                .into_iter()
+                .zip(known_errors(&cams, &model, &c, &arm, &known_of(&at_plane)))
+            {
+                found_arm.push(f.0);
+                found_hand.push(f.1);
+                plane_arm.push(p.0);
+            }
+        }
+    }
+    assert!(
+        found_arm.len() >= 30,
+        "{} views with a tube",
+        found_arm.len()
+    );
+    let (fa, fh, pa) = (
+        spread(&mut found_arm),
+        spread(&mut found_hand),
+        spread(&mut plane_arm),
+    );
+    eprintln!(
+        "plane 40 mm along the arm, per view (median / p90 / worst): arm left known — started \
+         where the hand begins {:.2} / {:.2} / {:.2} %, at the plane {:.2} / {:.2} / {:.2} %; hand \
+         away from the arm taken {:.2} / {:.2} / {:.2} %",
+        fa.0 * 100.0,
+        fa.1 * 100.0,
+        fa.2 * 100.0,
+        pa.0 * 100.0,
+        pa.1 * 100.0,
+        pa.2 * 100.0,
+        fh.0 * 100.0,
+        fh.1 * 100.0,
+        fh.2 * 100.0,
+    );
+    assert!(
+        fa.0 < 0.5 * pa.0,
+        "arm left, median: {:.3} against {:.3}",
+        fa.0,
+        pa.0
+    );
+    assert!(
+        fa.1 < 0.85 * pa.1,
+        "arm left at p90: {:.3} against {:.3}",
+        fa.1,
+        pa.1
+    );
+    assert!(fh.1 < 0.05, "hand taken at p90: {:.3}", fh.1);
 }

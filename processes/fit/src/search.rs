@@ -332,8 +332,8 @@ pub fn search(
             break;
         }
         let mut more: Vec<(f64, HandPose)> = vec![(0.0, best.pose)];
-        let (a, b) = (k * (round + 1), k * (round + 2) - 1);
-        more.extend(ranked.iter().skip(a).take(b - a).copied());
+        let next = retry_finalists(ranked.len(), k, round);
+        more.extend(ranked[next].iter().copied());
         if let Some(f) = run(&more) {
             if f.cost < best.cost {
                 best = Found {
@@ -344,6 +344,15 @@ pub fn search(
         }
     }
     Some(best)
+}
+
+/// Which of the ranked hypotheses retry `round` tries beside the best so far: the `k` after
+/// the first round's and the earlier retries' (it once took `k − 1` of them and skipped one
+/// each round: with two finalists ranks 2 and 4 were tried, 3 and 5 never; `eval random
+/// --seed 1001 --count 10` then had p90 1.53 mm and one fit flagged, now 1.3 and none).
+fn retry_finalists(ranked: usize, k: usize, round: usize) -> std::ops::Range<usize> {
+    let from = (k * (round + 1)).min(ranked);
+    from..(from + k).min(ranked)
 }
 
 /// A finalist: the full finger search from its wrist, LM on the coarse objective, then on the
@@ -357,5 +366,25 @@ pub fn finalist(ctx: &FitContext, sil: &Silhouettes, p: &HandPose, iterations: u
         pose: q,
         cost,
         iterations: it1 + it2,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::retry_finalists;
+
+    #[test]
+    fn retries_try_the_next_ranks_with_none_skipped() {
+        for k in 1..4 {
+            let mut next = k;
+            for round in 0..5 {
+                let r = retry_finalists(100, k, round);
+                assert_eq!(r, next..next + k, "k {k}, round {round}");
+                next = r.end;
+            }
+        }
+        // Fewer ranked than asked: what is left, then nothing.
+        assert_eq!(retry_finalists(5, 2, 1), 4..5);
+        assert_eq!(retry_finalists(5, 2, 2), 5..5);
     }
 }

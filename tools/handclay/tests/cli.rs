@@ -381,6 +381,68 @@ fn eval_random_arm_known_fits_an_armed_hand_as_if_no_arm_were_there() {
     assert!(uncut.iter().all(|(e, f)| *e > 8.0 && *f), "{uncut:?}");
 }
 
+/// `cut_errors` says, per view, what the arm's cut got wrong against the simulator's own arm:
+/// the hand's pixels it made unknown and the arm's it left for the hand to explain. Seed 9's
+/// four poses (as above): the two within 2 mm have at most 0.4 % of the arm left and 2.8 % of
+/// the hand taken in any view; the two 3.4–4.7 mm off have 26 % of the hand taken in one view,
+/// 35 % of the arm left in another — a fit that goes wrong with the arm's pixels right would be
+/// no cut's fault (`--arm-known`: all four within 1.5 mm).
+#[test]
+fn eval_random_says_what_the_arm_cut_got_wrong() {
+    let j = eval_random_json(&[
+        "--seed",
+        "9",
+        "--count",
+        "2",
+        "--kinds",
+        "small,mixed",
+        "--forearm-deg",
+        "-30..30",
+    ]);
+    let cases = j["cases"].as_array().unwrap();
+    assert_eq!(cases.len(), 4);
+    for c in cases {
+        let e = c["mean_joint_error_mm"].as_f64().unwrap();
+        let shares = |k: &str| -> Vec<f64> {
+            c["cut_errors"][k]
+                .as_array()
+                .unwrap_or_else(|| panic!("no cut_errors.{k}: {c}"))
+                .iter()
+                .map(|v| v.as_f64().unwrap())
+                .collect()
+        };
+        let (taken, left) = (shares("hand_taken"), shares("arm_left"));
+        assert_eq!((taken.len(), left.len()), (4, 4), "{c}");
+        assert!(
+            taken.iter().chain(&left).all(|v| (0.0..=1.0).contains(v)),
+            "{c}"
+        );
+        let worst = taken.iter().chain(&left).fold(0.0f64, |a, &b| a.max(b));
+        if e <= 2.0 {
+            assert!(left.iter().all(|&v| v <= 0.02), "{e:.2} mm: {c}");
+            assert!(taken.iter().all(|&v| v <= 0.05), "{e:.2} mm: {c}");
+        } else if e > 3.0 {
+            assert!(
+                worst > 0.05,
+                "{e:.2} mm off with the arm's pixels right: {c}"
+            );
+        }
+    }
+    // Nothing cut, nothing to compare.
+    let uncut = eval_random_json(&[
+        "--seed",
+        "9",
+        "--count",
+        "1",
+        "--kinds",
+        "small",
+        "--forearm",
+        "10",
+        "--no-cut",
+    ]);
+    assert!(uncut["cases"][0]["cut_errors"].is_null(), "{uncut}");
+}
+
 #[test]
 fn eval_track_plays_a_random_motion() {
     let o = handclay(&[

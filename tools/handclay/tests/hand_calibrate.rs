@@ -152,9 +152,10 @@ fn a_smaller_hand_calibrated_from_files_reads_back_through_hand() {
 
 /// The same frames with a forearm in view (bent 12°, as every real camera sees one): cut off
 /// each frame 4 mm into the palm at the found wrist and recut at the calibrated wrists, the
-/// scale comes back within 2 % (measured −0.7 %, −0.4 % before the joint fit's damped steps
-/// went on to mu ≈ 1e6; on Pose-A…H +0.3 %: the 1 % is not always reached on these
-/// seven frames) and the palm's length is named unconstrained. One cut at the
+/// scale comes back within 2 % (measured 0.8665, −1.5 %, palm width 70.79 mm for 70.4; −0.7 %
+/// and 71.30 mm before the search's arm tube started where the silhouettes widen into the
+/// hand, −0.4 % before the joint fit's damped steps went on to mu ≈ 1e6; on Pose-A…H +0.3 %:
+/// the 1 % is not always reached on these seven frames) and the palm's length is named unconstrained. One cut at the
 /// hull's guess of the wrist with the palm free (the code before) read the arm as hand: on
 /// Pose-A…H scale 1.596 (+81 %), the palm 246 mm long — and wrote that file; the shipped hand
 /// itself is 12 % off.

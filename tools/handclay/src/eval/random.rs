@@ -657,6 +657,7 @@ pub fn run(a: RandomArgs) -> Result<()> {
                 _ => None,
             };
             let mut cut_px = None;
+            let mut cut_errors = None;
             let r = if a.arm_known {
                 super::arm_pixels::fit(pipe, &true_model, &truth, &fitter, start)?
             } else if !a.no_cut {
@@ -673,6 +674,10 @@ pub fn run(a: RandomArgs) -> Result<()> {
                         (Pass::First, None) => fitter.fit_from_scratch(obs),
                     },
                 )?;
+                if cut.arm.is_some() {
+                    cut_errors =
+                        super::arm_pixels::cut_errors(pipe, &true_model, &truth, &cut.known);
+                }
                 pipe.masks = cut.known;
                 cut_px = cut.unknown_px;
                 cut.fit
@@ -717,6 +722,10 @@ pub fn run(a: RandomArgs) -> Result<()> {
                 "field_ms": field_ms,
                 "refused": refused,
                 "forearm_cut_px": cut_px,
+                "cut_errors": cut_errors.map(|(taken, left)| json!({
+                    "hand_taken": taken,
+                    "arm_left": left,
+                })),
                 "forearm_deg": pipe.forearm.as_ref().map(|f| [f.bend_deg, f.turn_deg]),
                 "view_shares": view_shares,
                 "observed": r.observed,
