@@ -9,6 +9,7 @@ pub mod pipeline;
 pub mod poses;
 pub mod random;
 pub mod segment;
+pub mod summary;
 pub mod sweep;
 pub mod track;
 
