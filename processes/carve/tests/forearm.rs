@@ -233,6 +233,23 @@ fn spread(v: &mut [f64]) -> (f64, f64, f64) {
     (at(0.5), at(0.9), at(1.0))
 }
 
+/// Random poses on thesis4 and poly6, each with its own arm bent and turned ±20°: (the rig's
+/// cameras, the case with that arm drawn, the arm).
+fn turned_arm_cases(model: &HandModel) -> Vec<(Vec<Camera>, Case, Forearm)> {
+    let mut out = Vec::new();
+    for rig in ["thesis4", "poly6"] {
+        let cams = scene::cameras(rig);
+        let mut rng = Rng::new(0xa4e);
+        for c in cases(&cams, model, 0x7eb, 6, 0.0) {
+            let arm = Forearm::adult_turned(model, rng.range(-20.0, 20.0), rng.range(-20.0, 20.0));
+            let mut with_arm = c.hand.clone();
+            arm.render_into(model, &c.pose, &cams, &mut with_arm);
+            out.push((cams.clone(), Case { with_arm, ..c }, arm));
+        }
+    }
+    out
+}
+
 /// The arm's tube (handclay_carve::arm) says which pixels are arm without the hull's phantom
 /// volume, which also covers fingers: at the true wrist, over random poses with arms bent and
 /// turned ±20° on thesis4 and poly6, the tube leaves little arm "surely hand" and takes far
@@ -242,23 +259,14 @@ fn the_arms_tube_takes_the_arm_and_leaves_the_fingers() {
     let model = HandModel::default_adult();
     let (mut tube_arm, mut tube_hand, mut hull_arm, mut hull_hand) =
         (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    for rig in ["thesis4", "poly6"] {
-        let cams = scene::cameras(rig);
-        let mut rng = Rng::new(0xa4e);
-        for c in cases(&cams, &model, 0x7eb, 6, 0.0) {
-            // Each case its own bend and turn.
-            let arm = Forearm::adult_turned(&model, rng.range(-20.0, 20.0), rng.range(-20.0, 20.0));
-            let mut with_arm = c.hand.clone();
-            arm.render_into(&model, &c.pose, &cams, &mut with_arm);
-            let c = Case { with_arm, ..c };
-            let tube = arm_pixel_errors(&cams, &model, &c, &arm, ArmPixels::Tube);
-            let hull = arm_pixel_errors(&cams, &model, &c, &arm, ArmPixels::Hull);
-            for (t, h) in tube.into_iter().zip(hull) {
-                tube_arm.push(t.0);
-                tube_hand.push(t.1);
-                hull_arm.push(h.0);
-                hull_hand.push(h.1);
-            }
+    for (cams, c, arm) in turned_arm_cases(&model) {
+        let tube = arm_pixel_errors(&cams, &model, &c, &arm, ArmPixels::Tube);
+        let hull = arm_pixel_errors(&cams, &model, &c, &arm, ArmPixels::Hull);
+        for (t, h) in tube.into_iter().zip(hull) {
+            tube_arm.push(t.0);
+            tube_hand.push(t.1);
+            hull_arm.push(h.0);
+            hull_hand.push(h.1);
         }
     }
     let pct = |(a, b, c): (f64, f64, f64)| {
@@ -299,50 +307,42 @@ fn the_arms_tube_takes_the_arm_and_leaves_the_fingers() {
 fn the_arms_tube_starts_where_the_hand_begins_not_at_a_plane_along_the_arm() {
     let model = HandModel::default_adult();
     let (mut found_arm, mut found_hand, mut plane_arm) = (Vec::new(), Vec::new(), Vec::new());
-    for rig in ["thesis4", "poly6"] {
-        let cams = scene::cameras(rig);
-        let mut rng = Rng::new(0xa4e);
-        for c in cases(&cams, &model, 0x7eb, 6, 0.0) {
-            let arm = Forearm::adult_turned(&model, rng.range(-20.0, 20.0), rng.range(-20.0, 20.0));
-            let mut with_arm = c.hand.clone();
-            arm.render_into(&model, &c.pose, &cams, &mut with_arm);
-            let c = Case { with_arm, ..c };
-            let octree = carve(&cams, &c.with_arm);
-            let wrist = WristPlane::of_pose(&model, &c.pose, 0.0).unwrap();
-            let plane = WristPlane {
-                point: wrist.point + wrist.normal * 40.0,
-                normal: wrist.normal,
-            };
-            let Some(tube) = ArmTube::fit(&octree, &plane, &cams, &c.with_arm) else {
-                continue;
-            };
-            let at_plane = ArmTube {
-                start: -INTO_HAND_MM,
-                ..tube
-            };
-            let known_of = |t: &ArmTube| -> Vec<Mask> {
-                t.pixels(&cams)
-                    .iter()
-                    .zip(&c.with_arm)
-                    .map(|(a, m)| {
-                        let mut k = m.clone();
-                        for (p, &q) in k.data.iter_mut().zip(&a.data) {
-                            if q != 0 {
-                                *p = 0;
-                            }
+    for (cams, c, arm) in turned_arm_cases(&model) {
+        let octree = carve(&cams, &c.with_arm);
+        let wrist = WristPlane::of_pose(&model, &c.pose, 0.0).unwrap();
+        let plane = WristPlane {
+            point: wrist.point + wrist.normal * 40.0,
+            normal: wrist.normal,
+        };
+        let Some(tube) = ArmTube::fit(&octree, &plane, &cams, &c.with_arm) else {
+            continue;
+        };
+        let at_plane = ArmTube {
+            start: -INTO_HAND_MM,
+            ..tube
+        };
+        let known_of = |t: &ArmTube| -> Vec<Mask> {
+            t.pixels(&cams)
+                .iter()
+                .zip(&c.with_arm)
+                .map(|(a, m)| {
+                    let mut k = m.clone();
+                    for (p, &q) in k.data.iter_mut().zip(&a.data) {
+                        if q != 0 {
+                            *p = 0;
                         }
-                        k
-                    })
-                    .collect()
-            };
-            for (f, p) in known_errors(&cams, &model, &c, &arm, &known_of(&tube))
-                .into_iter()
-                .zip(known_errors(&cams, &model, &c, &arm, &known_of(&at_plane)))
-            {
-                found_arm.push(f.0);
-                found_hand.push(f.1);
-                plane_arm.push(p.0);
-            }
+                    }
+                    k
+                })
+                .collect()
+        };
+        for (f, p) in known_errors(&cams, &model, &c, &arm, &known_of(&tube))
+            .into_iter()
+            .zip(known_errors(&cams, &model, &c, &arm, &known_of(&at_plane)))
+        {
+            found_arm.push(f.0);
+            found_hand.push(f.1);
+            plane_arm.push(p.0);
         }
     }
     assert!(

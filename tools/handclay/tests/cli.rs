@@ -341,6 +341,22 @@ fn eval_random_realistic_draws_every_axis_and_says_so() {
     );
 }
 
+/// `eval random` on seed 9's four armed poses (small and mixed, arms bent ±30°), `extra` added.
+fn armed_seed_9(extra: &[&str]) -> serde_json::Value {
+    let mut args = vec![
+        "--seed",
+        "9",
+        "--count",
+        "2",
+        "--kinds",
+        "small,mixed",
+        "--forearm-deg",
+        "-30..30",
+    ];
+    args.extend_from_slice(extra);
+    eval_random_json(&args)
+}
+
 /// `--arm-known` is the ceiling of any arm segmentation: with the arm's own pixels given, an
 /// armed hand is fitted from scratch as if no arm were there. Seed 9, four poses, arms bent
 /// ±30°: 0.27–0.50 mm, all trusted; the search's tube 0.44–4.72 mm (the worst lost, one of
@@ -349,17 +365,7 @@ fn eval_random_realistic_draws_every_axis_and_says_so() {
 #[test]
 fn eval_random_arm_known_fits_an_armed_hand_as_if_no_arm_were_there() {
     let run = |extra: &str| -> Vec<(f64, bool)> {
-        let j = eval_random_json(&[
-            "--seed",
-            "9",
-            "--count",
-            "2",
-            "--kinds",
-            "small,mixed",
-            "--forearm-deg",
-            "-30..30",
-            extra,
-        ]);
+        let j = armed_seed_9(&[extra]);
         j["cases"]
             .as_array()
             .unwrap()
@@ -389,16 +395,7 @@ fn eval_random_arm_known_fits_an_armed_hand_as_if_no_arm_were_there() {
 /// no cut's fault (`--arm-known`: all four within 1.5 mm).
 #[test]
 fn eval_random_says_what_the_arm_cut_got_wrong() {
-    let j = eval_random_json(&[
-        "--seed",
-        "9",
-        "--count",
-        "2",
-        "--kinds",
-        "small,mixed",
-        "--forearm-deg",
-        "-30..30",
-    ]);
+    let j = armed_seed_9(&[]);
     let cases = j["cases"].as_array().unwrap();
     assert_eq!(cases.len(), 4);
     for c in cases {
